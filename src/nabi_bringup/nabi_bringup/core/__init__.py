@@ -1,0 +1,1 @@
+"""Algorithm cores of nabi_bringup: plain Python (numpy, pinocchio, mujoco), no ROS imports."""

@@ -1,0 +1,1 @@
+"""Algorithm cores of nabi_control: plain Python (numpy, pinocchio, mujoco), no ROS imports."""

@@ -1,0 +1,1 @@
+"""Algorithm cores of nabi_estimation: plain Python (numpy, pinocchio, mujoco), no ROS imports."""

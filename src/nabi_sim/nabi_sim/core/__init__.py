@@ -1,0 +1,1 @@
+"""Algorithm cores of nabi_sim: plain Python (numpy, pinocchio, mujoco), no ROS imports."""
