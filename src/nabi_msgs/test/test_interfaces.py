@@ -50,3 +50,10 @@ def test_joint_command_round_trips_through_cdr():
     back = rclpy_serialization.deserialize_message(data, JointCommand)
     assert back.name == msg.name and list(back.mode) == [3, 0]
     assert list(back.effort_nm) == [1.25, -2.5] and back.header.stamp.sec == 12
+
+
+def test_python_mode_constants_match_the_message():
+    from nabi_model import robot_interface as ri
+    assert (ri.MODE_TORQUE, ri.MODE_VELOCITY, ri.MODE_POSITION, ri.MODE_IMPEDANCE, ri.MODE_DAMPING) == (
+        JointCommand.MODE_TORQUE, JointCommand.MODE_VELOCITY, JointCommand.MODE_POSITION,
+        JointCommand.MODE_IMPEDANCE, JointCommand.MODE_DAMPING)
