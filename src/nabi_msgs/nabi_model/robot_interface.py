@@ -157,3 +157,21 @@ def command_from_fields(name: Sequence[str], mode: Sequence[int], position_rad: 
         out.kp_nm_per_rad[i] = values["kp_nm_per_rad"]
         out.kd_nm_s_per_rad[i] = values["kd_nm_s_per_rad"]
     return out
+
+
+@dataclass
+class StateEstimate:
+    """The floating-base state as an estimator (or, in tests, the simulator's truth) gives it.
+
+    position_odom_m (3,) and orientation_odom_xyzw (4,): base_link in the odom (world-fixed)
+    frame; linear_velocity_odom_m_s (3,) in odom; angular_velocity_base_rad_s (3,) in base_link;
+    foot_position_odom_m (2, 3) in LEG_NAMES order; foot_contact (2,) bool.
+    """
+    stamp_s: float
+    position_odom_m: np.ndarray
+    orientation_odom_xyzw: np.ndarray
+    linear_velocity_odom_m_s: np.ndarray
+    angular_velocity_base_rad_s: np.ndarray
+    foot_position_odom_m: np.ndarray
+    foot_contact: np.ndarray
+    healthy: bool = True
