@@ -21,5 +21,8 @@ setup(
     description="NABi-2 hardware managers: BEAR actuator bus and VN-100 IMU protocol cores, serial drivers, byte-level device emulators, and the nodes that own them.",
     license="BSD-3-Clause",
     tests_require=["pytest"],
-    entry_points={"console_scripts": []},
+    entry_points={"console_scripts": [
+        "nabi_bear_emulator = nabi_hw.emulators.bear:main",
+        "nabi_vn100_emulator = nabi_hw.emulators.vn100:main",
+    ]},
 )

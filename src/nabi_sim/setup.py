@@ -21,5 +21,8 @@ setup(
     description="NABi-2 MuJoCo simulation: the physics and actuator core and the node that stands in for the hardware managers.",
     license="BSD-3-Clause",
     tests_require=["pytest"],
-    entry_points={"console_scripts": []},
+    entry_points={"console_scripts": [
+        "sim_node = nabi_sim.sim_node:main",
+        "hold_peer = nabi_sim.tools.hold_peer:main",
+    ]},
 )

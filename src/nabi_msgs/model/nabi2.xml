@@ -143,8 +143,6 @@ exactly one foot radius above the floor
 
   <worldbody>
     <light name="sun" pos="0 0 3" dir="0 0 -1" directional="true"/>
-    <geom name="floor" type="plane" size="0 0 0.05" material="grid" contype="0" conaffinity="1"
-          condim="3" friction="1 0.005 0.0001"/>
 
     <body name="base_link" pos="0 0 0.75" childclass="nabi2">
       <freejoint name="root"/>
@@ -194,6 +192,12 @@ exactly one foot radius above the floor
           </body>
         </body>
       </body>
+    </body>
+    <!-- The ground is a mocap body (after the robot: pinocchio takes the first body as the root) so the simulator can tilt it during a run (Fig 3.7a): MuJoCo
+         moves mocap bodies kinematically, and static world geoms are never re-posed. -->
+    <body name="ground" mocap="true">
+      <geom name="floor" type="plane" size="0 0 0.05" material="grid" contype="0" conaffinity="1"
+            condim="3" friction="1 0.005 0.0001"/>
     </body>
   </worldbody>
 

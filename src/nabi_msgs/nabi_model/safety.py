@@ -11,8 +11,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from nabi_model.errors import ConfigError
-from nabi_model.robot_interface import (MODE_DAMPING, MODE_IMPEDANCE, MODE_POSITION, MODE_TORQUE,
-                                        MODE_VELOCITY, JointCommandArrays)
+from nabi_model.robot_interface import MODES, JointCommandArrays
+
+MAX_MODE = max(MODES)
+assert tuple(MODES) == tuple(range(MAX_MODE + 1)), "modes must be 0..N for the fast range check"
 
 
 @dataclass(frozen=True)
@@ -35,6 +37,10 @@ class SafetyLimits:
         if np.any(np.asarray(self.position_min_rad) >= np.asarray(self.position_max_rad)):
             raise ConfigError("position_min_rad", "must be below position_max_rad for every joint")
 
+    @property
+    def has_position_limits(self) -> bool:
+        return bool(np.any(np.isfinite(self.position_min_rad)) or np.any(np.isfinite(self.position_max_rad)))
+
 
 @dataclass
 class SafeCommand:
@@ -56,38 +62,39 @@ def make_safe(command: JointCommandArrays | None, command_age_s: float, position
         return SafeCommand(damping, f"backend fault: {backend_fault}", False)
     if command is None:
         return SafeCommand(damping, None, False)  # passive until the first command: not a fault
-    if not np.isfinite(command_age_s) or command_age_s > limits.command_timeout_s:
+    if not (command_age_s <= limits.command_timeout_s):  # also catches NaN
         return SafeCommand(damping, f"stale command: {command_age_s:.3f} s old "
                                     f"(limit {limits.command_timeout_s:.3f} s)", False)
-    if not (np.all(np.isfinite(position_rad)) and np.all(np.isfinite(velocity_rad_s))):
+    # This runs every control period: few, whole-array numpy calls.
+    if not np.isfinite(np.concatenate((position_rad, velocity_rad_s))).all():
         return SafeCommand(damping, "non-finite joint measurement", False)
-    outside = (position_rad < limits.position_min_rad) | (position_rad > limits.position_max_rad)
-    if np.any(outside):
-        joints = np.flatnonzero(outside).tolist()
-        return SafeCommand(damping, f"joint position limit violated at joint indices {joints}", False)
-    overspeed = np.abs(velocity_rad_s) > 1.5 * limits.max_velocity_rad_s
-    if np.any(overspeed):
+    if limits.has_position_limits:
+        outside = (position_rad < limits.position_min_rad) | (position_rad > limits.position_max_rad)
+        if outside.any():
+            return SafeCommand(damping, f"joint position limit violated at joint indices "
+                                        f"{np.flatnonzero(outside).tolist()}", False)
+    if np.abs(velocity_rad_s).max() > 1.5 * limits.max_velocity_rad_s:
+        overspeed = np.abs(velocity_rad_s) > 1.5 * limits.max_velocity_rad_s
         return SafeCommand(damping, f"joint overspeed at joint indices "
                                     f"{np.flatnonzero(overspeed).tolist()}", False)
-    values = (command.position_rad, command.velocity_rad_s, command.effort_nm,
-              command.kp_nm_per_rad, command.kd_nm_s_per_rad)
-    if not all(np.all(np.isfinite(v)) for v in values):
+    if not np.isfinite(np.concatenate((command.position_rad, command.velocity_rad_s, command.effort_nm,
+                                       command.kp_nm_per_rad, command.kd_nm_s_per_rad))).all():
         return SafeCommand(damping, "non-finite value in command", False)
-    known = np.isin(command.mode, (MODE_TORQUE, MODE_VELOCITY, MODE_POSITION, MODE_IMPEDANCE,
-                                   MODE_DAMPING))
-    if not np.all(known):
+    if command.mode.max() > MAX_MODE:
         return SafeCommand(damping, "unknown mode in command", False)
     out = command.copy()
-    np.clip(out.effort_nm, -limits.max_torque_nm, limits.max_torque_nm, out=out.effort_nm)
-    np.clip(out.kp_nm_per_rad, 0.0, limits.max_kp_nm_per_rad, out=out.kp_nm_per_rad)
-    np.clip(out.kd_nm_s_per_rad, 0.0, limits.max_kd_nm_s_per_rad, out=out.kd_nm_s_per_rad)
-    np.clip(out.velocity_rad_s, -limits.max_velocity_rad_s, limits.max_velocity_rad_s,
-            out=out.velocity_rad_s)
-    goal_ok = np.isfinite(limits.position_min_rad) | np.isfinite(limits.position_max_rad)
-    if np.any(goal_ok):
-        np.clip(out.position_rad, limits.position_min_rad, limits.position_max_rad, out=out.position_rad)
-    clamped = not all(np.array_equal(a, b) for a, b in zip(
-        (out.effort_nm, out.kp_nm_per_rad, out.kd_nm_s_per_rad, out.velocity_rad_s, out.position_rad),
-        (command.effort_nm, command.kp_nm_per_rad, command.kd_nm_s_per_rad,
-         command.velocity_rad_s, command.position_rad)))
+    t_max, v_max = limits.max_torque_nm, limits.max_velocity_rad_s
+    clamped = bool(np.abs(out.effort_nm).max() > t_max or np.abs(out.velocity_rad_s).max() > v_max
+                   or out.kp_nm_per_rad.max() > limits.max_kp_nm_per_rad
+                   or out.kd_nm_s_per_rad.max() > limits.max_kd_nm_s_per_rad
+                   or min(out.kp_nm_per_rad.min(), out.kd_nm_s_per_rad.min()) < 0.0)
+    if clamped:
+        np.clip(out.effort_nm, -t_max, t_max, out=out.effort_nm)
+        np.clip(out.kp_nm_per_rad, 0.0, limits.max_kp_nm_per_rad, out=out.kp_nm_per_rad)
+        np.clip(out.kd_nm_s_per_rad, 0.0, limits.max_kd_nm_s_per_rad, out=out.kd_nm_s_per_rad)
+        np.clip(out.velocity_rad_s, -v_max, v_max, out=out.velocity_rad_s)
+    if limits.has_position_limits:
+        goal = np.clip(out.position_rad, limits.position_min_rad, limits.position_max_rad)
+        clamped = clamped or not np.array_equal(goal, out.position_rad)
+        out.position_rad[:] = goal
     return SafeCommand(out, None, clamped)

@@ -1,0 +1,36 @@
+"""Shared fixtures: unique link paths for pty emulators, cleaned up after each test."""
+import os
+import tempfile
+
+import pytest
+
+
+@pytest.fixture
+def link_dir():
+    with tempfile.TemporaryDirectory(prefix="nabi_hw_") as d:
+        yield d
+
+
+@pytest.fixture
+def link_path(link_dir):
+    return os.path.join(link_dir, "port")
+
+
+@pytest.fixture(autouse=True)
+def no_leaked_threads_or_fds():
+    """Every test cleans up its emulator threads, ptys and files."""
+    import threading
+    import time
+
+    before = set(threading.enumerate())
+    fds_before = len(os.listdir("/proc/self/fd"))
+    yield
+    deadline = time.monotonic() + 2.0
+    while True:
+        extra = [t for t in threading.enumerate() if t not in before and t.is_alive()]
+        if not extra or time.monotonic() > deadline:
+            break
+        time.sleep(0.01)
+    assert not extra, f"threads left running: {extra}"
+    fds_after = len(os.listdir("/proc/self/fd"))
+    assert fds_after <= fds_before, f"file descriptors leaked: {fds_before} -> {fds_after}"

@@ -1,0 +1,136 @@
+"""A VN-100-like IMU: accelerometer and gyro with white noise and bias random walk, and the
+onboard attitude filter's output with a slowly wandering error.
+
+Noise model of dissertation section 4.4.2 (eqs 4.34-4.37): measured = true + bias + white noise,
+bias driven by white noise (random walk). With noise density N [unit/sqrt(Hz)] sampled at rate
+f, the per-sample standard deviation is N sqrt(f); a random walk of density B [unit/s/sqrt(Hz)]
+changes by B sqrt(dt) per sample. Defaults are typical VN-100 datasheet figures.
+The attitude error is a first-order Gauss-Markov rotation vector (roll/pitch about 0.5 deg,
+heading about 2 deg) plus white noise, which is how the onboard filter's output behaves.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from nabi_model.errors import ConfigError
+
+VALID_RATES_HZ = (400.0, 800.0)
+
+
+@dataclass(frozen=True)
+class ImuConfig:
+    rate_hz: float = 400.0
+    gyro_noise_density_rad_s_rthz: float = 6.1e-5       # 0.0035 deg/s/sqrt(Hz)
+    accel_noise_density_m_s2_rthz: float = 1.4e-3       # 0.14 mg/sqrt(Hz)
+    gyro_bias_random_walk_rad_s2_rthz: float = 2.0e-5
+    accel_bias_random_walk_m_s3_rthz: float = 4.0e-4
+    gyro_bias_initial_std_rad_s: float = 5.0e-4
+    accel_bias_initial_std_m_s2: float = 5.0e-3
+    attitude_error_std_rad: tuple = (0.0087, 0.0087, 0.035)  # roll, pitch, heading (1-sigma)
+    attitude_error_time_constant_s: float = 5.0
+    attitude_noise_std_rad: float = 0.0009
+
+    def __post_init__(self):
+        if self.rate_hz not in VALID_RATES_HZ:
+            raise ConfigError("imu.rate_hz", f"must be one of {VALID_RATES_HZ} (800 Hz / divisor), "
+                                             f"got {self.rate_hz!r}")
+        for key, value in self.__dict__.items():
+            values = value if isinstance(value, tuple) else (value,)
+            if any(not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0) for v in values):
+                raise ConfigError(f"imu.{key}", f"must be finite and >= 0, got {value!r}")
+        if len(self.attitude_error_std_rad) != 3:
+            raise ConfigError("imu.attitude_error_std_rad", "needs three values (roll, pitch, heading)")
+
+    @property
+    def period_s(self) -> float:
+        return 1.0 / self.rate_hz
+
+
+def quat_mul_xyzw(a, b) -> tuple[float, float, float, float]:
+    """Hamilton product a (x) b of (x, y, z, w) quaternions."""
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return (aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+            aw * bw - ax * bx - ay * by - az * bz)
+
+
+def quat_from_rotvec_xyzw(phi) -> tuple[float, float, float, float]:
+    """Quaternion (x, y, z, w) of the rotation vector phi [rad]."""
+    angle = math.sqrt(phi[0] * phi[0] + phi[1] * phi[1] + phi[2] * phi[2])
+    if angle < 1e-12:
+        return (0.5 * phi[0], 0.5 * phi[1], 0.5 * phi[2], 1.0)
+    s = math.sin(0.5 * angle) / angle
+    return (phi[0] * s, phi[1] * s, phi[2] * s, math.cos(0.5 * angle))
+
+
+class ImuModel:
+    """Turns true IMU-frame quantities into VN-100-like samples. Seeded; no global state."""
+
+    def __init__(self, config: ImuConfig, seed: int):
+        self.config = config
+        self.reset(seed)
+
+    def reset(self, seed: int) -> None:
+        cfg = self.config
+        self._rng = np.random.default_rng(seed)
+        self._bg = self._rng.normal(0.0, cfg.gyro_bias_initial_std_rad_s, 3).tolist()
+        self._ba = self._rng.normal(0.0, cfg.accel_bias_initial_std_m_s2, 3).tolist()
+        self._attitude_std = np.asarray(cfg.attitude_error_std_rad, dtype=float)
+        self._err = (self._rng.normal(0.0, 1.0, 3) * self._attitude_std).tolist()
+        dt = cfg.period_s
+        self._gm_decay = math.exp(-dt / cfg.attitude_error_time_constant_s)
+        self._gm_drive_list = (self._attitude_std * math.sqrt(1.0 - self._gm_decay ** 2)).tolist()
+        self._sigma_gyro = cfg.gyro_noise_density_rad_s_rthz * math.sqrt(cfg.rate_hz)
+        self._sigma_accel = cfg.accel_noise_density_m_s2_rthz * math.sqrt(cfg.rate_hz)
+        self._walk_gyro = cfg.gyro_bias_random_walk_rad_s2_rthz * math.sqrt(dt)
+        self._walk_accel = cfg.accel_bias_random_walk_m_s3_rthz * math.sqrt(dt)
+
+    def sample(self, quat_world_imu_xyzw, gyro_true_rad_s,
+               specific_force_true_m_s2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One sample: (orientation_xyzw, angular_velocity_rad_s, linear_acceleration_m_s2).
+
+        Inputs are in the IMU frame (= base_link, FLU) and the world frame (ENU). Runs at
+        400-800 Hz inside the physics loop, so it works on floats rather than tiny arrays.
+        """
+        n = self._rng.standard_normal(15).tolist()
+        wg, wa = self._walk_gyro, self._walk_accel
+        sg, sa = self._sigma_gyro, self._sigma_accel
+        bg, ba, err = self._bg, self._ba, self._err
+        decay, drive = self._gm_decay, self._gm_drive_list
+        for i in range(3):
+            bg[i] += wg * n[i]
+            ba[i] += wa * n[3 + i]
+            err[i] = decay * err[i] + drive[i] * n[6 + i]
+        g, a = gyro_true_rad_s.tolist(), specific_force_true_m_s2.tolist()
+        gyro = np.array([g[i] + bg[i] + sg * n[9 + i] for i in range(3)])
+        accel = np.array([a[i] + ba[i] + sa * n[12 + i] for i in range(3)])
+        # attitude error as a small rotation in the world frame: q_meas = dq (x) q_true
+        sn = self.config.attitude_noise_std_rad
+        noise_a = self._rng.standard_normal(3).tolist()
+        q = quat_mul_xyzw(quat_from_rotvec_xyzw([err[i] + sn * noise_a[i] for i in range(3)]),
+                          quat_world_imu_xyzw.tolist())
+        norm = math.sqrt(sum(c * c for c in q))
+        return np.array([c / norm for c in q]), gyro, accel
+
+    @property
+    def gyro_bias_rad_s(self) -> np.ndarray:
+        return np.array(self._bg)
+
+    @property
+    def accel_bias_m_s2(self) -> np.ndarray:
+        return np.array(self._ba)
+
+    @property
+    def attitude_error_rad(self) -> np.ndarray:
+        return np.array(self._err)
+
+    def covariances(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Row-major 3x3 covariances (as sensor_msgs/Imu wants them) of the three outputs."""
+        att_var = self._attitude_std ** 2 + self.config.attitude_noise_std_rad ** 2
+        return (np.diag(att_var).ravel(), np.diag(np.full(3, self._sigma_gyro ** 2)).ravel(),
+                np.diag(np.full(3, self._sigma_accel ** 2)).ravel())

@@ -1,0 +1,359 @@
+"""sim_node: the MuJoCo simulation standing in for the NABi-2 hardware managers.
+
+Publishes what the hardware managers publish (joint_states, imu/data, actuator_status,
+diagnostics), takes the same joint_commands, and adds sim/ground_truth, sim/contacts, /clock and
+the experiment services sim/reset, sim/push, sim/ground_tilt. The physics core is
+nabi_sim.core.simulation; this node only converts messages, paces the clock and keeps safe.
+
+Clocks (parameter clock_mode):
+- realtime: one control period is stepped each time the wall clock has advanced by it.
+- lockstep: after publishing the state stamped t_k the node waits until a joint command whose
+  header.stamp is t_k or later arrives (the controller echoes the stamp of the state it
+  answered), then steps; if none comes within lockstep_timeout_s of wall time it steps anyway on
+  the last command (which ages in simulated time, so the safety layer turns it into damping).
+  Given a deterministic controller, a seed gives the same run bit for bit, as fast as the graph
+  allows.
+Both publish /clock; every other node runs with use_sim_time.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+import numpy as np
+import rclpy
+from builtin_interfaces.msg import Time as TimeMsg
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu, JointState
+
+from nabi_model.errors import NabiError
+from nabi_model.names import JOINT_NAMES, KEYFRAME_NAMES, LEG_NAMES
+from nabi_model.robot_interface import CommandError, JointCommandArrays, command_from_fields
+from nabi_model.safety import SafetyLimits, make_safe
+from nabi_msgs.msg import ActuatorStatus, FootContact, JointCommand
+from nabi_msgs.srv import ApplyPush, ResetSim, SetGroundTilt
+
+from nabi_sim.core.actuator import ActuatorConfig
+from nabi_sim.core.imu import ImuConfig
+from nabi_sim.core.simulation import SimConfig, Simulation, SimulationError
+
+STATE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def stamp_msg(t_s: float) -> TimeMsg:
+    sec = int(math.floor(t_s))
+    return TimeMsg(sec=sec, nanosec=min(int(round((t_s - sec) * 1e9)), 999_999_999))
+
+
+def stamp_s(stamp: TimeMsg) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+class SimNode(Node):
+    PARAMS = {
+        # name: (default, description, range or choices)
+        "control_period_s": (0.001, "control period: state published, command latched [s]", (0.0005, 0.02)),
+        "imu_rate_hz": (400.0, "IMU output rate (VN-100: 800 Hz / divisor) [Hz]", (400.0, 800.0)),
+        "clock_mode": ("realtime", "realtime (wall-clock paced) or lockstep", ("realtime", "lockstep")),
+        "lockstep_timeout_s": (0.1, "lockstep: wall time to wait for an answer [s]", (0.001, 10.0)),
+        "seed": (0, "seed of every noise source", (0, 2**31 - 1)),
+        "keyframe": ("stand", "initial keyframe of the model", KEYFRAME_NAMES),
+        "duration_s": (0.0, "stop after this much simulated time, 0 = never [s]", (0.0, 1e7)),
+        "command_timeout_s": (0.05, "a command older than this (sim time) gives damping [s]", (0.001, 1.0)),
+        "max_torque_nm": (32.0, "torque clamp applied to every command [N m]", (0.1, 32.0)),
+        "contacts_rate_hz": (1000.0, "sim/contacts (true contacts) publish rate [Hz]", (1.0, 2000.0)),
+        "actuator_status_rate_hz": (100.0, "actuator_status publish rate [Hz]", (1.0, 1000.0)),
+        "diagnostics_rate_hz": (2.0, "diagnostics publish rate [Hz]", (0.1, 100.0)),
+        "headless": (True, "no viewer window", None),
+        "viewer": (False, "open the MuJoCo viewer (needs a display)", None),
+    }
+
+    def __init__(self):
+        super().__init__("sim")
+        self.p = {name: self._declare(name, *spec) for name, spec in self.PARAMS.items()}
+        if self.get_parameter("use_sim_time").value:
+            # the simulator is the clock; it must not wait for /clock itself
+            self.set_parameters([rclpy.parameter.Parameter("use_sim_time", value=False)])
+        config = SimConfig(control_period_s=float(self.p["control_period_s"]),
+                           keyframe=self.p["keyframe"], seed=int(self.p["seed"]),
+                           actuator=ActuatorConfig(), imu=ImuConfig(rate_hz=float(self.p["imu_rate_hz"])))
+        self.sim = Simulation(config)
+        self.limits = SafetyLimits(max_torque_nm=float(self.p["max_torque_nm"]),
+                                   command_timeout_s=float(self.p["command_timeout_s"]))
+        self.lockstep = self.p["clock_mode"] == "lockstep"
+
+        self.pub_joint = self.create_publisher(JointState, "joint_states", STATE_QOS)
+        self.pub_imu = self.create_publisher(Imu, "imu/data", STATE_QOS)
+        self.pub_status = self.create_publisher(ActuatorStatus, "actuator_status", STATE_QOS)
+        self.pub_truth = self.create_publisher(Odometry, "sim/ground_truth", STATE_QOS)
+        self.pub_contacts = self.create_publisher(FootContact, "sim/contacts", STATE_QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", 10)
+        self.pub_clock = self.create_publisher(Clock, "/clock", STATE_QOS)
+        self.create_subscription(JointCommand, "joint_commands", self._on_command, STATE_QOS)
+        self.create_service(ResetSim, "sim/reset", self._on_reset)
+        self.create_service(ApplyPush, "sim/push", self._on_push)
+        self.create_service(SetGroundTilt, "sim/ground_tilt", self._on_tilt)
+
+        # latest valid command and when (sim time) it arrived; callbacks only store
+        self._command: JointCommandArrays | None = None
+        self._command_rx_sim_s = -math.inf
+        self._answered_stamp_s = -math.inf
+        self._rejected = 0
+        self._last_reject_reason = ""
+        self._fault: str | None = None
+        self._applied_fault: str | None = None
+        self._steps = 0
+        self._status_every = max(1, round(1.0 / (self.p["actuator_status_rate_hz"] * config.control_period_s)))
+        self._diag_every = max(1, round(1.0 / (self.p["diagnostics_rate_hz"] * config.control_period_s)))
+        self._viewer = self._open_viewer() if self.p["viewer"] and not self.p["headless"] else None
+        self._joint_msg = JointState(name=list(JOINT_NAMES))
+        self._truth_msg = Odometry(child_frame_id="base_link")
+        self._truth_msg.header.frame_id = "world"
+        self._contacts_msg = FootContact(name=list(LEG_NAMES), source="ground_truth")
+        self._contacts_msg.header.frame_id = "world"
+        self._contacts_every = max(1, round(1.0 / (self.p["contacts_rate_hz"] * config.control_period_s)))
+        self.publish_state()
+        self.get_logger().info(
+            f"simulating NABi-2 from keyframe '{config.keyframe}', seed {config.seed}, "
+            f"{self.p['clock_mode']} clock, control period {config.control_period_s * 1e3:.2f} ms, "
+            f"physics {self.sim.physics_dt_s * 1e3:.2f} ms; actuators start in damping")
+
+    def _declare(self, name, default, description, bounds):
+        descriptor = ParameterDescriptor(description=description, read_only=True)
+        if isinstance(bounds, tuple) and isinstance(default, float):
+            descriptor.floating_point_range = [FloatingPointRange(from_value=bounds[0], to_value=bounds[1])]
+        elif isinstance(bounds, tuple) and isinstance(default, int) and not isinstance(default, bool):
+            descriptor.integer_range = [IntegerRange(from_value=bounds[0], to_value=bounds[1], step=1)]
+        value = self.declare_parameter(name, default, descriptor).value
+        if isinstance(bounds, tuple) and isinstance(default, str) and value not in bounds:
+            raise NabiError(f"parameter {name}: {value!r} is not one of {bounds}")
+        if name == "imu_rate_hz" and value not in (400.0, 800.0):
+            raise NabiError(f"parameter imu_rate_hz: {value} is not 400 or 800 (800 Hz / divisor)")
+        return value
+
+    def _open_viewer(self):
+        try:
+            import mujoco.viewer
+            return mujoco.viewer.launch_passive(self.sim.model, self.sim.data)
+        except Exception as exc:  # no display, no GL: say so and run headless
+            self.get_logger().warning(f"viewer unavailable ({exc}); running headless")
+            return None
+
+    # --- callbacks: store only ------------------------------------------------------------
+    def _on_command(self, msg: JointCommand) -> None:
+        base = self._command if self._command is not None else JointCommandArrays.damping()
+        try:
+            command = command_from_fields(msg.name, msg.mode, msg.position_rad, msg.velocity_rad_s,
+                                          msg.effort_nm, msg.kp_nm_per_rad, msg.kd_nm_s_per_rad, base)
+        except CommandError as exc:
+            self._rejected += 1
+            if str(exc) != self._last_reject_reason:
+                self.get_logger().error(f"joint command rejected: {exc}")
+                self._last_reject_reason = str(exc)
+            return
+        self._command = command
+        self._command_rx_sim_s = self.sim.time_s
+        self._answered_stamp_s = max(self._answered_stamp_s, stamp_s(msg.header.stamp))
+
+    def _on_reset(self, request, response):
+        try:
+            self.sim.reset(request.keyframe or None, None if request.seed < 0 else request.seed)
+        except (NabiError, ValueError) as exc:
+            response.success, response.message = False, str(exc)
+            return response
+        self._command, self._command_rx_sim_s, self._fault = None, -math.inf, None
+        self._answered_stamp_s = -math.inf
+        self.publish_state()
+        response.success = True
+        response.message = f"reset to '{self.sim.keyframe}' with seed {self.sim.seed}; actuators in damping"
+        return response
+
+    def _on_push(self, request, response):
+        force = np.array([request.force_world_n.x, request.force_world_n.y, request.force_world_n.z])
+        try:
+            self.sim.push(force, request.duration_s)
+        except ValueError as exc:
+            response.success, response.message = False, str(exc)
+            return response
+        response.success, response.message = True, f"pushing with {force.tolist()} N for {request.duration_s} s"
+        return response
+
+    def _on_tilt(self, request, response):
+        try:
+            self.sim.set_ground_tilt(request.roll_rad, request.pitch_rad)
+        except ValueError as exc:
+            response.success, response.message = False, str(exc)
+            return response
+        response.success = True
+        response.message = f"ground tilting to roll {request.roll_rad} rad, pitch {request.pitch_rad} rad"
+        return response
+
+    # --- the loop ---------------------------------------------------------------------------
+    def answered(self) -> bool:
+        return self._answered_stamp_s >= self.sim.time_s - 1e-9
+
+    def advance(self) -> None:
+        """One control period: make the command safe, step the physics, publish."""
+        meas = self.sim.actuators
+        safe = make_safe(self._command, self.sim.time_s - self._command_rx_sim_s,
+                         meas.position_rad, meas.velocity_rad_s, self.limits, self._fault)
+        if safe.fault != self._applied_fault:
+            if safe.fault:
+                self.get_logger().warning(f"damping: {safe.fault}")
+            self._applied_fault = safe.fault
+            self.publish_diagnostics()
+        self.sim.set_command(safe.command)
+        try:
+            self.sim.step()
+        except SimulationError as exc:
+            self._fault = str(exc)
+            self.get_logger().error(f"{exc}; resetting to '{self.sim.keyframe}' in damping")
+            self.sim.reset(self.sim.keyframe, self.sim.seed)
+        self._steps += 1
+        self.publish_state()
+        if self._steps % self._diag_every == 0:
+            self.publish_diagnostics()
+        if self._viewer is not None and self._viewer.is_running():
+            self._viewer.sync()
+
+    def publish_state(self) -> None:
+        """Publish the state of this instant. joint_states goes first: it is what a lockstep
+        controller answers, and the other messages go out while it computes."""
+        sim = self.sim
+        stamp = stamp_msg(sim.time_s)
+        m = sim.joint_measurements()
+        js = self._joint_msg
+        js.header.stamp = stamp
+        js.position = m.position_rad.tolist()
+        js.velocity = m.velocity_rad_s.tolist()
+        js.effort = m.torque_nm.tolist()
+        self.pub_joint.publish(js)
+        self.pub_clock.publish(Clock(clock=stamp))
+        for sample in sim.take_imu_samples():
+            self.pub_imu.publish(self._imu_msg(sample))
+        gt = sim.ground_truth()
+        odom = self._truth_msg
+        odom.header.stamp = stamp
+        pose, twist = odom.pose.pose, odom.twist.twist
+        pose.position.x, pose.position.y, pose.position.z = gt.position_world_m.tolist()
+        (pose.orientation.x, pose.orientation.y, pose.orientation.z,
+         pose.orientation.w) = gt.orientation_world_xyzw.tolist()
+        twist.linear.x, twist.linear.y, twist.linear.z = gt.linear_velocity_base_m_s.tolist()
+        twist.angular.x, twist.angular.y, twist.angular.z = gt.angular_velocity_base_rad_s.tolist()
+        self.pub_truth.publish(odom)
+        if self._steps % self._contacts_every == 0:
+            contacts = sim.foot_contacts()
+            msg = self._contacts_msg
+            msg.header.stamp = stamp
+            msg.in_contact = contacts.in_contact.tolist()
+            msg.probability = contacts.in_contact.astype(float).tolist()
+            msg.normal_force_n = contacts.normal_force_n.tolist()
+            self.pub_contacts.publish(msg)
+        if self._steps % self._status_every == 0:
+            self.pub_status.publish(self._status_msg(m, stamp))
+
+    def _imu_msg(self, sample) -> Imu:
+        msg = Imu()
+        msg.header.stamp = stamp_msg(sample.stamp_s)
+        msg.header.frame_id = "base_link"
+        o = msg.orientation
+        o.x, o.y, o.z, o.w = sample.orientation_xyzw.tolist()
+        w, a = msg.angular_velocity, msg.linear_acceleration
+        w.x, w.y, w.z = sample.angular_velocity_rad_s.tolist()
+        a.x, a.y, a.z = sample.linear_acceleration_m_s2.tolist()
+        msg.orientation_covariance = sample.orientation_covariance.tolist()
+        msg.angular_velocity_covariance = sample.angular_velocity_covariance.tolist()
+        msg.linear_acceleration_covariance = sample.linear_acceleration_covariance.tolist()
+        return msg
+
+    def _status_msg(self, m, stamp) -> ActuatorStatus:
+        msg = ActuatorStatus(name=list(JOINT_NAMES))
+        msg.header.stamp = stamp
+        msg.torque_enable = m.torque_enable.tolist()
+        msg.mode = m.mode.tolist()
+        msg.current_a = m.current_a.tolist()
+        msg.torque_nm = m.torque_nm.tolist()
+        msg.bus_voltage_v = m.bus_voltage_v.tolist()
+        msg.winding_temperature_c = m.winding_temperature_c.tolist()
+        msg.powerstage_temperature_c = m.powerstage_temperature_c.tolist()
+        msg.ic_temperature_c = m.ic_temperature_c.tolist()
+        msg.error_bits = m.error_bits.tolist()
+        msg.warning_bits = m.warning_bits.tolist()
+        return msg
+
+    def publish_diagnostics(self) -> None:
+        fault = self._applied_fault
+        status = DiagnosticStatus(
+            level=DiagnosticStatus.WARN if fault else DiagnosticStatus.OK,
+            name=f"{self.get_name()}: simulation", hardware_id="mujoco",
+            message=f"damping: {fault}" if fault else "running",
+            values=[KeyValue(key=k, value=str(v)) for k, v in (
+                ("sim_time_s", f"{self.sim.time_s:.3f}"), ("steps", self._steps),
+                ("clock_mode", self.p["clock_mode"]), ("rejected_commands", self._rejected),
+                ("last_rejection", self._last_reject_reason), ("seed", self.sim.seed),
+                ("fault", fault or ""))])
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = stamp_msg(self.sim.time_s)
+        self.pub_diag.publish(array)
+
+    def run(self, executor) -> int:
+        """The loop: callbacks are served while waiting; the physics advances on our clock."""
+        period = self.sim.config.control_period_s
+        duration = float(self.p["duration_s"])
+        timeout = float(self.p["lockstep_timeout_s"])
+        wall_start = time.monotonic()
+        sim_start = self.sim.time_s
+        waited_since = time.monotonic()
+        while rclpy.ok():
+            if duration > 0 and self.sim.time_s >= duration - 1e-9:
+                self.get_logger().info(f"reached duration_s = {duration} s of simulated time")
+                return 0
+            if self.lockstep:
+                if self.answered() or time.monotonic() - waited_since > timeout:
+                    self.advance()
+                    waited_since = time.monotonic()
+                else:
+                    executor.spin_once(timeout_sec=max(0.0, timeout - (time.monotonic() - waited_since)))
+            else:
+                due = wall_start + (self.sim.time_s - sim_start + period)
+                now = time.monotonic()
+                if now >= due:
+                    self.advance()
+                    if now - due > 0.5:  # fell far behind (debugger, overload): do not sprint
+                        wall_start = now - (self.sim.time_s - sim_start)
+                executor.spin_once(timeout_sec=max(0.0, due - time.monotonic()))
+        return 0
+
+
+def main(args=None) -> int:
+    rclpy.init(args=args)
+    node = None
+    code = 1
+    try:
+        node = SimNode()
+        # rclpy's C++ events executor: a quarter of SingleThreadedExecutor's spin_once cost
+        from rclpy.experimental import EventsExecutor
+        executor = EventsExecutor()
+        executor.add_node(node)
+        code = node.run(executor)
+    except KeyboardInterrupt:
+        code = 0
+    except (NabiError, ValueError) as exc:
+        print(f"sim_node: {exc}", file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

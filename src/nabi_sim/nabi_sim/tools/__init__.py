@@ -1,0 +1,1 @@
+"""Small ROS tools around the simulator (test and benchmark peers)."""

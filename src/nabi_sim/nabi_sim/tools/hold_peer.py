@@ -1,0 +1,59 @@
+"""hold_peer: a controller-like peer that holds a keyframe pose in impedance mode.
+
+Answers every joint_states message with a JointCommand stamped with the state's stamp, which is
+what the simulator's lockstep clock waits for. Used by the simulator's graph tests and its
+benchmark; also handy to see the simulated robot stand without the gait controller.
+"""
+from __future__ import annotations
+
+import sys
+
+import rclpy
+import rclpy.executors
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from nabi_model import model as nabi_model
+from nabi_model.names import JOINT_NAMES
+from nabi_model.robot_interface import MODE_IMPEDANCE
+from nabi_msgs.msg import JointCommand
+from nabi_sim.sim_node import STATE_QOS
+
+
+class HoldPeer(Node):
+    def __init__(self):
+        super().__init__("hold_peer")
+        keyframe = self.declare_parameter("keyframe", "stand").value
+        kp = float(self.declare_parameter("kp_nm_per_rad", 200.0).value)
+        kd = float(self.declare_parameter("kd_nm_s_per_rad", 3.0).value)
+        q_goal = nabi_model.keyframe_qpos(nabi_model.load_mujoco(), keyframe)[7:13].tolist()
+        n = len(JOINT_NAMES)
+        self.cmd = JointCommand(name=list(JOINT_NAMES), mode=[MODE_IMPEDANCE] * n, position_rad=q_goal,
+                                velocity_rad_s=[0.0] * n, effort_nm=[0.0] * n,
+                                kp_nm_per_rad=[kp] * n, kd_nm_s_per_rad=[kd] * n)
+        self.answered = 0
+        self.pub = self.create_publisher(JointCommand, "joint_commands", STATE_QOS)
+        self.create_subscription(JointState, "joint_states", self._on_state, STATE_QOS)
+
+    def _on_state(self, msg: JointState) -> None:
+        # a pure echo: the command is constant, only its stamp follows the state
+        self.cmd.header.stamp = msg.header.stamp
+        self.pub.publish(self.cmd)
+        self.answered += 1
+
+
+def main(args=None) -> int:
+    rclpy.init(args=args)
+    node = HoldPeer()
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
