@@ -72,6 +72,8 @@ class SimNode(Node):
         "diagnostics_rate_hz": (2.0, "diagnostics publish rate [Hz]", (0.1, 100.0)),
         "headless": (True, "no viewer window", None),
         "viewer": (False, "open the MuJoCo viewer (needs a display)", None),
+        "render_path": ("", "render the run headless: a directory (PNG frames), .gif or .mp4; '' = off", None),
+        "render_fps": (30.0, "frames per second of simulated time for render_path [Hz]", (1.0, 120.0)),
     }
 
     def __init__(self):
@@ -112,6 +114,10 @@ class SimNode(Node):
         self._status_every = max(1, round(1.0 / (self.p["actuator_status_rate_hz"] * config.control_period_s)))
         self._diag_every = max(1, round(1.0 / (self.p["diagnostics_rate_hz"] * config.control_period_s)))
         self._viewer = self._open_viewer() if self.p["viewer"] and not self.p["headless"] else None
+        self.renderer = None
+        if self.p["render_path"]:
+            from nabi_sim.core.render import RunRenderer
+            self.renderer = RunRenderer(self.sim.model, self.p["render_path"], fps=float(self.p["render_fps"]))
         self._joint_msg = JointState(name=list(JOINT_NAMES))
         self._truth_msg = Odometry(child_frame_id="base_link")
         self._truth_msg.header.frame_id = "world"
@@ -221,18 +227,17 @@ class SimNode(Node):
             self.publish_diagnostics()
         if self._viewer is not None and self._viewer.is_running():
             self._viewer.sync()
+        if self.renderer is not None:
+            self.renderer.maybe_capture(self.sim.data)
 
     def publish_state(self) -> None:
         """Publish the state of this instant. joint_states goes first: it is what a lockstep
         controller answers, and the other messages go out while it computes."""
         sim = self.sim
         stamp = stamp_msg(sim.time_s)
-        m = sim.joint_measurements()
         js = self._joint_msg
         js.header.stamp = stamp
-        js.position = m.position_rad.tolist()
-        js.velocity = m.velocity_rad_s.tolist()
-        js.effort = m.torque_nm.tolist()
+        js.position, js.velocity, js.effort = sim.joint_state()
         self.pub_joint.publish(js)
         self.pub_clock.publish(Clock(clock=stamp))
         for sample in sim.take_imu_samples():
@@ -256,7 +261,7 @@ class SimNode(Node):
             msg.normal_force_n = contacts.normal_force_n.tolist()
             self.pub_contacts.publish(msg)
         if self._steps % self._status_every == 0:
-            self.pub_status.publish(self._status_msg(m, stamp))
+            self.pub_status.publish(self._status_msg(sim.joint_measurements(), stamp))
 
     def _imu_msg(self, sample) -> Imu:
         msg = Imu()
@@ -348,6 +353,8 @@ def main(args=None) -> int:
         print(f"sim_node: {exc}", file=sys.stderr)
         code = 2
     finally:
+        if node is not None and node.renderer is not None and node.renderer.frame_count:
+            print(f"sim_node: wrote {node.renderer.close()}", file=sys.stderr)
         if node is not None:
             node.destroy_node()
         if rclpy.ok():

@@ -235,3 +235,43 @@ def test_bad_configuration_names_the_key():
     with pytest.raises(ConfigError, match="actuator.peak_torque_nm"):
         ActuatorConfig(peak_torque_nm=-1.0)
     assert len(JOINT_NAMES) == 6
+
+
+def test_true_contacts_carry_the_weight_when_standing():
+    sim = Simulation(SimConfig())
+    q0 = nabi_model.keyframe_qpos(sim.model, "stand")[7:13]
+    run(sim, command(MODE_IMPEDANCE, position_rad=q0, kp_nm_per_rad=200.0, kd_nm_s_per_rad=3.0), 1.0)
+    contacts = sim.foot_contacts()
+    weight_n = mujoco.mj_getTotalmass(sim.model) * 9.81
+    assert contacts.in_contact.tolist() == [True, True]
+    assert contacts.normal_force_n.sum() == pytest.approx(weight_n, rel=0.02)
+    sim.reset("stand")
+    sim.data.qpos[2] += 0.2  # lift the robot: no contact
+    mujoco.mj_forward(sim.model, sim.data)
+    assert sim.foot_contacts().in_contact.tolist() == [False, False]
+
+
+def test_headless_rendering_writes_png_frames_and_a_gif(tmp_path):
+    from PIL import Image
+
+    from nabi_sim.core.render import RenderError, RunRenderer
+    sim = Simulation(SimConfig())
+    try:
+        frames = RunRenderer(sim.model, tmp_path / "frames", fps=50.0, width=160, height=120)
+    except RenderError as exc:
+        pytest.skip(f"no off-screen GL on this machine: {exc}")
+    gif = RunRenderer(sim.model, tmp_path / "run.gif", fps=50.0, width=160, height=120)
+    for _ in range(100):
+        sim.step()
+        frames.maybe_capture(sim.data)
+        gif.maybe_capture(sim.data)
+    assert frames.frame_count == 6  # t = 0.001, then every 20 ms up to 0.1 s
+    frames.close()
+    gif.close()
+    pngs = sorted((tmp_path / "frames").glob("frame_*.png"))
+    assert len(pngs) == 6
+    image = np.asarray(Image.open(pngs[-1]))
+    assert image.shape == (120, 160, 3) and image.std() > 5.0, "a real picture, not a blank frame"
+    assert Image.open(tmp_path / "run.gif").n_frames == 6
+    with pytest.raises(RenderError):
+        RunRenderer(sim.model, tmp_path / "run.avi")

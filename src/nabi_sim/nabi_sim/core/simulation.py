@@ -106,6 +106,7 @@ class Simulation:
                             for leg in LEG_NAMES]
         if min(self._foot_geoms + [self._floor_geom]) < 0:
             raise ConfigError("model", "model needs geoms 'floor', 'front_foot' and 'back_foot'")
+        self._elliptic = m.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
         self._imu_site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, IMU_SITE_NAME)
         self._sensor = {name: slice(m.sensor_adr[i], m.sensor_adr[i] + m.sensor_dim[i])
                         for name in ("imu_quat", "imu_gyro", "imu_accel")
@@ -230,6 +231,11 @@ class Simulation:
         return out
 
     # --- measurements -----------------------------------------------------------------------
+    def joint_state(self) -> tuple[list, list, list]:
+        """(position_rad, velocity_rad_s, torque_nm) as lists: the per-period part, cheaply."""
+        act = self.actuators
+        return act._last_list, act._qd_list, act._tau_list
+
     def joint_measurements(self) -> JointMeasurements:
         act = self.actuators
         n = len(JOINT_NAMES)
@@ -254,15 +260,22 @@ class Simulation:
         d, m = self.data, self.model
         in_contact = np.zeros(len(LEG_NAMES), dtype=bool)
         force_n = np.zeros(len(LEG_NAMES))
-        wrench = np.zeros(6)
-        for i in range(d.ncon):
-            con = d.contact[i]
-            pair = (con.geom1, con.geom2)
-            if self._floor_geom not in pair:
-                continue
-            for k, geom in enumerate(self._foot_geoms):
-                if geom in pair:
-                    mujoco.mj_contactForce(m, d, i, wrench)
-                    in_contact[k] = True
-                    force_n[k] += wrench[0]  # contact frame: x is the normal
+        if d.ncon == 0:
+            return FootContacts(self.time_s, in_contact, force_n)
+        geoms = d.contact.geom  # (ncon, 2), struct-of-arrays view: no per-contact Python objects
+        if self._elliptic:
+            # elliptic cones: the first constraint row of a contact is its normal force
+            normal = d.efc_force[d.contact.efc_address]
+        else:
+            wrench = np.zeros(6)
+            normal = np.empty(d.ncon)
+            for i in range(d.ncon):
+                mujoco.mj_contactForce(m, d, i, wrench)
+                normal[i] = wrench[0]
+        on_floor = (geoms == self._floor_geom).any(axis=1)
+        for k, geom in enumerate(self._foot_geoms):
+            mine = on_floor & (geoms == geom).any(axis=1)
+            if mine.any():
+                in_contact[k] = True
+                force_n[k] = float(normal[mine].sum())
         return FootContacts(self.time_s, in_contact, force_n)
