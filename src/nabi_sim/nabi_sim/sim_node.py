@@ -23,6 +23,7 @@ import time
 
 import numpy as np
 import rclpy
+import rclpy.executors
 from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
@@ -347,7 +348,7 @@ def main(args=None) -> int:
         executor = EventsExecutor()
         executor.add_node(node)
         code = node.run(executor)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         code = 0
     except (NabiError, ValueError) as exc:
         print(f"sim_node: {exc}", file=sys.stderr)
