@@ -8,6 +8,7 @@
   <license>BSD-3-Clause</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>nabi_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
@@ -16,6 +17,9 @@
   <exec_depend>pinocchio</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>nabi_sim</test_depend>
+  <test_depend>python3-filterpy</test_depend>
+  <test_depend>python3-scipy</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

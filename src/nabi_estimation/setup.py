@@ -21,5 +21,7 @@ setup(
     description="NABi-2 state estimation: error-state EKF fusing IMU and leg kinematics (Bloesch et al. 2012), proprioceptive contact detection, the kinematic baseline estimator, and the estimator node.",
     license="BSD-3-Clause",
     tests_require=["pytest"],
-    entry_points={"console_scripts": []},
+    entry_points={"console_scripts": [
+        "estimator_node = nabi_estimation.estimator_node:main",
+    ]},
 )

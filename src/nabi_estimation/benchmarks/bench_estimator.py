@@ -1,0 +1,279 @@
+#!/usr/bin/env python3
+"""Accuracy and step time of the EKF and the section 4.6 kinematic baseline on simulator runs.
+
+For each scenario and seed the simulator core (no ROS) is run once and its sensor streams are
+replayed through both estimators, initialised from the true pose: horizontal velocity RMSE
+against the ground truth, the final horizontal position error and that error as a percentage of
+the horizontal distance travelled, EKF resets, how often the detected contacts were wrong, and
+the time of one estimator step (EKF: prediction, kinematics of both legs, the stacked update of
+both feet and the checks), median and 99th percentile in microseconds on this machine: once for
+the EKF alone over a recorded run, and per run inside the replay loop, where the contact
+detector and the baseline run between the EKF's steps (and cool its caches).
+
+Scenarios: ``stand_push`` (standing, pushed fore and aft and sideways), ``sway_squat`` (a
+scripted joint-space motion), and -- when the nabi_control gait controller core can be imported
+-- ``pronk`` (in-place pronking) and ``jump`` (directional pronking on cmd_vel = 0.4 m/s),
+driven by the controller closing its loop on the simulator's truth so that the estimators are
+measured open loop. Any other gait plugs in through `scenarios.GaitScenario`.
+
+    PYTHONPATH=src/nabi_msgs:src/nabi_sim:src/nabi_estimation:src/nabi_control \\
+        .venv/bin/python src/nabi_estimation/benchmarks/bench_estimator.py [--quick]
+
+Prints a markdown table, then the same numbers as JSON (also written with --json PATH).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from scenarios import (CONTROL_PERIOD_S, GaitScenario, StandScenario,  # noqa: E402
+                       SwaySquatScenario, record, replay)
+
+
+class ControllerDriver:
+    """nabi_control's GaitController behind GaitScenario: stand up, then the gait on cmd_vel.
+
+    The controller gets a StateEstimate built from the truth (nabi_control's stand-in for the
+    estimator), so the estimators under test do not feed back into the motion.
+    """
+
+    def __init__(self, sim, kinematics, gait: str, cmd_vx_m_s: float):
+        from nabi_control.core.estimate import estimate_from_ground_truth
+        from nabi_control.core.gait_controller import GaitController
+
+        self._estimate = estimate_from_ground_truth
+        self.ctrl = GaitController()
+        self.period_s = self.ctrl.config.control_period_s
+        self.gait = gait
+        self.cmd_vel = (cmd_vx_m_s, 0.0)
+        self._next_s = 0.0
+        self._requested = False
+        ok, msg = self.ctrl.request_gait("stand")
+        if not ok:
+            raise RuntimeError(msg)
+        self._cmd = None
+
+    def command(self, sim, t_s, joints, imu):
+        if t_s < self._next_s - 1e-9:
+            return None
+        self._next_s = t_s + self.period_s
+        status = self.ctrl.state()
+        if not self._requested and status.gait == "stand" and status.phase == "balance":
+            ok, msg = self.ctrl.request_gait(self.gait)
+            if not ok:
+                raise RuntimeError(msg)
+            self._requested = True
+        est = self._estimate(sim.ground_truth(), imu)
+        return self.ctrl.tick(joints, imu, est, self.cmd_vel if self._requested else None,
+                              joints.stamp_s)
+
+    def contacts(self):
+        flight = self.ctrl.state().phase == "flight"
+        return np.array([not flight, not flight])
+
+    def fault(self):
+        status = self.ctrl.state()
+        return status.fault_reason if status.fault else ""
+
+
+def isolated_step_timing(log, kinematics, repeats: int = 3) -> dict:
+    """The EKF alone over a recorded run with both feet down: prediction, the kinematics of
+    both legs and the stacked 6-row update, per IMU sample (wall clock and thread CPU time).
+    The best of ``repeats`` passes by median (the machine is shared with other jobs)."""
+    from nabi_estimation.core.ekf import LegImuEkf
+
+    both = np.ones(2, dtype=bool)
+    best = None
+    for _ in range(repeats):
+        f = LegImuEkf(kinematics)
+        t0 = log.truth[0]
+        f.initialize(log.imu[0].stamp_s, log.joints[0].position_rad, both,
+                     t0.orientation_world_xyzw, t0.position_world_m)
+        wall, cpu = [], []
+        for imu, joints in zip(log.imu[1:], log.joints[1:]):
+            c0 = time.thread_time_ns()
+            w0 = time.perf_counter_ns()
+            f.step_sample(imu, joints.position_rad, both)
+            w1 = time.perf_counter_ns()
+            cpu.append(time.thread_time_ns() - c0)
+            wall.append(w1 - w0)
+        run = {"samples": len(wall), "median_us": float(np.median(wall)) / 1e3,
+               "p99_us": float(np.percentile(wall, 99)) / 1e3,
+               "cpu_median_us": float(np.median(cpu)) / 1e3}
+        if best is None or run["median_us"] < best["median_us"]:
+            best = run
+    return best
+
+
+def controller_available() -> str:
+    """Empty when the gait controller core imports, else why not."""
+    try:
+        import nabi_control.core.gait_controller  # noqa: F401
+    except Exception as exc:   # an optional plug-in: any failure just skips its scenarios
+        return f"{type(exc).__name__}: {exc}"
+    return ""
+
+
+def scenarios(quick: bool) -> dict:
+    d = 4.0 if quick else 10.0
+    pushes = ((1.0, (40.0, 0.0, 0.0), 0.1), (2.0, (-40.0, 0.0, 0.0), 0.1),
+              (3.0, (0.0, 8.0, 0.0), 0.1))
+    if not quick:
+        pushes += ((5.0, (60.0, 0.0, 0.0), 0.1), (6.5, (-60.0, 0.0, 0.0), 0.1),
+                   (8.0, (0.0, -8.0, 0.0), 0.1))
+    out = {"stand_push": lambda: StandScenario(duration_s=d, pushes=pushes, name="stand_push"),
+           "sway_squat": lambda: SwaySquatScenario(duration_s=d)}
+    for gait, vx, dur in (("pronk", 0.0, 6.0 if quick else 12.0),
+                          ("jump", 0.4, 8.0 if quick else 30.0)):
+        out[gait] = (lambda g=gait, v=vx, t=dur: GaitScenario(
+            lambda sim, kin, g=g, v=v: ControllerDriver(sim, kin, g, v), duration_s=t, name=g))
+    return out
+
+
+def _stance_median(rec, times) -> float:
+    """Median step time over the samples with both feet down (both foot updates run)."""
+    both = rec.used_contact.all(axis=1)
+    return float(np.median(times[both]) * 1e6) if both.any() else math.nan
+
+
+def metrics(rec, name: str) -> dict:
+    e = rec.estimates[name]
+    err_v = e["velocity_m_s"][:, :2] - rec.truth_velocity_m_s[:, :2]
+    p_true = rec.truth_position_m[:, :2]
+    distance = float(np.sum(np.linalg.norm(np.diff(p_true, axis=0), axis=1)))
+    final = float(np.linalg.norm(e["position_m"][-1, :2] - p_true[-1]))
+    return {"vel_rmse_xy_m_s": float(np.sqrt(np.mean(np.sum(err_v ** 2, axis=1)))),
+            "final_pos_err_xy_m": final, "distance_xy_m": distance,
+            "drift_pct": 100.0 * final / distance if distance > 1e-3 else math.nan,
+            "step_us_median": float(np.median(e["step_time_s"]) * 1e6),
+            "step_us_p99": float(np.percentile(e["step_time_s"], 99) * 1e6),
+            "step_cpu_us_median": float(np.median(e["step_cpu_time_s"]) * 1e6),
+            "stance_step_us_median": _stance_median(rec, e["step_time_s"]),
+            "resets": int(e["resets"]), "reset_reason": e["reset_reason"]}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true", help="short runs, one seed")
+    parser.add_argument("--seeds", type=int, default=None, help="seeds per scenario")
+    parser.add_argument("--scenarios", default=None,
+                        help="comma-separated subset of stand_push,sway_squat,pronk,jump")
+    parser.add_argument("--contacts", default="detector", choices=("detector", "truth", "gait"),
+                        help="contact source (gait: the controller's phase; falls back to the "
+                             "detector for scripted scenarios)")
+    parser.add_argument("--json", type=Path, default=None, help="also write the JSON here")
+    args = parser.parse_args(argv)
+
+    from nabi_model.kinematics import LegKinematics
+    from nabi_model.model import load_pinocchio
+
+    kin = LegKinematics(load_pinocchio())
+    table = scenarios(args.quick)
+    names = args.scenarios.split(",") if args.scenarios else list(table)
+    unknown = [n for n in names if n not in table]
+    if unknown:
+        parser.error(f"unknown scenario(s) {unknown}; choose from {list(table)}")
+    missing = controller_available()
+    n_seeds = args.seeds or (1 if args.quick else 3)
+    results, notes = [], []
+    timing_log = None
+    t_start = time.perf_counter()
+    for name in names:
+        if name in ("pronk", "jump") and missing:
+            notes.append(f"{name}: skipped, gait controller not importable ({missing})")
+            continue
+        for seed in range(n_seeds):
+            scenario = table[name]()
+            t0 = time.perf_counter()
+            try:
+                log = record(scenario, seed=seed, kinematics=kin)
+            except Exception as exc:   # a plug-in gait that breaks must not hide the rest
+                notes.append(f"{name} seed {seed}: simulation failed ({type(exc).__name__}: "
+                             f"{exc})")
+                continue
+            if name == "sway_squat" and timing_log is None:
+                timing_log = log
+            if log.fault:
+                notes.append(f"{name} seed {seed}: the controller faulted ({log.fault}); "
+                             "numbers cover the whole run, fall included")
+            source = args.contacts
+            if source == "gait" and log.gait_contact[0] is None:
+                source = "detector"
+            rec = replay(log, contact_source=source, kinematics=kin)
+            used, true = rec.used_contact, rec.true_contact
+            contact = {"contact_agreement": float(np.mean(used == true)),
+                       # a foot taken as standing while in the air corrupts the update; a
+                       # standing foot taken as in the air only loses its information
+                       "false_contact_frac": float(np.mean(used & ~true)),
+                       "missed_contact_frac": float(np.mean(~used & true))}
+            for est in rec.estimates:
+                m = metrics(rec, est)
+                m.update(scenario=name, seed=seed, estimator=est, contacts=source,
+                         duration_s=scenario.duration_s, fault=log.fault, **contact)
+                results.append(m)
+            print(f"# {name} seed {seed}: {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+
+    if timing_log is None:
+        timing_log = record(SwaySquatScenario(duration_s=2.0), seed=0, kinematics=kin)
+    timing = isolated_step_timing(timing_log, kin)
+    print(f"EKF step alone (prediction + both foot updates, {timing['samples']} samples of "
+          f"sway_squat, best of 3): median {timing['median_us']:.0f} us, p99 "
+          f"{timing['p99_us']:.0f} us, CPU median {timing['cpu_median_us']:.0f} us\n")
+    print("| scenario | seed | estimator | contacts | vel RMSE xy [m/s] | final err xy [m] | "
+          "distance [m] | drift [% dist] | step median [us] | both-feet step median [us] | "
+          "step p99 [us] | step CPU median [us] | resets | false / missed contacts |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for m in results:
+        drift = "n/a" if math.isnan(m["drift_pct"]) else f"{m['drift_pct']:.1f}"
+        print(f"| {m['scenario']} | {m['seed']} | {m['estimator']} | {m['contacts']} | "
+              f"{m['vel_rmse_xy_m_s']:.4f} | {m['final_pos_err_xy_m']:.4f} | "
+              f"{m['distance_xy_m']:.3f} | {drift} | {m['step_us_median']:.0f} | "
+              f"{m['stance_step_us_median']:.0f} | {m['step_us_p99']:.0f} | "
+              f"{m['step_cpu_us_median']:.0f} | {m['resets']} | "
+              f"{m['false_contact_frac']:.3f} / {m['missed_contact_frac']:.3f} |")
+    print("\n| scenario | estimator | runs | vel RMSE xy mean [m/s] | drift mean [% dist] | "
+          "distance mean [m] | both-feet step median [us] | resets |")
+    print("|---|---|---|---|---|---|---|---|")
+    groups = {}
+    for m in results:
+        groups.setdefault((m["scenario"], m["estimator"]), []).append(m)
+    summary_rows = []
+    for (scen, est), ms in groups.items():
+        row = {"scenario": scen, "estimator": est, "runs": len(ms),
+               "vel_rmse_xy_m_s": float(np.mean([m["vel_rmse_xy_m_s"] for m in ms])),
+               "drift_pct": float(np.mean([m["drift_pct"] for m in ms])),
+               "distance_xy_m": float(np.mean([m["distance_xy_m"] for m in ms])),
+               "stance_step_us_median": float(np.median([m["stance_step_us_median"]
+                                                         for m in ms])),
+               "resets": int(sum(m["resets"] for m in ms))}
+        summary_rows.append(row)
+        print(f"| {scen} | {est} | {row['runs']} | {row['vel_rmse_xy_m_s']:.4f} | "
+              f"{row['drift_pct']:.2f} | {row['distance_xy_m']:.2f} | "
+              f"{row['stance_step_us_median']:.0f} | {row['resets']} |")
+    for note in notes:
+        print(f"\n- {note}")
+    ekf_steps = [m["step_us_median"] for m in results if m["estimator"] == "ekf"]
+    summary = {"python": platform.python_version(), "machine": platform.machine(),
+               "wall_s": time.perf_counter() - t_start, "quick": args.quick,
+               "control_period_s": CONTROL_PERIOD_S,
+               "ekf_step_alone": timing,
+               "ekf_step_us_median_of_runs": float(np.median(ekf_steps)) if ekf_steps else None,
+               "summary": summary_rows, "results": results, "notes": notes}
+    text = json.dumps(summary, indent=2)
+    print("\n" + text)
+    if args.json:
+        args.json.write_text(text + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,949 @@
+"""Error-state EKF fusing the IMU with leg kinematics, the foot contact points kept in the state.
+
+Method: Bloesch et al. 2012 ("State estimation for legged robots: consistent fusion of leg
+kinematics and IMU"), as used on NABi-2 in dissertation sections 4.5-4.6 (eqs 4.42-4.62). No ROS.
+
+State (4.42-4.43), all in the world-fixed odom frame W unless noted:
+    r      base position, m                     v      base velocity, m/s
+    R_WB   base orientation (C(q_BW)^T)         p_i    contact point of foot i (front, back), m
+    b_f    accelerometer bias in B, m/s^2       b_w    gyro bias in B, rad/s
+Error state (4.45), dimension 21, in this order (ERROR_STATE_SLICES):
+    dx = (dr, dv, dphi, dp_front, dp_back, db_f, db_w),  R_WB = R_WB_hat exp(dphi)
+so the orientation error is a rotation vector in the base frame (Bloesch's choice: it gives the
+-w^x dphi error dynamics). Hamilton quaternions (x, y, z, w) at the interfaces.
+
+Prediction, eqs 4.48-4.53 with f = f~ - b_f and w = w~ - b_w held over the IMU interval dt:
+    r+ = r + dt v + dt^2/2 a,   v+ = v + dt a,   a = R_WB f + g            (4.48, 4.49)
+    R+ = R_WB exp(dt w)                                                     (4.50)
+    p_i+ = p_i,   b_f+ = b_f,   b_w+ = b_w                                  (4.51-4.53)
+This is the first-order discretisation (the sample at t_k held over (t_k-1, t_k]); Bloesch 2012
+adds the Gamma-function terms for the rotation during dt, e.g. v+ = v + dt (R Gamma_1 f + g) with
+Gamma_1 = I + dt/2 w^x + ..., a difference of dt^2/2 |w x f| = 3e-5 m/s per step at 1 rad/s and
+1 g, well inside the accelerometer noise (2.8e-3 m/s^2/sqrt(Hz) -> 1.4e-4 m/s per step).
+Its exact error-state Jacobian F (checked against finite differences in the tests) is identity
+except
+    F[r, v] = dt I,  F[r, phi] = -dt^2/2 R f^x,  F[r, b_f] = -dt^2/2 R
+    F[v, phi] = -dt R f^x,  F[v, b_f] = -dt R
+    F[phi, phi] = exp(dt w)^T,  F[phi, b_w] = -dt J_r(dt w)
+Process noise Q_d: the accelerometer white noise integrated exactly through the r-v double
+integrator (as filterpy's Q_continuous_white_noise), the other blocks to first order in dt:
+dt * sigma^2 I for the gyro, the two bias random walks and the foot motion n_p (4.51). The foot
+noise is isotropic, so C^T Q_p C = Q_p. While a foot is off the ground its noise density is
+inflated to `foot_swing_noise_density_m_rts` (4.51: "very large when the foot comes off the
+ground") and no kinematic update is made for it; at touchdown its state is re-initialised from
+the kinematics, p_i = r + R_WB s~_i, with the consistent covariance of that expression
+(a landmark initialisation), so no huge numbers ever enter the covariance.
+
+Measurement, eqs 4.55-4.62: s~_i = f_kin,i(alpha~) = R_WB^T (p_i - r) + n_i, with
+R_i = R_s + J_i R_alpha J_i^T (4.61), J_i = d f_kin,i / d alpha_i (4.60) from pinocchio through
+`nabi_model.kinematics.LegKinematics`. Both stance feet are one stacked 6-row update with
+    H_i = [-R^T, 0, s^x, (R^T in the foot-i columns), 0, 0],   s = R^T (p_i - r)
+Rolling feet: the foot is a capsule of radius `foot_radius_m` across the tibia's y axis, and one
+that rolls without slipping carries its centre (the kinematic foot point) along, r * (rotation
+about the axis). The foot state is then the point p_i = c_i - d_i that does stay put, d_i being
+the rolling displacement since touchdown integrated from the tibia's rotation (kinematics and
+gyro), and the measurement s~_i = R^T (p_i + d_i - r): d_i is a known input, whose error enters
+H only at second order. Without it a swaying robot's velocity is off by r * (tibia rate).
+and the Joseph-form covariance update (or the short P - K S K^T, `joseph_form`; the tests compare
+both with filterpy's `update`).
+
+Divergence: a non-finite state or covariance, a velocity or tilt covariance past its limit, or
+feet whose NIS stays over the gate for `max_rejected_steps` steps reset the filter with a reason
+string (`last_reset_reason`); a single foot whose NIS stays high is re-anchored (slip).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from nabi_model.errors import ConfigError, NabiError
+from nabi_model.names import LEG_NAMES
+from nabi_model.robot_interface import ImuSample, StateEstimate
+
+from nabi_estimation.core.foot_kinematics import FootKinematics
+from nabi_estimation.core.so3 import (exp_flat, exp_jr_flat, exp_so3, log_so3, matrix_to_quat_xyzw,
+                                      quat_xyzw_to_matrix, skew)
+
+N_LEGS = len(LEG_NAMES)
+N_ERR = 9 + 3 * N_LEGS + 6
+"""Error-state dimension: 21 for the two legs."""
+
+ERR_R = slice(0, 3)
+ERR_V = slice(3, 6)
+ERR_PHI = slice(6, 9)
+ERR_FOOT = tuple(slice(9 + 3 * i, 12 + 3 * i) for i in range(N_LEGS))
+ERR_BF = slice(9 + 3 * N_LEGS, 12 + 3 * N_LEGS)
+ERR_BW = slice(12 + 3 * N_LEGS, 15 + 3 * N_LEGS)
+ERROR_STATE_SLICES = {"r": ERR_R, "v": ERR_V, "phi": ERR_PHI,
+                      **{f"p_{leg}": ERR_FOOT[i] for i, leg in enumerate(LEG_NAMES)},
+                      "b_f": ERR_BF, "b_w": ERR_BW}
+"""Where each block of the error state (4.45) sits in the 21-vector and the covariance."""
+
+_F0 = ERR_FOOT[0].start  # first foot column; the feet are contiguous
+
+
+class EstimatorError(NabiError):
+    """The estimator was used out of order (e.g. stepped before it was initialised)."""
+
+
+@dataclass(frozen=True)
+class EkfConfig:
+    """Noise model and limits of `LegImuEkf`. SI units; densities are one-sided, per sqrt(Hz).
+
+    IMU figures (Table 4.1) default to twice the VN-100 datasheet values the simulator uses
+    (the dissertation advises "slightly larger values" than the stationary sensor model).
+
+    accel_noise_density_m_s2_rthz, gyro_noise_density_rad_s_rthz: white noise R_f, R_w.
+    accel_bias_random_walk_m_s3_rthz, gyro_bias_random_walk_rad_s2_rthz: R_bf, R_bw.
+    foot_stance_noise_density_m_rts: Q_p of a foot on the ground, m/sqrt(s): slip, the rolling
+        of the foot capsule and the contact compliance, none of which the point-foot model has.
+    foot_swing_noise_density_m_rts: Q_p while the foot is in the air (inflated).
+    kinematics_noise_std_m: R_s, kinematic model error of the foot position (4.55).
+    encoder_noise_std_rad: R_alpha, joint-angle noise (4.57), mapped through J (4.61).
+    initial_*_std: the prior covariance P0 at `initialize` and after a reset; the attitude
+        prior is (roll, pitch, yaw) about the base axes.
+    nis_gate: a foot whose normalised innovation squared (3 dof) exceeds this is not used.
+    max_rejected_steps: consecutive gated steps after which a foot is re-anchored (one foot)
+        or the filter reset (every stance foot gated).
+    max_velocity_std_m_s, max_tilt_std_rad: covariance blow-up limits that reset the filter.
+    max_imu_gap_s: an IMU interval longer than this resets the filter.
+    foot_radius_m: radius of the foot capsule (model/nabi2.xml; a test checks they agree) for
+        the rolling compensation; 0 treats the foot as a point that stays put.
+    joseph_form: the Joseph covariance update P = (I - KH) P (I - KH)^T + K R K^T (default,
+        as filterpy's `update`: stays positive definite under rounding), or the short form
+        P - PH^T S^-1 H P, equal in exact arithmetic (the tests check both against filterpy)
+        and about 5 us cheaper. Either way P is re-symmetrised every 8 steps and a negative
+        variance resets the filter.
+    """
+    gravity_m_s2: float = 9.81
+    accel_noise_density_m_s2_rthz: float = 2.8e-3
+    gyro_noise_density_rad_s_rthz: float = 1.2e-4
+    accel_bias_random_walk_m_s3_rthz: float = 8.0e-4
+    gyro_bias_random_walk_rad_s2_rthz: float = 4.0e-5
+    foot_stance_noise_density_m_rts: float = 2.0e-3
+    foot_swing_noise_density_m_rts: float = 1.0
+    kinematics_noise_std_m: float = 2.0e-3
+    encoder_noise_std_rad: float = 1.0e-3
+    initial_position_std_m: float = 1.0e-3
+    initial_velocity_std_m_s: float = 0.1
+    initial_attitude_std_rad: tuple = (0.01, 0.01, 0.01)
+    initial_accel_bias_std_m_s2: float = 0.02
+    initial_gyro_bias_std_rad_s: float = 2.0e-3
+    initial_swing_foot_std_m: float = 1.0
+    nis_gate: float = 100.0
+    max_rejected_steps: int = 40
+    max_velocity_std_m_s: float = 5.0
+    max_tilt_std_rad: float = 0.5
+    max_imu_gap_s: float = 0.05
+    foot_radius_m: float = 0.02
+    joseph_form: bool = True
+
+    def __post_init__(self):
+        for key, value in self.__dict__.items():
+            if key == "foot_radius_m":
+                if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+                    raise ConfigError(key, f"must be finite and >= 0, got {value!r}")
+                continue
+            if key == "joseph_form":
+                if not isinstance(value, bool):
+                    raise ConfigError(key, f"must be a bool, got {value!r}")
+                continue
+            values = value if isinstance(value, tuple) else (value,)
+            if not all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                       and math.isfinite(v) and v > 0 for v in values):
+                raise ConfigError(key, f"must be finite and > 0, got {value!r}")
+        if len(self.initial_attitude_std_rad) != 3:
+            raise ConfigError("initial_attitude_std_rad", "needs three values (roll, pitch, yaw)")
+        if not isinstance(self.max_rejected_steps, int):
+            raise ConfigError("max_rejected_steps", "must be an int")
+        if self.foot_swing_noise_density_m_rts < self.foot_stance_noise_density_m_rts:
+            raise ConfigError("foot_swing_noise_density_m_rts",
+                              "must not be below foot_stance_noise_density_m_rts")
+
+
+@dataclass
+class EkfState:
+    """The nominal state (4.42). position_m, velocity_m_s (3,) in W; R_WB (3, 3);
+    foot_position_m (N_LEGS, 3) in W, LEG_NAMES order; accel_bias_m_s2, gyro_bias_rad_s (3,)
+    in B."""
+    position_m: np.ndarray
+    velocity_m_s: np.ndarray
+    R_WB: np.ndarray
+    foot_position_m: np.ndarray
+    accel_bias_m_s2: np.ndarray
+    gyro_bias_rad_s: np.ndarray
+
+    def copy(self) -> "EkfState":
+        return EkfState(*(np.array(a, dtype=float) for a in (
+            self.position_m, self.velocity_m_s, self.R_WB, self.foot_position_m,
+            self.accel_bias_m_s2, self.gyro_bias_rad_s)))
+
+
+def boxplus(state: EkfState, dx) -> EkfState:
+    """state [+] dx: additive on the vectors, R_WB exp(dphi) on the orientation (4.35, 4.47)."""
+    dx = np.asarray(dx, dtype=float)
+    return EkfState(state.position_m + dx[ERR_R], state.velocity_m_s + dx[ERR_V],
+                    state.R_WB @ exp_so3(dx[ERR_PHI]),
+                    state.foot_position_m + dx[_F0:_F0 + 3 * N_LEGS].reshape(N_LEGS, 3),
+                    state.accel_bias_m_s2 + dx[ERR_BF], state.gyro_bias_rad_s + dx[ERR_BW])
+
+
+def boxminus(a: EkfState, b: EkfState) -> np.ndarray:
+    """a [-] b: the error dx (21,) with a = b [+] dx (4.34)."""
+    dx = np.empty(N_ERR)
+    dx[ERR_R] = a.position_m - b.position_m
+    dx[ERR_V] = a.velocity_m_s - b.velocity_m_s
+    dx[ERR_PHI] = log_so3(b.R_WB.T @ a.R_WB)
+    dx[_F0:_F0 + 3 * N_LEGS] = (a.foot_position_m - b.foot_position_m).ravel()
+    dx[ERR_BF] = a.accel_bias_m_s2 - b.accel_bias_m_s2
+    dx[ERR_BW] = a.gyro_bias_rad_s - b.gyro_bias_rad_s
+    return dx
+
+
+def propagate_nominal(state: EkfState, dt_s: float, gyro_rad_s, accel_m_s2,
+                      gravity_m_s2: float = 9.81) -> EkfState:
+    """Reference implementation of the discrete prediction (4.48-4.53, see the module docstring).
+
+    `LegImuEkf.predict` does the same in its hot path; the tests check that they agree and that
+    `LegImuEkf.transition_jacobian` is the derivative of this function.
+    """
+    f = np.asarray(accel_m_s2, dtype=float) - state.accel_bias_m_s2
+    w = np.asarray(gyro_rad_s, dtype=float) - state.gyro_bias_rad_s
+    a = state.R_WB @ f + np.array([0.0, 0.0, -gravity_m_s2])
+    return EkfState(state.position_m + dt_s * state.velocity_m_s + 0.5 * dt_s ** 2 * a,
+                    state.velocity_m_s + dt_s * a, state.R_WB @ exp_so3(dt_s * w),
+                    state.foot_position_m.copy(), state.accel_bias_m_s2.copy(),
+                    state.gyro_bias_rad_s.copy())
+
+
+def predicted_foot_measurement(state: EkfState) -> np.ndarray:
+    """h(x) of eq 4.62: s_i = R_WB^T (p_i - r), shape (N_LEGS, 3), base frame, m."""
+    return (state.foot_position_m - state.position_m) @ state.R_WB
+
+
+def _block_nis(S: list, y: list, m: int) -> list:
+    """y_k^T S_kk^-1 y_k for each 3x3 diagonal block k of S (nested lists), closed form.
+
+    The marginal NIS of foot k (3 dof): adj(A) / det(A) for the symmetric block
+    A = [[a, b, c], [b, d, e], [c, e, f]]. NaN when the block is singular.
+    """
+    out = []
+    for k in range(m):
+        i = 3 * k
+        r0, r1, r2 = S[i], S[i + 1], S[i + 2]
+        a, b, c, d, e, f = r0[i], r0[i + 1], r0[i + 2], r1[i + 1], r1[i + 2], r2[i + 2]
+        y0, y1, y2 = y[i], y[i + 1], y[i + 2]
+        A00, A01, A02 = d * f - e * e, c * e - b * f, b * e - c * d
+        A11, A12, A22 = a * f - c * c, b * c - a * e, a * d - b * b
+        det = a * A00 + b * A01 + c * A02
+        quad = (A00 * y0 * y0 + A11 * y1 * y1 + A22 * y2 * y2
+                + 2.0 * (A01 * y0 * y1 + A02 * y0 * y2 + A12 * y1 * y2))
+        out.append(quad / det if det > 0.0 else math.nan)
+    return out
+
+
+class _UpdateBuffers:
+    """Preallocated matrices of the stacked update for one set of stance legs (contiguous)."""
+
+    def __init__(self, legs: tuple[int, ...]):
+        m = len(legs)
+        n = 3 * m
+        self.legs = legs
+        self.sel = slice(legs[0], legs[-1] + 1)
+        self.H = np.zeros((n, N_ERR))
+        # flat indices of H's non-zero blocks, leg by leg: -R^T (r), s^x (phi), R^T (foot)
+        idx = np.arange(n * N_ERR).reshape(n, N_ERR)
+        self.H_idx = np.concatenate([np.concatenate([
+            idx[3 * k:3 * k + 3, ERR_R].ravel(), idx[3 * k:3 * k + 3, ERR_PHI].ravel(),
+            idx[3 * k:3 * k + 3, ERR_FOOT[i]].ravel()]) for k, i in enumerate(legs)])
+        self.Rm = np.zeros((n, n))
+        self.S = np.zeros((n, n))
+        self.I_n = np.eye(N_ERR)
+
+
+@dataclass
+class EkfDiagnostics:
+    """What the filter reports besides the state. Per-leg arrays in LEG_NAMES order; NaN where a
+    foot was not updated at the last step.
+
+    innovation_m (N_LEGS, 3): s~_i - s_hat_i in B; nis (N_LEGS,): y_i^T S_ii^-1 y_i (3 dof);
+    innovation_covariance_m2 (N_LEGS, 3, 3): S_ii; rejected (N_LEGS,): gated by nis_gate;
+    position_std_m, velocity_std_m_s, attitude_std_rad (3,): sqrt of the covariance diagonal.
+    """
+    stamp_s: float
+    healthy: bool
+    innovation_m: np.ndarray
+    nis: np.ndarray
+    innovation_covariance_m2: np.ndarray
+    rejected: np.ndarray
+    reset_count: int
+    last_reset_reason: str
+    last_reset_stamp_s: float
+    skipped_imu_samples: int
+    position_std_m: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    velocity_std_m_s: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    attitude_std_rad: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+
+class LegImuEkf:
+    """The Bloesch 2012 error-state EKF of dissertation 4.5 (see the module docstring).
+
+    Args:
+        kinematics: `nabi_model.kinematics.LegKinematics` of the robot (foot positions and
+            Jacobians in the base frame). Not shared with other threads.
+        config: noise model and limits.
+        foot_kinematics: a `FootKinematics` to share with the contact detector (one pinocchio
+            pass per joint measurement); default one of its own.
+
+    Use: `initialize` (known pose) or `initialize_from_imu`, then `step` once per IMU sample
+    with the latest joint angles and contact flags (from `contact.ContactDetector` or the gait
+    state). Read `estimate()`, `state`, `covariance` and `diagnostics()`. Not thread-safe.
+    """
+
+    def __init__(self, kinematics, config: EkfConfig = EkfConfig(),
+                 foot_kinematics: FootKinematics | None = None):
+        if not isinstance(config, EkfConfig):
+            raise ValueError(f"config must be an EkfConfig, got {type(config).__name__}")
+        self.kinematics = kinematics
+        self.config = config
+        c = config
+        self._g = float(c.gravity_m_s2)
+        self._var_s = c.kinematics_noise_std_m ** 2
+        self._var_alpha = c.encoder_noise_std_rad ** 2
+        self._Rs3 = self._var_s * np.eye(3)
+        self._x = np.zeros(N_ERR)   # r, v, (unused phi slot), feet, b_f, b_w
+        self._R = np.eye(3)
+        self._R_tmp = np.empty((3, 3))
+        self._P = np.eye(N_ERR)
+        self._P_tmp = np.empty((N_ERR, N_ERR))
+        self._F = np.eye(N_ERR)
+        # flat indices of the F entries that change at every step, in the order _transition
+        # lists them: rows r, v, phi of the phi columns; rows r, v of b_f; phi rows of b_w
+        idx = np.arange(N_ERR * N_ERR).reshape(N_ERR, N_ERR)
+        self._F_idx = np.concatenate([idx[0:9, ERR_PHI].ravel(), idx[0:6, ERR_BF].ravel(),
+                                      idx[ERR_PHI, ERR_BW].ravel()])
+        self._F_dt = 0.0
+        self._Q = np.zeros((N_ERR, N_ERR))
+        self._q_key = None
+        self._buffers = {legs: _UpdateBuffers(legs) for legs in self._leg_sets()}
+        self._rho = float(c.foot_radius_m)
+        self._feet = foot_kinematics or FootKinematics(kinematics)
+        if self._rho > 0.0:
+            self._feet.rotations = True        # the rolling compensation needs the tibia's
+        self._s_meas = self._feet.p_foot_B     # s~_i (4.56), overwritten at every update
+        self._J = self._feet.J_foot_B          # J_kin,i (4.60)
+        self._contact = [False] * N_LEGS
+        self._omega_B = [0.0, 0.0, 0.0]
+        self._dt = 0.0
+        self._roll_W = [[0.0, 0.0, 0.0] for _ in range(N_LEGS)]   # d_i (W), since touchdown
+        self._R_B_foot_prev = [np.eye(3).tolist() for _ in range(N_LEGS)]
+        self._stamp = math.nan
+        self.initialized = False
+        self.reset_count = 0
+        self.last_reset_reason = ""
+        self.last_reset_stamp_s = math.nan
+        self.skipped_imu_samples = 0
+        self._healthy = True
+        self._pending_reason = ""
+        self._n_steps = 0
+        self._rejected_steps = [0] * N_LEGS
+        self._all_rejected_steps = 0
+        self._last = None           # (buffers, y, nis list, rejected list) of the last update
+
+    @staticmethod
+    def _leg_sets():
+        legs = range(N_LEGS)
+        return [tuple(legs[i:j]) for i in range(N_LEGS) for j in range(i + 1, N_LEGS + 1)]
+
+    # --- initialisation ---------------------------------------------------------------------
+    def initialize(self, stamp_s: float, q_joints_rad, contact, orientation_xyzw,
+                   position_m=(0.0, 0.0, 0.0), velocity_m_s=(0.0, 0.0, 0.0),
+                   accel_bias_m_s2=(0.0, 0.0, 0.0), gyro_bias_rad_s=(0.0, 0.0, 0.0)) -> None:
+        """Start from a known pose: base position (m) and orientation (x, y, z, w) in W,
+        velocity (m/s), biases; the stance feet (``contact`` (N_LEGS,) bool) are placed from
+        the kinematics of ``q_joints_rad`` (6,), rad. The covariance is the configured prior.
+
+        Raises:
+            ValueError: an input is not finite or has the wrong shape.
+        """
+        vecs = {}
+        for name, value in (("position_m", position_m), ("velocity_m_s", velocity_m_s),
+                            ("accel_bias_m_s2", accel_bias_m_s2),
+                            ("gyro_bias_rad_s", gyro_bias_rad_s)):
+            arr = np.asarray(value, dtype=float)
+            if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+                raise ValueError(f"{name} must be 3 finite numbers, got {value!r}")
+            vecs[name] = arr
+        q = self._check_q(q_joints_rad)
+        R = quat_xyzw_to_matrix(orientation_xyzw)
+        self._init_common(float(stamp_s), q, self._check_contact(contact), R, vecs["position_m"],
+                          vecs["velocity_m_s"], vecs["accel_bias_m_s2"], vecs["gyro_bias_rad_s"])
+
+    def initialize_from_imu(self, imu: ImuSample, q_joints_rad, contact,
+                            foot_height_m: float = 0.0) -> None:
+        """Start from the IMU's attitude and the kinematics: orientation from
+        ``imu.orientation_xyzw`` (the onboard filter), base at x = y = 0 and at the height that
+        puts the stance feet's centres ``foot_height_m`` above the odom origin (z = 0 if no foot
+        is down), at rest, zero biases."""
+        q = self._check_q(q_joints_rad)
+        c = self._check_contact(contact)
+        R = quat_xyzw_to_matrix(imu.orientation_xyzw)
+        s = self.kinematics.p_foot_B(q)
+        heights = [float((R @ s[i])[2]) for i in range(N_LEGS) if c[i]]
+        z = foot_height_m - sum(heights) / len(heights) if heights else 0.0
+        zeros = np.zeros(3)
+        self._init_common(float(imu.stamp_s), q, c, R, np.array([0.0, 0.0, z]), zeros, zeros,
+                          zeros)
+
+    def _init_common(self, stamp_s, q, contact, R, r, v, b_f, b_w) -> None:
+        c = self.config
+        x = self._x
+        x[:] = 0.0
+        x[ERR_R] = r
+        x[ERR_V] = v
+        x[ERR_BF] = b_f
+        x[ERR_BW] = b_w
+        self._R[:] = R
+        P = self._P
+        P[:] = 0.0
+        diag = np.concatenate([
+            np.full(3, c.initial_position_std_m), np.full(3, c.initial_velocity_std_m_s),
+            np.asarray(c.initial_attitude_std_rad, dtype=float),
+            np.full(3 * N_LEGS, c.initial_swing_foot_std_m),
+            np.full(3, c.initial_accel_bias_std_m_s2), np.full(3, c.initial_gyro_bias_std_rad_s)])
+        P[np.diag_indices(N_ERR)] = diag ** 2
+        self._kinematics(q)
+        self._R_B_foot_prev = self._feet.R_B_foot.tolist()
+        for i in range(N_LEGS):
+            self._anchor_foot(i)  # stance feet keep it; swing feet get the large prior back
+            if not contact[i]:
+                fs = ERR_FOOT[i]
+                P[fs, :] = 0.0
+                P[:, fs] = 0.0
+                P[fs, fs] = c.initial_swing_foot_std_m ** 2 * np.eye(3)
+        self._contact = list(contact)
+        self._stamp = stamp_s
+        self._q_key = None
+        self._rejected_steps = [0] * N_LEGS
+        self._all_rejected_steps = 0
+        self._last = None
+        self._pending_reason = ""
+        self._healthy = True
+        self.initialized = True
+
+    # --- the filter ---------------------------------------------------------------------------
+    def step(self, stamp_s: float, gyro_rad_s, accel_m_s2, q_joints_rad, contact,
+             orientation_xyzw=None) -> bool:
+        """One IMU sample: prediction over (last stamp, stamp_s], then the stacked kinematic
+        update of the stance feet, then the divergence checks.
+
+        Args:
+            stamp_s: IMU sample time, s.
+            gyro_rad_s, accel_m_s2: (3,) raw gyro and specific force in B (4.16-4.17).
+            q_joints_rad: (6,) joint angles, JOINT_NAMES order, rad, at (about) stamp_s.
+            contact: (N_LEGS,) bool, which feet are on the ground.
+            orientation_xyzw: the IMU's own attitude, used only to re-initialise after a reset.
+
+        Returns:
+            True when the estimate is healthy; False when this step reset the filter
+            (`last_reset_reason` says why) or the sample was skipped.
+
+        Raises:
+            EstimatorError: not initialised.
+        """
+        if not self.initialized:
+            raise EstimatorError("LegImuEkf.step called before initialize")
+        w = gyro_rad_s.tolist() if isinstance(gyro_rad_s, np.ndarray) else list(gyro_rad_s)
+        f = accel_m_s2.tolist() if isinstance(accel_m_s2, np.ndarray) else list(accel_m_s2)
+        dt = stamp_s - self._stamp
+        if not (dt > 0.0 and math.isfinite(w[0] + w[1] + w[2] + f[0] + f[1] + f[2])):
+            self.skipped_imu_samples += 1  # out of order, repeated or corrupt: no change
+            return False
+        q = np.asarray(q_joints_rad, dtype=float)
+        if dt > self.config.max_imu_gap_s:
+            self.reset(f"IMU gap of {dt:.3f} s > {self.config.max_imu_gap_s} s", stamp_s, q,
+                       contact, orientation_xyzw)
+            return False
+        self._stamp = stamp_s
+        self._predict(dt, w, f)
+        if math.isfinite(q.sum()):
+            self.update(q, contact)
+        self._n_steps += 1
+        if not self._n_steps & 7:   # rounding asymmetry grows slowly: symmetrise now and then
+            P = self._P
+            np.add(P, P.T, out=P)
+            P *= 0.5
+        reason = self._check_health(full=not self._n_steps & 3)
+        if reason:
+            self.reset(reason, stamp_s, q, contact, orientation_xyzw)
+            return False
+        self._healthy = True
+        return True
+
+    def step_sample(self, imu: ImuSample, q_joints_rad, contact) -> bool:
+        """`step` with the fields of an ImuSample."""
+        return self.step(imu.stamp_s, imu.angular_velocity_rad_s, imu.linear_acceleration_m_s2,
+                         q_joints_rad, contact, imu.orientation_xyzw)
+
+    def predict(self, dt_s: float, gyro_rad_s, accel_m_s2) -> None:
+        """Prediction only (4.48-4.53) over dt_s [s] with the raw IMU sample (3,), (3,)."""
+        w = np.asarray(gyro_rad_s, dtype=float).tolist()
+        f = np.asarray(accel_m_s2, dtype=float).tolist()
+        self._stamp += dt_s
+        self._predict(float(dt_s), w, f)
+
+    def _transition(self, dt, wx, wy, wz, fx, fy, fz, Rl):
+        """Fill self._F for the current state (R_WB as the flat list Rl); return exp(dt w)."""
+        if dt != self._F_dt:
+            self._F[ERR_R, ERR_V] = dt * np.eye(3)
+            self._F_dt = dt
+        ex, jr = exp_jr_flat(wx * dt, wy * dt, wz * dt)
+        # R f^x, row i: [R_i1 fz - R_i2 fy, R_i2 fx - R_i0 fz, R_i0 fy - R_i1 fx]
+        rk = []
+        for i in (0, 3, 6):
+            r0, r1, r2 = Rl[i], Rl[i + 1], Rl[i + 2]
+            rk += (r1 * fz - r2 * fy, r2 * fx - r0 * fz, r0 * fy - r1 * fx)
+        h = -0.5 * dt * dt
+        m = -dt
+        # F[r, phi] = -dt^2/2 R f^x, F[v, phi] = -dt R f^x, F[phi, phi] = exp(dt w)^T,
+        # F[r, b_f] = -dt^2/2 R, F[v, b_f] = -dt R, F[phi, b_w] = -dt J_r(dt w)
+        self._F.flat[self._F_idx] = (
+            [h * e for e in rk] + [m * e for e in rk]
+            + [ex[0], ex[3], ex[6], ex[1], ex[4], ex[7], ex[2], ex[5], ex[8]]
+            + [h * e for e in Rl] + [m * e for e in Rl] + [m * e for e in jr])
+        return ex
+
+    def _predict(self, dt: float, w: list, f: list) -> None:
+        x, R, P = self._x, self._R, self._P
+        xl = x.tolist()
+        r0, r1, r2, v0, v1, v2 = xl[0:6]
+        bf0, bf1, bf2, bw0, bw1, bw2 = xl[ERR_BF.start:ERR_BW.stop]
+        wx, wy, wz = w[0] - bw0, w[1] - bw1, w[2] - bw2
+        fx, fy, fz = f[0] - bf0, f[1] - bf1, f[2] - bf2
+        self._omega_B = [wx, wy, wz]
+        self._dt = dt
+        key = (round(dt, 7), *self._contact)
+        if key != self._q_key:
+            self._set_process_noise(dt)
+            self._q_key = key
+        Rl = R.ravel().tolist()
+        ex = self._transition(dt, wx, wy, wz, fx, fy, fz, Rl)
+        # nominal state (4.48-4.50); R before this step in a, as in F
+        ax = Rl[0] * fx + Rl[1] * fy + Rl[2] * fz
+        ay = Rl[3] * fx + Rl[4] * fy + Rl[5] * fz
+        az = Rl[6] * fx + Rl[7] * fy + Rl[8] * fz - self._g
+        h = 0.5 * dt * dt
+        x[0:6] = [r0 + dt * v0 + h * ax, r1 + dt * v1 + h * ay, r2 + dt * v2 + h * az,
+                  v0 + dt * ax, v1 + dt * ay, v2 + dt * az]
+        np.matmul(R, np.array(ex).reshape(3, 3), out=self._R_tmp)
+        self._R, self._R_tmp = self._R_tmp, R
+        # covariance: P = F P F^T + Q_d
+        np.matmul(self._F, P, out=self._P_tmp)
+        np.matmul(self._P_tmp, self._F.T, out=P)
+        P += self._Q
+
+    def _set_process_noise(self, dt: float) -> None:
+        c = self.config
+        Q = self._Q
+        Q[:] = 0.0
+        I3 = np.eye(3)
+        # white acceleration through the double integrator; the same matrix as filterpy's
+        # Q_continuous_white_noise(2, dt, sigma^2, block_size=3, order_by_dim=False), which the
+        # tests compare with (filterpy is not imported here: it pulls in scipy, seconds)
+        q_a = c.accel_noise_density_m_s2_rthz ** 2
+        Q[ERR_R, ERR_R] = dt ** 3 / 3.0 * q_a * I3
+        Q[ERR_R, ERR_V] = Q[ERR_V, ERR_R] = dt ** 2 / 2.0 * q_a * I3
+        Q[ERR_V, ERR_V] = dt * q_a * I3
+        Q[ERR_PHI, ERR_PHI] = dt * c.gyro_noise_density_rad_s_rthz ** 2 * I3
+        for i in range(N_LEGS):
+            density = (c.foot_stance_noise_density_m_rts if self._contact[i]
+                       else c.foot_swing_noise_density_m_rts)
+            Q[ERR_FOOT[i], ERR_FOOT[i]] = dt * density ** 2 * I3
+        Q[ERR_BF, ERR_BF] = dt * c.accel_bias_random_walk_m_s3_rthz ** 2 * I3
+        Q[ERR_BW, ERR_BW] = dt * c.gyro_bias_random_walk_rad_s2_rthz ** 2 * I3
+
+    def _kinematics(self, q: np.ndarray) -> None:
+        self._s_meas, self._J = self._feet.compute(q)   # (4.56), (4.60)
+
+    def _roll(self, stance: list) -> None:
+        """Advance the rolling displacement d_i of the stance feet over the last interval.
+
+        The foot is a capsule of radius rho across the tibia's y axis a. Rolling without slip on
+        flat ground moves its centre by v_c = rho (w_T . a) a x e_z, w_T the tibia's angular
+        rate; the filter's contact point is the virtual point p_i = c_i - d_i that stays put,
+        d_i = integral of v_c since touchdown. The tibia's rotation about a over the interval is
+        its rotation relative to B (from the kinematics) plus the base's (gyro, bias-corrected).
+        """
+        now = self._feet.R_B_foot.tolist()
+        prev = self._R_B_foot_prev
+        self._R_B_foot_prev = now
+        R = self._R.ravel().tolist()
+        wx, wy, wz = self._omega_B
+        dt, rho = self._dt, self._rho
+        for i in stance:
+            (p00, _, p02), (p10, _, p12), (p20, _, p22) = prev[i]
+            (n00, a0, n02), (n10, a1, n12), (n20, a2, n22) = now[i]   # column 1: the axis a
+            # rotation of the tibia about its y axis relative to B: M = P^T N, the angle is
+            # atan2(M02 - M20, M00 + M22)
+            dtheta = (math.atan2(p00 * n02 + p10 * n12 + p20 * n22 - p02 * n00 - p12 * n10
+                                 - p22 * n20,
+                                 p00 * n00 + p10 * n10 + p20 * n20 + p02 * n02 + p12 * n12
+                                 + p22 * n22)
+                      + dt * (wx * a0 + wy * a1 + wz * a2))
+            ax = R[0] * a0 + R[1] * a1 + R[2] * a2          # a in W
+            ay = R[3] * a0 + R[4] * a1 + R[5] * a2
+            d = self._roll_W[i]
+            d[0] += rho * dtheta * ay                       # rho dtheta (a x e_z)
+            d[1] -= rho * dtheta * ax
+
+    def update(self, q_joints_rad, contact) -> None:
+        """Kinematic update (4.55-4.62) of the stance feet from the joint angles (6,), rad.
+
+        A foot that has just touched down is re-initialised from the kinematics instead; a foot
+        in the air gets no update (its process noise is the inflated one).
+        """
+        c = [bool(contact[i]) for i in range(N_LEGS)]
+        self._kinematics(q_joints_rad)
+        stance = []
+        for i in range(N_LEGS):
+            if c[i] and not self._contact[i]:
+                self._anchor_foot(i)   # touchdown
+            elif c[i]:
+                stance.append(i)
+        if self._rho > 0.0:
+            if stance:
+                self._roll(stance)
+            else:
+                self._R_B_foot_prev = self._feet.R_B_foot.tolist()
+        self._contact = c
+        self._last = None
+        if stance:
+            self._stacked_update(tuple(stance))
+
+    def _fill_H(self, b: _UpdateBuffers) -> tuple[list, list]:
+        """H for the legs of ``b`` at the current state (4.62):
+        H_k = [-R^T, 0, s_hat_k^x, R^T in foot k's columns, 0, 0].
+
+        Returns s_hat (m lists of 3, base frame) and the innovation y = s~ - s_hat (flat list).
+        Python floats: two legs of 3-vectors are cheaper than a chain of tiny numpy calls.
+        """
+        R0, R1, R2, R3, R4, R5, R6, R7, R8 = self._R.ravel().tolist()
+        RT = [R0, R3, R6, R1, R4, R7, R2, R5, R8]
+        mRT = [-R0, -R3, -R6, -R1, -R4, -R7, -R2, -R5, -R8]
+        x = self._x.tolist()
+        r0, r1, r2 = x[0], x[1], x[2]
+        meas = self._s_meas.tolist()
+        s_hat, y, values = [], [], []
+        for i in b.legs:
+            d = self._roll_W[i]
+            j = _F0 + 3 * i
+            e0, e1, e2 = x[j] + d[0] - r0, x[j + 1] + d[1] - r1, x[j + 2] + d[2] - r2
+            s0 = R0 * e0 + R3 * e1 + R6 * e2                 # s = R^T (p + d - r)
+            s1 = R1 * e0 + R4 * e1 + R7 * e2
+            s2 = R2 * e0 + R5 * e1 + R8 * e2
+            s_hat.append([s0, s1, s2])
+            m = meas[i]
+            y += (m[0] - s0, m[1] - s1, m[2] - s2)
+            values += mRT
+            values += (0.0, -s2, s1, s2, 0.0, -s0, -s1, s0, 0.0)   # s_hat^x
+            values += RT
+        b.H.flat[b.H_idx] = values
+        return s_hat, y
+
+    def _measurement_noise(self, b: _UpdateBuffers) -> None:
+        """R_i = R_s + J_i R_alpha J_i^T (4.61) into the block diagonal b.Rm."""
+        var_s, var_a = self._var_s, self._var_alpha
+        Js = self._J.tolist()
+        n = 3 * len(b.legs)
+        flat = [0.0] * (n * n)
+        for k, i in enumerate(b.legs):
+            (a, b_, c), (d, e, f), (g, h, l) = Js[i]
+            xx = var_a * (a * a + b_ * b_ + c * c) + var_s
+            xy = var_a * (a * d + b_ * e + c * f)
+            xz = var_a * (a * g + b_ * h + c * l)
+            yy = var_a * (d * d + e * e + f * f) + var_s
+            yz = var_a * (d * g + e * h + f * l)
+            zz = var_a * (g * g + h * h + l * l) + var_s
+            o = 3 * k * n + 3 * k
+            flat[o:o + 3] = (xx, xy, xz)
+            flat[o + n:o + n + 3] = (xy, yy, yz)
+            flat[o + 2 * n:o + 2 * n + 3] = (xz, yz, zz)
+        b.Rm.flat[:] = flat
+
+    def _stacked_update(self, legs: tuple[int, ...]) -> None:
+        b = self._buffers[legs]
+        P = self._P
+        H = b.H
+        _, y_list = self._fill_H(b)
+        y = np.array(y_list)
+        self._measurement_noise(b)
+        PHt = P @ H.T
+        S = b.S
+        np.matmul(H, PHt, out=S)
+        S += b.Rm
+        nis = _block_nis(S.tolist(), y_list, len(legs))
+        gate = self.config.nis_gate
+        rejected = [not (n <= gate) for n in nis]  # NaN counts as rejected
+        self._last = (b, y, nis, rejected)
+        if any(rejected):
+            self._handle_rejection(legs, rejected)
+            return
+        for i in legs:
+            self._rejected_steps[i] = 0
+        self._all_rejected_steps = 0
+        try:
+            K = PHt @ np.linalg.inv(S)
+        except np.linalg.LinAlgError:
+            self._pending_reason = "singular innovation covariance"
+            return
+        dx = K @ y
+        if self.config.joseph_form:   # P = (I - K H) P (I - K H)^T + K R K^T
+            I_KH = b.I_n - K @ H
+            np.matmul(I_KH, P, out=self._P_tmp)
+            np.matmul(self._P_tmp, I_KH.T, out=P)
+            P += K @ b.Rm @ K.T
+        else:                          # P = P - K S K^T
+            P -= PHt @ K.T
+        self._inject(dx)
+
+    def _handle_rejection(self, legs, rejected) -> None:
+        kept = tuple(i for i, rej in zip(legs, rejected) if not rej)
+        for i, rej in zip(legs, rejected):
+            if rej:
+                self._rejected_steps[i] += 1
+        if kept:
+            self._all_rejected_steps = 0
+            for i in legs:
+                if self._rejected_steps[i] > self.config.max_rejected_steps:
+                    self._anchor_foot(i)   # the foot slipped: put it where the kinematics says
+                    self._rejected_steps[i] = 0
+            last = self._last
+            self._stacked_update(kept)
+            if self._last is not None:  # keep the gated foot's NIS in the diagnostics
+                self._last = (self._last[0], self._last[1], self._last[2], self._last[3], last)
+        else:
+            self._all_rejected_steps += 1
+
+    def _inject(self, dx: np.ndarray) -> None:
+        x = self._x
+        x += dx
+        ex = exp_flat(*x[ERR_PHI].tolist())
+        np.matmul(self._R, np.array(ex).reshape(3, 3), out=self._R_tmp)
+        self._R, self._R_tmp = self._R_tmp, self._R
+        x[ERR_PHI] = 0.0
+
+    def _anchor_foot(self, i: int) -> None:
+        """(Re-)initialise foot i from the kinematics: p_i = r + R s~_i, with the covariance of
+        that expression, dp_i = dr - R s~^x dphi + R n_i (n_i ~ N(0, R_i) of 4.61)."""
+        P, R = self._P, self._R
+        s = self._s_meas[i]
+        fs = ERR_FOOT[i]
+        A = np.zeros((3, N_ERR))
+        A[:, ERR_R] = np.eye(3)
+        A[:, ERR_PHI] = -R @ skew(s)
+        J = self._J[i]
+        Ri = self._Rs3 + self._var_alpha * J @ J.T
+        row = A @ P
+        Ppp = row @ A.T + R @ Ri @ R.T
+        P[fs, :] = row
+        P[:, fs] = row.T
+        P[fs, fs] = 0.5 * (Ppp + Ppp.T)
+        self._x[fs] = self._x[ERR_R] + R @ s
+        self._roll_W[i] = [0.0, 0.0, 0.0]
+
+    def _check_health(self, full: bool = True) -> str:
+        """The divergence checks: every step NaN/inf anywhere and the NIS gating record; with
+        ``full`` (every 4th step) also the variance limits."""
+        c = self.config
+        if self._pending_reason:
+            reason, self._pending_reason = self._pending_reason, ""
+            return reason
+        if not math.isfinite(float(self._x.sum()) + float(self._P.sum())):
+            return "non-finite state or covariance"
+        if self._all_rejected_steps > c.max_rejected_steps:
+            nis = self._last[2] if self._last else []
+            return (f"kinematic updates gated for {self._all_rejected_steps} steps "
+                    f"(NIS {', '.join(f'{n:.3g}' for n in nis)} > {c.nis_gate})")
+        if not full:
+            return ""
+        d = self._P.diagonal().tolist()
+        if min(d) < 0.0:
+            return "covariance lost positive definiteness (negative variance)"
+        v_var = max(d[3:6])
+        if v_var > c.max_velocity_std_m_s ** 2:
+            return (f"velocity covariance blow-up: std {math.sqrt(v_var):.3g} m/s > "
+                    f"{c.max_velocity_std_m_s} m/s")
+        tilt_var = max(d[6:8])
+        if tilt_var > c.max_tilt_std_rad ** 2:
+            return (f"tilt covariance blow-up: std {math.sqrt(tilt_var):.3g} rad > "
+                    f"{c.max_tilt_std_rad} rad")
+        return ""
+
+    def reset(self, reason: str, stamp_s: float, q_joints_rad, contact,
+              orientation_xyzw=None) -> None:
+        """Re-initialise after a divergence: keep the last finite position (the odom frame stays
+        put), take the IMU's attitude when given, zero velocity, keep finite biases, the prior
+        covariance; record ``reason``."""
+        x = self._x
+        r = x[ERR_R].copy() if np.all(np.isfinite(x[ERR_R])) else np.zeros(3)
+        R = None
+        if orientation_xyzw is not None:
+            try:
+                R = quat_xyzw_to_matrix(orientation_xyzw)
+            except ValueError:
+                R = None
+        if R is None:
+            R = self._R.copy() if np.all(np.isfinite(self._R)) else np.eye(3)
+        b_f = x[ERR_BF].copy() if np.all(np.isfinite(x[ERR_BF])) else np.zeros(3)
+        b_w = x[ERR_BW].copy() if np.all(np.isfinite(x[ERR_BW])) else np.zeros(3)
+        q = np.asarray(q_joints_rad, dtype=float)
+        if not np.all(np.isfinite(q)):
+            q = np.zeros(len(q))
+        self._init_common(float(stamp_s), q, self._check_contact(contact), R, r, np.zeros(3),
+                          b_f, b_w)
+        self.reset_count += 1
+        self.last_reset_reason = reason
+        self.last_reset_stamp_s = float(stamp_s)
+        self._healthy = False
+
+    # --- Jacobians, for the tests and for anyone who wants them ------------------------------
+    def transition_jacobian(self, dt_s: float, gyro_rad_s, accel_m_s2) -> np.ndarray:
+        """F (21, 21) of the prediction from the current state (the one `predict` uses)."""
+        b = self._x[ERR_BF.start:ERR_BW.stop].tolist()
+        w = np.asarray(gyro_rad_s, dtype=float).tolist()
+        f = np.asarray(accel_m_s2, dtype=float).tolist()
+        self._transition(float(dt_s), w[0] - b[3], w[1] - b[4], w[2] - b[5], f[0] - b[0],
+                         f[1] - b[1], f[2] - b[2], self._R.ravel().tolist())
+        return self._F.copy()
+
+    def process_noise(self, dt_s: float) -> np.ndarray:
+        """Q_d (21, 21) for dt_s with the current contact flags."""
+        self._set_process_noise(float(dt_s))
+        self._q_key = None
+        return self._Q.copy()
+
+    def measurement_jacobian(self, legs=tuple(range(N_LEGS))) -> np.ndarray:
+        """H (3 len(legs), 21) of the foot measurement (4.62) at the current state."""
+        b = self._buffers[tuple(legs)]
+        self._fill_H(b)
+        return b.H.copy()
+
+    # --- state access -------------------------------------------------------------------------
+    @staticmethod
+    def _check_q(q_joints_rad) -> np.ndarray:
+        q = np.asarray(q_joints_rad, dtype=float)
+        if q.shape != (3 * N_LEGS,) or not np.all(np.isfinite(q)):
+            raise ValueError(f"q_joints_rad must be {3 * N_LEGS} finite angles, got {q!r}")
+        return q
+
+    @staticmethod
+    def _check_contact(contact) -> list:
+        c = [bool(v) for v in np.asarray(contact).ravel()]
+        if len(c) != N_LEGS:
+            raise ValueError(f"contact must have {N_LEGS} flags, got {contact!r}")
+        return c
+
+    @property
+    def stamp_s(self) -> float:
+        return self._stamp
+
+    @property
+    def state(self) -> EkfState:
+        """A copy of the nominal state."""
+        x = self._x
+        return EkfState(x[ERR_R].copy(), x[ERR_V].copy(), self._R.copy(),
+                        x[_F0:_F0 + 3 * N_LEGS].reshape(N_LEGS, 3).copy(), x[ERR_BF].copy(),
+                        x[ERR_BW].copy())
+
+    def set_state(self, state: EkfState, covariance=None) -> None:
+        """Overwrite the nominal state (and the covariance (21, 21) when given). For tests."""
+        x = self._x
+        x[ERR_R] = state.position_m
+        x[ERR_V] = state.velocity_m_s
+        x[ERR_PHI] = 0.0
+        x[_F0:_F0 + 3 * N_LEGS] = np.asarray(state.foot_position_m, dtype=float).ravel()
+        x[ERR_BF] = state.accel_bias_m_s2
+        x[ERR_BW] = state.gyro_bias_rad_s
+        self._R[:] = state.R_WB
+        if covariance is not None:
+            P = np.asarray(covariance, dtype=float)
+            if P.shape != (N_ERR, N_ERR):
+                raise ValueError(f"covariance must be ({N_ERR}, {N_ERR}), got {P.shape}")
+            self._P[:] = P
+
+    @property
+    def covariance(self) -> np.ndarray:
+        """A copy of P (21, 21), error-state order ERROR_STATE_SLICES."""
+        return self._P.copy()
+
+    @property
+    def contact(self) -> np.ndarray:
+        return np.array(self._contact, dtype=bool)
+
+    @property
+    def position_m(self) -> np.ndarray:
+        return self._x[ERR_R].copy()
+
+    @property
+    def velocity_m_s(self) -> np.ndarray:
+        return self._x[ERR_V].copy()
+
+    @property
+    def R_WB(self) -> np.ndarray:
+        return self._R.copy()
+
+    @property
+    def orientation_xyzw(self) -> np.ndarray:
+        return matrix_to_quat_xyzw(self._R)
+
+    @property
+    def accel_bias_m_s2(self) -> np.ndarray:
+        return self._x[ERR_BF].copy()
+
+    @property
+    def gyro_bias_rad_s(self) -> np.ndarray:
+        return self._x[ERR_BW].copy()
+
+    @property
+    def foot_position_m(self) -> np.ndarray:
+        """(N_LEGS, 3) in W: the filter's contact point for a stance foot, the kinematic foot
+        position r + R s~ for a foot in the air."""
+        out = self._x[_F0:_F0 + 3 * N_LEGS].reshape(N_LEGS, 3) + np.array(self._roll_W)
+        for i in range(N_LEGS):
+            if not self._contact[i]:
+                out[i] = self._x[ERR_R] + self._R @ self._s_meas[i]
+        return out
+
+    def estimate(self) -> StateEstimate:
+        """The current estimate as the stack's StateEstimate (odom frame)."""
+        return StateEstimate(stamp_s=self._stamp, position_odom_m=self.position_m,
+                             orientation_odom_xyzw=self.orientation_xyzw,
+                             linear_velocity_odom_m_s=self.velocity_m_s,
+                             angular_velocity_base_rad_s=np.array(self._omega_B),
+                             foot_position_odom_m=self.foot_position_m,
+                             foot_contact=self.contact, healthy=self._healthy)
+
+    def diagnostics(self) -> EkfDiagnostics:
+        """Innovations, NIS and covariances of the last step, and the reset record."""
+        innov = np.full((N_LEGS, 3), np.nan)
+        nis = np.full(N_LEGS, np.nan)
+        S_ii = np.full((N_LEGS, 3, 3), np.nan)
+        rejected = np.zeros(N_LEGS, dtype=bool)
+        records = []
+        last = self._last
+        while last is not None:  # a gated update keeps the full attempt as its 5th element
+            records.append(last[:4])
+            last = last[4] if len(last) > 4 else None
+        for b, y, nis_list, rej in reversed(records):
+            for k, i in enumerate(b.legs):
+                innov[i] = y[3 * k:3 * k + 3]
+                nis[i] = nis_list[k]
+                S_ii[i] = b.S[3 * k:3 * k + 3, 3 * k:3 * k + 3]
+                rejected[i] = rej[k]
+        d = np.sqrt(np.maximum(self._P.diagonal(), 0.0))
+        return EkfDiagnostics(self._stamp, self._healthy, innov, nis, S_ii, rejected,
+                              self.reset_count, self.last_reset_reason, self.last_reset_stamp_s,
+                              self.skipped_imu_samples, d[ERR_R].copy(), d[ERR_V].copy(),
+                              d[ERR_PHI].copy())

@@ -1,0 +1,266 @@
+"""estimator_node: the EKF (or the kinematic baseline) over imu/data and joint_states. Thin.
+
+Callbacks store: IMU samples go into a queue, the latest joint state and actuator torques are
+kept. The loop runs one filter step per IMU sample, in order, with the latest joints and the
+contact decision (proprioceptive ContactDetector, or sim/contacts for tests), and publishes
+`odom` (nav_msgs/Odometry, odom -> base_link, twist in base_link, with covariances), `contacts`
+(nabi_msgs/FootContact) and `estimator/status`, plus diagnostics. A divergence (NaN, covariance
+blow-up, gated innovations) is reset inside the filter; the node says so on diagnostics and
+publishes nothing for that sample.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections import deque
+
+import numpy as np
+import rclpy
+import rclpy.executors
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import Imu, JointState
+
+from nabi_model.errors import NabiError
+from nabi_model.kinematics import LegKinematics
+from nabi_model.model import load_pinocchio
+from nabi_model.names import JOINT_NAMES, LEG_NAMES
+from nabi_model.robot_interface import ImuSample
+from nabi_msgs.msg import EstimatorStatus, FootContact
+
+from nabi_estimation.core.contact import ContactDetector
+from nabi_estimation.core.ekf import ERR_PHI, ERR_R, ERR_V, EkfConfig, LegImuEkf
+from nabi_estimation.core.kinematic_estimator import KinematicEstimator
+from nabi_estimation.core.so3 import quat_xyzw_to_matrix
+
+STATE_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def stamp_s(stamp) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+class EstimatorNode(Node):
+    def __init__(self):
+        super().__init__("estimator")
+
+        def param(name, default, description, low=None, high=None):
+            d = ParameterDescriptor(description=description, read_only=True)
+            if low is not None:
+                d.floating_point_range = [FloatingPointRange(from_value=low, to_value=high)]
+            return self.declare_parameter(name, default, d).value
+
+        self.kind = param("estimator", "ekf", "ekf (Bloesch 2012, chapter 4.5) or kinematic (4.6)")
+        self.contact_source = param("contact_source", "proprioception",
+                                    "proprioception (ContactDetector) or ground_truth (sim/contacts)")
+        self.status_rate_hz = param("status_rate_hz", 50.0, "estimator/status rate [Hz]", 1.0, 1000.0)
+        self.joint_timeout_s = param("joint_timeout_s", 0.05, "older joint states: no foot update [s]",
+                                     0.001, 1.0)
+        if self.kind not in ("ekf", "kinematic"):
+            raise NabiError(f"parameter estimator: {self.kind!r} is not ekf or kinematic")
+        if self.contact_source not in ("proprioception", "ground_truth"):
+            raise NabiError(f"parameter contact_source: {self.contact_source!r} is not "
+                            "proprioception or ground_truth")
+        kinematics = LegKinematics(load_pinocchio())
+        self.filter = LegImuEkf(kinematics, EkfConfig()) if self.kind == "ekf" else KinematicEstimator(kinematics)
+        self.detector = ContactDetector(kinematics)
+
+        self.pub_odom = self.create_publisher(Odometry, "odom", STATE_QOS)
+        self.pub_contacts = self.create_publisher(FootContact, "contacts", STATE_QOS)
+        self.pub_status = self.create_publisher(EstimatorStatus, "estimator/status", 10)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", 10)
+        self.create_subscription(Imu, "imu/data", self._on_imu, STATE_QOS)
+        self.create_subscription(JointState, "joint_states", self._on_joints, STATE_QOS)
+        if self.contact_source == "ground_truth":
+            self.create_subscription(FootContact, "sim/contacts", self._on_true_contacts, STATE_QOS)
+
+        self._imu_queue: deque = deque(maxlen=100)
+        self._q = None
+        self._qd = None
+        self._tau = None
+        self._joint_stamp_s = -math.inf
+        self._index = None
+        self._true_contact = None
+        self._initialized = False
+        self._resets_reported = 0
+        self._step_us = deque(maxlen=2000)
+        self._last_status_s = -math.inf
+        self._dropped_imu = 0
+        self._odom = Odometry(child_frame_id="base_link")
+        self._odom.header.frame_id = "odom"
+        self._contacts = FootContact(name=list(LEG_NAMES), source=self.contact_source)
+        self.get_logger().info(f"{self.kind} estimator, contacts from {self.contact_source}")
+
+    # --- callbacks store ---------------------------------------------------------------------
+    def _on_imu(self, msg: Imu) -> None:
+        if len(self._imu_queue) == self._imu_queue.maxlen:
+            self._dropped_imu += 1
+        o, w, a = msg.orientation, msg.angular_velocity, msg.linear_acceleration
+        self._imu_queue.append(ImuSample(stamp_s(msg.header.stamp), np.array([o.x, o.y, o.z, o.w]),
+                                         np.array([w.x, w.y, w.z]), np.array([a.x, a.y, a.z])))
+
+    def _on_joints(self, msg: JointState) -> None:
+        names = list(msg.name)
+        try:
+            idx = [names.index(j) for j in JOINT_NAMES]
+        except ValueError:
+            return
+        if len(msg.position) != len(names) or len(msg.velocity) != len(names):
+            return
+        self._q = np.array(msg.position)[idx]
+        self._qd = np.array(msg.velocity)[idx]
+        self._tau = np.array(msg.effort)[idx] if len(msg.effort) == len(names) else np.zeros(len(idx))
+        self._joint_stamp_s = stamp_s(msg.header.stamp)
+
+    def _on_true_contacts(self, msg: FootContact) -> None:
+        self._true_contact = np.array(msg.in_contact, dtype=bool)
+
+    # --- the loop ------------------------------------------------------------------------------
+    def process(self) -> None:
+        while self._imu_queue and self._q is not None:
+            self._step(self._imu_queue.popleft())
+
+    def _contact(self, imu: ImuSample) -> tuple[np.ndarray, np.ndarray]:
+        if self.contact_source == "ground_truth" and self._true_contact is not None:
+            return self._true_contact, np.full(len(LEG_NAMES), math.nan)
+        est = self.detector.update(imu.stamp_s, self._q, self._qd, self._tau,
+                                   R_WB=quat_xyzw_to_matrix(imu.orientation_xyzw))
+        return est.in_contact, est.normal_force_n
+
+    def _step(self, imu: ImuSample) -> None:
+        t0 = time.perf_counter()
+        contact, force = self._contact(imu)
+        q = self._q if imu.stamp_s - self._joint_stamp_s <= self.joint_timeout_s else np.full(6, math.nan)
+        if not self._initialized:
+            if self.kind == "ekf":
+                self.filter.initialize_from_imu(imu, self._q, contact, foot_height_m=0.02)
+            else:
+                self.filter.initialize(imu.stamp_s, self._q, contact, imu.orientation_xyzw)
+            self._initialized = True
+            return
+        if self.kind == "ekf":
+            healthy = self.filter.step(imu.stamp_s, imu.angular_velocity_rad_s, imu.linear_acceleration_m_s2,
+                                       q, contact, orientation_xyzw=imu.orientation_xyzw)
+        else:
+            self.filter.step(imu.stamp_s, imu.orientation_xyzw, imu.angular_velocity_rad_s,
+                             imu.linear_acceleration_m_s2, self._q, self._qd, contact)
+            healthy = True
+        self._step_us.append((time.perf_counter() - t0) * 1e6)
+        if self.kind == "ekf" and self.filter.reset_count != self._resets_reported:
+            self._resets_reported = self.filter.reset_count
+            self.get_logger().warning(f"estimator reset: {self.filter.last_reset_reason}")
+            self._publish_diagnostics(imu.stamp_s)
+        if not healthy:
+            return
+        estimate = self.filter.estimate()
+        if not (np.all(np.isfinite(estimate.position_odom_m)) and np.all(np.isfinite(estimate.linear_velocity_odom_m_s))):
+            return
+        self._publish(imu, estimate, contact, force)
+
+    def _publish(self, imu: ImuSample, estimate, contact, force) -> None:
+        odom = self._odom
+        odom.header.stamp.sec = int(math.floor(imu.stamp_s))
+        odom.header.stamp.nanosec = min(int(round((imu.stamp_s - odom.header.stamp.sec) * 1e9)), 999_999_999)
+        pose, twist = odom.pose.pose, odom.twist.twist
+        pose.position.x, pose.position.y, pose.position.z = estimate.position_odom_m.tolist()
+        o = estimate.orientation_odom_xyzw.tolist()
+        pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w = o
+        R = quat_xyzw_to_matrix(estimate.orientation_odom_xyzw)
+        v_B = R.T @ estimate.linear_velocity_odom_m_s
+        twist.linear.x, twist.linear.y, twist.linear.z = v_B.tolist()
+        twist.angular.x, twist.angular.y, twist.angular.z = estimate.angular_velocity_base_rad_s.tolist()
+        if self.kind == "ekf":
+            P = self.filter.covariance
+            pose_cov = np.zeros((6, 6))
+            pose_cov[:3, :3] = P[ERR_R, ERR_R]
+            pose_cov[3:, 3:] = P[ERR_PHI, ERR_PHI]
+            pose_cov[:3, 3:] = P[ERR_R, ERR_PHI]
+            pose_cov[3:, :3] = P[ERR_PHI, ERR_R]
+            twist_cov = np.zeros((6, 6))
+            twist_cov[:3, :3] = R.T @ P[ERR_V, ERR_V] @ R
+            twist_cov[3:, 3:] = np.diag([1e-4] * 3)
+            odom.pose.covariance = pose_cov.ravel().tolist()
+            odom.twist.covariance = twist_cov.ravel().tolist()
+        self.pub_odom.publish(odom)
+        c = self._contacts
+        c.header.stamp = odom.header.stamp
+        c.in_contact = [bool(v) for v in contact]
+        c.probability = [1.0 if v else 0.0 for v in contact]
+        c.normal_force_n = [float(f) for f in force]
+        self.pub_contacts.publish(c)
+        if imu.stamp_s - self._last_status_s >= 1.0 / self.status_rate_hz:
+            self._last_status_s = imu.stamp_s
+            self._publish_status(imu.stamp_s, contact)
+
+    def _publish_status(self, t_s: float, contact) -> None:
+        msg = EstimatorStatus(estimator=self.kind, foot_name=list(LEG_NAMES),
+                              foot_in_contact=[bool(v) for v in contact])
+        msg.header.stamp = self._odom.header.stamp
+        msg.step_time_us = float(self._step_us[-1]) if self._step_us else 0.0
+        if self.kind == "ekf":
+            d = self.filter.diagnostics()
+            msg.healthy = bool(d.healthy)
+            msg.reset_count = int(d.reset_count)
+            msg.last_reset_reason = d.last_reset_reason
+            msg.innovation_norm_m = np.nan_to_num(np.linalg.norm(d.innovation_m, axis=1), nan=-1.0).tolist()
+            msg.nis = np.nan_to_num(d.nis, nan=-1.0).tolist()
+            msg.position_std_m = float(np.max(d.position_std_m))
+            msg.velocity_std_m_s = float(np.max(d.velocity_std_m_s))
+        else:
+            msg.healthy = True
+        self.pub_status.publish(msg)
+        if int(t_s) != int(self._last_status_s - 1.0 / self.status_rate_hz):
+            self._publish_diagnostics(t_s)
+
+    def _publish_diagnostics(self, t_s: float) -> None:
+        steps = np.array(self._step_us) if self._step_us else np.zeros(1)
+        values = {"estimator": self.kind, "step_us_p50": f"{np.median(steps):.0f}",
+                  "step_us_p99": f"{np.percentile(steps, 99):.0f}", "dropped_imu": str(self._dropped_imu)}
+        level = DiagnosticStatus.OK
+        message = "running"
+        if self.kind == "ekf":
+            values["resets"] = str(self.filter.reset_count)
+            values["last_reset_reason"] = self.filter.last_reset_reason
+            if self.filter.reset_count:
+                level, message = DiagnosticStatus.WARN, f"reset: {self.filter.last_reset_reason}"
+        status = DiagnosticStatus(level=level, name=f"{self.get_name()}: estimator", hardware_id="nabi2",
+                                  message=message, values=[KeyValue(key=k, value=v) for k, v in values.items()])
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self._odom.header.stamp
+        self.pub_diag.publish(array)
+
+    def run(self, executor) -> int:
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.05)
+            self.process()
+        return 0
+
+
+def main(args=None) -> int:
+    rclpy.init(args=args)
+    node = None
+    code = 1
+    try:
+        node = EstimatorNode()
+        from rclpy.experimental import EventsExecutor
+        executor = EventsExecutor()
+        executor.add_node(node)
+        code = node.run(executor)
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        code = 0
+    except (NabiError, ValueError) as exc:
+        print(f"estimator_node: {exc}", file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

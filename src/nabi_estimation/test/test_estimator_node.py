@@ -1,0 +1,137 @@
+"""Graph test: the real estimator_node on the real sim_node (lockstep, held standing by hold_peer).
+
+Checks odom flows at the IMU rate with the contract's frames and covariances, tracks the
+simulator's ground truth through a lateral push, and never publishes non-finite output when
+corrupt IMU samples are injected.
+"""
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+from geometry_msgs.msg import Vector3  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
+from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+from sensor_msgs.msg import Imu  # noqa: E402
+
+from nabi_msgs.msg import EstimatorStatus, FootContact  # noqa: E402
+from nabi_msgs.srv import ApplyPush  # noqa: E402
+
+DOMAIN_ID = 1 + os.getpid() % 40
+QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def start(module, *ros_args, env):
+    cmd = [sys.executable, "-m", module]
+    if ros_args:
+        cmd += ["--ros-args", *ros_args]
+    return subprocess.Popen(cmd, env=env, start_new_session=True, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+
+
+@pytest.fixture(scope="module")
+def graph():
+    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN_ID), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    procs = [start("nabi_sim.tools.hold_peer", env=env),
+             start("nabi_estimation.estimator_node", env=env)]
+    time.sleep(2.0)
+    procs.append(start("nabi_sim.sim_node", "-p", "clock_mode:=lockstep", "-p", "seed:=3", env=env))
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=DOMAIN_ID)
+    node = rclpy.create_node("estimator_test", context=context)
+    executor = rclpy.executors.SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    got = {"odom": [], "truth": [], "status": [], "contacts": []}
+    node.create_subscription(Odometry, "odom", got["odom"].append, QOS)
+    node.create_subscription(Odometry, "sim/ground_truth", got["truth"].append, QOS)
+    node.create_subscription(EstimatorStatus, "estimator/status", got["status"].append, 10)
+    node.create_subscription(FootContact, "contacts", got["contacts"].append, QOS)
+
+    def spin_until(cond, timeout_s=60.0):
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline and not cond():
+            executor.spin_once(timeout_sec=0.01)
+        return cond()
+
+    try:
+        yield node, got, spin_until
+    finally:
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+        for proc in procs:
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGINT)
+        for proc in procs:
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
+
+
+def t(msg):
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
+def test_odom_flows_at_the_imu_rate_with_the_contract_frames(graph):
+    node, got, spin_until = graph
+    assert spin_until(lambda: len(got["odom"]) >= 400 and len(got["truth"]) >= 1000, 90)
+    odom = got["odom"][-1]
+    assert odom.header.frame_id == "odom" and odom.child_frame_id == "base_link"
+    # one estimate per 400 Hz IMU sample (the median ignores samples a busy test process drops)
+    spacing = np.diff([t(m) for m in got["odom"][-200:]])
+    assert np.median(spacing) == pytest.approx(1 / 400.0, abs=1e-6)
+    cov = np.array(odom.pose.covariance).reshape(6, 6)
+    assert np.all(np.diag(cov) > 0) and np.allclose(cov, cov.T)
+    assert spin_until(lambda: got["status"] and got["contacts"], 30)
+    assert got["status"][-1].healthy and got["status"][-1].estimator == "ekf"
+    assert list(got["contacts"][-1].in_contact) == [True, True]
+
+
+def test_estimate_tracks_ground_truth_through_a_push(graph):
+    # a push along the plane of travel, where the wide stance keeps the held robot upright
+    node, got, spin_until = graph
+    client = node.create_client(ApplyPush, "sim/push")
+    assert client.wait_for_service(timeout_sec=20)
+    future = client.call_async(ApplyPush.Request(force_world_n=Vector3(x=60.0), duration_s=0.1))
+    assert spin_until(future.done, 20) and future.result().success
+    start = len(got["odom"])
+    assert spin_until(lambda: len(got["odom"]) >= start + 600, 90)  # 1.5 s of estimates
+    truth = {round(t(m), 4): m for m in got["truth"]}
+    errors, peak = [], 0.0
+    for m in got["odom"][start:]:
+        g = truth.get(round(t(m), 4))
+        if g is None:
+            continue
+        v_est = np.array([m.twist.twist.linear.x, m.twist.twist.linear.y])
+        v_true = np.array([g.twist.twist.linear.x, g.twist.twist.linear.y])
+        errors.append(np.linalg.norm(v_est - v_true))
+        peak = max(peak, float(np.linalg.norm(v_true)))
+    assert len(errors) > 200  # IMU stamps (2.5 ms) meet truth stamps (1 ms) every 5 ms
+    assert peak > 0.03, "the push must move the base"
+    assert math.sqrt(np.mean(np.square(errors))) < 0.05, "horizontal velocity RMSE (base frame)"
+
+
+def test_corrupt_imu_samples_never_reach_odom(graph):
+    node, got, spin_until = graph
+    pub = node.create_publisher(Imu, "imu/data", QOS)
+    assert spin_until(lambda: pub.get_subscription_count() > 0, 20)
+    latest = got["odom"][-1].header.stamp
+    for _ in range(20):
+        bad = Imu()
+        bad.header.stamp = latest
+        bad.angular_velocity.x = math.nan
+        bad.linear_acceleration.z = math.inf
+        pub.publish(bad)
+    start = len(got["odom"])
+    assert spin_until(lambda: len(got["odom"]) >= start + 200, 60)
+    for m in got["odom"][start:]:
+        values = [m.pose.pose.position.x, m.pose.pose.position.z, m.twist.twist.linear.x]
+        assert all(math.isfinite(v) for v in values)
+    assert got["status"][-1].healthy
