@@ -22,6 +22,8 @@ setup(
     license="BSD-3-Clause",
     tests_require=["pytest"],
     entry_points={"console_scripts": [
+        "bear_manager = nabi_hw.nodes.bear_manager:main",
+        "imu_manager = nabi_hw.nodes.imu_manager:main",
         "nabi_bear_emulator = nabi_hw.emulators.bear:main",
         "nabi_vn100_emulator = nabi_hw.emulators.vn100:main",
     ]},

@@ -1,0 +1,106 @@
+"""`scripts/nabi robot`: the NABi-2 node graph on the real robot (the hardware part).
+
+Before anything starts, the hardware configuration (nabi_hw/config/hardware.yaml, or --config)
+is validated and every serial port it names -- the two BEAR limb chains and the VN-100 -- is
+checked: a missing or inaccessible port fails fast with one line naming it and exit status 2,
+and nothing is started or commanded. With every port present it starts one bear_manager per
+limb chain and the imu_manager under the Supervisor (the estimator and the gait controller join
+this graph later). The chains start passive (BEAR damping) until `<chain>/enable`; if any node
+dies, the script names it, stops the rest (each manager damps its actuators on the way out) and
+exits non-zero.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import signal
+import sys
+from pathlib import Path
+
+from nabi_model.errors import ConfigError
+from nabi_model.names import LEG_NAMES
+
+from nabi_bringup import supervisor as _supervisor
+from nabi_bringup.supervisor import NodeSpec, Supervisor
+
+_SPEC_FIELDS = {f.name for f in dataclasses.fields(NodeSpec)}
+
+
+def _spec(name: str, executable: str, module: str, ros_args: list[str]) -> NodeSpec:
+    """A hardware-manager NodeSpec: runnable from src/ without a build (``module``) and stopped
+    with the robot side of the graph, where the supervisor offers these."""
+    extra = {}
+    if "module" in _SPEC_FIELDS:
+        extra["module"] = module
+    if "stage" in _SPEC_FIELDS and hasattr(_supervisor, "STAGE_ROBOT"):
+        extra["stage"] = _supervisor.STAGE_ROBOT
+    return NodeSpec(name, "nabi_hw", executable, tuple(ros_args), "issue 8 (hardware managers)",
+                    **extra)
+
+
+def check_ports(ports: dict[str, str]) -> list[str]:
+    """One problem per port that does not exist or cannot be read and written."""
+    problems = []
+    for what, port in ports.items():
+        if not os.path.exists(port):
+            problems.append(f"{what} port {port} does not exist")
+        elif not os.access(port, os.R_OK | os.W_OK):
+            problems.append(f"{what} port {port} is not readable and writable by this user")
+    return problems
+
+
+def graph(config_file: Path, namespace: str) -> list[NodeSpec]:
+    common = ["-r", f"__ns:={namespace}"] if namespace else []
+    params = ["-p", f"config_file:={config_file}"]
+    specs = [_spec(f"bear_{leg}", "bear_manager", "nabi_hw.nodes.bear_manager",
+                   common + ["-r", f"__node:=bear_{leg}", "-p", f"chain:={leg}"] + params)
+             for leg in LEG_NAMES]
+    specs.append(_spec("imu", "imu_manager", "nabi_hw.nodes.imu_manager", common + params))
+    return specs
+
+
+def parse_args(argv: list[str]) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog="nabi robot", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--config", metavar="YAML", default=None,
+                        help="hardware configuration (default: nabi_hw/config/hardware.yaml)")
+    parser.add_argument("--namespace", default="", help="ROS namespace of the whole graph")
+    return parser.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(sys.argv[1:] if argv is None else argv)
+    from nabi_hw.config import default_config_path, load_hardware_config
+    try:
+        config_file = Path(args.config).resolve() if args.config else default_config_path()
+        hardware = load_hardware_config(config_file)
+    except ConfigError as exc:
+        print(f"[nabi] robot: bad hardware configuration: {exc}; nothing started",
+              file=sys.stderr, flush=True)
+        return 2
+    problems = check_ports(hardware.ports())
+    if problems:
+        print(f"[nabi] robot: {'; '.join(problems)} (config {config_file}); is the hardware "
+              f"connected and powered? Nothing started, nothing commanded.",
+              file=sys.stderr, flush=True)
+        return 2
+    install = Path(os.environ.get("NABI_WORKSPACE", ".")) / "install"
+    supervisor = Supervisor(install)
+    present, missing = supervisor.available(graph(config_file, args.namespace))
+    if missing:
+        names = ", ".join(f"{s.name} ({s.package}/{s.executable})" for s in missing)
+        print(f"[nabi] robot: not built: {names}; run scripts/nabi build. Nothing started.",
+              file=sys.stderr, flush=True)
+        return 1
+    signal.signal(signal.SIGINT, supervisor.request_stop)
+    signal.signal(signal.SIGTERM, supervisor.request_stop)
+    for spec in present:
+        supervisor.start(spec)
+    outcome = supervisor.wait()
+    stream = sys.stderr if outcome.exit_code else sys.stdout
+    print(f"[nabi] graph stopped: {outcome.reason}", file=stream, flush=True)
+    return outcome.exit_code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,68 @@
+"""One consistent view from the halves of two limb chains (no ROS).
+
+Each chain's manager owns its own bus and loop, so the two legs are measured by two processes
+at slightly different instants. Each publishes its half (``hw/<chain>/joint_states``, three
+joints); the manager of the chain named by ``joint_states.merged_by`` combines the newest half
+of every chain into ``joint_states`` (six joints, JOINT_NAMES order) -- only when every half is
+present and their stamps lie within ``max_skew_s`` of each other. The combined stamp is the
+*oldest* half's stamp: the message is never claimed to be newer than any of its data. When a
+chain stops publishing (its bus faulted, its process died) the skew grows past the bound and
+the combined topic stops: a consumer never receives six joints of which three are stale.
+"""
+from __future__ import annotations
+
+import threading
+from collections.abc import Sequence
+from typing import Any
+
+
+class HalfMerger:
+    """The newest part per source; :meth:`combine` gives them together when consistent.
+
+    Args:
+        parts: the sources in output order (e.g. LEG_NAMES).
+        max_skew_s: largest allowed difference between the parts' stamps.
+
+    Thread-safe: :meth:`offer` may be called from a subscription callback while the loop
+    calls :meth:`combine`.
+    """
+
+    def __init__(self, parts: Sequence[str], max_skew_s: float):
+        if not parts or len(set(parts)) != len(parts):
+            raise ValueError(f"parts must be distinct names, got {parts!r}")
+        if not max_skew_s > 0:
+            raise ValueError(f"max_skew_s must be > 0, got {max_skew_s}")
+        self.parts = tuple(parts)
+        self.max_skew_s = max_skew_s
+        self._latest: dict[str, tuple[float, Any]] = {}
+        self._lock = threading.Lock()
+        self.combined = 0
+        self.skipped_missing = 0
+        self.skipped_skew = 0
+        self.last_skew_s: float | None = None
+
+    def offer(self, part: str, stamp_s: float, payload: Any) -> None:
+        """Store the newest payload of ``part`` (an older stamp than the stored one is ignored)."""
+        if part not in self.parts:
+            raise KeyError(f"unknown part {part!r}; parts are {self.parts}")
+        with self._lock:
+            old = self._latest.get(part)
+            if old is None or stamp_s >= old[0]:
+                self._latest[part] = (stamp_s, payload)
+
+    def combine(self) -> tuple[float, tuple[Any, ...]] | None:
+        """``(oldest stamp, payloads in parts order)``, or None when a part is missing or the
+        stamps spread more than ``max_skew_s``."""
+        with self._lock:
+            latest = dict(self._latest)
+        if len(latest) < len(self.parts):
+            self.skipped_missing += 1
+            return None
+        stamps = [latest[p][0] for p in self.parts]
+        skew = max(stamps) - min(stamps)
+        self.last_skew_s = skew
+        if skew > self.max_skew_s:
+            self.skipped_skew += 1
+            return None
+        self.combined += 1
+        return min(stamps), tuple(latest[p][1] for p in self.parts)

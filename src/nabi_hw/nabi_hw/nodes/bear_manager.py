@@ -1,0 +1,511 @@
+"""bear_manager: the hardware manager of one limb chain (dissertation section 3.3.3).
+
+One process per chain (parameter ``chain``: front or back), as on the robot: each owns its
+RS-485 bus and runs it at the bus's own rate in a dedicated loop thread -- not a ROS timer --
+while the main thread spins rclpy for callbacks, which only store (the latest joint command,
+service requests, the other chain's half of the state). Every loop iteration:
+
+1. take the latest joint command (validated in the callback by ``command_from_fields``;
+   rejected ones are counted and named in diagnostics);
+2. ``make_safe`` -- the pure last step: no fresh command within ``command_timeout_s``, a
+   non-finite value, a joint outside its limits, overspeed or a backend fault give damping;
+   torques and gains are clamped;
+3. ``BearChainBackend.apply``: one bulk exchange (goals out, position/velocity/current in);
+   the slow status poll at ``status_rate_hz``; torque_enable reconciled; any hardware fault
+   damps and disables the chain at once;
+4. publish at ``publish_rate_hz`` -- only data fresh from every actuator of this cycle.
+
+Topics and services (names relative; ``<chain>`` is front or back):
+
+* ``joint_commands`` (nabi_msgs/JointCommand, in): the controller's command for any subset of
+  the six joints; each manager takes the joints of its chain.
+* ``hw/<chain>/joint_states`` (sensor_msgs/JointState): this chain's three joints
+  (rad, rad/s, N m = polarity K_T iq).
+* ``hw/<chain>/actuator_status`` (nabi_msgs/ActuatorStatus) at the status rate.
+* ``hw/<chain>/applied_command`` (nabi_msgs/JointCommand) at the status rate: what went to the
+  actuators after make_safe and the current clamp (damped joints as MODE_DAMPING).
+* ``joint_states`` and ``actuator_status``: the combined view, published by the chain named in
+  ``joint_states.merged_by`` (front by default) -- see *One joint_states view* below.
+* ``diagnostics``: one status per chain naming every fault, the safety state and the bus
+  counters (cycles, rate, timeouts, checksum errors, retries, reconnects, rejected commands).
+* ``<chain>/enable`` (std_srvs/SetBool): true arms the chain (refused while a fault is
+  present; also clears an e-stop), false disarms it (damping). The chain starts disarmed.
+* ``<chain>/estop`` (std_srvs/Trigger): BEAR e-stop, torque_enable := 3 on every actuator.
+* ``estop`` (std_srvs/Trigger), on the merging chain's manager: e-stops its own chain and
+  forwards the request to every other chain's ``<chain>/estop``.
+
+One joint_states view. The two chains are measured by two processes. Each publishes its half;
+the merging manager combines, in its own loop right after publishing its own half, its half
+with the newest half received from the other chain -- only when their stamps lie within
+``joint_states.max_skew_s`` -- into ``joint_states`` with all six joints in JOINT_NAMES order,
+stamped with the older of the two stamps (nabi_hw.merge). If a chain stops (bus fault, process
+gone) the combined topic stops rather than mixing fresh and stale joints. Why not one process
+for both buses: the dissertation's per-chain processes each keep a core's worth of bus rate;
+why not a separate merger process: a third interpreter on a two-core computer costs more than
+the merge, and the merging manager already holds one half without a network hop.
+
+Safety states: *disabled* (start; after ``enable false``; after any fault, latched until the
+next successful enable -- never re-armed on its own, not after a replug either), *e-stopped*
+(until ``enable true``), *enabled* (commands applied through make_safe; a stale command damps
+and a fresh one resumes, as in the simulator). Damping is the BEAR's torque_enable = 3
+everywhere. The BEAR's own watchdog is programmed as the second line of defence.
+
+Parameters: ``chain`` (front|back), ``config_file`` (hardware YAML; default
+nabi_hw/config/hardware.yaml). Everything else -- ports, IDs, polarity, offsets, limits,
+rates -- is in that file, validated at start (an error names the key and exits with status 2).
+"""
+from __future__ import annotations
+
+import math
+import re
+import sys
+import threading
+import time
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool, Trigger
+
+from nabi_model.errors import ConfigError
+from nabi_model.names import JOINT_NAMES, LEG_NAMES, leg_joint_names
+from nabi_model.robot_interface import (CommandError, JointCommandArrays, JointMeasurements,
+                                        command_from_fields)
+from nabi_model.safety import make_safe
+from nabi_msgs.msg import ActuatorStatus, JointCommand
+
+from nabi_hw.bear_backend import BearChainBackend, safety_limits
+from nabi_hw.config import load_hardware_config
+from nabi_hw.merge import HalfMerger
+from nabi_hw.nodes.common import (STATE_QOS, declare_string, diagnostic_status,
+                                  require_system_clock, run_node,
+                                  stamp_msg, stamp_s)
+
+
+class BearManager(Node):
+    def __init__(self):
+        super().__init__("bear_manager")
+        require_system_clock(self)
+        chain = declare_string(self, "chain", "", "limb chain this process owns: front or back")
+        if chain not in LEG_NAMES:
+            raise ConfigError("chain", f"parameter chain must be one of {LEG_NAMES}, "
+                                       f"got {chain!r}")
+        path = declare_string(self, "config_file", "",
+                              "hardware YAML (ports, IDs, polarity, offsets, limits, rates); "
+                              "empty: nabi_hw/config/hardware.yaml")
+        hw = load_hardware_config(path or None)
+        self.chain = chain
+        self.hw = hw
+        self.cfg = hw.chains[chain]
+        self.backend = BearChainBackend(self.cfg)
+        self.limits = safety_limits(self.cfg)
+        self._chain_index = np.array([JOINT_NAMES.index(j) for j in self.cfg.joint_names])
+        self._chain_joints = frozenset(self.cfg.joint_names)
+
+        prefix = f"hw/{chain}"
+        self.pub_half = self.create_publisher(JointState, f"{prefix}/joint_states", STATE_QOS)
+        self.pub_half_status = self.create_publisher(ActuatorStatus, f"{prefix}/actuator_status",
+                                                     STATE_QOS)
+        self.pub_applied = self.create_publisher(JointCommand, f"{prefix}/applied_command",
+                                                 STATE_QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", 10)
+        self.create_subscription(JointCommand, "joint_commands", self._on_command, STATE_QOS)
+        self.create_service(SetBool, f"{chain}/enable", self._on_enable)
+        self.create_service(Trigger, f"{chain}/estop", self._on_estop)
+
+        self.merging = hw.joint_states.merged_by == chain
+        self.others = tuple(leg for leg in LEG_NAMES if leg != chain)
+        if self.merging:
+            self.joint_merger = HalfMerger(LEG_NAMES, hw.joint_states.max_skew_s)
+            self.status_merger = HalfMerger(LEG_NAMES, hw.joint_states.status_max_skew_s)
+            self.pub_joint = self.create_publisher(JointState, "joint_states", STATE_QOS)
+            self.pub_status = self.create_publisher(ActuatorStatus, "actuator_status", STATE_QOS)
+            for leg in self.others:
+                self.create_subscription(JointState, f"hw/{leg}/joint_states",
+                                         lambda msg, leg=leg: self._on_half(leg, msg), STATE_QOS)
+                self.create_subscription(ActuatorStatus, f"hw/{leg}/actuator_status",
+                                         lambda msg, leg=leg: self._on_half_status(leg, msg),
+                                         STATE_QOS)
+            self.estop_clients = {leg: self.create_client(Trigger, f"{leg}/estop")
+                                  for leg in self.others}
+            self.create_service(Trigger, "estop", self._on_global_estop)
+
+        # written by callbacks, read by the loop: whole-object swaps under a lock
+        self._lock = threading.Lock()
+        self._command_6: JointCommandArrays | None = None
+        self._command: JointCommandArrays | None = None
+        self._command_rx_s = -math.inf
+        self._requests: list[str] = []
+        self.rejected = 0
+        self.last_rejection = ""
+        self.foreign_halves = 0
+
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._command_fault: str | None = None
+        self._command_fault_kind: str | None = None
+        self._fault_events_seen = 0
+        self._had_faults = False
+        self._clamped = 0
+        self._last_diag_key: tuple | None = None
+        self._last_diag_s = -math.inf
+        self._rate_t0 = time.monotonic()
+        self._rate_cycles0 = 0
+        self.cycle_rate_hz = 0.0
+        self._half_msg = JointState(name=list(self.cfg.joint_names))
+        self._idle_command = JointCommandArrays.damping(len(self.cfg.joints))
+        self._joint_msg = JointState(name=list(JOINT_NAMES))
+
+    # ------------------------------------------------------------------ start / stop
+
+    def start(self) -> None:
+        """Open the bus and program the chain (damping); then start the loop thread."""
+        self.backend.start()
+        self.get_logger().info(
+            f"BEAR {self.chain} chain on {self.cfg.port}: actuators "
+            f"{', '.join(f'{j.actuator_id}={j.name}' for j in self.cfg.joints)}; damping until "
+            f"{self.chain}/enable" + ("; merging joint_states" if self.merging else ""))
+        self._thread = threading.Thread(target=self._loop, name=f"bear_{self.chain}_loop",
+                                        daemon=True)
+        self._thread.start()
+
+    @property
+    def running(self) -> bool:
+        return self._thread is not None and self._thread.is_alive()
+
+    def shutdown(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+        self.backend.stop()  # damping, then close
+
+    # ------------------------------------------------------------------ callbacks: store
+
+    def _on_command(self, msg: JointCommand) -> None:
+        # every message is validated whole (a malformed one is counted by every manager);
+        # only one that names a joint of this chain refreshes this chain's command
+        base = self._command_6 if self._command_6 is not None else JointCommandArrays.damping()
+        try:
+            command = command_from_fields(msg.name, msg.mode, msg.position_rad,
+                                          msg.velocity_rad_s, msg.effort_nm, msg.kp_nm_per_rad,
+                                          msg.kd_nm_s_per_rad, base)
+        except CommandError as exc:
+            self._reject(exc)
+            return
+        if not self._chain_joints.intersection(msg.name):
+            return
+        idx = self._chain_index
+        mine = JointCommandArrays(command.mode[idx], command.position_rad[idx],
+                                  command.velocity_rad_s[idx], command.effort_nm[idx],
+                                  command.kp_nm_per_rad[idx], command.kd_nm_s_per_rad[idx])
+        with self._lock:
+            self._command_6 = command
+            self._command = mine
+            self._command_rx_s = time.monotonic()
+
+    def _reject(self, exc: Exception) -> None:
+        self.rejected += 1
+        if str(exc) != self.last_rejection:
+            self.get_logger().error(f"joint command rejected: {exc}")
+            self.last_rejection = str(exc)
+
+    def _request(self, what: str) -> None:
+        with self._lock:
+            self._requests.append(what)
+
+    def _on_enable(self, request, response):
+        if request.data:
+            faults = self.backend.faults()
+            if faults:
+                response.success = False
+                response.message = f"{self.chain}: cannot enable: {'; '.join(faults)}"
+                return response
+            self._request("enable")
+            response.message = f"{self.chain}: enabling; commands are applied from now on"
+        else:
+            self._request("disable")
+            response.message = f"{self.chain}: disabling; damping"
+        response.success = True
+        return response
+
+    def _on_estop(self, request, response):
+        self._request("estop")
+        response.success = True
+        response.message = f"{self.chain}: e-stop (BEAR damping) within one bus cycle"
+        return response
+
+    def _on_global_estop(self, request, response):
+        self._request("estop")
+        parts = [f"{self.chain}: e-stop within one bus cycle"]
+        success = True
+        for leg, client in self.estop_clients.items():
+            if client.service_is_ready():
+                client.call_async(Trigger.Request())
+                parts.append(f"{leg}: forwarded to {leg}/estop")
+            else:
+                success = False
+                parts.append(f"{leg}: {leg}/estop NOT AVAILABLE")
+        response.success = success
+        response.message = "; ".join(parts)
+        return response
+
+    def _on_half(self, leg: str, msg: JointState) -> None:
+        if tuple(msg.name) != leg_joint_names(leg):
+            self.foreign_halves += 1
+            return
+        self.joint_merger.offer(leg, stamp_s(msg.header.stamp),
+                                (msg.position, msg.velocity, msg.effort))
+
+    def _on_half_status(self, leg: str, msg: ActuatorStatus) -> None:
+        if tuple(msg.name) != leg_joint_names(leg):
+            self.foreign_halves += 1
+            return
+        self.status_merger.offer(leg, stamp_s(msg.header.stamp), msg)
+
+    # ------------------------------------------------------------------ the loop
+
+    def _take_requests(self) -> None:
+        with self._lock:
+            requests, self._requests = self._requests, []
+        backend = self.backend
+        for what in requests:
+            if what == "estop":
+                backend.estop()
+                self.get_logger().warning(f"{self.chain}: E-STOP: BEAR damping on every "
+                                          f"actuator until {self.chain}/enable")
+            elif what == "enable":
+                ok, message = backend.enable()
+                (self.get_logger().info if ok else self.get_logger().error)(message)
+            elif what == "disable":
+                backend.disable()
+                self.get_logger().info(f"{self.chain}: disabled; damping")
+            self._publish_diagnostics(force=True)
+
+    def _loop(self) -> None:
+        cfg = self.cfg
+        backend = self.backend
+        period = 1.0 / cfg.max_cycle_rate_hz if cfg.max_cycle_rate_hz > 0 else 0.0
+        publish_period = 1.0 / cfg.publish_rate_hz
+        status_period = 1.0 / cfg.status_rate_hz
+        diag_period = 1.0 / cfg.diagnostics_rate_hz
+        now = time.monotonic()
+        next_cycle = next_publish = next_status = now
+        next_diag = now + diag_period
+        next_change_check = now
+        logger = self.get_logger()
+        while not self._stop.is_set() and self.context.ok():
+            try:
+                if self._requests:
+                    self._take_requests()
+                with self._lock:
+                    command, rx_s = self._command, self._command_rx_s
+                now = time.monotonic()
+                if backend.enabled:
+                    q, qd = backend.joint_position_velocity()
+                    safe = make_safe(command, now - rx_s, q, qd, self.limits, backend.error())
+                    self._clamped += safe.clamped
+                    applied = backend.apply(safe.command)
+                    fault = safe.fault
+                else:  # disarmed: the backend damps whatever it is given
+                    applied = backend.apply(self._idle_command)
+                    fault = None
+                kind = fault_kind(fault)
+                if kind != self._command_fault_kind:  # log once per kind, not every cycle
+                    if fault:
+                        logger.warning(f"{self.chain}: damping: {fault}")
+                    elif self._command_fault_kind:
+                        logger.info(f"{self.chain}: applying joint commands again")
+                    self._command_fault_kind = kind
+                self._command_fault = fault
+                if backend.fault_events != self._fault_events_seen:
+                    self._fault_events_seen = backend.fault_events
+                    logger.error(f"{self.chain}: FAULT: {backend.latched_fault}; damping, "
+                                 f"disabled until {self.chain}/enable")
+                    self._publish_diagnostics(force=True)
+                has_faults = bool(backend.faults())
+                if has_faults != self._had_faults:
+                    if not has_faults:
+                        logger.info(f"{self.chain}: fault cleared"
+                                    + (f"; {self.chain}/enable to re-arm"
+                                       if not backend.enabled else ""))
+                    self._had_faults = has_faults
+                now = time.monotonic()
+                if now >= next_publish and backend.all_fresh:
+                    next_publish = max(next_publish + publish_period, now - publish_period)
+                    self._publish_half()
+                if now >= next_status:
+                    next_status = max(next_status + status_period, now - status_period)
+                    self._publish_status(backend.read(), applied)
+                if now >= next_diag:
+                    next_diag = now + diag_period
+                    self._publish_diagnostics(force=True)
+                elif now >= next_change_check:  # a changed state goes out within 20 ms
+                    next_change_check = now + 0.02
+                    self._publish_diagnostics(force=False)
+            except Exception as exc:  # a bug must not leave the actuators driven: damp, say so
+                if not self.context.ok():
+                    break  # shutting down: rclpy's context went first
+                logger.error(f"{self.chain}: loop error {type(exc).__name__}: {exc}; damping")
+                try:
+                    backend.disable()
+                    backend.latched_fault = f"internal error: {type(exc).__name__}: {exc}"
+                except Exception:
+                    pass
+                self._stop.wait(0.1)
+            # pacing: the bus round trip paces the loop; a cap, if configured, is a deadline
+            # schedule (no drift); a bus that is away must not turn the loop into a busy spin
+            if period:
+                next_cycle += period
+                delay = next_cycle - time.monotonic()
+                if delay < -period:
+                    next_cycle = time.monotonic()
+                elif delay > 0:
+                    self._stop.wait(delay)
+            elif not backend.connected:
+                self._stop.wait(0.001)
+
+    # ------------------------------------------------------------------ publishing
+
+    def _publish_half(self) -> None:
+        backend = self.backend
+        q, qd = backend.joint_position_velocity()
+        t = time.time()  # hardware runs on the system clock (ROS time without use_sim_time)
+        msg = self._half_msg
+        msg.header.stamp = stamp_msg(t)
+        msg.position = q.tolist()
+        msg.velocity = qd.tolist()
+        msg.effort = backend.joint_torque().tolist()
+        self.pub_half.publish(msg)
+        if self.merging:
+            self.joint_merger.offer(self.chain, t, (msg.position, msg.velocity, msg.effort))
+            merged = self.joint_merger.combine()
+            if merged is not None:
+                stamp, halves = merged
+                js = self._joint_msg
+                js.header.stamp = stamp_msg(stamp)
+                js.position = [x for h in halves for x in h[0]]
+                js.velocity = [x for h in halves for x in h[1]]
+                js.effort = [x for h in halves for x in h[2]]
+                self.pub_joint.publish(js)
+
+    def _publish_status(self, m: JointMeasurements, applied: JointCommandArrays) -> None:
+        t = time.time()
+        stamp = stamp_msg(t)
+        names = list(self.cfg.joint_names)
+        msg = status_msg(names, m)
+        msg.header.stamp = stamp
+        self.pub_half_status.publish(msg)
+        cmd = JointCommand(name=names)
+        cmd.header.stamp = stamp
+        cmd.mode = applied.mode.astype(np.uint8).tolist()
+        cmd.position_rad = applied.position_rad.tolist()
+        cmd.velocity_rad_s = applied.velocity_rad_s.tolist()
+        cmd.effort_nm = applied.effort_nm.tolist()
+        cmd.kp_nm_per_rad = applied.kp_nm_per_rad.tolist()
+        cmd.kd_nm_s_per_rad = applied.kd_nm_s_per_rad.tolist()
+        self.pub_applied.publish(cmd)
+        if self.merging:
+            self.status_merger.offer(self.chain, t, msg)
+            merged = self.status_merger.combine()
+            if merged is not None:
+                self.pub_status.publish(combine_status(merged[0], merged[1]))
+
+    def _state(self) -> tuple[int, str]:
+        b = self.backend
+        faults = b.faults()
+        if faults:
+            return DiagnosticStatus.ERROR, f"fault: {'; '.join(faults)}; damping, disabled"
+        if b.latched_fault:
+            return DiagnosticStatus.ERROR, (f"damping, disabled after fault: {b.latched_fault}; "
+                                            f"fault cleared, {self.chain}/enable to re-arm")
+        if b.estopped:
+            return DiagnosticStatus.WARN, f"e-stop: damping until {self.chain}/enable"
+        if not b.enabled:
+            return DiagnosticStatus.OK, f"passive: damping until {self.chain}/enable"
+        if self._command_fault:
+            return DiagnosticStatus.WARN, f"enabled, damping: {self._command_fault}"
+        return DiagnosticStatus.OK, "enabled: applying joint commands"
+
+    def _publish_diagnostics(self, force: bool) -> None:
+        level, message = self._state()
+        key = (level, _DIGITS.sub("#", message), self.rejected)  # not on every changing number
+        now = time.monotonic()
+        if not force and key == self._last_diag_key:
+            return
+        self._last_diag_key = key
+        self._last_diag_s = now
+        b = self.backend
+        if force and now - self._rate_t0 > 0.2:  # bus cycles per second since the last one
+            self.cycle_rate_hz = (b.cycles - self._rate_cycles0) / (now - self._rate_t0)
+            self._rate_t0, self._rate_cycles0 = now, b.cycles
+        values = [("chain", self.chain), ("port", self.cfg.port),
+                  ("enabled", b.enabled), ("estopped", b.estopped),
+                  ("faults", "; ".join(b.faults())), ("latched_fault", b.latched_fault or ""),
+                  ("command_fault", self._command_fault or ""),
+                  ("warnings", "; ".join(b.warnings())),
+                  ("cycle_rate_hz", f"{self.cycle_rate_hz:.0f}"),
+                  ("rejected_commands", self.rejected), ("last_rejection", self.last_rejection),
+                  ("clamped_commands", self._clamped)]
+        values += list(b.statistics().items())
+        statuses = [diagnostic_status(level, f"{self.get_name()}: BEAR {self.chain} chain",
+                                      self.cfg.port, message, values)]
+        if self.merging:
+            jm, sm = self.joint_merger, self.status_merger
+            skew = None if jm.last_skew_s is None else f"{jm.last_skew_s * 1e3:.2f}"
+            statuses.append(diagnostic_status(
+                DiagnosticStatus.OK if jm.combined else DiagnosticStatus.WARN,
+                f"{self.get_name()}: joint_states merger", "joint_states",
+                "combining " + " + ".join(LEG_NAMES),
+                [("combined", jm.combined), ("skipped_missing_half", jm.skipped_missing),
+                 ("skipped_skew", jm.skipped_skew), ("last_skew_ms", skew),
+                 ("max_skew_ms", f"{jm.max_skew_s * 1e3:.2f}"),
+                 ("status_combined", sm.combined), ("foreign_halves", self.foreign_halves)]))
+        array = DiagnosticArray(status=statuses)
+        array.header.stamp = self.get_clock().now().to_msg()
+        self.pub_diag.publish(array)
+
+
+_DIGITS = re.compile(r"\d+(\.\d+)?")
+
+
+def fault_kind(fault: str | None) -> str | None:
+    """What a fault is, without its changing numbers ("stale command" for "stale command:
+    0.061 s old"): logged and published once per kind."""
+    return None if fault is None else fault.split(":", 1)[0]
+
+
+def status_msg(names: list[str], m: JointMeasurements) -> ActuatorStatus:
+    msg = ActuatorStatus(name=names)
+    msg.torque_enable = m.torque_enable.astype(np.uint8).tolist()
+    msg.mode = m.mode.astype(np.uint8).tolist()
+    msg.current_a = m.current_a.tolist()
+    msg.torque_nm = m.torque_nm.tolist()
+    msg.bus_voltage_v = m.bus_voltage_v.tolist()
+    msg.winding_temperature_c = m.winding_temperature_c.tolist()
+    msg.powerstage_temperature_c = m.powerstage_temperature_c.tolist()
+    msg.ic_temperature_c = m.ic_temperature_c.tolist()
+    msg.error_bits = m.error_bits.astype(np.uint32).tolist()
+    msg.warning_bits = m.warning_bits.astype(np.uint32).tolist()
+    return msg
+
+
+_STATUS_FIELDS = ("name", "torque_enable", "mode", "current_a", "torque_nm", "bus_voltage_v",
+                  "winding_temperature_c", "powerstage_temperature_c", "ic_temperature_c",
+                  "error_bits", "warning_bits")
+
+
+def combine_status(stamp: float, halves: tuple[ActuatorStatus, ...]) -> ActuatorStatus:
+    out = ActuatorStatus()
+    out.header.stamp = stamp_msg(stamp)
+    for field in _STATUS_FIELDS:
+        setattr(out, field, [x for h in halves for x in getattr(h, field)])
+    return out
+
+
+def main(args=None) -> int:
+    return run_node("bear_manager", BearManager)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
