@@ -6,6 +6,7 @@ the whole command into damping, with the reason; torques and gains are clamped t
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -41,6 +42,11 @@ class SafetyLimits:
     def has_position_limits(self) -> bool:
         return bool(np.any(np.isfinite(self.position_min_rad)) or np.any(np.isfinite(self.position_max_rad)))
 
+    def position_bounds_lists(self, n: int) -> tuple[list, list]:
+        """(lower, upper) position limits as n-element lists of floats [rad]."""
+        return (np.broadcast_to(self.position_min_rad, (n,)).astype(float).tolist(),
+                np.broadcast_to(self.position_max_rad, (n,)).astype(float).tolist())
+
 
 @dataclass
 class SafeCommand:
@@ -56,45 +62,57 @@ def make_safe(command: JointCommandArrays | None, command_age_s: float, position
 
     command: the latest valid command (None before the first one); command_age_s: how old it is;
     position_rad, velocity_rad_s: (6,) present joint state; backend_fault: the driver's own fault.
+
+    This runs every control period in the simulator and every bus cycle in the hardware
+    managers, on six joints: the checks run on one list of floats (numpy's per-call cost on
+    6-element arrays would dominate), and the output arrays are only built once.
     """
-    damping = JointCommandArrays.damping(len(position_rad))
+    n = len(position_rad)
+
+    def damp(reason):
+        return SafeCommand(JointCommandArrays.damping(n), reason, False)
+
     if backend_fault is not None:
-        return SafeCommand(damping, f"backend fault: {backend_fault}", False)
+        return damp(f"backend fault: {backend_fault}")
     if command is None:
-        return SafeCommand(damping, None, False)  # passive until the first command: not a fault
+        return damp(None)  # passive until the first command: not a fault
     if not (command_age_s <= limits.command_timeout_s):  # also catches NaN
-        return SafeCommand(damping, f"stale command: {command_age_s:.3f} s old "
-                                    f"(limit {limits.command_timeout_s:.3f} s)", False)
-    # This runs every control period: few, whole-array numpy calls.
-    if not np.isfinite(np.concatenate((position_rad, velocity_rad_s))).all():
-        return SafeCommand(damping, "non-finite joint measurement", False)
+        return damp(f"stale command: {command_age_s:.3f} s old (limit {limits.command_timeout_s:.3f} s)")
+    q = position_rad.tolist() if isinstance(position_rad, np.ndarray) else list(position_rad)
+    qd = velocity_rad_s.tolist() if isinstance(velocity_rad_s, np.ndarray) else list(velocity_rad_s)
+    isfinite = math.isfinite
+    if not all(map(isfinite, q)) or not all(map(isfinite, qd)):
+        return damp("non-finite joint measurement")
     if limits.has_position_limits:
-        outside = (position_rad < limits.position_min_rad) | (position_rad > limits.position_max_rad)
-        if outside.any():
-            return SafeCommand(damping, f"joint position limit violated at joint indices "
-                                        f"{np.flatnonzero(outside).tolist()}", False)
-    if np.abs(velocity_rad_s).max() > 1.5 * limits.max_velocity_rad_s:
-        overspeed = np.abs(velocity_rad_s) > 1.5 * limits.max_velocity_rad_s
-        return SafeCommand(damping, f"joint overspeed at joint indices "
-                                    f"{np.flatnonzero(overspeed).tolist()}", False)
-    if not np.isfinite(np.concatenate((command.position_rad, command.velocity_rad_s, command.effort_nm,
-                                       command.kp_nm_per_rad, command.kd_nm_s_per_rad))).all():
-        return SafeCommand(damping, "non-finite value in command", False)
-    if command.mode.max() > MAX_MODE:
-        return SafeCommand(damping, "unknown mode in command", False)
-    out = command.copy()
+        lo, hi = limits.position_bounds_lists(n)
+        outside = [i for i in range(n) if not lo[i] <= q[i] <= hi[i]]
+        if outside:
+            return damp(f"joint position limit violated at joint indices {outside}")
+    v_trip = 1.5 * limits.max_velocity_rad_s
+    overspeed = [i for i in range(n) if abs(qd[i]) > v_trip]
+    if overspeed:
+        return damp(f"joint overspeed at joint indices {overspeed}")
+    goal = command.position_rad.tolist()
+    vel = command.velocity_rad_s.tolist()
+    tau = command.effort_nm.tolist()
+    kp = command.kp_nm_per_rad.tolist()
+    kd = command.kd_nm_s_per_rad.tolist()
+    if not all(isfinite(x) for column in (goal, vel, tau, kp, kd) for x in column):
+        return damp("non-finite value in command")
+    if max(command.mode.tolist()) > MAX_MODE:
+        return damp("unknown mode in command")
     t_max, v_max = limits.max_torque_nm, limits.max_velocity_rad_s
-    clamped = bool(np.abs(out.effort_nm).max() > t_max or np.abs(out.velocity_rad_s).max() > v_max
-                   or out.kp_nm_per_rad.max() > limits.max_kp_nm_per_rad
-                   or out.kd_nm_s_per_rad.max() > limits.max_kd_nm_s_per_rad
-                   or min(out.kp_nm_per_rad.min(), out.kd_nm_s_per_rad.min()) < 0.0)
-    if clamped:
-        np.clip(out.effort_nm, -t_max, t_max, out=out.effort_nm)
-        np.clip(out.kp_nm_per_rad, 0.0, limits.max_kp_nm_per_rad, out=out.kp_nm_per_rad)
-        np.clip(out.kd_nm_s_per_rad, 0.0, limits.max_kd_nm_s_per_rad, out=out.kd_nm_s_per_rad)
-        np.clip(out.velocity_rad_s, -v_max, v_max, out=out.velocity_rad_s)
+    kp_max, kd_max = limits.max_kp_nm_per_rad, limits.max_kd_nm_s_per_rad
+
+    def clip(values, low, high):
+        return [low if x < low else (high if x > high else x) for x in values]
+
+    out_tau, out_kp, out_kd, out_vel = (clip(tau, -t_max, t_max), clip(kp, 0.0, kp_max),
+                                        clip(kd, 0.0, kd_max), clip(vel, -v_max, v_max))
+    out_goal = goal
     if limits.has_position_limits:
-        goal = np.clip(out.position_rad, limits.position_min_rad, limits.position_max_rad)
-        clamped = clamped or not np.array_equal(goal, out.position_rad)
-        out.position_rad[:] = goal
+        out_goal = [lo[i] if x < lo[i] else (hi[i] if x > hi[i] else x) for i, x in enumerate(goal)]
+    clamped = (out_tau != tau or out_kp != kp or out_kd != kd or out_vel != vel or out_goal != goal)
+    out = JointCommandArrays(command.mode.copy(), np.array(out_goal), np.array(out_vel),
+                             np.array(out_tau), np.array(out_kp), np.array(out_kd))
     return SafeCommand(out, None, clamped)
