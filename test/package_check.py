@@ -17,7 +17,8 @@ REPO = Path(__file__).resolve().parents[1]
 # rosdep keys whose Python module has another name
 ROSDEP_TO_MODULE = {"python3-numpy": "numpy", "python3-serial": "serial", "python3-yaml": "yaml",
                     "python3-matplotlib": "matplotlib", "python3-pytest": "pytest",
-                    "pinocchio": "pinocchio", "python3-scipy": "scipy", "python3-filterpy": "filterpy"}
+                    "pinocchio": "pinocchio", "python3-scipy": "scipy", "python3-filterpy": "filterpy",
+                    "python3-pil": "PIL"}
 MODULE_TO_ROSDEP = {v: k for k, v in ROSDEP_TO_MODULE.items()}
 # Packages with no rosdep key: they come from PyPI and must be listed in requirements.in
 PIP_ONLY = {"mujoco": "mujoco", "filterpy": "filterpy", "mcap": "mcap", "mcap_ros2": "mcap-ros2-support",

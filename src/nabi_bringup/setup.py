@@ -21,5 +21,8 @@ setup(
     description="NABi-2 bringup: Python start scripts for the simulated and the real robot graph, YAML configuration, teleop, MCAP recording and analysis tools.",
     license="BSD-3-Clause",
     tests_require=["pytest"],
-    entry_points={"console_scripts": []},
+    entry_points={"console_scripts": [
+        "recorder = nabi_bringup.recorder:main",
+        "teleop = nabi_bringup.teleop:main",
+    ]},
 )

@@ -12,7 +12,6 @@ exits non-zero.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import os
 import signal
 import sys
@@ -21,22 +20,13 @@ from pathlib import Path
 from nabi_model.errors import ConfigError
 from nabi_model.names import LEG_NAMES
 
-from nabi_bringup import supervisor as _supervisor
-from nabi_bringup.supervisor import NodeSpec, Supervisor
-
-_SPEC_FIELDS = {f.name for f in dataclasses.fields(NodeSpec)}
-
+from nabi_bringup.supervisor import STAGE_COMMAND, STAGE_ROBOT, NodeSpec, Supervisor
 
 def _spec(name: str, executable: str, module: str, ros_args: list[str]) -> NodeSpec:
     """A hardware-manager NodeSpec: runnable from src/ without a build (``module``) and stopped
-    with the robot side of the graph, where the supervisor offers these."""
-    extra = {}
-    if "module" in _SPEC_FIELDS:
-        extra["module"] = module
-    if "stage" in _SPEC_FIELDS and hasattr(_supervisor, "STAGE_ROBOT"):
-        extra["stage"] = _supervisor.STAGE_ROBOT
+    with the robot side of the graph."""
     return NodeSpec(name, "nabi_hw", executable, tuple(ros_args), "issue 8 (hardware managers)",
-                    **extra)
+                    module=module, stage=STAGE_ROBOT)
 
 
 def check_ports(ports: dict[str, str]) -> list[str]:
@@ -57,6 +47,13 @@ def graph(config_file: Path, namespace: str) -> list[NodeSpec]:
                    common + ["-r", f"__node:=bear_{leg}", "-p", f"chain:={leg}"] + params)
              for leg in LEG_NAMES]
     specs.append(_spec("imu", "imu_manager", "nabi_hw.nodes.imu_manager", common + params))
+    # the same estimator and gait controller as in simulation, on the wall clock
+    specs.append(NodeSpec("estimator", "nabi_estimation", "estimator_node", tuple(common),
+                          "issue 4 (state estimation)", module="nabi_estimation.estimator_node",
+                          stage=STAGE_COMMAND))
+    specs.append(NodeSpec("gait_controller", "nabi_control", "gait_controller", tuple(common),
+                          "issue 5 (gait state machine)", module="nabi_control.gait_controller_node",
+                          stage=STAGE_COMMAND))
     return specs
 
 

@@ -1,8 +1,15 @@
 """`scripts/nabi sim`: the NABi-2 node graph on the MuJoCo simulation.
 
-Starts the nodes of the graph that exist in this workspace and says plainly which do not yet.
+Starts the nodes of the graph that exist in this workspace and says plainly which do not yet:
+the simulator, the estimator, the gait controller (or, with `--controller hold_peer`, nabi_sim's
+hold_peer, which holds the stand pose), and with `--record DIR` the recorder. Each node runs as
+its own process with its parameters from `config/<node>.yaml` (the `/**:` wildcard key, then
+`ros__parameters`), overridden by the options below.
+
 The simulator is the clock: with --duration it stops after that much simulated time and the
-graph shuts down with status 0. If any node dies, the script names it and exits non-zero.
+graph shuts down with status 0. If any node dies, the script names it, tells the graph (an ERROR
+on `diagnostics`, damping commands on `joint_commands`), stops the rest and exits non-zero.
+Ctrl-C stops everything cleanly (see `supervisor`).
 """
 from __future__ import annotations
 
@@ -15,7 +22,21 @@ from pathlib import Path
 
 from nabi_model.names import GAIT_NAMES
 
-from nabi_bringup.supervisor import NodeSpec, Supervisor
+from nabi_bringup.supervisor import STAGE_COMMAND, STAGE_OBSERVER, STAGE_ROBOT, NodeSpec, Supervisor
+
+CONTROLLERS = ("gait_controller", "hold_peer")
+
+
+def default_config_dir() -> Path:
+    """config/ beside the sources when running from src/ (scripts/nabi dev), else the installed one."""
+    source = Path(__file__).resolve().parents[1] / "config"
+    if source.is_dir():
+        return source
+    try:
+        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+        return Path(get_package_share_directory("nabi_bringup")) / "config"
+    except (ImportError, PackageNotFoundError, LookupError):
+        return Path(os.environ.get("NABI_WORKSPACE", ".")) / "install" / "share" / "nabi_bringup" / "config"
 
 
 def graph(args: argparse.Namespace, config_dir: Path) -> list[NodeSpec]:
@@ -28,47 +49,95 @@ def graph(args: argparse.Namespace, config_dir: Path) -> list[NodeSpec]:
         path = config_dir / f"{name}.yaml"
         return ["--params-file", str(path)] if path.exists() else []
 
-    sim_args = common + params("sim") + ["-p", f"seed:={args.seed}", "-p", f"headless:={str(args.headless).lower()}"]
+    # command-line options come after the file, so they win
+    sim_args = common + params("sim") + ["-p", f"seed:={args.seed}"]
+    if args.headless:
+        sim_args += ["-p", "headless:=true", "-p", "viewer:=false"]
+    elif args.viewer:
+        sim_args += ["-p", "headless:=false", "-p", "viewer:=true"]
     if args.duration is not None:
         sim_args += ["-p", f"duration_s:={args.duration}"]
     ctrl_args = common + params("gait_controller")
     if args.gait:
         ctrl_args += ["-p", f"initial_gait:={args.gait}"]
     specs = [
-        NodeSpec("sim", "nabi_sim", "sim_node", tuple(sim_args), "issue 3 (simulation node)"),
+        NodeSpec("sim", "nabi_sim", "sim_node", tuple(sim_args), "issue 3 (simulation node)",
+                 module="nabi_sim.sim_node", stage=STAGE_ROBOT),
         NodeSpec("estimator", "nabi_estimation", "estimator_node",
                  tuple(common + params("estimator")), "issue 4 (state estimation)"),
-        NodeSpec("gait_controller", "nabi_control", "gait_controller", tuple(ctrl_args),
-                 "issue 5 (gait state machine)"),
     ]
+    if args.controller == "hold_peer":
+        specs.append(NodeSpec("hold_peer", "nabi_sim", "hold_peer", tuple(common), "issue 3 (simulation node)",
+                              module="nabi_sim.tools.hold_peer", stage=STAGE_COMMAND))
+    else:
+        specs.append(NodeSpec("gait_controller", "nabi_control", "gait_controller", tuple(ctrl_args),
+                              "issue 5 (gait state machine)", module="nabi_control.gait_controller_node"))
     if args.record:
         specs.append(NodeSpec("recorder", "nabi_bringup", "recorder",
-                              tuple(common + ["-p", f"output_dir:={args.record}"]),
-                              "issue 7 (recording)"))
+                              tuple(common + params("recorder") + ["-p", f"output_dir:={args.record}"]),
+                              "issue 7 (recording)", module="nabi_bringup.recorder",
+                              stage=STAGE_OBSERVER, check_exit=True))
     return specs
+
+
+def namespace_arg(text: str) -> str:
+    """'' stays ''; 'a/b' and '/a/b/' become '/a/b' (rcl wants a fully qualified namespace)."""
+    stripped = text.strip("/")
+    if not stripped:
+        return ""
+    if not all(part and (part[0].isalpha() or part[0] == "_") and part.replace("_", "a").isalnum()
+               for part in stripped.split("/")):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a valid ROS namespace")
+    return "/" + stripped
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="nabi sim", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--headless", action="store_true", help="no viewer window")
+    view = parser.add_mutually_exclusive_group()
+    view.add_argument("--headless", action="store_true", help="no viewer window (sim headless:=true)")
+    view.add_argument("--viewer", action="store_true", help="open the MuJoCo viewer (sim viewer:=true)")
     parser.add_argument("--duration", type=float, default=None, metavar="SECONDS",
                         help="simulated time to run, then a clean exit with status 0")
     parser.add_argument("--gait", choices=GAIT_NAMES, default=None,
-                        help="gait to enter once the robot stands")
+                        help="gait to enter once the robot stands (gait controller initial_gait)")
     parser.add_argument("--seed", type=int, default=0, help="seed of every noise source")
-    parser.add_argument("--record", metavar="DIR", default=None, help="record an MCAP bag into DIR")
-    parser.add_argument("--namespace", default="", help="ROS namespace of the whole graph")
+    parser.add_argument("--record", metavar="DIR", default=None,
+                        help="record every topic into the rosbag2 bag directory DIR (must not exist)")
+    parser.add_argument("--namespace", type=namespace_arg, default="", help="ROS namespace of the whole graph")
+    parser.add_argument("--controller", choices=CONTROLLERS, default="gait_controller",
+                        help="what commands the joints: the gait controller, or nabi_sim's hold_peer "
+                             "(holds the stand pose)")
+    parser.add_argument("--config-dir", type=Path, default=None,
+                        help="directory of the per-node YAML files (default: nabi_bringup's config/)")
+    parser.add_argument("--damping-grace", type=float, default=1.0, metavar="SECONDS",
+                        help="when a node dies: how long damping is commanded before the robot "
+                             "side is stopped (wall time)")
     args = parser.parse_args(argv)
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
         parser.error("--duration must be a positive number of seconds")
+    if not 0 <= args.seed < 2**31:
+        parser.error("--seed must be in [0, 2^31)")
+    if not (math.isfinite(args.damping_grace) and 0 <= args.damping_grace <= 60):
+        parser.error("--damping-grace must be in [0, 60] seconds")
+    if args.record:
+        record = Path(args.record).expanduser().absolute()
+        if record.exists() and (not record.is_dir() or any(record.iterdir())):
+            parser.error(f"--record {args.record}: exists and is not empty (a bag is never appended to)")
+        args.record = str(record)
     return args
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(sys.argv[1:] if argv is None else argv)
     install = Path(os.environ.get("NABI_WORKSPACE", ".")) / "install"
-    config_dir = install / "share" / "nabi_bringup" / "config"
-    supervisor = Supervisor(install)
+    config_dir = args.config_dir or default_config_dir()
+    alarm = None
+
+    def on_failure(dead_node: str, grace_s: float) -> None:
+        if alarm is not None:
+            alarm.node_died(dead_node, grace_s, supervisor.returncode(dead_node))
+
+    supervisor = Supervisor(install, damping_grace_s=args.damping_grace, on_failure=on_failure)
     present, missing = supervisor.available(graph(args, config_dir))
     for spec in missing:
         print(f"[nabi] not there yet: {spec.name} ({spec.package}/{spec.executable}), "
@@ -82,7 +151,17 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, supervisor.request_stop)
     for spec in present:
         supervisor.start(spec)
-    outcome = supervisor.wait(finishers=("sim",))
+    try:
+        from nabi_bringup.graph_alarm import GraphAlarm
+        alarm = GraphAlarm(args.namespace)
+    except Exception as exc:  # noqa: BLE001 - the graph runs without it; say so once
+        print(f"[nabi] cannot tell the graph about node deaths (no supervisor node): {exc}",
+              file=sys.stderr, flush=True)
+    try:
+        outcome = supervisor.wait(finishers=("sim",))
+    finally:
+        if alarm is not None:
+            alarm.close()
     stream = sys.stderr if outcome.exit_code else sys.stdout
     print(f"[nabi] graph stopped: {outcome.reason}", file=stream, flush=True)
     return outcome.exit_code

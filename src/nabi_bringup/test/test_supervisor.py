@@ -72,3 +72,80 @@ def test_stop_escalates_to_sigkill_for_a_node_that_ignores_signals(prefix):
     assert outcome.exit_code == 0 and outcome.returncodes["stubborn"] == -9
     assert time.monotonic() - started < 3.0
     assert not alive(pid)
+
+
+def test_on_a_death_the_command_side_stops_first_the_graph_is_told_then_the_robot_side(prefix):
+    from nabi_bringup.supervisor import STAGE_OBSERVER, STAGE_ROBOT
+    told = []
+
+    def on_failure(dead, grace_s):
+        told.append((dead, grace_s, {n: p.poll() is None for n, p in sup._procs.items()}))
+
+    sup = Supervisor(prefix, stop_timeout_s=1.0, damping_grace_s=0.25, on_failure=on_failure)
+    robot = make_exe(prefix, "p", "robot", SLEEPER)
+    observer = make_exe(prefix, "p", "observer", SLEEPER)
+    sup.start(NodeSpec(robot.name, robot.package, robot.executable, stage=STAGE_ROBOT))
+    sup.start(NodeSpec(observer.name, observer.package, observer.executable, stage=STAGE_OBSERVER))
+    sup.start(make_exe(prefix, "p", "controller", SLEEPER))
+    sup.start(make_exe(prefix, "p", "crasher", "import sys, time\ntime.sleep(0.3)\nsys.exit(4)\n"))
+    outcome = sup.wait()
+    assert outcome.dead_node == "crasher" and outcome.exit_code == 1
+    (dead, grace, alive_then), = told
+    assert dead == "crasher" and grace == 0.25
+    assert alive_then == {"robot": True, "observer": True, "controller": False, "crasher": False}
+    assert all(code is not None for code in outcome.returncodes.values())
+
+
+def test_a_node_that_must_exit_cleanly_fails_the_graph_when_it_does_not(prefix):
+    grumpy = ("import signal, sys, time\nsignal.signal(signal.SIGINT, lambda *a: sys.exit(3))\n"
+              "while True:\n    time.sleep(0.05)\n")
+    spec = make_exe(prefix, "p", "recorder", grumpy)
+    sup = Supervisor(prefix, stop_timeout_s=1.0)
+    sup.start(NodeSpec(spec.name, spec.package, spec.executable, check_exit=True))
+    sup.start(make_exe(prefix, "p", "sim", "import time\ntime.sleep(0.5)\n"))
+    outcome = sup.wait(finishers=("sim",))
+    assert outcome.exit_code == 1 and outcome.dead_node == "recorder"
+    assert "did not stop cleanly (exit status 3)" in outcome.reason
+
+
+def test_a_node_not_installed_runs_from_its_module(prefix):
+    spec = NodeSpec("mod", "nowhere", "nothing", ("-p", "x:=1"), module="nabi_bringup.supervisor")
+    absent = NodeSpec("gone", "nowhere", "nothing", module="no_such_package.node")
+    sup = Supervisor(prefix)
+    assert sup.available([spec, absent]) == ([spec], [absent])
+    assert spec.command(prefix)[1:] == ["-m", "nabi_bringup.supervisor", "--ros-args", "-p", "x:=1"]
+
+
+def test_nodes_do_not_outlive_a_killed_supervisor(tmp_path):
+    """PR_SET_PDEATHSIG: even a SIGKILLed start script leaves no orphan behind."""
+    import signal
+    import subprocess
+    import sys
+    script = tmp_path / "start.py"
+    script.write_text(
+        "import sys, time\nfrom pathlib import Path\n"
+        "sys.path.insert(0, %r)\n"
+        "from test_supervisor import SLEEPER, make_exe\n"
+        "from nabi_bringup.supervisor import Supervisor\n"
+        "prefix = Path(%r)\nsup = Supervisor(prefix)\nsup.start(make_exe(prefix, 'p', 'child', SLEEPER))\n"
+        "print(sup._procs['child'].pid, flush=True)\ntime.sleep(60)\n" % (str(Path(__file__).parent), str(tmp_path)))
+    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    try:
+        line = proc.stdout.readline()
+        while line.startswith("[nabi]"):
+            line = proc.stdout.readline()
+        child = int(line)
+        assert alive(child)
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=10)
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline and alive(child):
+            time.sleep(0.05)
+        assert not alive(child), "the child outlived its supervisor"
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+        if "child" in locals() and alive(child):
+            os.kill(child, signal.SIGKILL)

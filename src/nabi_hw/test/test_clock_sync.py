@@ -25,3 +25,13 @@ def test_reset_when_sensor_clock_jumps_back():
     est.update(10_000_000, 20_000_000)
     est.update(1_000, 30_000_000)
     assert est.resets == 1 and est.offset_ns == 30_000_000 - 1_000
+
+
+def test_stamps_never_go_backwards_when_the_offset_estimate_drops():
+    est = ClockOffsetEstimator()
+    # late samples first (10 ms delay), then one with almost no delay lowers the estimate
+    out = [est.update(k * 2_500_000, k * 2_500_000 + 10_000_000) for k in range(4)]
+    out.append(est.update(4 * 2_500_000, 4 * 2_500_000 + 100_000))
+    out += [est.update(k * 2_500_000, k * 2_500_000 + 100_000) for k in range(5, 12)]
+    assert all(b > a for a, b in zip(out, out[1:]))
+    assert out[-1] == 11 * 2_500_000 + 100_000  # caught up with the better estimate

@@ -44,7 +44,9 @@ from nabi_sim.core.actuator import ActuatorConfig
 from nabi_sim.core.imu import ImuConfig
 from nabi_sim.core.simulation import SimConfig, Simulation, SimulationError
 
-STATE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+# Reliable with a deep history: a subscriber starved of CPU for a moment (a recorder on a
+# loaded machine) gets what it missed re-sent instead of losing it.
+STATE_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 
 
 def stamp_msg(t_s: float) -> TimeMsg:

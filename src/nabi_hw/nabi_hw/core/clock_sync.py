@@ -6,7 +6,10 @@ latency timer, bursts). The offset is estimated as the minimum of ``t_host - t_s
 sliding window -- the least-delayed sample bounds it from above -- so a burst of late samples
 does not move the estimate, and stamps come out evenly spaced at the sensor's rate. The window
 bounds the effect of drift between the two clocks (50 ppm over 2 s is 100 us). A sensor clock
-that jumps backwards (reset) or a gap longer than the window restarts the estimate.
+that jumps backwards (reset) or a gap longer than the window restarts the estimate. Output
+stamps never go backwards: when a less-delayed sample lowers the offset estimate (typically
+just after start on a loaded machine), stamps are held at 1 ns past the last one until the
+sensor time catches up, rather than jumping back in time.
 """
 from __future__ import annotations
 
@@ -26,6 +29,7 @@ class ClockOffsetEstimator:
         self._window_ns = int(window_ns)
         self._candidates: deque[tuple[int, int]] = deque()  # (sensor_ns, offset_ns), offsets rising
         self._last_sensor_ns: int | None = None
+        self._last_out_ns: int | None = None
         self.resets = 0
 
     def reset(self) -> None:
@@ -52,4 +56,8 @@ class ClockOffsetEstimator:
         horizon = sensor_ns - self._window_ns
         while cand[0][0] < horizon:
             cand.popleft()
-        return sensor_ns + cand[0][1]
+        out = sensor_ns + cand[0][1]
+        if self._last_out_ns is not None and out <= self._last_out_ns:
+            out = self._last_out_ns + 1
+        self._last_out_ns = out
+        return out

@@ -1,0 +1,17 @@
+# Parameters of nabi_sim's sim_node in `scripts/nabi sim` (declared, described and range-checked
+# in nabi_sim/sim_node.py: SimNode.PARAMS). The start script's options override these:
+# --seed -> seed, --headless/--viewer -> headless/viewer, --duration -> duration_s.
+/**:
+  ros__parameters:
+    control_period_s: 0.001        # state published, command latched every 1 ms [s]
+    imu_rate_hz: 400.0             # VN-100 as used on NABi-2 (800 Hz / 2) [Hz]
+    clock_mode: realtime           # realtime (wall-clock paced) or lockstep (waits for answers)
+    lockstep_timeout_s: 0.1        # lockstep: wall time to wait for an answer [s]
+    keyframe: stand                # initial pose: stand, pronk or rest
+    command_timeout_s: 0.05        # a command older than this (sim time) gives damping [s]
+    max_torque_nm: 32.0            # BEAR peak torque [N m]
+    contacts_rate_hz: 1000.0       # sim/contacts [Hz]
+    actuator_status_rate_hz: 100.0 # actuator_status [Hz]
+    diagnostics_rate_hz: 2.0       # diagnostics [Hz]
+    headless: true
+    viewer: false

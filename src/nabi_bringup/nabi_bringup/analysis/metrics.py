@@ -1,0 +1,253 @@
+"""Summary metrics of a run, from time series (numpy arrays). No ROS, no files.
+
+- Jump apexes: the highest base height of each flight phase (every foot off the ground for at
+  least `min_flight_s`) that rises at least `min_rise_m` above the height at liftoff; without
+  contact data, local maxima of the base height that rise that much above the preceding minimum.
+- Velocity tracking: the commanded forward speed and yaw rate (held between command messages)
+  against the true ones in the heading frame (the world frame turned by the base's yaw, so pitch
+  oscillation of the body does not count as speed), v_H = R_z(psi)^T R_WB v_B.
+- Falls: entering a state where the base is lower than `min_height_m` or rolled or pitched past
+  `max_tilt_rad` (a run that starts fallen has fallen once only if it got up first).
+- Mechanical cost of transport, dissertation eq 6.1:
+      J_CoT = integral over the run of |tau . theta_dot| / (M g x) dt
+  with tau the joint torques (joint_states effort), theta_dot the joint rates (joint_states
+  velocity), M the robot mass, g gravity and x the distance travelled. As in the dissertation,
+  the absolute value is taken of the total mechanical power (the dot product over the joints),
+  not joint by joint; a step runs from one flight apex to the next (section 6.2.1), which gives
+  the per-step values.
+- Loop rates of each topic: messages per second of header-stamp time (and of receive time),
+  period percentiles and the largest gap.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+G_M_S2 = 9.80665
+
+
+# --- orientation helpers -------------------------------------------------------------------
+
+def rotation_matrices(q_xyzw: np.ndarray) -> np.ndarray:
+    """(N, 4) unit quaternions x, y, z, w -> (N, 3, 3) rotation matrices (body to world)."""
+    q = np.asarray(q_xyzw, dtype=float)
+    q = q / np.linalg.norm(q, axis=1, keepdims=True)
+    x, y, z, w = q.T
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], axis=-1),
+        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], axis=-1),
+        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], axis=-1),
+    ], axis=1)
+
+
+def roll_pitch_yaw(q_xyzw: np.ndarray) -> np.ndarray:
+    """(N, 4) quaternions -> (N, 3) roll, pitch, yaw [rad] (ZYX convention, REP-103)."""
+    R = rotation_matrices(q_xyzw)
+    roll = np.arctan2(R[:, 2, 1], R[:, 2, 2])
+    pitch = -np.arcsin(np.clip(R[:, 2, 0], -1.0, 1.0))
+    yaw = np.arctan2(R[:, 1, 0], R[:, 0, 0])
+    return np.stack([roll, pitch, yaw], axis=1)
+
+
+def heading_frame_velocity(q_xyzw: np.ndarray, v_B: np.ndarray, w_B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Forward speed [m/s] in the heading frame and yaw rate [rad/s] (world z), each (N,)."""
+    R = rotation_matrices(q_xyzw)
+    v_W = np.einsum("nij,nj->ni", R, v_B)
+    w_W = np.einsum("nij,nj->ni", R, w_B)
+    yaw = np.arctan2(R[:, 1, 0], R[:, 0, 0])
+    forward = np.cos(yaw) * v_W[:, 0] + np.sin(yaw) * v_W[:, 1]
+    return forward, w_W[:, 2]
+
+
+# --- jumps ------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Apex:
+    t_s: float
+    height_m: float          # base height at the apex (world z)
+    rise_m: float            # above the base height at liftoff (or the preceding minimum)
+    x_m: float
+    y_m: float
+
+
+def flight_intervals(t_s: np.ndarray, in_contact: np.ndarray, min_flight_s: float = 0.02) -> list[tuple[float, float]]:
+    """Intervals where no foot touches the ground, lasting at least min_flight_s."""
+    airborne = ~np.asarray(in_contact, dtype=bool).any(axis=1)
+    out = []
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], airborne.astype(int), [0]))))
+    for start, stop in zip(edges[::2], edges[1::2]):
+        t0, t1 = t_s[start], t_s[min(stop, len(t_s) - 1)]
+        if t1 - t0 >= min_flight_s:
+            out.append((float(t0), float(t1)))
+    return out
+
+
+def jump_apexes(t_s: np.ndarray, p_m: np.ndarray, flights: list[tuple[float, float]] | None,
+                min_rise_m: float = 0.02) -> list[Apex]:
+    """Apexes of the base height p_m[:, 2] over t_s; one per flight phase when flights are known."""
+    z = p_m[:, 2]
+    apexes = []
+    if flights is not None:
+        for t0, t1 in flights:
+            inside = np.flatnonzero((t_s >= t0) & (t_s <= t1))
+            if inside.size == 0:
+                continue
+            k = inside[np.argmax(z[inside])]
+            z_liftoff = z[max(inside[0] - 1, 0)]  # the last sample on the ground
+            if z[k] - z_liftoff >= min_rise_m:  # a body lying on the ground has its feet up too
+                apexes.append(Apex(float(t_s[k]), float(z[k]), float(z[k] - z_liftoff),
+                                   float(p_m[k, 0]), float(p_m[k, 1])))
+        return apexes
+    # no contact information: local maxima that rise enough above the preceding minimum
+    low = z[0] if len(z) else 0.0
+    for k in range(1, len(z) - 1):
+        low = min(low, z[k])
+        if z[k] >= z[k - 1] and z[k] > z[k + 1] and z[k] - low >= min_rise_m:
+            apexes.append(Apex(float(t_s[k]), float(z[k]), float(z[k] - low), float(p_m[k, 0]), float(p_m[k, 1])))
+            low = z[k]
+    return apexes
+
+
+# --- tracking ---------------------------------------------------------------------------------
+
+def hold(t_cmd: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Zero-order hold of a command at times t (NaN before the first command)."""
+    idx = np.searchsorted(t_cmd, t, side="right") - 1
+    out = np.where(idx >= 0, values[np.clip(idx, 0, len(values) - 1)], np.nan)
+    return out
+
+
+def tracking_error(t_cmd: np.ndarray, vx_cmd: np.ndarray, wz_cmd: np.ndarray, t_s: np.ndarray,
+                   forward_m_s: np.ndarray, yaw_rate_rad_s: np.ndarray, settle_s: float = 1.0) -> dict:
+    """Error statistics of speed and yaw rate against the held command over the commanded span;
+    `settled`: the same, leaving out settle_s after each change of command."""
+    inside = (t_s >= t_cmd[0]) & (t_s <= t_cmd[-1])
+    if not inside.any():
+        return {"samples": 0}
+    t = t_s[inside]
+    e_v = forward_m_s[inside] - hold(t_cmd, vx_cmd, t)
+    e_w = yaw_rate_rad_s[inside] - hold(t_cmd, wz_cmd, t)
+    changes = t_cmd[1:][(np.diff(vx_cmd) != 0) | (np.diff(wz_cmd) != 0)]
+    changes = np.concatenate(([t_cmd[0]], changes))
+    since = t - changes[np.clip(np.searchsorted(changes, t, side="right") - 1, 0, None)]
+    settled = since >= settle_s
+
+    def stats(e):
+        e = e[np.isfinite(e)]
+        if e.size == 0:
+            return None
+        return {"rms": float(np.sqrt(np.mean(e ** 2))), "mean": float(np.mean(e)), "max_abs": float(np.max(np.abs(e)))}
+
+    return {"samples": int(t.size), "span_s": float(t[-1] - t[0]),
+            "mean_command_linear_x_m_s": float(np.mean(hold(t_cmd, vx_cmd, t))),
+            "linear_x_m_s": stats(e_v), "angular_z_rad_s": stats(e_w),
+            "settled_linear_x_m_s": stats(e_v[settled]), "settled_angular_z_rad_s": stats(e_w[settled]),
+            "settle_s": settle_s}
+
+
+# --- falls ------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Fall:
+    t_s: float
+    reason: str
+
+
+def falls(t_s: np.ndarray, p_m: np.ndarray, q_xyzw: np.ndarray, min_height_m: float = 0.25,
+          max_tilt_rad: float = 0.8, sitting: np.ndarray | None = None) -> tuple[list[Fall], bool]:
+    """Falls (entries into the fallen state) and whether the run ends fallen.
+
+    sitting: (N,) bool, where the height criterion does not apply (a deliberate sit)."""
+    rpy = roll_pitch_yaw(q_xyzw)
+    low = p_m[:, 2] < min_height_m
+    if sitting is not None:
+        low &= ~sitting
+    tilted = (np.abs(rpy[:, 0]) > max_tilt_rad) | (np.abs(rpy[:, 1]) > max_tilt_rad)
+    fallen = low | tilted
+    out = []
+    for k in np.flatnonzero(fallen[1:] & ~fallen[:-1]) + 1:
+        why = []
+        if low[k]:
+            why.append(f"base height {p_m[k, 2]:.3f} m < {min_height_m} m")
+        if tilted[k]:
+            why.append(f"roll {rpy[k, 0]:+.2f} rad, pitch {rpy[k, 1]:+.2f} rad (limit {max_tilt_rad} rad)")
+        out.append(Fall(float(t_s[k]), "; ".join(why)))
+    return out, bool(len(fallen) and fallen[-1])
+
+
+# --- energetics -------------------------------------------------------------------------------
+
+def absolute_mechanical_energy_j(t_s: np.ndarray, velocity_rad_s: np.ndarray, effort_nm: np.ndarray) -> np.ndarray:
+    """Cumulative integral of |tau . theta_dot| (the numerator of eq 6.1 times M g x), (N,) [J]."""
+    power = np.abs(np.nansum(velocity_rad_s * effort_nm, axis=1))
+    steps = 0.5 * (power[1:] + power[:-1]) * np.diff(t_s)
+    return np.concatenate(([0.0], np.cumsum(steps)))
+
+
+def cost_of_transport(t_s: np.ndarray, velocity_rad_s: np.ndarray, effort_nm: np.ndarray,
+                      truth_t_s: np.ndarray, truth_p_m: np.ndarray, mass_kg: float,
+                      apexes: list[Apex] | None = None, min_distance_m: float = 0.05) -> dict:
+    """Eq 6.1 over the run and per step (apex to apex). CoT is None where the distance is under
+    min_distance_m (in-place pronking travels no distance: its cost of transport is unbounded)."""
+    if not (math.isfinite(mass_kg) and mass_kg > 0):
+        raise ValueError(f"mass_kg must be positive, got {mass_kg}")
+    energy = absolute_mechanical_energy_j(t_s, velocity_rad_s, effort_nm)
+
+    def energy_between(t0, t1):
+        return float(np.interp(t1, t_s, energy) - np.interp(t0, t_s, energy))
+
+    def position(t):
+        return np.array([np.interp(t, truth_t_s, truth_p_m[:, i]) for i in range(2)])
+
+    t0, t1 = max(t_s[0], truth_t_s[0]), min(t_s[-1], truth_t_s[-1])
+    distance = float(np.linalg.norm(position(t1) - position(t0))) if t1 > t0 else 0.0
+    total = energy_between(t0, t1) if t1 > t0 else 0.0
+    weight = mass_kg * G_M_S2
+    result = {"equation": "6.1: J = integral |tau . theta_dot| / (M g x) dt",
+              "mass_kg": mass_kg, "span_s": float(max(0.0, t1 - t0)), "energy_j": total,
+              "distance_m": distance,
+              "cot": total / (weight * distance) if distance >= min_distance_m else None,
+              "steps": []}
+    for a, b in zip(apexes or [], (apexes or [])[1:]):
+        if a.t_s < t0 or b.t_s > t1:
+            continue
+        x_step = float(math.hypot(b.x_m - a.x_m, b.y_m - a.y_m))
+        e = energy_between(a.t_s, b.t_s)
+        result["steps"].append({"t0_s": a.t_s, "t1_s": b.t_s, "energy_j": e, "distance_m": x_step,
+                                "cot": e / (weight * x_step) if x_step >= min_distance_m else None})
+    per_step = [s["cot"] for s in result["steps"] if s["cot"] is not None]
+    result["mean_step_cot"] = float(np.mean(per_step)) if per_step else None
+    return result
+
+
+# --- loop rates ---------------------------------------------------------------------------------
+
+def loop_rate(log_ns: np.ndarray, stamp_s: np.ndarray | None) -> dict:
+    """Rate and regularity of one topic; stamp-based figures where the messages carry stamps."""
+    out = {"count": int(len(log_ns))}
+    log_s = np.asarray(log_ns, dtype=np.int64) * 1e-9
+
+    def describe(t, prefix):
+        if len(t) < 2:
+            return
+        span = float(t[-1] - t[0])
+        periods = np.diff(t)
+        out[f"{prefix}_span_s"] = span
+        out[f"{prefix}_rate_hz"] = (len(t) - 1) / span if span > 0 else None
+        out[f"{prefix}_period_median_s"] = float(np.median(periods))
+        out[f"{prefix}_period_p99_s"] = float(np.percentile(periods, 99))
+        out[f"{prefix}_max_gap_s"] = float(periods.max())
+
+    describe(log_s - log_s[0] if len(log_s) else log_s, "receive")
+    if stamp_s is not None:
+        stamps = np.asarray(stamp_s, dtype=float)
+        stamps = stamps[np.isfinite(stamps) & (stamps != 0.0)]  # a zero stamp is an unset one
+        out["stamp_out_of_order"] = int(np.sum(np.diff(stamps) < 0))
+        describe(np.sort(stamps), "stamp")
+    return out
+
+
+def as_dict(items) -> list[dict]:
+    return [asdict(i) for i in items]

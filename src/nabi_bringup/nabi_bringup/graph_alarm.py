@@ -1,0 +1,63 @@
+"""The start scripts' own small ROS node, `nabi_supervisor`: tells the graph that a node died.
+
+On a node's death the supervisor calls `GraphAlarm.node_died`, which publishes
+- on `diagnostics`: an ERROR status naming the dead node (every node and the bag see it);
+- on `joint_commands`: damping commands (JointCommand.MODE_DAMPING on every joint) at
+  `rate_hz` for the grace period, so the simulator or the hardware managers damp at once instead
+  of waiting for their command watchdog (which damps anyway when commands stop). The commands
+  carry a zero stamp: they answer no state, so a lockstep simulator's clock is left alone.
+
+It runs in its own rclpy context with rclpy's signal handlers off (the supervisor owns SIGINT
+and SIGTERM), and is created after the nodes are started (no threads while forking).
+"""
+from __future__ import annotations
+
+import threading
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+
+from nabi_model.names import JOINT_NAMES
+from nabi_msgs.msg import JointCommand
+
+# the state/command QoS of the graph (nabi_sim.sim_node.STATE_QOS; not imported: it loads MuJoCo)
+COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+
+
+class GraphAlarm:
+    def __init__(self, namespace: str = "", rate_hz: float = 50.0):
+        if not 1.0 <= rate_hz <= 1000.0:
+            raise ValueError(f"rate_hz must be in [1, 1000], got {rate_hz}")
+        self._period_s = 1.0 / rate_hz
+        self._context = rclpy.Context()
+        rclpy.init(context=self._context, signal_handler_options=SignalHandlerOptions.NO)
+        self._node = rclpy.create_node("nabi_supervisor", namespace=namespace or None,
+                                       context=self._context)
+        self._diag = self._node.create_publisher(DiagnosticArray, "diagnostics", 10)
+        self._cmd = self._node.create_publisher(JointCommand, "joint_commands", COMMAND_QOS)
+        n = len(JOINT_NAMES)
+        self._damping = JointCommand(name=list(JOINT_NAMES), mode=[JointCommand.MODE_DAMPING] * n,
+                                     position_rad=[0.0] * n, velocity_rad_s=[0.0] * n,
+                                     effort_nm=[0.0] * n, kp_nm_per_rad=[0.0] * n,
+                                     kd_nm_s_per_rad=[0.0] * n)
+
+    def node_died(self, name: str, grace_s: float, exit_status: int | None = None) -> None:
+        """Say so on diagnostics, then command damping for grace_s (blocks that long)."""
+        status = DiagnosticStatus(
+            level=DiagnosticStatus.ERROR, name="nabi_supervisor: graph", hardware_id="",
+            message=f"node {name} died; commanding damping and stopping the graph",
+            values=[KeyValue(key="dead_node", value=name),
+                    KeyValue(key="exit_status", value=str(exit_status))])
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self._node.get_clock().now().to_msg()
+        self._diag.publish(array)
+        pause = threading.Event()
+        for _ in range(max(1, round(grace_s / self._period_s))):
+            self._cmd.publish(self._damping)
+            pause.wait(self._period_s)
+
+    def close(self) -> None:
+        self._node.destroy_node()
+        rclpy.try_shutdown(context=self._context)

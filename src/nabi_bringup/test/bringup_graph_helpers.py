@@ -1,0 +1,76 @@
+"""Helpers of the graph tests (these and the cross-package ones in test/): DDS isolation, clean-up."""
+import os
+import signal
+import subprocess
+
+_BUSY = {42, 43, 44}  # kept free for the lead's interactive runs
+
+
+def domain_id(salt: int) -> int:
+    """A ROS_DOMAIN_ID in 1..101 (not 42-44), different per test (salt) and per test run (pid)."""
+    candidates = [d for d in range(1, 102) if d not in _BUSY]
+    return candidates[(os.getpid() * 7 + salt * 13) % len(candidates)]
+
+
+def ros_env(salt: int) -> dict:
+    return dict(os.environ, ROS_DOMAIN_ID=str(domain_id(salt)), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+                PYTHONUNBUFFERED="1")
+
+
+def namespace(salt: int) -> str:
+    """A graph namespace no other test (or session sharing the domain) uses."""
+    return f"/t{os.getpid()}_{salt}"
+
+
+def stop_process(proc: subprocess.Popen, timeout_s: float = 20.0) -> int | None:
+    """SIGINT the process group we started, then SIGKILL if it lingers; returns the exit status."""
+    if proc.poll() is None:
+        try:
+            os.killpg(proc.pid, signal.SIGINT)
+            proc.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+        except ProcessLookupError:
+            pass
+    return proc.returncode
+
+
+class Output:
+    """Collects a child's merged stdout/stderr lines in a thread (so its pipe never fills)."""
+
+    def __init__(self, proc: subprocess.Popen):
+        import threading
+        self.lines: list[str] = []
+        self._thread = threading.Thread(target=self._read, args=(proc,), daemon=True)
+        self._thread.start()
+
+    def _read(self, proc) -> None:
+        for line in proc.stdout:
+            self.lines.append(line.rstrip("\n"))
+
+    def text(self) -> str:
+        return "\n".join(self.lines)
+
+    def join(self, timeout_s: float = 10.0) -> str:
+        self._thread.join(timeout_s)
+        return self.text()
+
+
+def started_pids(text: str) -> dict[str, int]:
+    """The start script's '[nabi] started NAME (pid N): ...' lines, as NAME -> N."""
+    import re
+    return {m.group(1): int(m.group(2)) for m in re.finditer(r"\[nabi\] started (\w+) \(pid (\d+)\)", text)}
+
+
+def alive(pid: int) -> bool:
+    """True while the process exists and is not a zombie."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    try:
+        with open(f"/proc/{pid}/stat") as stat:
+            return stat.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False

@@ -1,0 +1,118 @@
+"""The recorder against real publishers: every message at full rate, in order; a valid bag after
+SIGINT or SIGTERM. Bags are read back with rosbags, a reader independent of the writer.
+
+NABI_RECORDER_TEST_S sets how long the full-rate test publishes (default 60 s, the issue's
+figure; 1 kHz joint_states and joint_commands plus 800 Hz IMU, 2800 messages per second).
+"""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("rclpy")
+from rosbags.rosbag2 import Reader  # noqa: E402
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore  # noqa: E402
+
+from bringup_graph_helpers import Output, namespace, ros_env, stop_process  # noqa: E402
+
+HERE = Path(__file__).resolve().parent
+FULL_RATE_S = float(os.environ.get("NABI_RECORDER_TEST_S", "60"))
+NUMBER = {"sensor_msgs/msg/JointState": lambda m: m.position[0],
+          "nabi_msgs/msg/JointCommand": lambda m: m.position_rad[0],
+          "sensor_msgs/msg/Imu": lambda m: m.orientation_covariance[0]}
+
+
+def read_bag(path: Path) -> dict:
+    """topic -> (numbers in bag order, receive times, metadata count), with rosbags."""
+    store = get_typestore(Stores.EMPTY)
+    out = {}
+    with Reader(path) as reader:
+        for connection in reader.connections:
+            store.register(get_types_from_msg(connection.msgdef.data, connection.msgtype))
+        for connection, log_ns, raw in reader.messages():
+            if connection.msgtype not in NUMBER:
+                continue  # /rosout, /parameter_events when recording everything
+            numbers, times, _ = out.setdefault(connection.topic, ([], [], connection.msgcount))
+            numbers.append(int(NUMBER[connection.msgtype](store.deserialize_cdr(raw, connection.msgtype))))
+            times.append(log_ns)
+    return out
+
+
+def start_recorder(processes, salt, bag: Path, everything=False):
+    ns = namespace(salt)
+    topics = [] if everything else ["-p", "topics:=[joint_states, joint_commands, imu/data]"]
+    proc = subprocess.Popen([sys.executable, "-m", "nabi_bringup.recorder", "--ros-args", "-r", f"__ns:={ns}",
+                             "-p", f"output_dir:={bag}", *topics], env=ros_env(salt), start_new_session=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    processes.append(proc)
+    return proc, ns
+
+
+def start_publisher(processes, salt, ns, duration_s):
+    proc = subprocess.Popen([sys.executable, str(HERE / "sequence_publisher.py"), str(duration_s),
+                             "--ros-args", "-r", f"__ns:={ns}"], env=ros_env(salt), start_new_session=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    processes.append(proc)
+    return proc
+
+
+def cpu_seconds(pid: int) -> float:
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def test_every_message_at_full_rate_is_in_the_bag_in_order(processes, tmp_path):
+    bag = tmp_path / "full_rate"
+    recorder, ns = start_recorder(processes, 11, bag)
+    publisher = start_publisher(processes, 11, ns, FULL_RATE_S)
+    started = time.monotonic()
+    out, _ = publisher.communicate(timeout=FULL_RATE_S + 120)
+    assert publisher.returncode == 0, out
+    published = json.loads(out.strip().splitlines()[-1])
+    cpu = cpu_seconds(recorder.pid)
+    wall = time.monotonic() - started
+    assert stop_process(recorder, 60) == 0, recorder.stdout.read()
+    log = recorder.stdout.read()
+    recorded = read_bag(bag)
+    total = sum(published.values())
+    print(f"\nrecorder: {total} messages in {FULL_RATE_S:.0f} s ({total / FULL_RATE_S:.0f}/s), "
+          f"recorder CPU {cpu:.1f} s over {wall:.1f} s wall ({100 * cpu / wall:.0f} % of a core); "
+          f"bag {sum(f.stat().st_size for f in bag.iterdir()) / 1e6:.1f} MB")
+    for topic, count in published.items():
+        numbers, times, meta_count = recorded[f"{ns}/{topic}"]
+        missing = sorted(set(range(count)) - set(numbers))
+        assert not missing, f"{topic}: {len(missing)} of {count} missing, first {missing[:10]}"
+        assert numbers == list(range(count)), f"{topic}: out of order or duplicated"
+        assert meta_count == count and times == sorted(times)
+    assert "wrote" in log
+
+
+@pytest.mark.parametrize("sig, everything", [(signal.SIGINT, True), (signal.SIGTERM, False)],
+                         ids=["SIGINT-all-topics", "SIGTERM-chosen-topics"])
+def test_a_recording_stopped_by_a_signal_is_a_valid_bag(processes, tmp_path, sig, everything):
+    """Recording everything, the topics appear after the recorder started (the publisher waits
+    for a subscription on each, which only comes once the recorder has discovered them)."""
+    salt = 12 if sig == signal.SIGINT else 13
+    bag = tmp_path / "stopped"
+    recorder, ns = start_recorder(processes, salt, bag, everything)
+    log = Output(recorder)
+    start_publisher(processes, salt, ns, 600)  # still publishing when the recorder stops
+    subscribed = [f"recording {ns}/{t} " for t in ("joint_states", "joint_commands", "imu/data")]
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not all(s in log.text() for s in subscribed):
+        time.sleep(0.1)
+    assert all(s in log.text() for s in subscribed), log.text()
+    time.sleep(3.0)  # a few seconds of traffic
+    os.killpg(recorder.pid, sig)
+    assert recorder.wait(timeout=30) == 0, log.join()
+    assert (bag / "metadata.yaml").exists()
+    recorded = read_bag(bag)
+    assert set(recorded) == {f"{ns}/joint_states", f"{ns}/joint_commands", f"{ns}/imu/data"}
+    for topic, (numbers, _, meta_count) in recorded.items():
+        assert len(numbers) == meta_count > 100, topic
+        assert numbers == list(range(len(numbers))), f"{topic}: not every message from the first on"

@@ -1,0 +1,113 @@
+"""The start script's options and configuration, and the command lines of the other tools."""
+from pathlib import Path
+
+import pytest
+import yaml
+
+from nabi_bringup import record_cli, start_sim, teleop
+from nabi_bringup.supervisor import STAGE_COMMAND, STAGE_OBSERVER, STAGE_ROBOT
+
+CONFIG = Path(__file__).resolve().parents[1] / "config"
+
+
+def specs(argv, config_dir=CONFIG):
+    return {s.name: s for s in start_sim.graph(start_sim.parse_args(argv), config_dir)}
+
+
+def param(spec, name):
+    """The value the command line sets last for parameter `name` (later -p wins)."""
+    values = [spec.ros_args[i + 1].split(":=", 1)[1] for i, a in enumerate(spec.ros_args)
+              if a == "-p" and spec.ros_args[i + 1].startswith(f"{name}:=")]
+    return values[-1] if values else None
+
+
+def test_options_reach_the_nodes_after_their_yaml_files(tmp_path):
+    bag = tmp_path / "bag"
+    graph = specs(["--headless", "--duration", "2.5", "--gait", "pronk", "--seed", "7", "--record", str(bag),
+                   "--namespace", "robot1/"])
+    sim = graph["sim"]
+    assert (param(sim, "seed"), param(sim, "duration_s"), param(sim, "headless"), param(sim, "viewer")) == \
+        ("7", "2.5", "true", "false")
+    args = list(sim.ros_args)
+    assert args.index("--params-file") < args.index("seed:=7") - 1, "the options override the file"
+    assert args[args.index("--params-file") + 1] == str(CONFIG / "sim.yaml")
+    assert param(graph["gait_controller"], "initial_gait") == "pronk"
+    assert param(graph["recorder"], "output_dir") == str(bag.absolute())
+    for spec in graph.values():
+        assert spec.ros_args[:2] == ("-r", "__ns:=/robot1") and param(spec, "use_sim_time") == "true"
+    assert (sim.stage, graph["gait_controller"].stage, graph["recorder"].stage) == \
+        (STAGE_ROBOT, STAGE_COMMAND, STAGE_OBSERVER)
+    assert graph["recorder"].check_exit
+
+
+def test_viewer_and_defaults():
+    sim = specs(["--viewer"])["sim"]
+    assert (param(sim, "headless"), param(sim, "viewer")) == ("false", "true")
+    sim = specs([])["sim"]
+    assert param(sim, "headless") is None and param(sim, "viewer") is None, "sim.yaml decides"
+    assert "recorder" not in specs([])
+    graph = specs(["--controller", "hold_peer"])
+    assert "hold_peer" in graph and "gait_controller" not in graph
+
+
+@pytest.mark.parametrize("argv", [["--duration", "0"], ["--duration", "nan"], ["--gait", "moonwalk"],
+                                  ["--headless", "--viewer"], ["--namespace", "1bad"], ["--seed", "-1"],
+                                  ["--damping-grace", "-1"]])
+def test_bad_options_are_refused(argv, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        start_sim.parse_args(argv)
+    assert exit_info.value.code == 2
+
+
+def test_a_bag_directory_is_never_appended_to(tmp_path, capsys):
+    (tmp_path / "old").mkdir()
+    (tmp_path / "old" / "metadata.yaml").write_text("")
+    with pytest.raises(SystemExit):
+        start_sim.parse_args(["--record", str(tmp_path / "old")])
+    assert "not empty" in capsys.readouterr().err
+
+
+def load(name):
+    doc = yaml.safe_load((CONFIG / f"{name}.yaml").read_text())
+    assert list(doc) == ["/**"] and list(doc["/**"]) == ["ros__parameters"], f"{name}.yaml: /**: ros__parameters:"
+    return doc["/**"]["ros__parameters"]
+
+
+def test_sim_yaml_sets_only_parameters_the_sim_declares_with_their_types():
+    from nabi_sim.sim_node import SimNode
+    for key, value in load("sim").items():
+        assert key in SimNode.PARAMS, f"sim.yaml: {key} is not a sim_node parameter"
+        assert type(value) is type(SimNode.PARAMS[key][0]), f"sim.yaml: {key} has the wrong type"
+
+
+def test_recorder_yaml_sets_only_declared_parameters_within_their_ranges():
+    from nabi_bringup.recorder import Recorder
+    for key, value in load("recorder").items():
+        default, _, bounds = Recorder.PARAMS[key]
+        assert type(value) is type(default), key
+        if isinstance(bounds, tuple):
+            assert bounds[0] <= value <= bounds[1], key
+
+
+def test_every_node_has_its_yaml_file():
+    for name in ("sim", "estimator", "gait_controller", "recorder"):
+        assert isinstance(load(name), dict)
+
+
+def test_record_cli_builds_the_recorder_command_line(tmp_path):
+    args = record_cli.parse_args([str(tmp_path / "b"), "--topics", "joint_states", "/clock", "--duration", "3",
+                                  "--namespace", "ns"])
+    ros = record_cli.ros_arguments(args)
+    assert ros[0] == "--ros-args" and "__ns:=/ns" in ros
+    assert "topics:=[joint_states, /clock]" in ros and "duration_s:=3.0" in ros
+    assert f"output_dir:={(tmp_path / 'b').absolute()}" in ros
+    with pytest.raises(SystemExit):
+        record_cli.parse_args([str(tmp_path), "--topics", "a,b"])
+
+
+def test_teleop_options_become_ros_parameters():
+    assert teleop.ros_arguments([]) == []
+    ros = teleop.ros_arguments(["--namespace", "/r1/", "--max-linear", "0.3", "--stamped",
+                                "--ros-args", "-p", "rate_hz:=10.0"])
+    assert ros == ["--ros-args", "-r", "__ns:=/r1", "-p", "max_linear_m_s:=0.3", "-p", "stamped:=true",
+                   "-p", "rate_hz:=10.0"]

@@ -1,0 +1,108 @@
+"""Graph test: `scripts/nabi sim --headless --duration 10 --record DIR` (its module, in the
+workspace environment), then the bag read back with rosbags, a reader independent of the writer:
+every expected topic is there, at its expected rate of simulated (header-stamp) time.
+
+The expectations follow the nodes the start script says it started: the simulator's topics
+always (joint_states, sim/ground_truth and sim/contacts at 1 kHz, imu/data at 400 Hz,
+actuator_status at 100 Hz, diagnostics, /clock), and the topics of the estimator and the gait
+controller when they are in the workspace. The graph runs in a namespace of its own and in a
+DDS domain of its own.
+"""
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rclpy")
+from rosbags.rosbag2 import Reader  # noqa: E402
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src" / "nabi_bringup" / "test"))
+from bringup_graph_helpers import alive, namespace, ros_env, started_pids, stop_process  # noqa: E402
+
+SALT = 21
+DURATION_S = 10.0
+# topic (relative) -> stamp rate [Hz] of simulated time (None: present, rate not fixed here)
+SIM_TOPICS = {"joint_states": 1000.0, "sim/ground_truth": 1000.0, "sim/contacts": 1000.0,
+              "imu/data": 400.0, "actuator_status": 100.0, "diagnostics": None, "/clock": 1000.0}
+NODE_TOPICS = {"gait_controller": {"joint_commands": None, "gait/state": None},
+               "hold_peer": {"joint_commands": None},
+               "estimator": {"odom": None, "contacts": None},
+               "recorder": {"/rosout": None}}
+
+
+def header_stamps(path: Path) -> dict[str, np.ndarray]:
+    store = get_typestore(Stores.EMPTY)
+    stamps: dict[str, list[float]] = {}
+    with Reader(path) as reader:
+        assert reader.message_count > 0
+        for connection in reader.connections:
+            store.register(get_types_from_msg(connection.msgdef.data, connection.msgtype))
+        for connection, log_ns, raw in reader.messages():
+            msg = store.deserialize_cdr(raw, connection.msgtype)
+            stamp = msg.header.stamp if hasattr(msg, "header") else getattr(msg, "clock", None)
+            t = stamp.sec + stamp.nanosec * 1e-9 if stamp is not None else log_ns * 1e-9
+            stamps.setdefault(connection.topic, []).append(t)
+    return {topic: np.asarray(t) for topic, t in stamps.items()}
+
+
+@pytest.fixture(scope="module")
+def recorded_run(tmp_path_factory):
+    bag = tmp_path_factory.mktemp("graph") / "run"
+    ns = namespace(SALT)
+    proc = subprocess.Popen([sys.executable, "-m", "nabi_bringup.start_sim", "--headless", "--duration",
+                             str(DURATION_S), "--record", str(bag), "--namespace", ns],
+                            env=ros_env(SALT), start_new_session=True, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    try:
+        out, _ = proc.communicate(timeout=300)
+    finally:
+        stop_process(proc)
+    return proc.returncode, out, bag, ns
+
+
+def test_the_run_ends_cleanly_after_its_duration(recorded_run):
+    code, out, bag, _ = recorded_run
+    assert code == 0, out[-4000:]
+    assert "graph stopped: sim finished" in out
+    assert not [name for name, pid in started_pids(out).items() if alive(pid)], "orphan nodes"
+    assert (bag / "metadata.yaml").exists()
+
+
+def test_every_expected_topic_is_in_the_bag_at_its_rate(recorded_run):
+    code, out, bag, ns = recorded_run
+    assert code == 0, out[-4000:]
+    started = set(started_pids(out))
+    assert {"sim", "recorder"} <= started
+    stamps = header_stamps(bag)
+    expected = dict(SIM_TOPICS)
+    for node, topics in NODE_TOPICS.items():
+        if node in started:
+            expected.update(topics)
+    for relative, rate in expected.items():
+        topic = relative if relative.startswith("/") else f"{ns}/{relative}"
+        assert topic in stamps, f"{topic} missing from the bag; topics: {sorted(stamps)}"
+        t = stamps[topic]
+        if rate is None:
+            assert len(t) >= 1
+            continue
+        span = t[-1] - t[0]
+        # the recorder joins a second or two after the simulator starts: most of the run, not all
+        assert span >= 0.5 * DURATION_S, f"{topic}: only {span:.2f} s of the run recorded"
+        assert t[-1] >= DURATION_S - 0.05, f"{topic}: the end of the run is missing"
+        periods = np.diff(t)
+        assert np.all(periods > 0), f"{topic}: stamps out of order"
+        measured = 1.0 / np.median(periods)
+        assert measured == pytest.approx(rate, rel=0.01), f"{topic}: {measured:.1f} Hz, expected {rate}"
+        # Completeness: a subscriber the machine starves of CPU for longer than the publisher's
+        # history lasts (the simulator publishes with depth 10: 10 ms at 1 kHz) loses what cannot
+        # be resent, whoever it is; seen here at a load of 5-6 on 2 cores as gaps of 10-20 ms.
+        # The recorder's own test requires every message; here most, and the rest is said.
+        lost = int(np.sum(np.round(periods * rate) - 1))
+        if lost:
+            print(f"{topic}: {lost} messages missing of {len(t) + lost} (largest gap {periods.max() * 1e3:.0f} ms)")
+        assert lost <= 0.1 * len(t), f"{topic}: {lost} of {len(t) + lost} messages missing"
+    diagnostics = stamps[f"{ns}/diagnostics"]
+    assert len(diagnostics) >= 0.5 * DURATION_S * 2.0, "the simulator alone says how it is at 2 Hz"
