@@ -45,8 +45,14 @@ class HoldPeer(Node):
 def main(args=None) -> int:
     rclpy.init(args=args)
     node = HoldPeer()
+    # the same executor and loop as the gait controller (rclpy.spin with the events executor
+    # does not return on shutdown in this rclpy; spin_once does)
+    from rclpy.experimental import EventsExecutor
+    executor = EventsExecutor()
+    executor.add_node(node)
     try:
-        rclpy.spin(node)
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.05)
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         pass
     finally:
