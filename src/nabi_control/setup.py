@@ -21,5 +21,7 @@ setup(
     description="NABi-2 gait control: the trampoline state machine over a virtual robot, balance, pronking, directional pronking and walking controllers, and the gait controller node.",
     license="BSD-3-Clause",
     tests_require=["pytest"],
-    entry_points={"console_scripts": []},
+    entry_points={"console_scripts": [
+        "gait_controller = nabi_control.gait_controller_node:main",
+    ]},
 )

@@ -1,0 +1,401 @@
+"""Parameters of the gait controller, one frozen dataclass per state, validated on construction.
+
+Every value is SI and carries its unit in its name (STYLE.md 6). A wrong value raises
+`nabi_model.errors.ConfigError` naming the dotted key (``"pronk.thrust_extension_m"``), so a YAML
+file or a ROS parameter that is out of range is rejected loudly at start-up (STYLE.md 5, 9).
+
+Stances are foot positions of one leg, the *front* one, in the heading frame H (origin at the base,
+x forward along the body's heading, z up; section 3.4.1's inertial frame with the yaw removed):
+``(x_m, z_m)``. The back leg mirrors it in x (eqs 5.52-5.53), so a stance is written once for both
+legs (STYLE.md 8). ``None`` for a stance means "take it from the model's keyframe"
+(`GaitControllerConfig` documents which).
+
+Defaults are tuned for ``nabi2.xml`` (11 kg, femur = tibia = 0.35 m, BEAR 32 N m peak) in the
+simulator; the closed-loop tests in ``test/`` and ``benchmarks/bench_control.py`` are the evidence.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+from nabi_model.errors import ConfigError
+
+Stance = tuple  # (x_m, z_m) of the front foot in H; the back foot is (-x_m, z_m)
+
+
+def _check(prefix: str, key: str, value: Any, lo: float = -math.inf, hi: float = math.inf,
+           lo_open: bool = False) -> None:
+    name = f"{prefix}.{key}" if prefix else key
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ConfigError(name, f"must be a finite number, got {value!r}")
+    if value < lo or value > hi or (lo_open and value == lo):
+        bracket = "(" if lo_open else "["
+        raise ConfigError(name, f"must be in {bracket}{lo}, {hi}], got {value!r}")
+
+
+def _check_stance(prefix: str, key: str, value: Any, optional: bool = True) -> None:
+    name = f"{prefix}.{key}"
+    if value is None and optional:
+        return
+    if not (isinstance(value, (tuple, list)) and len(value) == 2):
+        raise ConfigError(name, f"must be (x_m, z_m) of the front foot in H, got {value!r}")
+    _check(prefix, f"{key}[0]", value[0], 0.0, 0.7, lo_open=True)
+    _check(prefix, f"{key}[1]", value[1], -0.8, -0.1)
+
+
+def _check_gain3(prefix: str, key: str, value: Any) -> None:
+    if not (isinstance(value, (tuple, list)) and len(value) == 3):
+        raise ConfigError(f"{prefix}.{key}", f"must be three gains (x, y, z), got {value!r}")
+    for i, v in enumerate(value):
+        _check(prefix, f"{key}[{i}]", v, 0.0)
+
+
+class _Validated:
+    """Mixin: `_validate(prefix)` runs the dataclass's own checks under a dotted prefix."""
+
+    _prefix = ""
+
+    def __post_init__(self):
+        self._validate(self._prefix)
+
+    def _validate(self, prefix: str) -> None:  # pragma: no cover - overridden
+        raise NotImplementedError
+
+
+@dataclass(frozen=True)
+class RobotConfig(_Validated):
+    """The virtual robot: torque limits used to saturate force commands (BEAR, Table 3.2).
+
+    Commands are scaled per leg so that every joint stays inside its torque-speed line
+    ``|tau| <= peak (1 - |qd| / max_speed)`` when motoring and ``|tau| <= peak`` when braking,
+    which keeps the direction of the foot force (a per-joint clip would turn it).
+    mass_kg: None takes the total mass from the model (eq 3.2's m, massless legs).
+    """
+    _prefix = "robot"
+    peak_torque_nm: float = 32.0
+    max_speed_rad_s: float = 31.4
+    torque_margin: float = 0.97
+    mass_kg: float | None = None
+    gravity_m_s2: float = 9.81
+
+    def _validate(self, p):
+        _check(p, "peak_torque_nm", self.peak_torque_nm, 0.0, 100.0, lo_open=True)
+        _check(p, "max_speed_rad_s", self.max_speed_rad_s, 0.0, 200.0, lo_open=True)
+        _check(p, "torque_margin", self.torque_margin, 0.1, 1.0)
+        if self.mass_kg is not None:
+            _check(p, "mass_kg", self.mass_kg, 0.0, 100.0, lo_open=True)
+        _check(p, "gravity_m_s2", self.gravity_m_s2, 0.0, 20.0)
+
+
+@dataclass(frozen=True)
+class BalanceConfig(_Validated):
+    """Double-support balance, eqs 3.2-3.9.
+
+    stance: None = the "stand" keyframe's feet. kp/kd_ee: eq 3.4-3.5 diagonal gains (x, y, z).
+    kp/kd_pitch: eq 3.6 (N/rad, N s/rad of the equal and opposite z force). kp/kd_roll: eq 3.7
+    (N/rad, N s/rad of the sideways force), active beyond roll_threshold_rad (2 deg, section
+    3.4.1), measured from that threshold, and capped at max_roll_force_n (the hip yaw stroke of
+    +/-0.5 rad is only ~4 cm sideways at the stance). unknown_terrain: the z_avg pivot of section
+    3.4.1. max_leg_reach_m: distance hip to foot centre the height setpoint never asks beyond
+    (the leg is 0.70 m long; this keeps it off the straight-knee singularity on a slope).
+    height_rate_m_s: how fast the height setpoint moves when the stance changes.
+    """
+    _prefix = "balance"
+    stance: Stance | None = None
+    kp_ee_n_per_m: tuple = (600.0, 3000.0, 2500.0)
+    kd_ee_n_s_per_m: tuple = (60.0, 230.0, 80.0)
+    kp_pitch_n_per_rad: float = 500.0
+    kd_pitch_n_s_per_rad: float = 30.0
+    kp_roll_n_per_rad: float = 1000.0
+    kd_roll_n_s_per_rad: float = 50.0
+    roll_threshold_rad: float = math.radians(2.0)
+    max_roll_force_n: float = 120.0
+    roll_controller: bool = True
+    unknown_terrain: bool = True
+    max_leg_reach_m: float = 0.665
+    height_rate_m_s: float = 0.25
+    joint_damping_nm_s_per_rad: float = 0.3
+
+    def _validate(self, p):
+        _check_stance(p, "stance", self.stance)
+        _check_gain3(p, "kp_ee_n_per_m", self.kp_ee_n_per_m)
+        _check_gain3(p, "kd_ee_n_s_per_m", self.kd_ee_n_s_per_m)
+        for key in ("kp_pitch_n_per_rad", "kd_pitch_n_s_per_rad", "kp_roll_n_per_rad",
+                    "kd_roll_n_s_per_rad", "joint_damping_nm_s_per_rad"):
+            _check(p, key, getattr(self, key), 0.0)
+        _check(p, "roll_threshold_rad", self.roll_threshold_rad, 0.0, 0.5)
+        _check(p, "max_roll_force_n", self.max_roll_force_n, 0.0, 1000.0)
+        _check(p, "max_leg_reach_m", self.max_leg_reach_m, 0.2, 0.699)
+        _check(p, "height_rate_m_s", self.height_rate_m_s, 0.0, 5.0, lo_open=True)
+
+
+@dataclass(frozen=True)
+class StandUpConfig(_Validated):
+    """Stand up from rest or a collapsed pose, and sit down (the reverse).
+
+    fold_duration_s: joint-space move to the "rest" keyframe's joints with the body on the floor
+    (skipped when already there within fold_tolerance_rad). rise_duration_s: feet moved in H from
+    where they are to the balance stance, minimum-jerk, under task-space PD with the weight
+    ramped in (eq 3.4 with a moving setpoint). kp/kd_joint: the fold's joint impedance.
+    max_tilt_rad: refuse to stand up when lying beyond this roll or pitch.
+    """
+    _prefix = "stand_up"
+    fold_duration_s: float = 1.0
+    fold_tolerance_rad: float = 0.25
+    rise_duration_s: float = 1.5
+    sit_duration_s: float = 1.5
+    kp_joint_nm_per_rad: float = 40.0
+    kd_joint_nm_s_per_rad: float = 1.5
+    kp_ee_n_per_m: tuple = (1500.0, 600.0, 3000.0)
+    kd_ee_n_s_per_m: tuple = (80.0, 30.0, 150.0)
+    kp_pitch_n_per_rad: float = 300.0
+    kd_pitch_n_s_per_rad: float = 20.0
+    max_tilt_rad: float = 0.6
+
+    def _validate(self, p):
+        for key in ("fold_duration_s", "rise_duration_s", "sit_duration_s"):
+            _check(p, key, getattr(self, key), 0.05, 20.0)
+        _check(p, "fold_tolerance_rad", self.fold_tolerance_rad, 0.0, 3.0)
+        for key in ("kp_joint_nm_per_rad", "kd_joint_nm_s_per_rad", "kp_pitch_n_per_rad",
+                    "kd_pitch_n_s_per_rad"):
+            _check(p, key, getattr(self, key), 0.0)
+        _check_gain3(p, "kp_ee_n_per_m", self.kp_ee_n_per_m)
+        _check_gain3(p, "kd_ee_n_s_per_m", self.kd_ee_n_s_per_m)
+        _check(p, "max_tilt_rad", self.max_tilt_rad, 0.0, 1.5)
+
+
+@dataclass(frozen=True)
+class HopConfig(_Validated):
+    """One pronking gait (section 3.4.2, Fig 3.8; section 5.4.2): stance, gains, events.
+
+    nominal_stance: (x_m, z_m) of the front foot in H, the leg-spring rest length ("nom" of Fig
+    3.8; eqs 5.52-5.53); None = the "pronk" keyframe's feet (the lowered, spread stance).
+    thrust_extension_m: Delta L (Delta z_ext of eq 5.57): the extended ("ext") setpoint is the
+    nominal one lowered by this much.
+    kp/kd_flight: eqs 3.4-3.5 in flight (only they act, Fig 3.8); kp/kd_stance: the soft leg
+    spring of stance that lets the body sink to the nadir; kp/kd_thrust: the thrust spring
+    (x, y, z gains; y holds the hip yaw posture, see VirtualRobot.ee_pd).
+    kp/kd_pitch: eq 3.6 in stance and thrust; kp/kd_roll: eq 3.7 in stance and thrust (off by
+    default: on the ground a sideways push tips the hopping robot, it does not right it).
+    Flight attitude, through the legs' reaction (the legs are 20 % of the mass):
+      k/kd_roll_flight: both feet swing sideways (hip yaw) by k roll + kd roll rate, at most
+        max_dy_m, which turns the body back toward level about x before the capsule feet land;
+      kp/kd_pitch_flight: the feet move up and down in opposite senses by kp pitch + kd pitch
+        rate (at most max_dz_pitch_flight_m), which slows the pitching that the foot placement
+        swing causes (section 5.4.1).
+    lateral_recenter_s: on the ground, the sideways offset the feet landed with fades to zero
+      linearly over this time (slow: a quick slide over the narrow feet tips the robot).
+    Events, all from joint angle, rate and torque through the leg kinematics (Fig 3.9):
+      touchdown  in flight after min_flight_s and once the legs have settled at the nominal
+                 setpoint, per leg when the foot is pushed up off its setpoint by
+                 td_compression_m, or moves up at td_velocity_m_s, or the knee torque jumps past
+                 td_torque_nm; the event fires when both legs are down (or 40 ms after the
+                 first), or after flight_timeout_s.
+      nadir      in stance after min_stance_s, when the legs stop shortening (mean compression
+                 rate <= nadir_velocity_m_s) and the body is not rocking on the edges of its
+                 feet (|roll rate| <= thrust_max_roll_rate_rad_s), or after stance_timeout_s.
+      liftoff    in thrust when the legs reach the extended setpoint within
+                 liftoff_tolerance_m (eq 5.57's "the legs have reached the new setpoint"), or
+                 after thrust_timeout_s.
+    max_leg_reach_m: the height setpoint never asks a leg to reach farther from its hip.
+    """
+    _prefix = "hop"
+    nominal_stance: Stance | None = None
+    thrust_extension_m: float = 0.10
+    kp_flight_n_per_m: tuple = (1500.0, 1500.0, 1500.0)
+    kd_flight_n_s_per_m: tuple = (40.0, 20.0, 40.0)
+    kp_stance_n_per_m: tuple = (800.0, 3000.0, 1500.0)
+    kd_stance_n_s_per_m: tuple = (60.0, 150.0, 60.0)
+    kp_thrust_n_per_m: tuple = (800.0, 3000.0, 1500.0)
+    kd_thrust_n_s_per_m: tuple = (60.0, 150.0, 60.0)
+    kp_pitch_n_per_rad: float = 600.0
+    kd_pitch_n_s_per_rad: float = 100.0
+    kp_roll_n_per_rad: float = 0.0
+    kd_roll_n_s_per_rad: float = 0.0
+    k_roll_flight_m_per_rad: float = 0.2
+    kd_roll_flight_m_s_per_rad: float = 0.1
+    max_dy_m: float = 0.035
+    kp_pitch_flight_m_per_rad: float = 0.0
+    kd_pitch_flight_m_s_per_rad: float = 0.0
+    max_dz_pitch_flight_m: float = 0.04
+    lateral_recenter_s: float = 2.0
+    min_flight_s: float = 0.06
+    td_compression_m: float = 0.02
+    td_velocity_m_s: float = 0.6
+    td_torque_nm: float = 12.0
+    min_stance_s: float = 0.02
+    nadir_velocity_m_s: float = 0.0
+    thrust_max_roll_rate_rad_s: float = 0.2
+    stance_timeout_s: float = 0.4
+    liftoff_tolerance_m: float = 0.01
+    thrust_timeout_s: float = 0.3
+    flight_timeout_s: float = 1.0
+    joint_damping_nm_s_per_rad: float = 0.2
+    max_leg_reach_m: float = 0.69
+
+    def _validate(self, p):
+        _check_stance(p, "nominal_stance", self.nominal_stance)
+        _check(p, "thrust_extension_m", self.thrust_extension_m, 0.0, 0.25)
+        for key in ("kp_flight_n_per_m", "kd_flight_n_s_per_m", "kp_stance_n_per_m",
+                    "kd_stance_n_s_per_m", "kp_thrust_n_per_m", "kd_thrust_n_s_per_m"):
+            _check_gain3(p, key, getattr(self, key))
+        for key in ("kp_pitch_n_per_rad", "kd_pitch_n_s_per_rad", "kp_roll_n_per_rad",
+                    "kd_roll_n_s_per_rad", "joint_damping_nm_s_per_rad", "td_torque_nm"):
+            _check(p, key, getattr(self, key), 0.0)
+        for key in ("min_flight_s", "min_stance_s"):
+            _check(p, key, getattr(self, key), 0.0, 1.0)
+        for key in ("stance_timeout_s", "thrust_timeout_s", "flight_timeout_s"):
+            _check(p, key, getattr(self, key), 0.01, 5.0)
+        _check(p, "td_compression_m", self.td_compression_m, 0.0, 0.2, lo_open=True)
+        _check(p, "td_velocity_m_s", self.td_velocity_m_s, 0.0, 10.0, lo_open=True)
+        _check(p, "nadir_velocity_m_s", self.nadir_velocity_m_s, -1.0, 1.0)
+        _check(p, "liftoff_tolerance_m", self.liftoff_tolerance_m, 0.0, 0.1)
+        _check(p, "max_leg_reach_m", self.max_leg_reach_m, 0.3, 0.699)
+        _check(p, "kp_pitch_flight_m_per_rad", self.kp_pitch_flight_m_per_rad, -1.0, 1.0)
+        _check(p, "kd_pitch_flight_m_s_per_rad", self.kd_pitch_flight_m_s_per_rad, -1.0, 1.0)
+        _check(p, "max_dz_pitch_flight_m", self.max_dz_pitch_flight_m, 0.0, 0.1)
+        _check(p, "k_roll_flight_m_per_rad", self.k_roll_flight_m_per_rad, -2.0, 2.0)
+        _check(p, "kd_roll_flight_m_s_per_rad", self.kd_roll_flight_m_s_per_rad, -1.0, 1.0)
+        _check(p, "max_dy_m", self.max_dy_m, 0.0, 0.05)
+        _check(p, "lateral_recenter_s", self.lateral_recenter_s, 0.01, 100.0)
+        _check(p, "thrust_max_roll_rate_rad_s", self.thrust_max_roll_rate_rad_s, 0.0, 10.0)
+
+
+@dataclass(frozen=True)
+class RaibertConfig(_Validated):
+    """The multi-leg Raibert foot placement of directional pronking, eqs 5.54-5.60.
+
+    k_step/k_capt_thrust: eq 5.56 (s); k_step/k_capt_flight: eq 5.60 (s); max_dx_thrust_m and
+    max_dx_flight_m: the sat() bounds, kept inside the leg's reach from the spread stance.
+    pitch_extension_m: Delta z_pitch of eq 5.57, scaled by |v_d| / max_speed, on the leading leg.
+    accel_limit_m_s2: the velocity command is slewed at this rate before it reaches the law.
+    """
+    _prefix = "raibert"
+    k_step_thrust_s: float = 0.0
+    k_capt_thrust_s: float = 0.0
+    k_step_flight_s: float = 0.12
+    k_capt_flight_s: float = 0.20
+    max_dx_thrust_m: float = 0.08
+    max_dx_flight_m: float = 0.08
+    pitch_extension_m: float = 0.0
+    accel_limit_m_s2: float = 0.5
+
+    def _validate(self, p):
+        for key in ("k_step_thrust_s", "k_capt_thrust_s", "k_step_flight_s", "k_capt_flight_s",
+                    "pitch_extension_m"):
+            _check(p, key, getattr(self, key), -1.0, 1.0)
+        _check(p, "max_dx_thrust_m", self.max_dx_thrust_m, 0.0, 0.3)
+        _check(p, "max_dx_flight_m", self.max_dx_flight_m, 0.0, 0.3)
+        _check(p, "accel_limit_m_s2", self.accel_limit_m_s2, 0.0, 20.0, lo_open=True)
+
+
+@dataclass(frozen=True)
+class FallConfig(_Validated):
+    """Fall detection (balance and pronking gaits): beyond these -> damping with the reason.
+
+    min_base_height_m is the height of the base above the feet from leg kinematics (the mean foot
+    z in H, negated), so it needs no estimator and works on a slope.
+    """
+    _prefix = "fall"
+    max_roll_rad: float = 0.6
+    max_pitch_rad: float = 0.7
+    min_base_height_m: float = 0.22
+
+    def _validate(self, p):
+        _check(p, "max_roll_rad", self.max_roll_rad, 0.05, 1.5)
+        _check(p, "max_pitch_rad", self.max_pitch_rad, 0.05, 1.5)
+        _check(p, "min_base_height_m", self.min_base_height_m, 0.0, 0.7)
+
+
+def _default_pronk() -> HopConfig:
+    # In-place pronking (chapter 3) with the body lowered and the feet 0.19 m outboard of the
+    # hips: a vertical foot force loads the hip over 0.19 m, so the legs push ~3x the weight
+    # within 32 N m; closer in (the standing 0.09 m) they push more, but the hip yaw joints,
+    # whose sideways swing levels the body in flight, lose leverage and the hops roll over.
+    return HopConfig(nominal_stance=(0.34, -0.60), thrust_extension_m=0.12,
+                     kp_pitch_flight_m_per_rad=0.1, kd_pitch_flight_m_s_per_rad=0.03)
+
+
+def _default_jump() -> HopConfig:
+    # Directional pronking (section 5.4) on the lowered, spread stance of the "pronk" keyframe.
+    # The femur is near horizontal, so a vertical foot force loads the hip over a 0.34 m lever:
+    # ~95 N a leg at 32 N m, not even 2x the weight together; the hops are therefore shallower.
+    return HopConfig(nominal_stance=None, thrust_extension_m=0.05,
+                     kd_stance_n_s_per_m=(30.0, 150.0, 60.0),
+                     kd_thrust_n_s_per_m=(30.0, 150.0, 60.0),
+                     kp_pitch_flight_m_per_rad=0.2, kd_pitch_flight_m_s_per_rad=0.04)
+
+
+@dataclass(frozen=True)
+class GaitControllerConfig(_Validated):
+    """Everything the gait controller needs. Nested dataclasses; `from_dict` builds it from a
+    (YAML-like) mapping of the same shape.
+
+    control_period_s: the nominal tick (for rate-dependent filters only; the controller uses the
+    measured time between ticks). max_forward/backward_speed_m_s, max_yaw_rate_rad_s: cmd_vel is
+    clamped to these. jump_transition_hops: hops over which the stance blends between the
+    in-place and the directional pronking stance (the feet can only move apart in flight).
+    """
+    _prefix = ""
+    control_period_s: float = 0.001
+    max_forward_speed_m_s: float = 0.5
+    max_backward_speed_m_s: float = 0.5
+    max_yaw_rate_rad_s: float = 0.0
+    jump_transition_hops: int = 4
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    balance: BalanceConfig = field(default_factory=BalanceConfig)
+    stand_up: StandUpConfig = field(default_factory=StandUpConfig)
+    pronk: HopConfig = field(default_factory=_default_pronk)
+    jump: HopConfig = field(default_factory=_default_jump)
+    raibert: RaibertConfig = field(default_factory=RaibertConfig)
+    fall: FallConfig = field(default_factory=FallConfig)
+
+    def _validate(self, p):
+        _check(p, "control_period_s", self.control_period_s, 1e-4, 0.02)
+        _check(p, "max_forward_speed_m_s", self.max_forward_speed_m_s, 0.0, 2.0)
+        _check(p, "max_backward_speed_m_s", self.max_backward_speed_m_s, 0.0, 2.0)
+        _check(p, "max_yaw_rate_rad_s", self.max_yaw_rate_rad_s, 0.0, 3.0)
+        if not isinstance(self.jump_transition_hops, int) or not 1 <= self.jump_transition_hops <= 20:
+            raise ConfigError("jump_transition_hops",
+                              f"must be an integer in [1, 20], got {self.jump_transition_hops!r}")
+        for key, cls in (("robot", RobotConfig), ("balance", BalanceConfig),
+                         ("stand_up", StandUpConfig), ("pronk", HopConfig), ("jump", HopConfig),
+                         ("raibert", RaibertConfig), ("fall", FallConfig)):
+            value = getattr(self, key)
+            if not isinstance(value, cls):
+                raise ConfigError(key, f"must be a {cls.__name__}, got {type(value).__name__}")
+            value._validate(key)  # re-run under the key it sits at, for the error's name
+
+    @classmethod
+    def from_dict(cls, values: Mapping[str, Any]) -> "GaitControllerConfig":
+        """Build from a nested mapping (e.g. a YAML file's ``ros__parameters``) laid out like the
+        dataclasses; what it leaves out keeps its default. Unknown keys raise ConfigError; lists
+        become tuples."""
+        return _replace_from_dict(cls(), values, "")
+
+
+def _replace_from_dict(default, values: Mapping[str, Any], prefix: str):
+    if not isinstance(values, Mapping):
+        raise ConfigError(prefix or "config", f"must be a mapping, got {type(values).__name__}")
+    names = {f.name for f in dataclasses.fields(default)}
+    kwargs = {}
+    for key, value in values.items():
+        name = f"{prefix}.{key}" if prefix else key
+        if key not in names:
+            raise ConfigError(name, f"unknown key; known keys are {sorted(names)}")
+        current = getattr(default, key)
+        if dataclasses.is_dataclass(current):
+            kwargs[key] = _replace_from_dict(current, value, name)
+        else:
+            kwargs[key] = tuple(value) if isinstance(value, list) else value
+    try:
+        return dataclasses.replace(default, **kwargs)
+    except ConfigError as err:
+        if not prefix:
+            raise
+        tail = err.key.split(".", 1)[1] if "." in err.key else err.key
+        raise ConfigError(f"{prefix}.{tail}", str(err).split(": ", 1)[-1]) from None
+    except TypeError as err:
+        raise ConfigError(prefix or "config", str(err)) from None

@@ -1,0 +1,255 @@
+"""The gait controller: the trampoline state machine around the virtual robot. No ROS.
+
+`GaitController.tick` is the whole control loop body: take the latest measurements, IMU sample
+and state estimate, let the active state command the virtual robot (section 3.3.3) and return
+the joint command. `request_gait` switches gaits only along safe transitions (the ``gait/set``
+service); `state` reports what the GaitState message carries.
+
+Safe transitions (one step each; a request further along the graph is accepted and walked
+through in order, e.g. stand -> jump goes through pronk; "passive" is always accepted):
+
+    passive -> stand            stand up from rest or a collapsed pose
+    stand   -> pronk, sit       lower to the pronking stance and jump; sit down
+    pronk   -> jump, stand      spread to the directional stance over a few hops; land
+    jump    -> pronk            close to the in-place stance over a few hops
+    sit     -> stand            stand up again
+
+Fall detection (in balance and pronking): roll or pitch beyond the limits, or the base too low
+over the feet -> passive damping, with the reason kept as the fault until the next request.
+"""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from nabi_model.names import GAIT_NAMES, JOINT_NAMES, LEG_NAMES
+from nabi_model.robot_interface import (ImuSample, JointCommandArrays, JointMeasurements,
+                                        StateEstimate)
+
+from nabi_control.core.config import GaitControllerConfig
+from nabi_control.core.states import (FALLS_ALL, FALLS_NONE, Context, PassiveState, Stances,
+                                      State)
+from nabi_control.core.virtual_robot import VirtualRobot
+
+IMPLEMENTED_GAITS = ("passive", "stand", "pronk", "jump", "sit")
+TRANSITIONS = {
+    "passive": ("stand",),
+    "stand": ("pronk", "sit"),
+    "pronk": ("jump", "stand"),
+    "jump": ("pronk",),
+    "sit": ("stand",),
+}
+"""Safe one-step gait transitions; "passive" is reachable from everywhere."""
+
+
+@dataclass
+class GaitStatus:
+    """What nabi_msgs/GaitState carries. cmd_vel: (linear.x m/s, angular.z rad/s) in use after
+    clamping; last_event_stamp_s: controller time of last_event (nan when none)."""
+    gait: str
+    phase: str
+    last_event: str
+    last_event_stamp_s: float
+    event_count: int
+    cmd_vel: tuple
+    fault: bool
+    fault_reason: str
+    target_gait: str
+
+
+def _stances(pin_model, kinematics, config: GaitControllerConfig) -> Stances:
+    """Foot stances from the model's keyframes (front foot, H = B for a level body)."""
+    refs = pin_model.referenceConfigurations
+
+    def foot(name):
+        q = np.asarray(refs[name])[7:]
+        p = kinematics.p_foot_B(q, LEG_NAMES[0])
+        return (float(p[0]), float(p[2]))
+
+    stand = config.balance.stance or foot("stand")
+    pronk = config.pronk.nominal_stance or foot("pronk")
+    jump = config.jump.nominal_stance or foot("pronk")
+    rest = foot("rest")
+    rest_q = tuple(float(x) for x in np.asarray(refs["rest"])[7:])
+    return Stances(stand=stand, pronk=pronk, jump=jump, rest=rest, rest_q_rad=rest_q)
+
+
+def shortest_path(start: str, goal: str) -> list[str] | None:
+    """Gaits to go through from start to goal (goal included, start not) along TRANSITIONS."""
+    if start == goal:
+        return []
+    frontier = deque([[start]])
+    seen = {start}
+    while frontier:
+        path = frontier.popleft()
+        for nxt in TRANSITIONS.get(path[-1], ()):
+            if nxt in seen:
+                continue
+            if nxt == goal:
+                return path[1:] + [nxt]
+            seen.add(nxt)
+            frontier.append(path + [nxt])
+    return None
+
+
+class GaitController:
+    """The trampoline FSM and its virtual robot.
+
+    Args:
+        config: all parameters (validated by the dataclasses).
+        pin_model: the NABi-2 pinocchio model (free-flyer root); default loaded from the MJCF
+            (`nabi_model.model.load_pinocchio`).
+    """
+
+    def __init__(self, config: GaitControllerConfig | None = None, pin_model=None):
+        from nabi_model.kinematics import LegKinematics
+        from nabi_model.model import load_pinocchio
+
+        self.config = config if config is not None else GaitControllerConfig()
+        if pin_model is None:
+            pin_model = load_pinocchio()
+        self.kinematics = LegKinematics(pin_model)
+        self.robot = VirtualRobot(self.kinematics, self.config.robot)
+        self.stances = _stances(pin_model, self.kinematics, self.config)
+        self.ctx = Context(self.config, self.stances, dt_s=self.config.control_period_s)
+        self._state: State = PassiveState()
+        self._path: list[str] = []
+        self._last_now: float | None = None
+        self._cmd_vel = (0.0, 0.0)
+        self._last_event = ""
+        self._last_event_s = float("nan")
+        self._event_count = 0
+        self._reported_gait = self._state.gait
+        self._imu: ImuSample | None = None
+
+    # --- requests --------------------------------------------------------------------------------
+    def request_gait(self, name: str) -> tuple[bool, str]:
+        """Ask for a gait (the gait/set service). Returns (accepted, message)."""
+        if name not in GAIT_NAMES:
+            return False, f"unknown gait {name!r}; gaits are {', '.join(GAIT_NAMES)}"
+        if name not in IMPLEMENTED_GAITS:
+            return False, (f"gait {name!r} is not implemented by this controller "
+                           f"(available: {', '.join(IMPLEMENTED_GAITS)})")
+        current = self._state.gait
+        if name == "passive":
+            self._path = []
+            self._state = PassiveState()
+            return True, "passive: damping"
+        goal = self._path[-1] if self._path else current
+        if name == goal:
+            return True, f"already {'in' if not self._path else 'going to'} {name}"
+        if current == "passive":
+            if name != "stand":
+                return False, f"robot is passive: request stand first (asked for {name})"
+        path = shortest_path(current, name)
+        if path is None:
+            return False, f"no safe transition from {current} to {name}"
+        self._path = path
+        via = f" via {', '.join(path[:-1])}" if len(path) > 1 else ""
+        return True, f"{current} -> {name}{via}"
+
+    # --- the loop --------------------------------------------------------------------------------
+    def tick(self, measurements: JointMeasurements, imu: ImuSample | None,
+             estimate: StateEstimate | None, cmd_vel=None, now_s: float | None = None
+             ) -> JointCommandArrays:
+        """One control tick.
+
+        Args:
+            measurements: the latest joint measurements.
+            imu: the latest IMU sample, or None to keep the last one (then the estimate's
+                attitude if there never was one).
+            estimate: the latest state estimate (velocity for directional pronking), or None.
+            cmd_vel: (linear.x m/s, angular.z rad/s), or None for zero (the node passes None
+                when the command is stale). Clamped to the configured limits.
+            now_s: controller time, s; default the measurements' stamp.
+
+        Returns:
+            The joint command for this tick (JOINT_NAMES order).
+        """
+        now = measurements.stamp_s if now_s is None else float(now_s)
+        ctx = self.ctx
+        if self._last_now is not None and now > self._last_now:
+            ctx.dt_s = min(now - self._last_now, 0.02)
+        self._last_now = now
+        ctx.now_s = now
+        if imu is not None:
+            self._imu = imu
+        cfg = self.config
+        vx, wz = (0.0, 0.0) if cmd_vel is None else (float(cmd_vel[0]), float(cmd_vel[1]))
+        if not np.isfinite(vx):
+            vx = 0.0
+        if not np.isfinite(wz):
+            wz = 0.0
+        vx = min(cfg.max_forward_speed_m_s, max(-cfg.max_backward_speed_m_s, vx))
+        wz = min(cfg.max_yaw_rate_rad_s, max(-cfg.max_yaw_rate_rad_s, wz))
+        self._cmd_vel = (vx, wz)
+        ctx.cmd_vx_m_s = vx
+
+        robot = self.robot
+        if not (np.all(np.isfinite(measurements.position_rad))
+                and np.all(np.isfinite(measurements.velocity_rad_s))):
+            self._fault("non-finite joint measurement")
+            return JointCommandArrays.damping(len(JOINT_NAMES))
+        robot.update(measurements, self._imu, estimate)
+
+        fall = self._fall_reason()
+        if fall is not None:
+            self._fault(fall)
+        while self._path and self._path[0] == self._state.gait:
+            self._path.pop(0)
+        ctx.target = self._path[0] if self._path else None
+        ctx.events.clear()
+        state = self._state
+        for _ in range(4):  # the trampoline: bounce to the next state within this tick
+            nxt = state.step(robot, ctx)
+            if nxt is state:
+                break
+            robot.clear_command()
+            state = nxt
+            if state.fault is not None:  # a state gave up (e.g. cannot stand up): drop the plan
+                self._path = []
+            while self._path and self._path[0] == state.gait:
+                self._path.pop(0)
+            ctx.target = self._path[0] if self._path else None
+        self._state = state
+        if state.gait != self._reported_gait:
+            self._reported_gait = state.gait
+            self._event_count = 0
+        for name, stamp in ctx.events:
+            self._last_event, self._last_event_s = name, stamp
+            self._event_count += 1
+        return robot.finish()
+
+    def _fault(self, reason: str) -> None:
+        self._state = PassiveState(reason)
+        self._path = []
+
+    def _fall_reason(self) -> str | None:
+        level = self._state.falls
+        if level == FALLS_NONE:
+            return None
+        r, fall = self.robot, self.config.fall
+        if abs(r.roll) > fall.max_roll_rad:
+            return f"fall: roll {r.roll:+.2f} rad beyond {fall.max_roll_rad:.2f}"
+        if abs(r.pitch) > fall.max_pitch_rad:
+            return f"fall: pitch {r.pitch:+.2f} rad beyond {fall.max_pitch_rad:.2f}"
+        if level == FALLS_ALL:
+            h = r.base_height_above_feet_m()
+            if h < fall.min_base_height_m:
+                return f"fall: base {h:.2f} m above the feet, below {fall.min_base_height_m:.2f}"
+        return None
+
+    # --- reporting -------------------------------------------------------------------------------
+    def state(self) -> GaitStatus:
+        s = self._state
+        return GaitStatus(gait=s.gait, phase=s.phase, last_event=self._last_event,
+                          last_event_stamp_s=self._last_event_s, event_count=self._event_count,
+                          cmd_vel=self._cmd_vel, fault=s.fault is not None,
+                          fault_reason=s.fault or "",
+                          target_gait=self._path[-1] if self._path else s.gait)
+
+    @property
+    def gait(self) -> str:
+        return self._state.gait

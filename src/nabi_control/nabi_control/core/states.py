@@ -1,0 +1,592 @@
+"""States of the trampoline finite state machine (dissertation section 3.3.3). No ROS.
+
+Each state is an object whose `step(robot, ctx)` commands the `VirtualRobot` through its standard
+methods and returns the state for the next tick: itself, or a new state (the trampoline bounces
+to it within the same tick). Which gait to go to next is in ``ctx.target``; every state decides
+for itself when it is safe to leave. All forces are the foot forces of eq 3.1 in the heading
+frame H (see `virtual_robot`); leg i's stance x is ``robot.mirror[i] * x`` (eqs 5.52-5.53).
+
+States and their phases:
+
+  PassiveState   "passive"  damping            start, after a fault, on request
+  StandUpState   "stand"    fold, rise         from rest or a collapsed pose to the stance
+  BalanceState   "stand"    balance            double support, eqs 3.2-3.9
+  HopState       "pronk"    thrust, flight,    in-place pronking (section 3.4.2, Fig 3.8), and
+                 "jump"     stance             directional pronking (section 5.4, eqs 5.52-5.60)
+  SitState       "sit"      lower, fold,       down to rest, then damping
+                            seated
+
+Discrete events (Fig 3.9): liftoff, touchdown, nadir are detected from joint angle, rate and
+torque only (through the leg kinematics), never from contact sensing or the simulator's truth.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields, replace
+
+from nabi_control.core.config import GaitControllerConfig, HopConfig
+from nabi_control.core.virtual_robot import N_LEGS, VirtualRobot
+
+FALLS_NONE, FALLS_TILT, FALLS_ALL = 0, 1, 2
+
+
+@dataclass
+class Stances:
+    """Foot stances resolved from the model's keyframes and the configuration.
+
+    Each is (x_m, z_m) of the front foot in H at a level body; rest_q_rad the six joint angles
+    of the "rest" keyframe (JOINT_NAMES order).
+    """
+    stand: tuple
+    pronk: tuple
+    jump: tuple
+    rest: tuple
+    rest_q_rad: tuple
+
+
+@dataclass
+class Context:
+    """What the controller passes to the states besides the robot, refreshed every tick."""
+    config: GaitControllerConfig
+    stances: Stances
+    now_s: float = 0.0
+    dt_s: float = 0.001
+    cmd_vx_m_s: float = 0.0
+    target: str | None = None
+    events: list = field(default_factory=list)  # (name, stamp_s) detected this tick
+
+    def event(self, name: str) -> None:
+        self.events.append((name, self.now_s))
+
+
+def min_jerk(s: float) -> tuple[float, float]:
+    """Minimum-jerk profile and its derivative (per unit of s) for s in [0, 1]."""
+    if s <= 0.0:
+        return 0.0, 0.0
+    if s >= 1.0:
+        return 1.0, 0.0
+    s2 = s * s
+    return s2 * s * (10.0 - 15.0 * s + 6.0 * s2), 30.0 * s2 * (1.0 - 2.0 * s + s2)
+
+
+def _clamp(x: float, bound: float) -> float:
+    return bound if x > bound else (-bound if x < -bound else x)
+
+
+class State:
+    """Base of every state. ``gait`` and ``phase`` are reported in the GaitState message."""
+    gait = "passive"
+    phase = ""
+    falls = FALLS_ALL
+    fault: str | None = None
+
+    def step(self, robot: VirtualRobot, ctx: Context) -> "State":  # pragma: no cover
+        raise NotImplementedError
+
+
+class PassiveState(State):
+    """Passive damping (the BEAR damping state): on start, after a fault, when asked."""
+    gait = "passive"
+    phase = "damping"
+    falls = FALLS_NONE
+
+    def __init__(self, fault: str | None = None):
+        self.fault = fault
+
+    def step(self, robot, ctx):
+        if ctx.target == "stand":
+            return StandUpState(robot, ctx)
+        robot.damp()
+        return self
+
+
+class DoubleSupport:
+    """The double-support force controller of section 3.4.1, eqs 3.2-3.9, for both legs.
+
+    Keeps the two bits of memory it needs: whether the roll controller is engaged (beyond its
+    threshold) and the rate-limited height setpoint.
+    """
+
+    def __init__(self, z_start_m: float):
+        self.roll_active = False
+        self.z_cmd_m = z_start_m
+
+    def command(self, robot: VirtualRobot, ctx: Context, *, x_m: float, z_target_m: float,
+                kp_ee, kd_ee, kp_pitch: float, kd_pitch: float, kp_roll: float, kd_roll: float,
+                roll_threshold_rad: float, pivot: bool,
+                weight: float = 1.0, height_rate_m_s: float | None = None,
+                max_reach_m: float | None = None, x_d=None, vx_d=(0.0, 0.0),
+                dz=(0.0, 0.0), y_d=(0.0, 0.0), max_roll_force_n: float = 150.0) -> None:
+        """Command both legs.
+
+        x_m, z_target_m: stance of the front foot in H (eqs 3.4-3.5's p_d); x_d: per-leg x
+        setpoints instead of ``mirror * x_m``; vx_d: per-leg x velocity setpoints; dz: per-leg
+        offsets of the z setpoint. pivot: the z_avg pivot of section 3.4.1 for unknown terrain.
+        weight: fraction of m g to carry (eqs 3.2-3.3). height_rate_m_s: slew of the height
+        setpoint toward z_target_m (None: jump to it). max_reach_m: never ask a leg to reach
+        farther than this from its hip (the height setpoint rises instead).
+        """
+        p, v = robot.p_H_list, robot.v_H_list
+        pf, pb = p[0], p[1]
+        # eqs 3.2-3.3: the weight split by the normalised x of the feet, so it makes no moment
+        spread = pf[0] - pb[0]
+        w_front = min(1.0, max(0.0, -pb[0] / spread)) if spread > 0.05 else 0.5
+        mg = weight * robot.mass_kg * robot.g_m_s2
+        grav = (w_front * mg, (1.0 - w_front) * mg)
+
+        if height_rate_m_s is None:
+            self.z_cmd_m = z_target_m
+        else:
+            step = height_rate_m_s * ctx.dt_s
+            self.z_cmd_m += _clamp(z_target_m - self.z_cmd_m, step)
+        z_d = self.z_cmd_m
+        z_avg = 0.5 * (pf[2] + pb[2])
+        vz_avg = 0.5 * (v[0][2] + v[1][2])
+        if max_reach_m is not None:
+            for i in range(N_LEGS):
+                hip = robot.hip_H[i]
+                dx = p[i][0] - hip[0]
+                if abs(dx) < max_reach_m:
+                    # foot i sits at z_d + (p_z - z_avg) + dz once the average reaches z_d
+                    z_min = hip[2] - (p[i][2] - z_avg) - dz[i] - math.sqrt(max_reach_m ** 2 - dx * dx)
+                    z_d = max(z_d, z_min)
+
+        # eq 3.6: pitch, an equal and opposite z force (front +, back -; eqs 3.8-3.9)
+        f_pitch = -kp_pitch * robot.pitch - kd_pitch * robot.pitch_rate
+        # eq 3.7: roll, a sideways force through the hip yaw joints, only past the threshold.
+        # The roll error is measured from the threshold (a dead band, so the force starts from
+        # zero instead of stepping): a step would throw the body sideways, and its reaction
+        # tips the robot further before the shifted weight can help.
+        roll = robot.roll
+        excess = abs(roll) - roll_threshold_rad
+        self.roll_active = excess > 0.0
+        f_roll = 0.0
+        if self.roll_active:
+            err = -excess if roll > 0.0 else excess
+            f_roll = _clamp(kp_roll * err - kd_roll * robot.roll_rate, max_roll_force_n)
+
+        for i in range(N_LEGS):
+            m = robot.mirror[i]
+            xd = m * x_m if x_d is None else x_d[i]
+            p_d = (xd, y_d[i], z_d + dz[i])
+            v_d = (vx_d[i], 0.0, 0.0)
+            p_used = (p[i][0], p[i][1], z_avg) if pivot else p[i]
+            if pivot:
+                vi = v[i]
+                robot.ee_pd(i, p_d, kp_ee, kd_ee, v_d, p_used, (vi[0], vi[1], vz_avg))
+            else:
+                robot.ee_pd(i, p_d, kp_ee, kd_ee, v_d)
+            # the foot pushes down on the ground with its share of the weight
+            robot.add_foot_force(i, 0.0, f_roll, -grav[i] + m * f_pitch)
+
+
+class BalanceState(State):
+    """Double-support balance, eqs 3.2-3.9 (section 3.4.1), at the standing stance.
+
+    Also raises or lowers the body at ``balance.height_rate_m_s`` between the standing stance and
+    the in-place pronking stance, and leaves for pronking (once lowered) or sitting down.
+    """
+    gait = "stand"
+    phase = "balance"
+
+    def __init__(self, robot: VirtualRobot, ctx: Context):
+        self.ds = DoubleSupport(-robot.base_height_above_feet_m())
+
+    def step(self, robot, ctx):
+        cfg = ctx.config.balance
+        stand = ctx.stances.stand
+        z_target = stand[1]
+        if ctx.target in ("pronk", "jump"):
+            z_target = ctx.stances.pronk[1]
+            if abs(self.ds.z_cmd_m - z_target) < 1e-6 and \
+                    abs(robot.base_height_above_feet_m() + z_target) < 0.015 and \
+                    abs(robot.base_velocity_H[2]) < 0.05:
+                return HopState(robot, ctx, "pronk", phase="thrust")
+        elif ctx.target == "sit":
+            return SitState(robot, ctx)
+        self.phase = "balance" if abs(self.ds.z_cmd_m - z_target) < 1e-6 else (
+            "lowering" if self.ds.z_cmd_m > z_target else "raising")
+        self.ds.command(
+            robot, ctx, x_m=stand[0], z_target_m=z_target, kp_ee=cfg.kp_ee_n_per_m,
+            kd_ee=cfg.kd_ee_n_s_per_m, kp_pitch=cfg.kp_pitch_n_per_rad,
+            kd_pitch=cfg.kd_pitch_n_s_per_rad,
+            kp_roll=cfg.kp_roll_n_per_rad if cfg.roll_controller else 0.0,
+            kd_roll=cfg.kd_roll_n_s_per_rad if cfg.roll_controller else 0.0,
+            roll_threshold_rad=cfg.roll_threshold_rad,
+            pivot=cfg.unknown_terrain, height_rate_m_s=cfg.height_rate_m_s,
+            max_reach_m=cfg.max_leg_reach_m, max_roll_force_n=cfg.max_roll_force_n)
+        robot.joint_damping(cfg.joint_damping_nm_s_per_rad)
+        return self
+
+
+class StandUpState(State):
+    """Stand up from rest (the "rest" keyframe) or from a collapsed pose.
+
+    fold: if the body is down and the legs are not folded, a minimum-jerk joint-impedance move to
+    the rest joint angles (the body stays on the floor). rise: the feet move in H from where they
+    are to the standing stance along a minimum-jerk path under the end-effector PD of eq 3.4, with
+    the weight (eq 3.2-3.3) ramped in and the pitch controller on; then balance.
+    """
+    gait = "stand"
+    falls = FALLS_TILT
+
+    def __init__(self, robot: VirtualRobot, ctx: Context):
+        cfg = ctx.config.stand_up
+        self.t0 = ctx.now_s
+        self.q0 = robot.q.copy()
+        rest_q = ctx.stances.rest_q_rad
+        folded = max(abs(a - b) for a, b in zip(self.q0.tolist(), rest_q)) < cfg.fold_tolerance_rad
+        body_up = robot.base_height_above_feet_m() > 0.3
+        if max(abs(robot.roll), abs(robot.pitch)) > cfg.max_tilt_rad:
+            self.phase = "refused"
+            self.fault = (f"cannot stand up: lying at roll {robot.roll:.2f} rad, "
+                          f"pitch {robot.pitch:.2f} rad")
+        elif folded or body_up:
+            self._start_rise(robot, ctx)
+        else:
+            self.phase = "fold"
+        # already up (e.g. passive for a moment): carry the full weight from the start
+        self.weight0 = 1.0 if body_up else 0.0
+
+    def _start_rise(self, robot, ctx):
+        self.phase = "rise"
+        self.t0 = ctx.now_s
+        self.p0 = [list(p) for p in robot.p_H_list]
+        self.ds = DoubleSupport(0.0)
+
+    def step(self, robot, ctx):
+        cfg = ctx.config.stand_up
+        t = ctx.now_s - self.t0
+        if self.phase == "refused":
+            return PassiveState(self.fault)
+        if self.phase == "fold":
+            s, ds = min_jerk(t / cfg.fold_duration_s)
+            rest_q = ctx.stances.rest_q_rad
+            q0 = self.q0.tolist()
+            q_goal = [a + s * (b - a) for a, b in zip(q0, rest_q)]
+            qd_goal = [ds / cfg.fold_duration_s * (b - a) for a, b in zip(q0, rest_q)]
+            for i in range(N_LEGS):
+                robot.joint_impedance(i, q_goal[3 * i:3 * i + 3], cfg.kp_joint_nm_per_rad,
+                                      cfg.kd_joint_nm_s_per_rad, qd_goal[3 * i:3 * i + 3])
+            if t >= cfg.fold_duration_s:
+                self._start_rise(robot, ctx)
+            return self
+        # rise
+        T = cfg.rise_duration_s
+        s, ds = min_jerk(t / T)
+        stand = ctx.stances.stand
+        x_d, vx_d = [], []
+        z_goal = stand[1]
+        for i in range(N_LEGS):
+            x1 = robot.mirror[i] * stand[0]
+            x_d.append(self.p0[i][0] + s * (x1 - self.p0[i][0]))
+            vx_d.append(ds / T * (x1 - self.p0[i][0]))
+        z0 = 0.5 * (self.p0[0][2] + self.p0[1][2])
+        z_d = z0 + s * (z_goal - z0)
+        vz_d = ds / T * (z_goal - z0)
+        weight = max(self.weight0, min(1.0, s / 0.3))
+        balance = ctx.config.balance
+        for i in range(N_LEGS):
+            robot.ee_pd(i, (x_d[i], 0.0, z_d), cfg.kp_ee_n_per_m, cfg.kd_ee_n_s_per_m,
+                        (vx_d[i], 0.0, vz_d))
+        self.ds.command(
+            robot, ctx, x_m=stand[0], z_target_m=z_d, kp_ee=(0.0, 0.0, 0.0),
+            kd_ee=(0.0, 0.0, 0.0), kp_pitch=cfg.kp_pitch_n_per_rad * weight,
+            kd_pitch=cfg.kd_pitch_n_s_per_rad * weight, kp_roll=0.0, kd_roll=0.0,
+            roll_threshold_rad=balance.roll_threshold_rad, pivot=False, weight=weight)
+        robot.joint_damping(balance.joint_damping_nm_s_per_rad)
+        if t >= T + 0.3:
+            ctx.event("stood_up")
+            return BalanceState(robot, ctx)
+        return self
+
+
+class SitState(State):
+    """Sit down: the feet move in H to the rest stance (the body lowers onto the floor) with the
+    carried weight ramped out at the end, a joint-space fold to the rest angles, then damping."""
+    gait = "sit"
+    falls = FALLS_TILT
+
+    def __init__(self, robot: VirtualRobot, ctx: Context):
+        self.phase = "lower"
+        self.t0 = ctx.now_s
+        self.p0 = [list(p) for p in robot.p_H_list]
+        self.ds = DoubleSupport(0.0)
+
+    def step(self, robot, ctx):
+        cfg = ctx.config.stand_up
+        t = ctx.now_s - self.t0
+        if ctx.target == "stand":
+            return StandUpState(robot, ctx)
+        if self.phase == "seated":
+            robot.damp()
+            return self
+        if self.phase == "fold":
+            s, _ = min_jerk(t / cfg.fold_duration_s)
+            rest_q = ctx.stances.rest_q_rad
+            q0 = self.q0
+            q_goal = [a + s * (b - a) for a, b in zip(q0, rest_q)]
+            for i in range(N_LEGS):
+                robot.joint_impedance(i, q_goal[3 * i:3 * i + 3], cfg.kp_joint_nm_per_rad,
+                                      cfg.kd_joint_nm_s_per_rad)
+            if t >= cfg.fold_duration_s + 0.1:
+                self.phase = "seated"
+                ctx.event("seated")
+            return self
+        T = cfg.sit_duration_s
+        s, ds = min_jerk(t / T)
+        rest = ctx.stances.rest
+        z0 = 0.5 * (self.p0[0][2] + self.p0[1][2])
+        z_d = z0 + s * (rest[1] - z0)
+        vz_d = ds / T * (rest[1] - z0)
+        for i in range(N_LEGS):
+            x1 = robot.mirror[i] * rest[0]
+            x_d = self.p0[i][0] + s * (x1 - self.p0[i][0])
+            vx_d = ds / T * (x1 - self.p0[i][0])
+            robot.ee_pd(i, (x_d, 0.0, z_d), cfg.kp_ee_n_per_m, cfg.kd_ee_n_s_per_m,
+                        (vx_d, 0.0, vz_d))
+        weight = min(1.0, max(0.0, (1.0 - s) / 0.15))
+        balance = ctx.config.balance
+        self.ds.command(
+            robot, ctx, x_m=rest[0], z_target_m=z_d, kp_ee=(0.0, 0.0, 0.0),
+            kd_ee=(0.0, 0.0, 0.0), kp_pitch=cfg.kp_pitch_n_per_rad * weight,
+            kd_pitch=cfg.kd_pitch_n_s_per_rad * weight, kp_roll=0.0, kd_roll=0.0,
+            roll_threshold_rad=balance.roll_threshold_rad, pivot=False, weight=weight)
+        robot.joint_damping(balance.joint_damping_nm_s_per_rad)
+        if t >= T + 0.2:
+            self.phase = "fold"
+            self.t0 = ctx.now_s
+            self.q0 = robot.q.tolist()
+        return self
+
+
+def blend_hop(a: HopConfig, b: HopConfig, alpha: float) -> HopConfig:
+    """The hop parameters a fraction alpha of the way from a to b (numbers and tuples of
+    numbers interpolated, anything else taken from b once alpha >= 0.5)."""
+    if alpha <= 0.0:
+        return a
+    if alpha >= 1.0:
+        return b
+    values = {}
+    for f in fields(HopConfig):
+        va, vb = getattr(a, f.name), getattr(b, f.name)
+        if isinstance(va, bool) or va is None or vb is None:
+            values[f.name] = vb if alpha >= 0.5 else va
+        elif isinstance(va, (int, float)):
+            values[f.name] = va + alpha * (vb - va)
+        else:
+            values[f.name] = tuple(x + alpha * (y - x) for x, y in zip(va, vb))
+    return replace(b, **values)
+
+
+class HopState(State):
+    """Pronking: flight, stance and thrust phases tied by liftoff, touchdown and nadir events.
+
+    In-place (gait "pronk", section 3.4.2, Fig 3.8): in flight only the end-effector PD holds
+    the feet at the nominal setpoint (eqs 3.4-3.5); at touchdown the soft stance spring with the
+    weight, pitch and roll terms takes over (eqs 3.8-3.9) and lets the body sink; at the nadir
+    the setpoint is extended by Delta L (thrust) with a stiff spring, until liftoff.
+
+    Directional (gait "jump", section 5.4.2): the same cycle on the lowered, spread stance
+    (eqs 5.52-5.53) with the multi-leg Raibert foot placement on the estimated velocity: the
+    feet are placed ahead in flight (eq 5.60) and pushed back in thrust (eqs 5.54-5.57), both
+    saturated to the leg's reach. In stance and thrust the x setpoint of each foot is where it
+    touched down, moving back at the commanded speed (a velocity servo through the stance
+    damping), plus Delta x_th in thrust. Eq 5.60 needs K_capt,fl > K_step,fl for the feet to land
+    behind the neutral point while slower than commanded; eq 5.56's feedback term as printed
+    would push harder when already too fast, so K_capt,th defaults to 0.
+
+    Flight attitude (both gaits): roll and pitch are corrected through the reaction of the
+    legs' swing (the legs are a fifth of the mass), see HopConfig. Thrust waits at the nadir
+    until the body stops rocking sideways on its narrow feet.
+
+    Between the two, the stance parameters blend over ``jump_transition_hops`` hops (the feet can
+    only spread or close in flight); alpha = 0 is pronk, alpha = 1 is jump.
+    """
+    falls = FALLS_ALL
+
+    def __init__(self, robot: VirtualRobot, ctx: Context, gait: str, phase: str = "thrust",
+                 alpha: float = 0.0):
+        self.alpha = alpha
+        self.alpha_target = 1.0 if gait == "jump" else 0.0
+        self.gait = gait
+        self.params = self._blend(ctx)
+        self.ds = DoubleSupport(self.params_z)
+        self.stopping = False
+        self.y_td = [p[1] for p in robot.p_B_list]
+        self.x_td = [p[0] for p in robot.p_H_list]
+        self.t_td = ctx.now_s
+        self.vd = 0.0
+        self.hops = 0
+        self._enter(phase, robot, ctx)
+
+    def _blend(self, ctx) -> HopConfig:
+        cfg = ctx.config
+        params = blend_hop(cfg.pronk, cfg.jump, self.alpha)
+        if self.alpha > 0.0 or self.alpha_target > 0.0:
+            # between the stances the hops are the directional ones' (lower) from the first
+            # transition hop on: the half-spread legs could not catch the in-place hops
+            params = replace(params, thrust_extension_m=min(params.thrust_extension_m,
+                                                            cfg.jump.thrust_extension_m))
+        st = ctx.stances
+        self.params_x = st.pronk[0] + self.alpha * (st.jump[0] - st.pronk[0])
+        self.params_z = st.pronk[1] + self.alpha * (st.jump[1] - st.pronk[1])
+        return params
+
+    def _enter(self, phase: str, robot, ctx) -> None:
+        self.phase = phase
+        self.t_phase = ctx.now_s
+        if phase == "flight":
+            self.dy_lo = 0.5 * (robot.p_B_list[0][1] + robot.p_B_list[1][1])
+            self.down = [False] * N_LEGS
+            self.armed = False
+            self.t_first_down = None
+        elif phase == "stance":
+            self.t_td = ctx.now_s
+            self.bottomed = False
+            self.x_td = [p[0] for p in robot.p_H_list]
+            self.y_td = [p[1] for p in robot.p_B_list]
+            self.ds.z_cmd_m = self.params_z
+
+    def _leading(self) -> int:
+        return 0 if self.vd >= 0.0 else 1
+
+    def step(self, robot, ctx):
+        cfg = ctx.config
+        hop = self.params
+        t = ctx.now_s - self.t_phase
+        # gait requests: to jump, back to pronk, or land for stand (via pronk)
+        target = self.alpha_target
+        if ctx.target == "jump":
+            target, self.gait = 1.0, "jump"
+        elif ctx.target in ("pronk", "stand", "sit"):
+            target, self.gait = 0.0, "pronk"
+        if target != self.alpha_target:
+            self.alpha_target = target
+            self.params = self._blend(ctx)
+            hop = self.params
+        self.stopping = ctx.target in ("stand", "sit") and self.alpha == 0.0
+        # directional command, slewed; only once fully in the spread stance
+        vd_cmd = ctx.cmd_vx_m_s if (self.alpha >= 1.0 and self.alpha_target >= 1.0) else 0.0
+        step = cfg.raibert.accel_limit_m_s2 * ctx.dt_s
+        self.vd += _clamp(vd_cmd - self.vd, step)
+        vd = self.vd
+        rb = cfg.raibert
+        v = float(robot.base_velocity_H[0])
+        directional = self.alpha >= 1.0
+        p = robot.p_H_list
+        x0, z0 = self.params_x, self.params_z
+        if self.stopping and self.phase == "flight":
+            x0 = ctx.stances.stand[0]  # land on the standing feet
+
+        if self.phase == "flight":
+            dx = 0.0
+            if directional:
+                # eq 5.60
+                dx = _clamp(rb.k_step_flight_s * vd + rb.k_capt_flight_s * (v - vd),
+                            rb.max_dx_flight_m)
+            # roll in flight: the legs have no roll joint, but swinging both feet sideways with
+            # the hip yaw joints turns the body the other way about x (the reaction of the legs'
+            # swing), so the body is levelled before the capsule feet land (a rolled landing
+            # comes down on one end of each capsule and rocks the robot sideways). The
+            # correction adds to the sideways offset the feet lifted off with, which the stance
+            # only fades slowly (lateral_recenter_s): over the hops it integrates.
+            dy = _clamp(self.dy_lo + hop.k_roll_flight_m_per_rad * robot.roll
+                        + hop.kd_roll_flight_m_s_per_rad * robot.roll_rate, hop.max_dy_m)
+            # pitch in flight: swing the legs as a pair the way the body is pitching (front
+            # foot down when nose-down), whose reaction slows the body (the leg swing of the
+            # foot placement pitches it, section 5.4.1)
+            dzp = _clamp(hop.kp_pitch_flight_m_per_rad * robot.pitch
+                         + hop.kd_pitch_flight_m_s_per_rad * robot.pitch_rate,
+                         hop.max_dz_pitch_flight_m)
+            for i in range(N_LEGS):
+                robot.ee_pd(i, (robot.mirror[i] * x0 + dx, dy, z0 - robot.mirror[i] * dzp),
+                            hop.kp_flight_n_per_m, hop.kd_flight_n_s_per_m)
+            robot.joint_damping(hop.joint_damping_nm_s_per_rad)
+            # touchdown: the feet pushed up off their setpoint, moving up fast, or a knee torque
+            # spike (Fig 3.9), on both legs
+            if t >= hop.min_flight_s:
+                if not self.armed:
+                    # the legs have finished retracting to the nominal setpoint and are still
+                    vz = robot.v_H_list
+                    self.armed = all(abs(p[i][2] - z0) < 0.5 * hop.td_compression_m
+                                     and abs(vz[i][2]) < 0.5 * hop.td_velocity_m_s
+                                     for i in range(N_LEGS)) or t > 4.0 * hop.min_flight_s
+                if self.armed:
+                    for i in range(N_LEGS):
+                        if not self.down[i]:
+                            comp = p[i][2] - z0
+                            knee_tau = abs(float(robot.tau_meas[3 * i + 2]))
+                            if comp > hop.td_compression_m or \
+                                    robot.v_H_list[i][2] > hop.td_velocity_m_s or \
+                                    knee_tau > hop.td_torque_nm:
+                                self.down[i] = True
+                                if self.t_first_down is None:
+                                    self.t_first_down = ctx.now_s
+                    both = all(self.down)
+                    late = self.t_first_down is not None and ctx.now_s - self.t_first_down > 0.04
+                    if both or late or t > hop.flight_timeout_s:
+                        ctx.event("touchdown")
+                        self._enter("stance", robot, ctx)
+            return self
+
+        # on the ground the feet drift back only slowly toward the leg planes from where they
+        # landed sideways: sliding the body quickly over its narrow feet (hip yaw) would tip it,
+        # its reaction acting like the roll push of eq 3.7
+        t_st = ctx.now_s - self.t_td
+        fade = max(0.0, 1.0 - t_st / hop.lateral_recenter_s)
+        y_d = [fade * y for y in self.y_td]
+        if self.phase == "stance":
+            x_d = [self.x_td[i] - vd * t_st for i in range(N_LEGS)]
+            self._double_support(robot, ctx, hop.kp_stance_n_per_m, hop.kd_stance_n_s_per_m,
+                                 x_d, (-vd, -vd), (0.0, 0.0), z0, y_d)
+            vz = 0.5 * (robot.v_H_list[0][2] + robot.v_H_list[1][2])
+            if t >= hop.min_stance_s and vz <= hop.nadir_velocity_m_s:
+                self.bottomed = True
+            # thrust from the nadir, but not while the body still rocks on the edges of its
+            # narrow feet: a thrust through one edge would throw it into a roll
+            settled = abs(robot.roll_rate) <= hop.thrust_max_roll_rate_rad_s
+            if (self.bottomed and settled) or t > hop.stance_timeout_s:
+                ctx.event("nadir")
+                if self.stopping:
+                    return BalanceState(robot, ctx)
+                self._enter("thrust", robot, ctx)
+            return self
+
+        # thrust: eqs 5.54-5.57 (in place: Delta x = 0)
+        dx = 0.0
+        dz = [-hop.thrust_extension_m, -hop.thrust_extension_m]
+        if directional:
+            dx = _clamp(-rb.k_step_thrust_s * vd - rb.k_capt_thrust_s * (v - vd),
+                        rb.max_dx_thrust_m)
+            speed = min(1.0, abs(vd) / max(cfg.max_forward_speed_m_s, 1e-6))
+            dz[self._leading()] -= rb.pitch_extension_m * speed
+        # the feet keep riding back at the commanded speed from where they touched down, and
+        # the thrust pushes them back by Delta x_th more (eqs 5.54-5.55 about the stance)
+        x_d = [self.x_td[i] - vd * t_st + dx for i in range(N_LEGS)]
+        self._double_support(robot, ctx, hop.kp_thrust_n_per_m, hop.kd_thrust_n_s_per_m,
+                             x_d, (-vd, -vd), dz, z0, y_d)
+        z_ext = z0 - hop.thrust_extension_m
+        z_avg = 0.5 * (p[0][2] + p[1][2])
+        if z_avg <= z_ext + hop.liftoff_tolerance_m or t > hop.thrust_timeout_s:
+            ctx.event("liftoff")
+            self.hops += 1
+            if self.alpha != self.alpha_target:
+                step = 1.0 / cfg.jump_transition_hops
+                self.alpha = min(self.alpha_target, self.alpha + step) if \
+                    self.alpha_target > self.alpha else max(self.alpha_target, self.alpha - step)
+                self.params = self._blend(ctx)
+            self._enter("flight", robot, ctx)
+        return self
+
+    def _double_support(self, robot, ctx, kp, kd, x_d, vx_d, dz, z0, y_d):
+        hop = self.params
+        bal = ctx.config.balance
+        self.ds.command(
+            robot, ctx, x_m=0.0, z_target_m=z0, kp_ee=kp, kd_ee=kd,
+            kp_pitch=hop.kp_pitch_n_per_rad, kd_pitch=hop.kd_pitch_n_s_per_rad,
+            kp_roll=hop.kp_roll_n_per_rad if bal.roll_controller else 0.0,
+            kd_roll=hop.kd_roll_n_s_per_rad if bal.roll_controller else 0.0,
+            roll_threshold_rad=bal.roll_threshold_rad,
+            pivot=True, x_d=x_d, vx_d=vx_d, dz=dz, y_d=y_d, max_reach_m=hop.max_leg_reach_m)
+        robot.joint_damping(hop.joint_damping_nm_s_per_rad)

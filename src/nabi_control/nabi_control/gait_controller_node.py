@@ -1,0 +1,301 @@
+"""gait_controller: the node around nabi_control.core.GaitController (thin; no control law here).
+
+Callbacks store the latest joint_states, imu/data, actuator currents, state estimate and velocity
+command; the loop runs one controller tick for each new joint state (at most control_rate_hz),
+publishes joint_commands stamped with the stamp of the state it answers (the simulator's lockstep
+clock waits for that), gait/state, and diagnostics. Starts passive (damping). cmd_vel older than
+cmd_vel_timeout_s counts as zero; a missing or stale estimate is passed on as None (gaits that
+need it fall back or refuse); a fall or any fault puts the controller in damping and says why.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections import deque
+
+import numpy as np
+import rclpy
+import rclpy.executors
+from builtin_interfaces.msg import Time as TimeMsg
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Twist, TwistStamped
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import Imu, JointState
+
+from nabi_model.errors import NabiError
+from nabi_model.names import GAIT_NAMES, JOINT_NAMES
+from nabi_model.robot_interface import ImuSample, JointMeasurements, StateEstimate
+from nabi_msgs.msg import ActuatorStatus, GaitState, JointCommand
+from nabi_msgs.srv import SetGait
+
+from nabi_control.core.config import GaitControllerConfig
+from nabi_control.core.gait_controller import GaitController
+
+STATE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+N = len(JOINT_NAMES)
+
+
+def stamp_s(stamp) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def stamp_msg(t_s: float) -> TimeMsg:
+    if not math.isfinite(t_s):
+        return TimeMsg()
+    sec = int(math.floor(t_s))
+    return TimeMsg(sec=sec, nanosec=min(int(round((t_s - sec) * 1e9)), 999_999_999))
+
+
+class GaitControllerNode(Node):
+    def __init__(self):
+        super().__init__("gait_controller")
+
+        def param(name, default, description, low=None, high=None):
+            d = ParameterDescriptor(description=description, read_only=True)
+            if low is not None:
+                d.floating_point_range = [FloatingPointRange(from_value=low, to_value=high)]
+            return self.declare_parameter(name, default, d).value
+
+        self.rate_hz = param("control_rate_hz", 1000.0, "most ticks per second [Hz]", 50.0, 2000.0)
+        self.cmd_timeout_s = param("cmd_vel_timeout_s", 0.5, "older cmd_vel counts as zero [s]", 0.01, 10.0)
+        self.estimate_timeout_s = param("estimate_timeout_s", 0.1, "older estimates are ignored [s]", 0.001, 5.0)
+        self.state_rate_hz = param("state_rate_hz", 200.0, "gait/state rate between events [Hz]", 1.0, 2000.0)
+        self.estimate_source = param("estimate_source", "odom",
+                                     "odom (the estimator) or ground_truth (sim/ground_truth, for tests)")
+        self.initial_gait = param("initial_gait", "", "gait to enter once standing ('' = stay passive "
+                                  "unless auto_stand)")
+        self.auto_stand = param("auto_stand", False, "request stand at start")
+        if self.estimate_source not in ("odom", "ground_truth"):
+            raise NabiError(f"parameter estimate_source: {self.estimate_source!r} is not odom or ground_truth")
+        if self.initial_gait and self.initial_gait not in GAIT_NAMES:
+            raise NabiError(f"parameter initial_gait: {self.initial_gait!r} is not one of {GAIT_NAMES}")
+        self.controller = GaitController(GaitControllerConfig(control_period_s=1.0 / self.rate_hz))
+
+        self.pub_cmd = self.create_publisher(JointCommand, "joint_commands", STATE_QOS)
+        self.pub_state = self.create_publisher(GaitState, "gait/state", STATE_QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", 10)
+        self.create_subscription(JointState, "joint_states", self._on_joints, STATE_QOS)
+        self.create_subscription(Imu, "imu/data", self._on_imu, STATE_QOS)
+        self.create_subscription(ActuatorStatus, "actuator_status", self._on_status, STATE_QOS)
+        estimate_topic = "odom" if self.estimate_source == "odom" else "sim/ground_truth"
+        self.create_subscription(Odometry, estimate_topic, self._on_odom, STATE_QOS)
+        self.create_subscription(Twist, "cmd_vel", self._on_twist, 10)
+        self.create_subscription(TwistStamped, "cmd_vel_stamped", self._on_twist_stamped, 10)
+        self.create_service(SetGait, "gait/set", self._on_set_gait)
+
+        self._joints: JointState | None = None
+        self._joints_new = False
+        self._imu: ImuSample | None = None
+        self._current_a = np.zeros(N)
+        self._odom: Odometry | None = None
+        self._odom_rx_s = -math.inf
+        self._cmd_vel = (0.0, 0.0)
+        self._cmd_rx_s = -math.inf
+        self._rejected_joint_states = 0
+        self._index = None
+        self._cmd_msg = JointCommand(name=list(JOINT_NAMES))
+        self._last_state_pub_s = -math.inf
+        self._last_reported = None
+        self._tick_us = deque(maxlen=2000)
+        self._latency_us = deque(maxlen=2000)
+        self._tick_walls = deque(maxlen=2000)
+        self._last_diag_wall = time.monotonic()
+        self._initial_requested = False
+        if self.auto_stand or self.initial_gait:
+            ok, message = self.controller.request_gait("stand")
+            self.get_logger().info(f"start: request stand: {message}")
+        self.get_logger().info(f"gait controller up, passive; estimate from {estimate_topic}, "
+                               f"at most {self.rate_hz:.0f} ticks/s")
+
+    # --- callbacks store ---------------------------------------------------------------------
+    def _now_s(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _on_joints(self, msg: JointState) -> None:
+        if self._index is None or list(msg.name) != self._names:
+            try:
+                self._index = np.array([list(msg.name).index(j) for j in JOINT_NAMES])
+                self._names = list(msg.name)
+            except ValueError:
+                self._rejected_joint_states += 1
+                self._index = None
+                return
+        if not (len(msg.position) == len(msg.name) == len(msg.velocity)):
+            self._rejected_joint_states += 1
+            return
+        self._joints = msg
+        self._joints_new = True
+        self._joints_rx_wall = time.perf_counter()
+
+    def _on_imu(self, msg: Imu) -> None:
+        o, w, a = msg.orientation, msg.angular_velocity, msg.linear_acceleration
+        self._imu = ImuSample(stamp_s(msg.header.stamp), np.array([o.x, o.y, o.z, o.w]),
+                              np.array([w.x, w.y, w.z]), np.array([a.x, a.y, a.z]))
+
+    def _on_status(self, msg: ActuatorStatus) -> None:
+        try:
+            self._current_a = np.array([msg.current_a[list(msg.name).index(j)] for j in JOINT_NAMES])
+        except (ValueError, IndexError):
+            pass
+
+    def _on_odom(self, msg: Odometry) -> None:
+        self._odom = msg
+        self._odom_rx_s = self._now_s()
+
+    def _on_twist(self, msg: Twist) -> None:
+        self._cmd_vel = (msg.linear.x, msg.angular.z)
+        self._cmd_rx_s = self._now_s()
+
+    def _on_twist_stamped(self, msg: TwistStamped) -> None:
+        self._on_twist(msg.twist)
+
+    def _on_set_gait(self, request, response):
+        response.success, response.message = self.controller.request_gait(request.gait)
+        self.get_logger().info(f"gait/set {request.gait!r}: {response.message}")
+        return response
+
+    # --- conversions ---------------------------------------------------------------------------
+    def _measurements(self, msg: JointState) -> JointMeasurements:
+        idx = self._index
+        effort = np.array(msg.effort)[idx] if len(msg.effort) == len(msg.name) else np.zeros(N)
+        zeros = np.zeros(N)
+        return JointMeasurements(stamp_s(msg.header.stamp), np.array(msg.position)[idx],
+                                 np.array(msg.velocity)[idx], effort, self._current_a.copy(),
+                                 np.ones(N, dtype=np.uint8), np.zeros(N, dtype=np.uint8),
+                                 zeros, zeros, zeros, zeros, np.zeros(N, np.uint32), np.zeros(N, np.uint32))
+
+    def _estimate(self, now_s: float) -> StateEstimate | None:
+        msg = self._odom
+        if msg is None or now_s - self._odom_rx_s > self.estimate_timeout_s:
+            return None
+        p, q = msg.pose.pose.position, msg.pose.pose.orientation
+        v, w = msg.twist.twist.linear, msg.twist.twist.angular
+        quat = np.array([q.x, q.y, q.z, q.w])
+        x, y, z, qw = quat
+        rot = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - qw * z), 2 * (x * z + qw * y)],
+                        [2 * (x * y + qw * z), 1 - 2 * (x * x + z * z), 2 * (y * z - qw * x)],
+                        [2 * (x * z - qw * y), 2 * (y * z + qw * x), 1 - 2 * (x * x + y * y)]])
+        # nav_msgs/Odometry: twist in the child (base) frame; StateEstimate wants odom-frame velocity
+        v_odom = rot @ np.array([v.x, v.y, v.z])
+        return StateEstimate(stamp_s(msg.header.stamp), np.array([p.x, p.y, p.z]), quat, v_odom,
+                             np.array([w.x, w.y, w.z]), np.full((2, 3), np.nan), np.zeros(2, bool))
+
+    # --- the loop --------------------------------------------------------------------------------
+    def tick(self) -> None:
+        msg = self._joints
+        self._joints_new = False
+        t0 = time.perf_counter()
+        now = self._now_s()
+        cmd_vel = self._cmd_vel if now - self._cmd_rx_s <= self.cmd_timeout_s else None
+        try:
+            command = self.controller.tick(self._measurements(msg), self._imu, self._estimate(now),
+                                           cmd_vel, now_s=stamp_s(msg.header.stamp))
+        except (NabiError, ValueError, np.linalg.LinAlgError) as exc:
+            self.get_logger().error(f"controller tick failed: {exc}; requesting passive")
+            self.controller.request_gait("passive")
+            return
+        out = self._cmd_msg
+        out.header.stamp = msg.header.stamp  # the state this command answers
+        out.mode = command.mode.tolist()
+        out.position_rad = command.position_rad.tolist()
+        out.velocity_rad_s = command.velocity_rad_s.tolist()
+        out.effort_nm = command.effort_nm.tolist()
+        out.kp_nm_per_rad = command.kp_nm_per_rad.tolist()
+        out.kd_nm_s_per_rad = command.kd_nm_s_per_rad.tolist()
+        self.pub_cmd.publish(out)
+        t1 = time.perf_counter()
+        self._tick_us.append((t1 - t0) * 1e6)
+        self._latency_us.append((t1 - self._joints_rx_wall) * 1e6)
+        self._tick_walls.append(t1)
+        self._publish_state(stamp_s(msg.header.stamp))
+        if self.initial_gait and not self._initial_requested:
+            status = self.controller.state()
+            if status.gait == "stand" and status.target_gait == "stand" and status.phase == "balance":
+                ok, message = self.controller.request_gait(self.initial_gait)
+                self._initial_requested = True
+                self.get_logger().info(f"standing: entering {self.initial_gait}: {message}")
+
+    def _publish_state(self, t_s: float) -> None:
+        s = self.controller.state()
+        key = (s.gait, s.phase, s.last_event, s.event_count, s.fault)
+        if key == self._last_reported and t_s - self._last_state_pub_s < 1.0 / self.state_rate_hz:
+            return
+        if s.fault and (self._last_reported is None or not self._last_reported[4]):
+            self.get_logger().warning(f"damping: {s.fault_reason}")
+            self._publish_diagnostics()
+        self._last_reported = key
+        self._last_state_pub_s = t_s
+        msg = GaitState(gait=s.gait, phase=s.phase, last_event=s.last_event,
+                        last_event_stamp=stamp_msg(s.last_event_stamp_s), event_count=s.event_count,
+                        fault=s.fault, fault_reason=s.fault_reason)
+        msg.header.stamp = stamp_msg(t_s)
+        msg.cmd_vel.linear.x, msg.cmd_vel.angular.z = float(s.cmd_vel[0]), float(s.cmd_vel[1])
+        self.pub_state.publish(msg)
+
+    def _publish_diagnostics(self) -> None:
+        s = self.controller.state()
+        walls = list(self._tick_walls)
+        rate = (len(walls) - 1) / (walls[-1] - walls[0]) if len(walls) > 2 and walls[-1] > walls[0] else 0.0
+        tick = np.array(self._tick_us) if self._tick_us else np.zeros(1)
+        lat = np.array(self._latency_us) if self._latency_us else np.zeros(1)
+        values = {"gait": s.gait, "phase": s.phase, "fault": s.fault_reason,
+                  "tick_rate_hz": f"{rate:.1f}", "tick_us_p50": f"{np.median(tick):.0f}",
+                  "tick_us_p99": f"{np.percentile(tick, 99):.0f}",
+                  "latency_us_p50": f"{np.median(lat):.0f}", "latency_us_p99": f"{np.percentile(lat, 99):.0f}",
+                  "rejected_joint_states": str(self._rejected_joint_states)}
+        status = DiagnosticStatus(level=DiagnosticStatus.WARN if s.fault else DiagnosticStatus.OK,
+                                  name=f"{self.get_name()}: gait controller", hardware_id="nabi2",
+                                  message=f"damping: {s.fault_reason}" if s.fault else f"{s.gait}/{s.phase}",
+                                  values=[KeyValue(key=k, value=v) for k, v in values.items()])
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self.pub_diag.publish(array)
+
+    def run(self, executor) -> int:
+        """Tick on each new joint state at most control_rate_hz apart in the states' own time
+        (so a lockstep simulator gets every state answered, and a 2 kHz bus a 1 kHz controller)."""
+        min_period = 1.0 / self.rate_hz
+        last_tick_stamp = -math.inf
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.05)
+            if self._joints_new:
+                t = stamp_s(self._joints.header.stamp)
+                if t - last_tick_stamp >= 0.9 * min_period or t < last_tick_stamp:  # reset: time went back
+                    last_tick_stamp = t
+                    self.tick()
+                else:
+                    self._joints_new = False
+            if time.monotonic() - self._last_diag_wall > 1.0:
+                self._last_diag_wall = time.monotonic()
+                self._publish_diagnostics()
+        return 0
+
+
+def main(args=None) -> int:
+    rclpy.init(args=args)
+    node = None
+    code = 1
+    try:
+        node = GaitControllerNode()
+        from rclpy.experimental import EventsExecutor
+        executor = EventsExecutor()
+        executor.add_node(node)
+        code = node.run(executor)
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        code = 0
+    except (NabiError, ValueError) as exc:
+        print(f"gait_controller: {exc}", file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

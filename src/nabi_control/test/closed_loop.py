@@ -1,0 +1,93 @@
+"""Closed-loop harness: the gait controller core driving the simulation core, no ROS.
+
+Used by the closed-loop tests here and by ``benchmarks/bench_control.py``. Each control period:
+the simulator's joint measurements and newest IMU sample go to the controller together with a
+StateEstimate built from the simulator's truth (`estimate_from_ground_truth`, the stand-in for
+the EKF); the returned command is latched and the physics advances one period.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from nabi_control.core.config import GaitControllerConfig
+from nabi_control.core.estimate import estimate_from_ground_truth
+from nabi_control.core.gait_controller import GaitController
+from nabi_sim.core.simulation import SimConfig, Simulation
+
+
+def pitch_roll_of(q_xyzw) -> tuple[float, float]:
+    x, y, z, w = q_xyzw
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
+    return pitch, roll
+
+
+@dataclass
+class Trace:
+    """Ground truth and controller state, one row per control period."""
+    t: list = field(default_factory=list)
+    x: list = field(default_factory=list)
+    z: list = field(default_factory=list)
+    vx: list = field(default_factory=list)
+    pitch: list = field(default_factory=list)
+    roll: list = field(default_factory=list)
+    gait: list = field(default_factory=list)
+    phase: list = field(default_factory=list)
+    tick_s: list = field(default_factory=list)
+
+    def arrays(self):
+        return {k: np.asarray(v) for k, v in self.__dict__.items()}
+
+
+class ClosedLoop:
+    def __init__(self, keyframe: str = "stand", seed: int = 0,
+                 config: GaitControllerConfig | None = None, controller=None):
+        self.sim = Simulation(SimConfig(keyframe=keyframe, seed=seed))
+        self.ctrl = controller if controller is not None else GaitController(config)
+        self.imu = None
+        self.trace = Trace()
+        self.cmd_vel = None
+
+    def step(self, record: bool = True) -> None:
+        sim, ctrl = self.sim, self.ctrl
+        samples = sim.take_imu_samples()
+        if samples:
+            self.imu = samples[-1]
+        meas = sim.joint_measurements()
+        gt = sim.ground_truth()
+        est = estimate_from_ground_truth(gt, self.imu)
+        t0 = time.perf_counter()
+        cmd = ctrl.tick(meas, self.imu if samples else None, est, self.cmd_vel, meas.stamp_s)
+        dt = time.perf_counter() - t0
+        sim.set_command(cmd)
+        sim.step()
+        if record:
+            tr = self.trace
+            pitch, roll = pitch_roll_of(gt.orientation_world_xyzw)
+            tr.t.append(gt.stamp_s)
+            tr.x.append(float(gt.position_world_m[0]))
+            tr.z.append(float(gt.position_world_m[2]))
+            tr.vx.append(float(gt.linear_velocity_world_m_s[0]))
+            tr.pitch.append(pitch)
+            tr.roll.append(roll)
+            st = ctrl._state
+            tr.gait.append(st.gait)
+            tr.phase.append(st.phase)
+            tr.tick_s.append(dt)
+
+    def run(self, duration_s: float, record: bool = True, until=None) -> None:
+        """Step for duration_s of simulated time (or until until(self) is true)."""
+        n = int(round(duration_s / self.sim.config.control_period_s))
+        for _ in range(n):
+            self.step(record)
+            if until is not None and until(self):
+                break
+
+    def stand_up(self, timeout_s: float = 6.0) -> None:
+        ok, msg = self.ctrl.request_gait("stand")
+        assert ok, msg
+        self.run(timeout_s, until=lambda cl: cl.ctrl.state().phase == "balance")

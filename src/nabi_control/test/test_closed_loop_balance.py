@@ -1,0 +1,124 @@
+"""Closed loop on the simulation core (no ROS): stand up, double-support balance (eqs 3.2-3.9),
+ground tilt, lateral push and the roll controller, fall detection, sitting down.
+
+Measured from the simulator's ground truth; the controller itself only sees the joint
+measurements, the IMU and the StateEstimate stand-in (closed_loop.py)."""
+import dataclasses
+
+import numpy as np
+import pytest
+
+from nabi_control.core.config import GaitControllerConfig
+
+from closed_loop import ClosedLoop
+
+STAND_BASE_Z_M = 0.75   # "stand" keyframe
+
+
+def standing(seed=0, config=None, settle_s=0.3):
+    cl = ClosedLoop("stand", seed=seed, config=config)
+    cl.stand_up()
+    assert cl.ctrl.state().phase == "balance"
+    cl.run(settle_s)
+    return cl
+
+
+def test_stand_up_from_rest_then_balance():
+    cl = ClosedLoop("rest", seed=3)
+    assert cl.trace.z == [] and cl.sim.ground_truth().position_world_m[2] < 0.12
+    ok, _ = cl.ctrl.request_gait("stand")
+    assert ok
+    cl.run(6.0, until=lambda c: c.ctrl.state().phase == "balance")
+    st = cl.ctrl.state()
+    assert st.gait == "stand" and st.phase == "balance" and st.last_event == "stood_up"
+    phases = set(cl.trace.phase)
+    assert {"fold", "rise"} <= phases or "rise" in phases
+    n0 = len(cl.trace.t)
+    cl.run(1.0)
+    z, pitch, roll = (np.asarray(v[n0:]) for v in (cl.trace.z, cl.trace.pitch, cl.trace.roll))
+    assert abs(z.mean() - STAND_BASE_Z_M) < 0.03
+    assert np.max(np.abs(pitch)) < 0.05 and np.max(np.abs(roll)) < 0.03
+
+
+def test_stand_up_from_a_collapsed_pose():
+    cl = ClosedLoop("stand", seed=4)
+    cl.run(1.5)  # passive from the start: the robot sinks down onto its body
+    assert cl.ctrl.gait == "passive" and cl.trace.z[-1] < 0.2
+    ok, _ = cl.ctrl.request_gait("stand")
+    assert ok
+    cl.run(6.0, until=lambda c: c.ctrl.state().phase == "balance")
+    assert cl.ctrl.state().phase == "balance"
+    cl.run(0.5)
+    assert abs(cl.trace.z[-1] - STAND_BASE_Z_M) < 0.03
+
+
+@pytest.mark.parametrize("tilt_rad", [0.5, -0.5])
+def test_sudden_ground_tilt_is_rejected_by_the_pitch_controller(tilt_rad):
+    """Fig 3.7a: a sudden 0.5 rad change of ground angle; body pitch back within 0.05 rad in
+    under 2 s, no fall (the z_avg pivot lets the legs take different lengths)."""
+    cl = standing(seed=1)
+    n0, t0 = len(cl.trace.t), cl.trace.t[-1]
+    cl.sim.set_ground_tilt(0.0, tilt_rad)
+    cl.run(3.0)
+    t = np.asarray(cl.trace.t[n0:]) - t0
+    pitch = np.asarray(cl.trace.pitch[n0:])
+    assert cl.ctrl.gait == "stand", cl.ctrl.state().fault_reason
+    outside = np.flatnonzero(np.abs(pitch) > 0.05)
+    settle_s = t[outside[-1]] if len(outside) else 0.0
+    assert settle_s < 2.0, f"pitch outside 0.05 rad until {settle_s:.2f} s"
+    assert np.max(np.abs(cl.trace.roll[n0:])) < 0.05
+
+
+def _lateral_push(force_n, roll_controller, duration_s=0.1, seed=2):
+    base = GaitControllerConfig()
+    cfg = dataclasses.replace(base, balance=dataclasses.replace(
+        base.balance, roll_controller=roll_controller))
+    cl = standing(seed=seed, config=cfg)
+    cl.sim.push(np.array([0.0, force_n, 0.0]), duration_s)
+    n0 = len(cl.trace.t)
+    cl.run(3.0, until=lambda c: c.ctrl.gait == "passive")
+    return cl.ctrl.gait != "passive", float(np.max(np.abs(cl.trace.roll[n0:]))), cl
+
+
+def test_roll_controller_engages_past_2_degrees_and_keeps_a_small_push_standing():
+    survived, max_roll, cl = _lateral_push(8.0, roll_controller=True)
+    assert survived and max_roll < 0.035  # passively stable region: controller stays off
+    survived, max_roll, cl = _lateral_push(13.5, roll_controller=True)
+    assert survived, cl.ctrl.state().fault_reason
+    assert max_roll > np.radians(2.0)  # past the threshold: the sideways push was engaged
+    assert max_roll < 0.1
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "not met in this simulator: with both capsule feet on the ground the hip-yaw sideways "
+    "push cannot move the centre of pressure past the foot edge, so it cannot catch a robot "
+    "already tipping; 14 N x 0.1 s tips it over with and without the roll controller "
+    "(about 13.5 N x 0.1 s is survived either way; benchmarks/bench_control.py bisects the limit)"))
+def test_push_that_tips_the_robot_without_roll_control_is_survived_with_it():
+    without, _, _ = _lateral_push(14.0, roll_controller=False)
+    with_, _, _ = _lateral_push(14.0, roll_controller=True)
+    assert not without and with_
+
+
+def test_fall_is_detected_and_ends_in_damping():
+    survived, _, cl = _lateral_push(60.0, roll_controller=True, duration_s=0.2)
+    st = cl.ctrl.state()
+    assert not survived and st.gait == "passive" and st.fault
+    assert st.fault_reason.startswith("fall:")
+    ok, msg = cl.ctrl.request_gait("pronk")
+    assert not ok
+
+
+def test_sit_down_then_stand_again():
+    cl = standing(seed=5)
+    ok, _ = cl.ctrl.request_gait("sit")
+    assert ok
+    cl.run(4.0, until=lambda c: c.ctrl.state().phase == "seated")
+    st = cl.ctrl.state()
+    assert st.gait == "sit" and st.phase == "seated" and not st.fault
+    cl.run(0.3)
+    assert cl.trace.z[-1] < 0.15
+    ok, _ = cl.ctrl.request_gait("stand")
+    assert ok
+    cl.run(6.0, until=lambda c: c.ctrl.state().phase == "balance")
+    assert cl.ctrl.state().phase == "balance"

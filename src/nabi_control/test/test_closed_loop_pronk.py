@@ -1,0 +1,146 @@
+"""Closed loop on the simulation core (no ROS): in-place pronking (section 3.4.2, Figs 3.8-3.9)
+and directional pronking (section 5.4, eqs 5.52-5.60), measured from the ground truth.
+
+Short runs here; the 60 s x 10 seeds and full-length evaluations are in
+benchmarks/bench_control.py."""
+import numpy as np
+import pytest
+
+from closed_loop import ClosedLoop
+
+
+def apexes(trace, start=0):
+    """Highest base z of each flight phase from index start on."""
+    z = np.asarray(trace.z[start:])
+    flight = np.asarray(trace.phase[start:]) == "flight"
+    out, i = [], 0
+    while i < len(z):
+        if flight[i]:
+            j = i
+            while j < len(z) and flight[j]:
+                j += 1
+            out.append(z[i:j].max())
+            i = j
+        else:
+            i += 1
+    return np.asarray(out)
+
+
+def pronking(seed, duration_s):
+    cl = ClosedLoop("stand", seed=seed)
+    cl.stand_up()
+    ok, msg = cl.ctrl.request_gait("pronk")
+    assert ok, msg
+    n0 = len(cl.trace.t)
+    contacts, events = [], []
+    last = None
+
+    def watch(c):
+        contacts.append(c.sim.foot_contacts().in_contact.copy())
+        st = c.ctrl.state()
+        key = (st.last_event, st.last_event_stamp_s)
+        nonlocal last
+        if st.event_count and key != last:
+            last = key
+            events.append((st.last_event, st.last_event_stamp_s, len(contacts) - 1))
+        return c.ctrl.gait == "passive"
+
+    cl.run(duration_s, until=watch)
+    return cl, n0, np.asarray(contacts), events
+
+
+@pytest.fixture(scope="module")
+def pronk_run():
+    return pronking(seed=0, duration_s=10.0)
+
+
+def test_in_place_pronking_jumps_at_least_15_cm_without_falling(pronk_run):
+    cl, n0, _, _ = pronk_run
+    assert cl.ctrl.gait == "pronk", cl.ctrl.state().fault_reason
+    nominal_base_z = -cl.ctrl.stances.pronk[1] + 0.02  # foot centre 0.02 above the floor
+    heights = apexes(cl.trace, n0)[2:] - nominal_base_z
+    assert len(heights) >= 10
+    assert heights.min() >= 0.15, heights
+    assert np.max(np.abs(cl.trace.pitch[n0:])) < 0.3
+    assert np.max(np.abs(cl.trace.roll[n0:])) < 0.1
+
+
+def test_events_cycle_and_match_the_true_contacts(pronk_run):
+    """Fig 3.9: liftoff -> touchdown -> nadir -> liftoff, detected from joint angle, rate and
+    torque only; cross-checked against the simulator's contacts, which the controller never
+    sees."""
+    cl, _, contacts, events = pronk_run
+    names = [e[0] for e in events if e[0] in ("liftoff", "touchdown", "nadir")]
+    cycle = ("liftoff", "touchdown", "nadir")
+    start = names.index("liftoff")
+    for k, name in enumerate(names[start:]):
+        assert name == cycle[k % 3], names
+    both_down = contacts.all(axis=1)
+    none_down = ~contacts.any(axis=1)
+    for name, _, idx in events:
+        if name == "touchdown":
+            # both feet truly down within 25 ms of the detection, not long before it
+            window = both_down[max(0, idx - 40):idx + 25]
+            assert window[-25:].any(), f"touchdown at tick {idx} without contact"
+            assert not both_down[max(0, idx - 40):max(0, idx - 30)].all()
+        elif name == "nadir":
+            assert both_down[idx], f"nadir at tick {idx} with a foot in the air"
+        elif name == "liftoff" and idx > 0:
+            assert none_down[idx:idx + 60].any(), f"liftoff at tick {idx} but no flight follows"
+
+
+def test_pronk_lands_back_to_standing():
+    cl, _, _, _ = pronking(seed=6, duration_s=3.0)
+    assert cl.ctrl.gait == "pronk"
+    ok, msg = cl.ctrl.request_gait("stand")
+    assert ok, msg
+    cl.run(4.0, until=lambda c: c.ctrl.state().phase == "balance" and
+           abs(c.trace.z[-1] - 0.75) < 0.02)
+    st = cl.ctrl.state()
+    assert st.gait == "stand" and st.phase == "balance", st
+    cl.run(0.3)
+    assert abs(cl.trace.z[-1] - 0.75) < 0.03
+
+
+@pytest.fixture(scope="module")
+def jump_run():
+    """stand -> jump (through pronk, the feet spread over a few hops), then cmd_vel +0.4,
+    0, -0.4, 0 m/s."""
+    cl = ClosedLoop("stand", seed=1)
+    cl.stand_up()
+    ok, msg = cl.ctrl.request_gait("jump")
+    assert ok and "via pronk" in msg
+    segments = {}
+    for name, vx, duration in (("spread", 0.0, 3.5), ("forward", 0.4, 7.0),
+                               ("stop", 0.0, 5.0), ("backward", -0.4, 7.0)):
+        cl.cmd_vel = (vx, 0.0)
+        n0 = len(cl.trace.t)
+        cl.run(duration, until=lambda c: c.ctrl.gait == "passive")
+        segments[name] = (n0, len(cl.trace.t))
+        if cl.ctrl.gait == "passive":
+            break
+    return cl, segments
+
+
+def mean_velocity(cl, segment, last_s):
+    n0, n1 = segment
+    t = np.asarray(cl.trace.t[n0:n1])
+    x = np.asarray(cl.trace.x[n0:n1])
+    k = np.searchsorted(t, t[-1] - last_s)
+    return (x[-1] - x[k]) / (t[-1] - t[k])
+
+
+def test_directional_pronking_tracks_0_4_m_s_forward_and_backward(jump_run):
+    cl, seg = jump_run
+    assert cl.ctrl.gait == "jump", cl.ctrl.state().fault_reason
+    assert abs(mean_velocity(cl, seg["forward"], 4.0) - 0.4) <= 0.05
+    assert abs(mean_velocity(cl, seg["backward"], 4.0) + 0.4) <= 0.05
+
+
+def test_directional_pronking_returns_to_in_place_when_the_command_is_zero(jump_run):
+    cl, seg = jump_run
+    assert abs(mean_velocity(cl, seg["stop"], 2.0)) <= 0.05
+    n0, n1 = seg["stop"]
+    phases = set(cl.trace.phase[n1 - 1500:n1])
+    assert {"flight", "stance", "thrust"} <= phases  # still hopping
+    assert set(cl.trace.gait[n0:n1]) == {"jump"}

@@ -1,0 +1,129 @@
+"""Graph test: sim_node (lockstep) + estimator_node + gait_controller, real processes over DDS.
+
+The test node plays the operator: asks for gaits over gait/set, sends cmd_vel, and measures the
+robot from sim/ground_truth.
+"""
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+from geometry_msgs.msg import Twist  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
+from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+
+from nabi_msgs.msg import ActuatorStatus, GaitState  # noqa: E402
+from nabi_msgs.srv import SetGait  # noqa: E402
+
+DOMAIN_ID = 50 + os.getpid() % 40
+QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def start(module, *ros_args, env):
+    cmd = [sys.executable, "-m", module]
+    if ros_args:
+        cmd += ["--ros-args", *ros_args]
+    return subprocess.Popen(cmd, env=env, start_new_session=True, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+
+
+@pytest.fixture(scope="module")
+def graph():
+    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN_ID), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    procs = {"estimator": start("nabi_estimation.estimator_node", "-p", "use_sim_time:=true", env=env),
+             "controller": start("nabi_control.gait_controller_node", "-p", "use_sim_time:=true", env=env)}
+    time.sleep(3.0)
+    procs["sim"] = start("nabi_sim.sim_node", "-p", "clock_mode:=lockstep", "-p", "seed:=2",
+                         "-p", "lockstep_timeout_s:=0.05", env=env)
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=DOMAIN_ID)
+    node = rclpy.create_node("operator", context=context)
+    executor = rclpy.executors.SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    got = {"truth": [], "gait": [], "status": []}
+    node.create_subscription(Odometry, "sim/ground_truth", got["truth"].append, QOS)
+    node.create_subscription(GaitState, "gait/state", got["gait"].append, QOS)
+    node.create_subscription(ActuatorStatus, "actuator_status", got["status"].append, QOS)
+    cmd_pub = node.create_publisher(Twist, "cmd_vel", 10)
+
+    def spin_until(cond, timeout_s=60.0):
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline and not cond():
+            executor.spin_once(timeout_sec=0.01)
+        return cond()
+
+    def set_gait(name):
+        client = node.create_client(SetGait, "gait/set")
+        assert client.wait_for_service(timeout_sec=30)
+        future = client.call_async(SetGait.Request(gait=name))
+        assert spin_until(future.done, 30)
+        return future.result()
+
+    try:
+        yield {"node": node, "got": got, "spin_until": spin_until, "set_gait": set_gait,
+               "cmd_pub": cmd_pub, "procs": procs}
+    finally:
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+        for proc in procs.values():
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGINT)
+        for proc in procs.values():
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
+
+
+def sim_time(got):
+    m = got["truth"][-1]
+    return m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+
+
+def test_starts_passive_and_refuses_unsafe_transitions(graph):
+    g = graph
+    assert g["spin_until"](lambda: g["got"]["gait"], 60)
+    assert g["got"]["gait"][-1].gait == "passive"
+    refused = g["set_gait"]("pronk")
+    assert not refused.success and "stand" in refused.message
+    unknown = g["set_gait"]("moonwalk")
+    assert not unknown.success and "unknown" in unknown.message
+    assert g["spin_until"](lambda: g["got"]["status"], 30)
+    assert list(g["got"]["status"][-1].torque_enable) == [3] * 6, "a passive controller commands damping"
+
+
+def test_stands_up_and_balances(graph):
+    g = graph
+    ok = g["set_gait"]("stand")
+    assert ok.success, ok.message
+    got = g["got"]
+    assert g["spin_until"](lambda: got["gait"][-1].gait == "stand" and got["gait"][-1].phase == "balance", 120)
+    t0 = sim_time(got)
+    assert g["spin_until"](lambda: sim_time(got) > t0 + 1.0, 60)
+    z = got["truth"][-1].pose.pose.position.z
+    assert z > 0.6, f"standing base height {z:.3f} m"
+    assert not got["gait"][-1].fault
+
+
+def test_pronks_in_place_with_events_and_clears_the_ground(graph):
+    g = graph
+    got = g["got"]
+    ok = g["set_gait"]("pronk")
+    assert ok.success, ok.message
+    assert g["spin_until"](lambda: got["gait"][-1].gait == "pronk", 60)
+    t0 = sim_time(got)
+    first = len(got["truth"])
+    assert g["spin_until"](lambda: sim_time(got) > t0 + 4.0, 240)
+    events = {m.last_event for m in got["gait"] if m.gait == "pronk"}
+    assert {"liftoff", "touchdown", "nadir"} <= events, f"events seen: {events}"
+    z = np.array([m.pose.pose.position.z for m in got["truth"][first:]])
+    assert z.max() - np.median(z) > 0.08, "the base must rise well above its stance height"
+    assert not got["gait"][-1].fault, got["gait"][-1].fault_reason
+    back = g["set_gait"]("stand")
+    assert back.success

@@ -1,0 +1,172 @@
+"""Unit tests of the virtual robot: cached kinematics against nabi_model's LegKinematics, eq 3.1
+against an explicit J^T R f, the torque-speed saturation, the end-effector PD. No simulator."""
+import math
+
+import numpy as np
+import pytest
+
+from nabi_model.kinematics import LegKinematics
+from nabi_model.model import load_pinocchio
+from nabi_model.names import JOINT_NAMES, LEG_NAMES
+from nabi_model.robot_interface import (MODE_DAMPING, MODE_IMPEDANCE, MODE_TORQUE, ImuSample,
+                                        JointMeasurements)
+
+from nabi_control.core.config import RobotConfig
+from nabi_control.core.virtual_robot import VirtualRobot, roll_pitch_yaw_from_xyzw
+
+N = len(JOINT_NAMES)
+
+
+@pytest.fixture(scope="module")
+def kin():
+    return LegKinematics(load_pinocchio())
+
+
+def measurements(q, dq=None, tau=None, stamp=0.0):
+    z = np.zeros(N)
+    return JointMeasurements(stamp, np.asarray(q, float), z.copy() if dq is None else np.asarray(dq, float),
+                             z.copy() if tau is None else np.asarray(tau, float), z.copy(),
+                             np.ones(N, np.uint8), np.zeros(N, np.uint8), np.full(N, 30.0),
+                             z.copy(), z.copy(), z.copy(), np.zeros(N, np.uint32),
+                             np.zeros(N, np.uint32))
+
+
+def quat_xyzw(roll, pitch, yaw):
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return np.array([sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
+                     cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy])
+
+
+def rot(roll, pitch, yaw):
+    cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch),
+                              math.cos(yaw), math.sin(yaw))
+    Rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+    Ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+    Rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+    return Rz @ Ry @ Rx
+
+
+def imu(roll, pitch, yaw=0.0, omega=(0.0, 0.0, 0.0)):
+    return ImuSample(0.0, quat_xyzw(roll, pitch, yaw), np.asarray(omega, float), np.zeros(3))
+
+
+def test_euler_angles_round_trip():
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        r, p, y = rng.uniform(-1.2, 1.2, 3)
+        assert np.allclose(roll_pitch_yaw_from_xyzw(quat_xyzw(r, p, y)), (r, p, y), atol=1e-9)
+
+
+def test_cached_kinematics_match_leg_kinematics(kin):
+    robot = VirtualRobot(kin)
+    rng = np.random.default_rng(0)
+    for _ in range(10):
+        q = rng.uniform(-1.0, 1.0, N)
+        dq = rng.uniform(-3.0, 3.0, N)
+        robot.update(measurements(q, dq), imu(0.0, 0.0), None)
+        for i, leg in enumerate(LEG_NAMES):
+            assert np.allclose(robot.p_B[i], kin.p_foot_B(q, leg), atol=1e-12)
+            assert np.allclose(robot.J_B[i], kin.J_foot_B(q, leg), atol=1e-12)
+            # level body, no rotation: the relative foot velocity is J dq in both frames
+            assert np.allclose(robot.v_H[i], kin.v_foot_B(q, dq, leg), atol=1e-12)
+
+
+def test_heading_frame_quantities(kin):
+    robot = VirtualRobot(kin)
+    q = np.array([0.1, -0.5, 0.7, -0.05, 0.5, -0.7])
+    dq = np.array([0.2, 0.3, -0.1, 0.0, -0.4, 0.5])
+    roll, pitch, yaw, omega = 0.1, -0.2, 0.7, np.array([0.3, -0.5, 0.2])
+    robot.update(measurements(q, dq), imu(roll, pitch, yaw, omega), None)
+    R_HB = rot(roll, pitch, 0.0)  # yaw removed
+    for i, leg in enumerate(LEG_NAMES):
+        p = kin.p_foot_B(q, leg)
+        assert np.allclose(robot.p_H[i], R_HB @ p)
+        v = kin.v_foot_B(q, dq, leg) + np.cross(omega, p)
+        assert np.allclose(robot.v_H[i], R_HB @ v)
+    assert robot.roll == pytest.approx(roll) and robot.pitch == pytest.approx(pitch)
+    assert robot.yaw == pytest.approx(yaw)
+
+
+def test_force_control_is_J_transpose_R_f_for_both_legs(kin):
+    """eq 3.1: tau = J_c^T R_BN f, one code path for both legs."""
+    robot = VirtualRobot(kin, RobotConfig(peak_torque_nm=100.0))  # no saturation here
+    q = np.array([0.05, -0.6, 0.9, -0.05, 0.6, -0.9])
+    roll, pitch = 0.05, 0.15
+    robot.update(measurements(q), imu(roll, pitch, 0.3), None)
+    f = {0: np.array([10.0, -5.0, -60.0]), 1: np.array([-8.0, 4.0, -50.0])}
+    for i in f:
+        robot.add_foot_force(i, *f[i])
+    cmd = robot.finish()
+    R_BH = rot(roll, pitch, 0.0).T
+    for i, leg in enumerate(LEG_NAMES):
+        expected = kin.J_foot_B(q, leg).T @ (R_BH @ f[i])
+        assert np.allclose(cmd.effort_nm[kin.leg_slice(leg)], expected)
+    assert np.all(cmd.mode == MODE_TORQUE)
+
+
+def test_saturation_keeps_force_direction_and_torque_speed_line(kin):
+    cfg = RobotConfig()
+    robot = VirtualRobot(kin, cfg)
+    q = np.array([0.0, -1.2, 1.3, 0.0, 1.2, -1.3])
+    dq = np.array([0.0, -10.0, 5.0, 0.0, 0.0, 0.0])
+    robot.update(measurements(q, dq), imu(0.0, 0.0), None)
+    big = np.array([0.0, 0.0, -2000.0])
+    robot.add_foot_force(0, *big)
+    robot.add_foot_force(1, *big)
+    cmd = robot.finish()
+    peak = cfg.peak_torque_nm * cfg.torque_margin
+    for i, leg in enumerate(LEG_NAMES):
+        sl = kin.leg_slice(leg)
+        tau = cmd.effort_nm[sl]
+        unsat = robot.J_H[i].T @ big
+        scale = robot.torque_scale[i]
+        assert 0.0 < scale < 1.0
+        assert np.allclose(tau, scale * unsat)  # same direction
+        w = dq[sl]
+        limit = np.where(tau * w > 0, peak * np.maximum(0.0, 1 - np.abs(w) / cfg.max_speed_rad_s),
+                         peak)
+        assert np.all(np.abs(tau) <= limit + 1e-9)
+        assert np.any(np.isclose(np.abs(tau), limit))  # the binding joint sits on its limit
+
+
+def test_end_effector_pd_eq_3_4(kin):
+    robot = VirtualRobot(kin)
+    q = np.array([0.0, -0.5, 0.7, 0.0, 0.5, -0.7])
+    robot.update(measurements(q), imu(0.0, 0.0), None)
+    p = robot.p_H[0]
+    p_d = p + np.array([0.01, 0.0, -0.02])
+    kp, kd = (100.0, 200.0, 300.0), (1.0, 2.0, 3.0)
+    robot.ee_pd(0, tuple(p_d), kp, kd, (0.5, 0.0, -0.1))
+    robot.finish()
+    f = robot.commanded_force_H[0]
+    assert np.allclose(f, [100 * 0.01 + 0.5, 0.0, 300 * -0.02 + 3 * -0.1])
+
+
+def test_impedance_damping_and_passive_commands(kin):
+    robot = VirtualRobot(kin)
+    q = np.array([0.0, -0.5, 0.7, 0.0, 0.5, -0.7])
+    robot.update(measurements(q), imu(0.0, 0.0), None)
+    robot.joint_impedance(1, (0.1, -0.4, 0.6), 20.0, 1.0)
+    robot.joint_damping(0.3)
+    cmd = robot.finish()
+    assert np.all(cmd.mode[3:] == MODE_IMPEDANCE) and np.all(cmd.kp_nm_per_rad[3:] == 20.0)
+    assert np.allclose(cmd.position_rad[3:], (0.1, -0.4, 0.6))
+    assert np.all(cmd.mode[:3] == MODE_IMPEDANCE) and np.all(cmd.kd_nm_s_per_rad[:3] == 0.3)
+    assert np.all(cmd.kp_nm_per_rad[:3] == 0.0)
+    robot.update(measurements(q), imu(0.0, 0.0), None)
+    robot.add_foot_force(0, 0.0, 0.0, -10.0)
+    robot.damp()
+    assert np.all(robot.finish().mode == MODE_DAMPING)
+
+
+def test_foot_force_from_measured_torque_inverts_eq_3_1(kin):
+    robot = VirtualRobot(kin)
+    q = np.array([0.02, -0.5, 0.7, -0.02, 0.5, -0.7])
+    robot.update(measurements(q), imu(0.05, -0.1), None)
+    f = np.array([3.0, -2.0, -50.0])
+    tau = np.concatenate([robot.J_H[i].T @ f for i in range(2)])
+    robot.update(measurements(q, tau=tau), imu(0.05, -0.1), None)
+    for i in range(2):
+        assert np.allclose(robot.foot_force_H(i), f)
