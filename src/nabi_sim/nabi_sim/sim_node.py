@@ -13,6 +13,8 @@ Clocks (parameter clock_mode):
   the last command (which ages in simulated time, so the safety layer turns it into damping).
   Given a deterministic controller, a seed gives the same run bit for bit, as fast as the graph
   allows.
+  With max_real_time_factor > 0 lockstep is also paced: never faster than that multiple of the
+  wall clock (1.0 for interactive use: deterministic, and as fast as a person watches).
 Both publish /clock; every other node runs with use_sim_time.
 """
 from __future__ import annotations
@@ -20,6 +22,7 @@ from __future__ import annotations
 import math
 import sys
 import time
+from collections import deque
 
 import numpy as np
 import rclpy
@@ -65,6 +68,8 @@ class SimNode(Node):
         "imu_rate_hz": (400.0, "IMU output rate (VN-100: 800 Hz / divisor) [Hz]", (400.0, 800.0)),
         "clock_mode": ("realtime", "realtime (wall-clock paced) or lockstep", ("realtime", "lockstep")),
         "lockstep_timeout_s": (0.1, "lockstep: wall time to wait for an answer [s]", (0.001, 10.0)),
+        "max_real_time_factor": (0.0, "lockstep: run at most this many times real time, 0 = as fast "
+                                      "as the graph allows", (0.0, 1000.0)),
         "seed": (0, "seed of every noise source", (0, 2**31 - 1)),
         "keyframe": ("stand", "initial keyframe of the model", KEYFRAME_NAMES),
         "duration_s": (0.0, "stop after this much simulated time, 0 = never [s]", (0.0, 1e7)),
@@ -122,6 +127,9 @@ class SimNode(Node):
             from nabi_sim.core.render import RunRenderer
             self.renderer = RunRenderer(self.sim.model, self.p["render_path"], fps=float(self.p["render_fps"]))
         self._joint_msg = JointState(name=list(JOINT_NAMES))
+        # sensor-to-command latency: wall time each state went out, matched by the answer's stamp
+        self._published_wall: dict[int, float] = {}
+        self._latency_us: deque = deque(maxlen=5000)
         self._truth_msg = Odometry(child_frame_id="base_link")
         self._truth_msg.header.frame_id = "world"
         self._contacts_msg = FootContact(name=list(LEG_NAMES), source="ground_truth")
@@ -168,6 +176,9 @@ class SimNode(Node):
             return
         self._command = command
         self._command_rx_sim_s = self.sim.time_s
+        sent = self._published_wall.get(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
+        if sent is not None:
+            self._latency_us.append((time.perf_counter() - sent) * 1e6)
         self._answered_stamp_s = max(self._answered_stamp_s, stamp_s(msg.header.stamp))
 
     def _on_reset(self, request, response):
@@ -242,6 +253,10 @@ class SimNode(Node):
         js.header.stamp = stamp
         js.position, js.velocity, js.effort = sim.joint_state()
         self.pub_joint.publish(js)
+        published = self._published_wall
+        published[stamp.sec * 1_000_000_000 + stamp.nanosec] = time.perf_counter()
+        if len(published) > 256:
+            del published[next(iter(published))]
         self.pub_clock.publish(Clock(clock=stamp))
         for sample in sim.take_imu_samples():
             self.pub_imu.publish(self._imu_msg(sample))
@@ -305,7 +320,11 @@ class SimNode(Node):
                 ("sim_time_s", f"{self.sim.time_s:.3f}"), ("steps", self._steps),
                 ("clock_mode", self.p["clock_mode"]), ("rejected_commands", self._rejected),
                 ("last_rejection", self._last_reject_reason), ("seed", self.sim.seed),
-                ("fault", fault or ""))])
+                ("fault", fault or ""),
+                ("state_to_command_latency_us_p50", f"{np.median(self._latency_us):.0f}" if self._latency_us else ""),
+                ("state_to_command_latency_us_p99",
+                 f"{np.percentile(self._latency_us, 99):.0f}" if self._latency_us else ""),
+                ("answered_states", len(self._latency_us)))])
         array = DiagnosticArray(status=[status])
         array.header.stamp = stamp_msg(self.sim.time_s)
         self.pub_diag.publish(array)
@@ -315,6 +334,7 @@ class SimNode(Node):
         period = self.sim.config.control_period_s
         duration = float(self.p["duration_s"])
         timeout = float(self.p["lockstep_timeout_s"])
+        max_rtf = float(self.p["max_real_time_factor"])
         wall_start = time.monotonic()
         sim_start = self.sim.time_s
         waited_since = time.monotonic()
@@ -324,6 +344,11 @@ class SimNode(Node):
                 return 0
             if self.lockstep:
                 if self.answered() or time.monotonic() - waited_since > timeout:
+                    if max_rtf > 0:  # paced lockstep: never faster than max_rtf x real time
+                        due = wall_start + (self.sim.time_s - sim_start + period) / max_rtf
+                        if time.monotonic() < due:
+                            executor.spin_once(timeout_sec=due - time.monotonic())
+                            continue
                     self.advance()
                     waited_since = time.monotonic()
                 else:
