@@ -68,8 +68,8 @@ def check_package(package_dir: Path) -> list[str]:
             if not re.search(rf"^{re.escape(PIP_ONLY[root])}\b", requirements, re.M):
                 problems.append(f"imports {root}, which is not in requirements.in")
             continue
-        if root == "nabi_model":
-            root = "nabi_msgs"  # the model package is installed by nabi_msgs
+        if root in ("nabi_model", "nabi_ros"):
+            root = "nabi_msgs"  # installed by the nabi_msgs package
         key = MODULE_TO_ROSDEP.get(root, root)
         if key not in declared:
             problems.append(f"imports {root} but package.xml does not declare {key}")

@@ -25,6 +25,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
 
 install(DIRECTORY model DESTINATION share/${PROJECT_NAME})
 ament_python_install_package(nabi_model)
+ament_python_install_package(nabi_ros)
 
 if(BUILD_TESTING)
   find_package(ament_cmake_pytest REQUIRED)

@@ -19,6 +19,7 @@
 
   <exec_depend>rosidl_default_runtime</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>rclpy</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <!-- mujoco and pin (pinocchio) come from PyPI, pinned in requirements.lock -->
   <exec_depend>pinocchio</exec_depend>

@@ -16,8 +16,6 @@ from collections import deque
 
 import numpy as np
 import rclpy
-import rclpy.executors
-from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
@@ -31,23 +29,13 @@ from nabi_model.names import GAIT_NAMES, JOINT_NAMES
 from nabi_model.robot_interface import ImuSample, JointMeasurements, StateEstimate
 from nabi_msgs.msg import ActuatorStatus, GaitState, JointCommand
 from nabi_msgs.srv import SetGait
+from nabi_ros import run_node, stamp_msg, stamp_s
 
 from nabi_control.core.config import GaitControllerConfig
 from nabi_control.core.gait_controller import GaitController
 
 STATE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 N = len(JOINT_NAMES)
-
-
-def stamp_s(stamp) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9
-
-
-def stamp_msg(t_s: float) -> TimeMsg:
-    if not math.isfinite(t_s):
-        return TimeMsg()
-    sec = int(math.floor(t_s))
-    return TimeMsg(sec=sec, nanosec=min(int(round((t_s - sec) * 1e9)), 999_999_999))
 
 
 class GaitControllerNode(Node):
@@ -276,25 +264,7 @@ class GaitControllerNode(Node):
 
 
 def main(args=None) -> int:
-    rclpy.init(args=args)
-    node = None
-    code = 1
-    try:
-        node = GaitControllerNode()
-        from rclpy.experimental import EventsExecutor
-        executor = EventsExecutor()
-        executor.add_node(node)
-        code = node.run(executor)
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        code = 0
-    except (NabiError, ValueError) as exc:
-        print(f"gait_controller: {exc}", file=sys.stderr)
-        code = 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return run_node(GaitControllerNode, "gait_controller", args)
 
 
 if __name__ == "__main__":

@@ -17,7 +17,6 @@ from collections import deque
 
 import numpy as np
 import rclpy
-import rclpy.executors
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
@@ -31,6 +30,7 @@ from nabi_model.model import load_pinocchio
 from nabi_model.names import JOINT_NAMES, LEG_NAMES
 from nabi_model.robot_interface import ImuSample
 from nabi_msgs.msg import EstimatorStatus, FootContact
+from nabi_ros import run_node, stamp_msg, stamp_s
 
 from nabi_estimation.core.contact import ContactDetector
 from nabi_estimation.core.ekf import ERR_PHI, ERR_R, ERR_V, EkfConfig, LegImuEkf
@@ -38,10 +38,6 @@ from nabi_estimation.core.kinematic_estimator import KinematicEstimator
 from nabi_estimation.core.so3 import quat_xyzw_to_matrix
 
 STATE_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
-
-
-def stamp_s(stamp) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9
 
 
 class EstimatorNode(Node):
@@ -163,8 +159,7 @@ class EstimatorNode(Node):
 
     def _publish(self, imu: ImuSample, estimate, contact, force) -> None:
         odom = self._odom
-        odom.header.stamp.sec = int(math.floor(imu.stamp_s))
-        odom.header.stamp.nanosec = min(int(round((imu.stamp_s - odom.header.stamp.sec) * 1e9)), 999_999_999)
+        odom.header.stamp = stamp_msg(imu.stamp_s)
         pose, twist = odom.pose.pose, odom.twist.twist
         pose.position.x, pose.position.y, pose.position.z = estimate.position_odom_m.tolist()
         o = estimate.orientation_odom_xyzw.tolist()
@@ -241,25 +236,7 @@ class EstimatorNode(Node):
 
 
 def main(args=None) -> int:
-    rclpy.init(args=args)
-    node = None
-    code = 1
-    try:
-        node = EstimatorNode()
-        from rclpy.experimental import EventsExecutor
-        executor = EventsExecutor()
-        executor.add_node(node)
-        code = node.run(executor)
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        code = 0
-    except (NabiError, ValueError) as exc:
-        print(f"estimator_node: {exc}", file=sys.stderr)
-        code = 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return run_node(EstimatorNode, "estimator_node", args)
 
 
 if __name__ == "__main__":

@@ -26,8 +26,6 @@ from collections import deque
 
 import numpy as np
 import rclpy
-import rclpy.executors
-from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
@@ -42,6 +40,7 @@ from nabi_model.robot_interface import CommandError, JointCommandArrays, command
 from nabi_model.safety import SafetyLimits, make_safe
 from nabi_msgs.msg import ActuatorStatus, FootContact, JointCommand
 from nabi_msgs.srv import ApplyPush, ResetSim, SetGroundTilt
+from nabi_ros import run_node, stamp_msg, stamp_s
 
 from nabi_sim.core.actuator import ActuatorConfig
 from nabi_sim.core.imu import ImuConfig
@@ -50,15 +49,6 @@ from nabi_sim.core.simulation import SimConfig, Simulation, SimulationError
 # Reliable with a deep history: a subscriber starved of CPU for a moment (a recorder on a
 # loaded machine) gets what it missed re-sent instead of losing it.
 STATE_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-
-
-def stamp_msg(t_s: float) -> TimeMsg:
-    sec = int(math.floor(t_s))
-    return TimeMsg(sec=sec, nanosec=min(int(round((t_s - sec) * 1e9)), 999_999_999))
-
-
-def stamp_s(stamp: TimeMsg) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9
 
 
 class SimNode(Node):
@@ -329,6 +319,11 @@ class SimNode(Node):
         array.header.stamp = stamp_msg(self.sim.time_s)
         self.pub_diag.publish(array)
 
+    def close(self) -> None:
+        """Write the headless rendering, if one was asked for."""
+        if self.renderer is not None and self.renderer.frame_count:
+            print(f"sim_node: wrote {self.renderer.close()}", file=sys.stderr)
+
     def run(self, executor) -> int:
         """The loop: callbacks are served while waiting; the physics advances on our clock."""
         period = self.sim.config.control_period_s
@@ -365,29 +360,7 @@ class SimNode(Node):
 
 
 def main(args=None) -> int:
-    rclpy.init(args=args)
-    node = None
-    code = 1
-    try:
-        node = SimNode()
-        # rclpy's C++ events executor: a quarter of SingleThreadedExecutor's spin_once cost
-        from rclpy.experimental import EventsExecutor
-        executor = EventsExecutor()
-        executor.add_node(node)
-        code = node.run(executor)
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        code = 0
-    except (NabiError, ValueError) as exc:
-        print(f"sim_node: {exc}", file=sys.stderr)
-        code = 2
-    finally:
-        if node is not None and node.renderer is not None and node.renderer.frame_count:
-            print(f"sim_node: wrote {node.renderer.close()}", file=sys.stderr)
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.try_shutdown()
-    return code
+    return run_node(SimNode, "sim_node", args)
 
 
 if __name__ == "__main__":
