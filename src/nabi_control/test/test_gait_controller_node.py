@@ -4,13 +4,15 @@ The test node plays the operator: asks for gaits over gait/set, sends cmd_vel, a
 robot from sim/ground_truth.
 """
 import os
-import signal
-import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "test"))
+from graph_processes import isolated_env, start_node, stop_nodes  # noqa: E402
 
 rclpy = pytest.importorskip("rclpy")
 from geometry_msgs.msg import Twist  # noqa: E402
@@ -24,21 +26,13 @@ DOMAIN_ID = 50 + os.getpid() % 40
 QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
 
 
-def start(module, *ros_args, env):
-    cmd = [sys.executable, "-m", module]
-    if ros_args:
-        cmd += ["--ros-args", *ros_args]
-    return subprocess.Popen(cmd, env=env, start_new_session=True, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
-
-
 @pytest.fixture(scope="module")
 def graph():
-    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN_ID), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    procs = {"estimator": start("nabi_estimation.estimator_node", "-p", "use_sim_time:=true", env=env),
-             "controller": start("nabi_control.gait_controller_node", "-p", "use_sim_time:=true", env=env)}
+    env = isolated_env(DOMAIN_ID)
+    procs = {"estimator": start_node("nabi_estimation.estimator_node", "-p", "use_sim_time:=true", env=env),
+             "controller": start_node("nabi_control.gait_controller_node", "-p", "use_sim_time:=true", env=env)}
     time.sleep(3.0)
-    procs["sim"] = start("nabi_sim.sim_node", "-p", "clock_mode:=lockstep", "-p", "seed:=2",
+    procs["sim"] = start_node("nabi_sim.sim_node", "-p", "clock_mode:=lockstep", "-p", "seed:=2",
                          "-p", "lockstep_timeout_s:=0.05", env=env)
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=DOMAIN_ID)
@@ -70,15 +64,7 @@ def graph():
     finally:
         node.destroy_node()
         rclpy.shutdown(context=context)
-        for proc in procs.values():
-            if proc.poll() is None:
-                os.killpg(proc.pid, signal.SIGINT)
-        for proc in procs.values():
-            try:
-                proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait()
+        stop_nodes(procs.values())
 
 
 def sim_time(got):

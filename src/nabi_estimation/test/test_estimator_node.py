@@ -6,13 +6,15 @@ corrupt IMU samples are injected.
 """
 import math
 import os
-import signal
-import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "test"))
+from graph_processes import isolated_env, start_node, stop_nodes  # noqa: E402
 
 rclpy = pytest.importorskip("rclpy")
 from geometry_msgs.msg import Vector3  # noqa: E402
@@ -27,21 +29,13 @@ DOMAIN_ID = 1 + os.getpid() % 40
 QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
 
 
-def start(module, *ros_args, env):
-    cmd = [sys.executable, "-m", module]
-    if ros_args:
-        cmd += ["--ros-args", *ros_args]
-    return subprocess.Popen(cmd, env=env, start_new_session=True, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
-
-
 @pytest.fixture(scope="module")
 def graph():
-    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN_ID), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    procs = [start("nabi_sim.tools.hold_peer", env=env),
-             start("nabi_estimation.estimator_node", env=env)]
+    env = isolated_env(DOMAIN_ID)
+    procs = [start_node("nabi_sim.tools.hold_peer", env=env),
+             start_node("nabi_estimation.estimator_node", env=env)]
     time.sleep(2.0)
-    procs.append(start("nabi_sim.sim_node", "-p", "clock_mode:=lockstep", "-p", "seed:=3", env=env))
+    procs.append(start_node("nabi_sim.sim_node", "-p", "clock_mode:=lockstep", "-p", "seed:=3", env=env))
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=DOMAIN_ID)
     node = rclpy.create_node("estimator_test", context=context)
@@ -64,15 +58,7 @@ def graph():
     finally:
         node.destroy_node()
         rclpy.shutdown(context=context)
-        for proc in procs:
-            if proc.poll() is None:
-                os.killpg(proc.pid, signal.SIGINT)
-        for proc in procs:
-            try:
-                proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait()
+        stop_nodes(procs)
 
 
 def t(msg):

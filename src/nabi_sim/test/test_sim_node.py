@@ -179,6 +179,15 @@ def test_experiment_services(graph):
     assert not tilt.success
     unknown = peer.call(ResetSim, "sim/reset", ResetSim.Request(keyframe="handstand", seed=1))
     assert not unknown.success and "handstand" in unknown.message
+    before = len(peer.received["truth"])
     reset = peer.call(ResetSim, "sim/reset", ResetSim.Request(keyframe="pronk", seed=9))
     assert reset.success
-    assert peer.spin_until(lambda: abs(peer.received["truth"][-1].pose.pose.position.z - 0.54) < 0.01, 30)
+
+    def restarted_in_the_pronk_stance():
+        # the clock restarts at 0 with the base at the keyframe's 0.54 m (the peer's commands
+        # then move it on, so look at the first states after the reset, not the latest)
+        return any(m.header.stamp.sec == 0 and m.header.stamp.nanosec < 20_000_000
+                   and abs(m.pose.pose.position.z - 0.5406) < 0.005
+                   for m in peer.received["truth"][before:])
+
+    assert peer.spin_until(restarted_in_the_pronk_stance, 30)
