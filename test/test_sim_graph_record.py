@@ -1,5 +1,4 @@
-"""Graph test: `scripts/nabi sim --headless --duration 10 --record DIR` (its module, in the
-workspace environment), then the bag read back with rosbags, a reader independent of the writer:
+"""Graph test: `scripts/nabi sim --headless --duration 10 --record DIR`, then the bag read back with rosbags, a reader independent of the writer:
 every expected topic is there, at its expected rate of simulated (header-stamp) time.
 
 The expectations follow the nodes the start script says it started: the simulator's topics
@@ -52,7 +51,10 @@ def header_stamps(path: Path) -> dict[str, np.ndarray]:
 def recorded_run(tmp_path_factory):
     bag = tmp_path_factory.mktemp("graph") / "run"
     ns = namespace(SALT)
-    proc = subprocess.Popen([sys.executable, "-m", "nabi_bringup.start_sim", "--headless", "--duration",
+    # the real entry point: scripts/nabi sim (setup is a no-op on a built tree, then it execs
+    # python -m nabi_bringup.start_sim in the workspace environment, keeping this pid)
+    nabi = Path(__file__).resolve().parents[1] / "scripts" / "nabi"
+    proc = subprocess.Popen([sys.executable, str(nabi), "sim", "--headless", "--duration",
                              str(DURATION_S), "--record", str(bag), "--namespace", ns],
                             env=ros_env(SALT), start_new_session=True, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)

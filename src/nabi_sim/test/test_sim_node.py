@@ -179,6 +179,9 @@ def test_experiment_services(graph):
     assert not tilt.success
     unknown = peer.call(ResetSim, "sim/reset", ResetSim.Request(keyframe="handstand", seed=1))
     assert not unknown.success and "handstand" in unknown.message
+    # withhold answers: the lockstep clock then steps only on its timeout, slowly enough that
+    # this test process (which also is the sim's controller) never falls behind its queues
+    peer.answer = False
     before = len(peer.received["truth"])
     reset = peer.call(ResetSim, "sim/reset", ResetSim.Request(keyframe="pronk", seed=9))
     assert reset.success
@@ -190,4 +193,7 @@ def test_experiment_services(graph):
                    and abs(m.pose.pose.position.z - 0.5406) < 0.005
                    for m in peer.received["truth"][before:])
 
-    assert peer.spin_until(restarted_in_the_pronk_stance, 30)
+    assert peer.spin_until(restarted_in_the_pronk_stance, 30), [
+        (m.header.stamp.sec, m.header.stamp.nanosec, round(m.pose.pose.position.z, 4))
+        for m in peer.received["truth"][before:before + 5]]
+    peer.answer = True
