@@ -32,7 +32,7 @@ import numpy as np
 HERE = Path(__file__).resolve()
 sys.path.insert(0, str(HERE.parents[1] / "test"))
 
-from closed_loop import ClosedLoop  # noqa: E402
+from closed_loop import ClosedLoop, apexes  # noqa: E402
 
 from nabi_control.core.config import GaitControllerConfig  # noqa: E402
 
@@ -56,21 +56,6 @@ class TickTimes:
         return rows
 
 
-def flights(trace, start=0):
-    """Apex base z of each flight phase."""
-    z = np.asarray(trace.z[start:])
-    flight = np.asarray(trace.phase[start:]) == "flight"
-    out, i = [], 0
-    while i < len(z):
-        if flight[i]:
-            j = i
-            while j < len(z) and flight[j]:
-                j += 1
-            out.append(z[i:j].max())
-            i = j
-        else:
-            i += 1
-    return np.asarray(out)
 
 
 def pronk_run(seed, duration_s, times):
@@ -100,7 +85,7 @@ def pronk_run(seed, duration_s, times):
     wall = time.perf_counter() - t0
     times.add(cl.trace)
     nominal_z = -cl.ctrl.stances.pronk[1] + FOOT_RADIUS_M
-    heights = flights(cl.trace, n0)[2:] - nominal_z
+    heights = apexes(cl.trace, n0)[2:] - nominal_z
     fell = cl.ctrl.gait == "passive"
     return {"seed": seed, "fell": fell, "fault": cl.ctrl.state().fault_reason,
             "time_s": float(cl.trace.t[-1] - cl.trace.t[n0]), "hops": int(len(heights)),

@@ -91,3 +91,20 @@ class ClosedLoop:
         ok, msg = self.ctrl.request_gait("stand")
         assert ok, msg
         self.run(timeout_s, until=lambda cl: cl.ctrl.state().phase == "balance")
+
+
+def apexes(trace, start=0):
+    """Highest base z of each flight phase from index start on."""
+    z = np.asarray(trace.z[start:])
+    flight = np.asarray(trace.phase[start:]) == "flight"
+    out, i = [], 0
+    while i < len(z):
+        if flight[i]:
+            j = i
+            while j < len(z) and flight[j]:
+                j += 1
+            out.append(z[i:j].max())
+            i = j
+        else:
+            i += 1
+    return np.asarray(out)

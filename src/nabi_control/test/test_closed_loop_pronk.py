@@ -6,24 +6,9 @@ benchmarks/bench_control.py."""
 import numpy as np
 import pytest
 
-from closed_loop import ClosedLoop
+from closed_loop import ClosedLoop, apexes
 
 
-def apexes(trace, start=0):
-    """Highest base z of each flight phase from index start on."""
-    z = np.asarray(trace.z[start:])
-    flight = np.asarray(trace.phase[start:]) == "flight"
-    out, i = [], 0
-    while i < len(z):
-        if flight[i]:
-            j = i
-            while j < len(z) and flight[j]:
-                j += 1
-            out.append(z[i:j].max())
-            i = j
-        else:
-            i += 1
-    return np.asarray(out)
 
 
 def pronking(seed, duration_s):

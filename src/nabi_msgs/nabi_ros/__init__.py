@@ -28,6 +28,25 @@ def stamp_msg(t_s: float) -> TimeMsg:
     return TimeMsg(sec=sec, nanosec=min(int(round((t_s - sec) * 1e9)), 999_999_999))
 
 
+def actuator_status_msg(names, m, stamp=None):
+    """nabi_msgs/ActuatorStatus from a nabi_model JointMeasurements (same joint order as names)."""
+    from nabi_msgs.msg import ActuatorStatus
+    msg = ActuatorStatus(name=list(names))
+    if stamp is not None:
+        msg.header.stamp = stamp
+    msg.torque_enable = m.torque_enable.astype("uint8").tolist()
+    msg.mode = m.mode.astype("uint8").tolist()
+    msg.current_a = m.current_a.tolist()
+    msg.torque_nm = m.torque_nm.tolist()
+    msg.bus_voltage_v = m.bus_voltage_v.tolist()
+    msg.winding_temperature_c = m.winding_temperature_c.tolist()
+    msg.powerstage_temperature_c = m.powerstage_temperature_c.tolist()
+    msg.ic_temperature_c = m.ic_temperature_c.tolist()
+    msg.error_bits = m.error_bits.astype("uint32").tolist()
+    msg.warning_bits = m.warning_bits.astype("uint32").tolist()
+    return msg
+
+
 def run_node(node_factory, label: str, args=None) -> int:
     """The main of a NABi-2 node: init, build the node, run its loop on the events executor.
 

@@ -40,7 +40,7 @@ from nabi_model.robot_interface import CommandError, JointCommandArrays, command
 from nabi_model.safety import SafetyLimits, make_safe
 from nabi_msgs.msg import ActuatorStatus, FootContact, JointCommand
 from nabi_msgs.srv import ApplyPush, ResetSim, SetGroundTilt
-from nabi_ros import run_node, stamp_msg, stamp_s
+from nabi_ros import actuator_status_msg, run_node, stamp_msg, stamp_s
 
 from nabi_sim.core.actuator import ActuatorConfig
 from nabi_sim.core.imu import ImuConfig
@@ -269,7 +269,7 @@ class SimNode(Node):
             msg.normal_force_n = contacts.normal_force_n.tolist()
             self.pub_contacts.publish(msg)
         if self._steps % self._status_every == 0:
-            self.pub_status.publish(self._status_msg(sim.joint_measurements(), stamp))
+            self.pub_status.publish(actuator_status_msg(JOINT_NAMES, sim.joint_measurements(), stamp))
 
     def _imu_msg(self, sample) -> Imu:
         msg = Imu()
@@ -285,20 +285,6 @@ class SimNode(Node):
         msg.linear_acceleration_covariance = sample.linear_acceleration_covariance.tolist()
         return msg
 
-    def _status_msg(self, m, stamp) -> ActuatorStatus:
-        msg = ActuatorStatus(name=list(JOINT_NAMES))
-        msg.header.stamp = stamp
-        msg.torque_enable = m.torque_enable.tolist()
-        msg.mode = m.mode.tolist()
-        msg.current_a = m.current_a.tolist()
-        msg.torque_nm = m.torque_nm.tolist()
-        msg.bus_voltage_v = m.bus_voltage_v.tolist()
-        msg.winding_temperature_c = m.winding_temperature_c.tolist()
-        msg.powerstage_temperature_c = m.powerstage_temperature_c.tolist()
-        msg.ic_temperature_c = m.ic_temperature_c.tolist()
-        msg.error_bits = m.error_bits.tolist()
-        msg.warning_bits = m.warning_bits.tolist()
-        return msg
 
     def publish_diagnostics(self) -> None:
         fault = self._applied_fault

@@ -64,7 +64,6 @@ import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
@@ -74,16 +73,17 @@ from nabi_model.robot_interface import (CommandError, JointCommandArrays, JointM
                                         command_from_fields)
 from nabi_model.safety import make_safe
 from nabi_msgs.msg import ActuatorStatus, JointCommand
+from nabi_ros import actuator_status_msg
 
 from nabi_hw.bear_backend import BearChainBackend, safety_limits
 from nabi_hw.config import load_hardware_config
 from nabi_hw.merge import HalfMerger
-from nabi_hw.nodes.common import (STATE_QOS, declare_string, diagnostic_status,
+from nabi_hw.nodes.common import (STATE_QOS, HardwareNode, declare_string, diagnostic_status,
                                   require_system_clock, run_node,
                                   stamp_msg, stamp_s)
 
 
-class BearManager(Node):
+class BearManager(HardwareNode):
     def __init__(self):
         super().__init__("bear_manager")
         require_system_clock(self)
@@ -393,7 +393,7 @@ class BearManager(Node):
         t = time.time()
         stamp = stamp_msg(t)
         names = list(self.cfg.joint_names)
-        msg = status_msg(names, m)
+        msg = actuator_status_msg(names, m)
         msg.header.stamp = stamp
         self.pub_half_status.publish(msg)
         cmd = JointCommand(name=names)
@@ -475,19 +475,6 @@ def fault_kind(fault: str | None) -> str | None:
     return None if fault is None else fault.split(":", 1)[0]
 
 
-def status_msg(names: list[str], m: JointMeasurements) -> ActuatorStatus:
-    msg = ActuatorStatus(name=names)
-    msg.torque_enable = m.torque_enable.astype(np.uint8).tolist()
-    msg.mode = m.mode.astype(np.uint8).tolist()
-    msg.current_a = m.current_a.tolist()
-    msg.torque_nm = m.torque_nm.tolist()
-    msg.bus_voltage_v = m.bus_voltage_v.tolist()
-    msg.winding_temperature_c = m.winding_temperature_c.tolist()
-    msg.powerstage_temperature_c = m.powerstage_temperature_c.tolist()
-    msg.ic_temperature_c = m.ic_temperature_c.tolist()
-    msg.error_bits = m.error_bits.astype(np.uint32).tolist()
-    msg.warning_bits = m.warning_bits.astype(np.uint32).tolist()
-    return msg
 
 
 _STATUS_FIELDS = ("name", "torque_enable", "mode", "current_a", "torque_nm", "bus_voltage_v",

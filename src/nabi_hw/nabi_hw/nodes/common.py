@@ -5,12 +5,10 @@ parameters typed, described and read-only, one DiagnosticStatus per loop.
 """
 from __future__ import annotations
 
-import math
 import sys
 from collections.abc import Callable, Iterable
 
 import rclpy
-import rclpy.executors
 from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor
@@ -18,23 +16,16 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from nabi_model.errors import NabiError
+from nabi_ros import run_node as _run_node
+from nabi_ros import stamp_msg, stamp_s  # noqa: F401  (re-exported for the nodes)
 
 STATE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 LEVEL_NAMES = {DiagnosticStatus.OK: "OK", DiagnosticStatus.WARN: "WARN",
                DiagnosticStatus.ERROR: "ERROR", DiagnosticStatus.STALE: "STALE"}
 
 
-def stamp_msg(t_s: float) -> TimeMsg:
-    sec = int(math.floor(t_s))
-    return TimeMsg(sec=sec, nanosec=min(int(round((t_s - sec) * 1e9)), 999_999_999))
-
-
 def stamp_from_ns(t_ns: int) -> TimeMsg:
     return TimeMsg(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
-
-
-def stamp_s(stamp: TimeMsg) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9
 
 
 def declare_string(node: Node, name: str, default: str, description: str,
@@ -62,38 +53,26 @@ def diagnostic_status(level: int, name: str, hardware_id: str, message: str,
                                     for k, v in values])
 
 
-def run_node(prog: str, make: Callable[[], Node]) -> int:
-    """rclpy.init, build the node, start its hardware and loop, spin until shutdown.
+class HardwareNode(Node):
+    """Base of the hardware manager nodes, run by `nabi_ros.run_node`.
 
-    The node class provides ``start()`` (open the device; raises NabiError when it cannot),
-    ``shutdown()`` (stop its loop, leave the device safe). Configuration and device errors
-    print one line naming the key or port and give exit status 2.
+    Subclasses provide ``start()`` (open the device; raises NabiError when it cannot),
+    ``shutdown()`` (stop their loop, leave the device safe) and the ``running`` property; their
+    device loop runs in its own thread while the main thread spins for callbacks.
     """
-    rclpy.init(args=sys.argv)
-    node = None
-    code = 0
-    try:
-        node = make()
-        node.start()
-        from rclpy.experimental import EventsExecutor
-        executor = EventsExecutor()
-        executor.add_node(node)
+
+    def run(self, executor) -> int:
+        self.start()
         # rclpy's signal handlers (SIGINT, SIGTERM) shut the context down; spin until then
-        while rclpy.ok() and node.running:
+        while rclpy.ok() and self.running:
             executor.spin_once(timeout_sec=0.1)
-    except KeyboardInterrupt:
-        code = 0
-    except rclpy.executors.ExternalShutdownException:
-        code = 0
-    except (NabiError, ValueError) as exc:
-        print(f"{prog}: {exc}", file=sys.stderr, flush=True)
-        code = 2
-    finally:
-        if node is not None:
-            try:
-                node.shutdown()
-            finally:
-                node.destroy_node()
-        if rclpy.ok():
-            rclpy.try_shutdown()
-    return code
+        return 0
+
+    def close(self) -> None:
+        self.shutdown()
+
+
+def run_node(prog: str, make: Callable[[], Node]) -> int:
+    """The shared node main (`nabi_ros.run_node`): configuration and device errors print one
+    line naming the key or port and give exit status 2."""
+    return _run_node(make, prog, args=sys.argv)

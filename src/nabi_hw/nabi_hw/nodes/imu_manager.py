@@ -27,13 +27,12 @@ import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from rclpy.node import Node
 from sensor_msgs.msg import Imu
 
 from nabi_hw.config import load_hardware_config
 from nabi_hw.core.vn100_protocol import BinaryOutputConfig, to_enu_flu
 from nabi_hw.drivers.vn100 import Vn100
-from nabi_hw.nodes.common import (STATE_QOS, declare_string, diagnostic_status,
+from nabi_hw.nodes.common import (STATE_QOS, HardwareNode, declare_string, diagnostic_status,
                                   require_system_clock, run_node,
                                   stamp_from_ns)
 
@@ -42,7 +41,7 @@ def diagonal(variances) -> list[float]:
     return np.diag(np.asarray(variances, dtype=float)).ravel().tolist()
 
 
-class ImuManager(Node):
+class ImuManager(HardwareNode):
     def __init__(self):
         super().__init__("imu_manager")
         require_system_clock(self)
