@@ -4,6 +4,7 @@ sensor-to-command latency, with the simulator on the wall clock (realtime) so th
 what a 1 kHz robot would see.
 
     scripts/nabi dev python src/nabi_control/benchmarks/bench_graph.py [--seconds 20] [--gait pronk]
+        [--clock lockstep] [--cmd-vx 0.25]
 
 Starts sim_node (realtime, or lockstep paced at 1x), estimator_node and gait_controller (auto stand, then --gait), lets the
 robot stand up and run, and reads the nodes' own diagnostics: the controller's tick rate and its
@@ -24,6 +25,7 @@ import time
 import rclpy
 import rclpy.executors
 from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Twist
 
 DOMAIN_ID = 160
 
@@ -39,6 +41,8 @@ def main() -> int:
     parser.add_argument("--gait", default="stand", help="gait to run while measuring")
     parser.add_argument("--clock", choices=("realtime", "lockstep"), default="realtime",
                         help="sim clock; lockstep is paced at 1x real time")
+    parser.add_argument("--cmd-vx", type=float, default=0.0,
+                        help="cmd_vel linear.x published at 20 Hz throughout, m/s (walk, jump)")
     args = parser.parse_args()
     env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN_ID), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     gait = [] if args.gait == "stand" else ["-p", f"initial_gait:={args.gait}"]
@@ -58,6 +62,15 @@ def main() -> int:
             latest[status.name.split(":")[0]] = {kv.key: kv.value for kv in status.values}
 
     node.create_subscription(DiagnosticArray, "diagnostics", on_diag, 10)
+    cmd_pub = node.create_publisher(Twist, "cmd_vel", 10)
+
+    def publish_cmd():
+        msg = Twist()
+        msg.linear.x = args.cmd_vx
+        cmd_pub.publish(msg)
+
+    if args.cmd_vx:
+        node.create_timer(0.05, publish_cmd)
     executor = rclpy.executors.SingleThreadedExecutor(context=context)
     executor.add_node(node)
     try:

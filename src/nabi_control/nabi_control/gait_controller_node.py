@@ -93,6 +93,8 @@ class GaitControllerNode(Node):
         self._tick_walls = deque(maxlen=2000)
         self._last_diag_wall = time.monotonic()
         self._initial_requested = False
+        if self.initial_gait:
+            self.controller.prepare(self.initial_gait)  # requested later from the control loop
         if self.auto_stand or self.initial_gait:
             ok, message = self.controller.request_gait("stand")
             self.get_logger().info(f"start: request stand: {message}")

@@ -69,7 +69,7 @@ def test_requests_from_passive(controller):
     ok, msg = controller.request_gait("moonwalk")
     assert not ok and "unknown gait" in msg
     ok, msg = controller.request_gait("walk")
-    assert not ok and "not implemented" in msg
+    assert not ok and "stand first" in msg
     ok, msg = controller.request_gait("passive")
     assert ok
     ok, msg = controller.request_gait("stand")
@@ -101,3 +101,19 @@ def test_cmd_vel_is_clamped_and_non_finite_measurements_fault():
     cmd = ctrl.tick(measurements(bad, stamp=0.003), None, None, None, 0.003)
     assert ctrl.state().fault and "non-finite" in ctrl.state().fault_reason
     assert np.all(cmd.mode == 4)  # damping
+
+
+def test_walking_gaits_build_their_models_before_they_are_entered(controller):
+    """The OSC model and the ZMP preview gains (tens of ms) are built by `prepare` (called by
+    request_gait, outside the control loop), once per controller, never in a tick."""
+    from nabi_control.core.zmp_walk import preview_controller
+
+    controller.prepare("walk")
+    controller.prepare("walk_zmp")
+    cache = controller.ctx.cache
+    assert "osc" in cache
+    preview = [v for k, v in cache.items() if isinstance(k, tuple) and k[0] == "zmp_preview"]
+    assert len(preview) == 1 and preview_controller(controller.ctx) is preview[0]
+    osc = cache["osc"]
+    controller.prepare("walk")
+    assert cache["osc"] is osc

@@ -11,8 +11,16 @@ import sys
 import rclpy
 import rclpy.executors
 from builtin_interfaces.msg import Time as TimeMsg
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from nabi_model.errors import NabiError
+
+
+# The QoS of every state topic a robot-side node publishes (joint states, IMU, actuator status,
+# ground truth): reliable with a deep history, so that a subscriber starved of CPU for a moment
+# (a recorder on a loaded computer) gets what it missed re-sent instead of losing it (with depth
+# 10 a starved recorder lost 0.5-2 % of the 1 kHz joint states here).
+STATE_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 
 
 def stamp_s(stamp) -> float:

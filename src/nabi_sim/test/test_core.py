@@ -13,7 +13,7 @@ from nabi_model.robot_interface import (MODE_DAMPING, MODE_IMPEDANCE, MODE_POSIT
                                         MODE_VELOCITY, JointCommandArrays)
 from nabi_sim.core.actuator import ActuatorConfig, BearActuatorBank
 from nabi_sim.core.imu import ImuConfig
-from nabi_sim.core.simulation import SimConfig, Simulation
+from nabi_sim.core.simulation import SimConfig, Simulation, SimulationError
 
 # Legs lifted clear of the ground (feet well above the floor with the base welded at 0.75 m).
 LIFTED_Q = np.array([0.0, 0.3, -1.4, 0.0, -0.3, 1.4])
@@ -94,8 +94,7 @@ def test_torque_is_saturated_at_peak_and_by_the_speed_line(welded_model_path):
     bank = BearActuatorBank(ActuatorConfig(), 6, 0.0005)
     bank.reset(np.zeros(6))
     bank.set_command(cmd)
-    bank.sense(np.zeros(6))
-    assert bank.torque()[2] == pytest.approx(32.0)  # at rest: the peak, not the request
+    assert bank.step(np.zeros(6))[2] == pytest.approx(32.0)  # at rest: the peak, not the request
     sim.set_command(cmd)
     peak_speed = 0.0
     for _ in range(1500):
@@ -275,3 +274,16 @@ def test_headless_rendering_writes_png_frames_and_a_gif(tmp_path):
     assert Image.open(tmp_path / "run.gif").n_frames == 6
     with pytest.raises(RenderError):
         RunRenderer(sim.model, tmp_path / "run.avi")
+
+
+@pytest.mark.parametrize("field", ["qpos", "qvel"])
+def test_a_diverged_state_raises_instead_of_running_on_silently(field, tmp_path, monkeypatch):
+    """MuJoCo resets a NaN/inf state by itself (and only counts a warning); the core must say
+    so rather than carry on from the reset state."""
+    monkeypatch.chdir(tmp_path)  # MuJoCo writes its warning to MUJOCO_LOG.TXT in the cwd
+    sim = Simulation(SimConfig())
+    getattr(sim.data, field)[3] = np.nan
+    with pytest.raises(SimulationError, match="diverged"):
+        sim.step()
+    sim.reset("stand")  # a reset clears it
+    sim.step()

@@ -22,50 +22,14 @@ from typing import Any, Mapping
 
 from nabi_model.errors import ConfigError
 
+from nabi_control.core.validation import Validated, check_gain3, check_number, check_stance
+from nabi_control.core.walk_config import DualImpedanceConfig, VcosConfig, WalkZmpConfig
+
 Stance = tuple  # (x_m, z_m) of the front foot in H; the back foot is (-x_m, z_m)
 
 
-def _check(prefix: str, key: str, value: Any, lo: float = -math.inf, hi: float = math.inf,
-           lo_open: bool = False) -> None:
-    name = f"{prefix}.{key}" if prefix else key
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ConfigError(name, f"must be a finite number, got {value!r}")
-    if value < lo or value > hi or (lo_open and value == lo):
-        bracket = "(" if lo_open else "["
-        raise ConfigError(name, f"must be in {bracket}{lo}, {hi}], got {value!r}")
-
-
-def _check_stance(prefix: str, key: str, value: Any, optional: bool = True) -> None:
-    name = f"{prefix}.{key}"
-    if value is None and optional:
-        return
-    if not (isinstance(value, (tuple, list)) and len(value) == 2):
-        raise ConfigError(name, f"must be (x_m, z_m) of the front foot in H, got {value!r}")
-    _check(prefix, f"{key}[0]", value[0], 0.0, 0.7, lo_open=True)
-    _check(prefix, f"{key}[1]", value[1], -0.8, -0.1)
-
-
-def _check_gain3(prefix: str, key: str, value: Any) -> None:
-    if not (isinstance(value, (tuple, list)) and len(value) == 3):
-        raise ConfigError(f"{prefix}.{key}", f"must be three gains (x, y, z), got {value!r}")
-    for i, v in enumerate(value):
-        _check(prefix, f"{key}[{i}]", v, 0.0)
-
-
-class _Validated:
-    """Mixin: `_validate(prefix)` runs the dataclass's own checks under a dotted prefix."""
-
-    _prefix = ""
-
-    def __post_init__(self):
-        self._validate(self._prefix)
-
-    def _validate(self, prefix: str) -> None:  # pragma: no cover - overridden
-        raise NotImplementedError
-
-
 @dataclass(frozen=True)
-class RobotConfig(_Validated):
+class RobotConfig(Validated):
     """The virtual robot: torque limits used to saturate force commands (BEAR, Table 3.2).
 
     Commands are scaled per leg so that every joint stays inside its torque-speed line
@@ -81,16 +45,16 @@ class RobotConfig(_Validated):
     gravity_m_s2: float = 9.81
 
     def _validate(self, p):
-        _check(p, "peak_torque_nm", self.peak_torque_nm, 0.0, 100.0, lo_open=True)
-        _check(p, "max_speed_rad_s", self.max_speed_rad_s, 0.0, 200.0, lo_open=True)
-        _check(p, "torque_margin", self.torque_margin, 0.1, 1.0)
+        check_number(p, "peak_torque_nm", self.peak_torque_nm, 0.0, 100.0, lo_open=True)
+        check_number(p, "max_speed_rad_s", self.max_speed_rad_s, 0.0, 200.0, lo_open=True)
+        check_number(p, "torque_margin", self.torque_margin, 0.1, 1.0)
         if self.mass_kg is not None:
-            _check(p, "mass_kg", self.mass_kg, 0.0, 100.0, lo_open=True)
-        _check(p, "gravity_m_s2", self.gravity_m_s2, 0.0, 20.0)
+            check_number(p, "mass_kg", self.mass_kg, 0.0, 100.0, lo_open=True)
+        check_number(p, "gravity_m_s2", self.gravity_m_s2, 0.0, 20.0)
 
 
 @dataclass(frozen=True)
-class BalanceConfig(_Validated):
+class BalanceConfig(Validated):
     """Double-support balance, eqs 3.2-3.9.
 
     stance: None = the "stand" keyframe's feet. kp/kd_ee: eq 3.4-3.5 diagonal gains (x, y, z).
@@ -119,20 +83,20 @@ class BalanceConfig(_Validated):
     joint_damping_nm_s_per_rad: float = 0.3
 
     def _validate(self, p):
-        _check_stance(p, "stance", self.stance)
-        _check_gain3(p, "kp_ee_n_per_m", self.kp_ee_n_per_m)
-        _check_gain3(p, "kd_ee_n_s_per_m", self.kd_ee_n_s_per_m)
+        check_stance(p, "stance", self.stance)
+        check_gain3(p, "kp_ee_n_per_m", self.kp_ee_n_per_m)
+        check_gain3(p, "kd_ee_n_s_per_m", self.kd_ee_n_s_per_m)
         for key in ("kp_pitch_n_per_rad", "kd_pitch_n_s_per_rad", "kp_roll_n_per_rad",
                     "kd_roll_n_s_per_rad", "joint_damping_nm_s_per_rad"):
-            _check(p, key, getattr(self, key), 0.0)
-        _check(p, "roll_threshold_rad", self.roll_threshold_rad, 0.0, 0.5)
-        _check(p, "max_roll_force_n", self.max_roll_force_n, 0.0, 1000.0)
-        _check(p, "max_leg_reach_m", self.max_leg_reach_m, 0.2, 0.699)
-        _check(p, "height_rate_m_s", self.height_rate_m_s, 0.0, 5.0, lo_open=True)
+            check_number(p, key, getattr(self, key), 0.0)
+        check_number(p, "roll_threshold_rad", self.roll_threshold_rad, 0.0, 0.5)
+        check_number(p, "max_roll_force_n", self.max_roll_force_n, 0.0, 1000.0)
+        check_number(p, "max_leg_reach_m", self.max_leg_reach_m, 0.2, 0.699)
+        check_number(p, "height_rate_m_s", self.height_rate_m_s, 0.0, 5.0, lo_open=True)
 
 
 @dataclass(frozen=True)
-class StandUpConfig(_Validated):
+class StandUpConfig(Validated):
     """Stand up from rest or a collapsed pose, and sit down (the reverse).
 
     fold_duration_s: joint-space move to the "rest" keyframe's joints with the body on the floor
@@ -156,18 +120,18 @@ class StandUpConfig(_Validated):
 
     def _validate(self, p):
         for key in ("fold_duration_s", "rise_duration_s", "sit_duration_s"):
-            _check(p, key, getattr(self, key), 0.05, 20.0)
-        _check(p, "fold_tolerance_rad", self.fold_tolerance_rad, 0.0, 3.0)
+            check_number(p, key, getattr(self, key), 0.05, 20.0)
+        check_number(p, "fold_tolerance_rad", self.fold_tolerance_rad, 0.0, 3.0)
         for key in ("kp_joint_nm_per_rad", "kd_joint_nm_s_per_rad", "kp_pitch_n_per_rad",
                     "kd_pitch_n_s_per_rad"):
-            _check(p, key, getattr(self, key), 0.0)
-        _check_gain3(p, "kp_ee_n_per_m", self.kp_ee_n_per_m)
-        _check_gain3(p, "kd_ee_n_s_per_m", self.kd_ee_n_s_per_m)
-        _check(p, "max_tilt_rad", self.max_tilt_rad, 0.0, 1.5)
+            check_number(p, key, getattr(self, key), 0.0)
+        check_gain3(p, "kp_ee_n_per_m", self.kp_ee_n_per_m)
+        check_gain3(p, "kd_ee_n_s_per_m", self.kd_ee_n_s_per_m)
+        check_number(p, "max_tilt_rad", self.max_tilt_rad, 0.0, 1.5)
 
 
 @dataclass(frozen=True)
-class HopConfig(_Validated):
+class HopConfig(Validated):
     """One pronking gait (section 3.4.2, Fig 3.8; section 5.4.2): stance, gains, events.
 
     nominal_stance: (x_m, z_m) of the front foot in H, the leg-spring rest length ("nom" of Fig
@@ -236,35 +200,35 @@ class HopConfig(_Validated):
     max_leg_reach_m: float = 0.69
 
     def _validate(self, p):
-        _check_stance(p, "nominal_stance", self.nominal_stance)
-        _check(p, "thrust_extension_m", self.thrust_extension_m, 0.0, 0.25)
+        check_stance(p, "nominal_stance", self.nominal_stance)
+        check_number(p, "thrust_extension_m", self.thrust_extension_m, 0.0, 0.25)
         for key in ("kp_flight_n_per_m", "kd_flight_n_s_per_m", "kp_stance_n_per_m",
                     "kd_stance_n_s_per_m", "kp_thrust_n_per_m", "kd_thrust_n_s_per_m"):
-            _check_gain3(p, key, getattr(self, key))
+            check_gain3(p, key, getattr(self, key))
         for key in ("kp_pitch_n_per_rad", "kd_pitch_n_s_per_rad", "kp_roll_n_per_rad",
                     "kd_roll_n_s_per_rad", "joint_damping_nm_s_per_rad", "td_torque_nm"):
-            _check(p, key, getattr(self, key), 0.0)
+            check_number(p, key, getattr(self, key), 0.0)
         for key in ("min_flight_s", "min_stance_s"):
-            _check(p, key, getattr(self, key), 0.0, 1.0)
+            check_number(p, key, getattr(self, key), 0.0, 1.0)
         for key in ("stance_timeout_s", "thrust_timeout_s", "flight_timeout_s"):
-            _check(p, key, getattr(self, key), 0.01, 5.0)
-        _check(p, "td_compression_m", self.td_compression_m, 0.0, 0.2, lo_open=True)
-        _check(p, "td_velocity_m_s", self.td_velocity_m_s, 0.0, 10.0, lo_open=True)
-        _check(p, "nadir_velocity_m_s", self.nadir_velocity_m_s, -1.0, 1.0)
-        _check(p, "liftoff_tolerance_m", self.liftoff_tolerance_m, 0.0, 0.1)
-        _check(p, "max_leg_reach_m", self.max_leg_reach_m, 0.3, 0.699)
-        _check(p, "kp_pitch_flight_m_per_rad", self.kp_pitch_flight_m_per_rad, -1.0, 1.0)
-        _check(p, "kd_pitch_flight_m_s_per_rad", self.kd_pitch_flight_m_s_per_rad, -1.0, 1.0)
-        _check(p, "max_dz_pitch_flight_m", self.max_dz_pitch_flight_m, 0.0, 0.1)
-        _check(p, "k_roll_flight_m_per_rad", self.k_roll_flight_m_per_rad, -2.0, 2.0)
-        _check(p, "kd_roll_flight_m_s_per_rad", self.kd_roll_flight_m_s_per_rad, -1.0, 1.0)
-        _check(p, "max_dy_m", self.max_dy_m, 0.0, 0.05)
-        _check(p, "lateral_recenter_s", self.lateral_recenter_s, 0.01, 100.0)
-        _check(p, "thrust_max_roll_rate_rad_s", self.thrust_max_roll_rate_rad_s, 0.0, 10.0)
+            check_number(p, key, getattr(self, key), 0.01, 5.0)
+        check_number(p, "td_compression_m", self.td_compression_m, 0.0, 0.2, lo_open=True)
+        check_number(p, "td_velocity_m_s", self.td_velocity_m_s, 0.0, 10.0, lo_open=True)
+        check_number(p, "nadir_velocity_m_s", self.nadir_velocity_m_s, -1.0, 1.0)
+        check_number(p, "liftoff_tolerance_m", self.liftoff_tolerance_m, 0.0, 0.1)
+        check_number(p, "max_leg_reach_m", self.max_leg_reach_m, 0.3, 0.699)
+        check_number(p, "kp_pitch_flight_m_per_rad", self.kp_pitch_flight_m_per_rad, -1.0, 1.0)
+        check_number(p, "kd_pitch_flight_m_s_per_rad", self.kd_pitch_flight_m_s_per_rad, -1.0, 1.0)
+        check_number(p, "max_dz_pitch_flight_m", self.max_dz_pitch_flight_m, 0.0, 0.1)
+        check_number(p, "k_roll_flight_m_per_rad", self.k_roll_flight_m_per_rad, -2.0, 2.0)
+        check_number(p, "kd_roll_flight_m_s_per_rad", self.kd_roll_flight_m_s_per_rad, -1.0, 1.0)
+        check_number(p, "max_dy_m", self.max_dy_m, 0.0, 0.05)
+        check_number(p, "lateral_recenter_s", self.lateral_recenter_s, 0.01, 100.0)
+        check_number(p, "thrust_max_roll_rate_rad_s", self.thrust_max_roll_rate_rad_s, 0.0, 10.0)
 
 
 @dataclass(frozen=True)
-class RaibertConfig(_Validated):
+class RaibertConfig(Validated):
     """The multi-leg Raibert foot placement of directional pronking, eqs 5.54-5.60.
 
     k_step/k_capt_thrust: eq 5.56 (s); k_step/k_capt_flight: eq 5.60 (s); max_dx_thrust_m and
@@ -285,14 +249,14 @@ class RaibertConfig(_Validated):
     def _validate(self, p):
         for key in ("k_step_thrust_s", "k_capt_thrust_s", "k_step_flight_s", "k_capt_flight_s",
                     "pitch_extension_m"):
-            _check(p, key, getattr(self, key), -1.0, 1.0)
-        _check(p, "max_dx_thrust_m", self.max_dx_thrust_m, 0.0, 0.3)
-        _check(p, "max_dx_flight_m", self.max_dx_flight_m, 0.0, 0.3)
-        _check(p, "accel_limit_m_s2", self.accel_limit_m_s2, 0.0, 20.0, lo_open=True)
+            check_number(p, key, getattr(self, key), -1.0, 1.0)
+        check_number(p, "max_dx_thrust_m", self.max_dx_thrust_m, 0.0, 0.3)
+        check_number(p, "max_dx_flight_m", self.max_dx_flight_m, 0.0, 0.3)
+        check_number(p, "accel_limit_m_s2", self.accel_limit_m_s2, 0.0, 20.0, lo_open=True)
 
 
 @dataclass(frozen=True)
-class FallConfig(_Validated):
+class FallConfig(Validated):
     """Fall detection (balance and pronking gaits): beyond these -> damping with the reason.
 
     min_base_height_m is the height of the base above the feet from leg kinematics (the mean foot
@@ -304,9 +268,9 @@ class FallConfig(_Validated):
     min_base_height_m: float = 0.22
 
     def _validate(self, p):
-        _check(p, "max_roll_rad", self.max_roll_rad, 0.05, 1.5)
-        _check(p, "max_pitch_rad", self.max_pitch_rad, 0.05, 1.5)
-        _check(p, "min_base_height_m", self.min_base_height_m, 0.0, 0.7)
+        check_number(p, "max_roll_rad", self.max_roll_rad, 0.05, 1.5)
+        check_number(p, "max_pitch_rad", self.max_pitch_rad, 0.05, 1.5)
+        check_number(p, "min_base_height_m", self.min_base_height_m, 0.0, 0.7)
 
 
 def _default_pronk() -> HopConfig:
@@ -329,7 +293,7 @@ def _default_jump() -> HopConfig:
 
 
 @dataclass(frozen=True)
-class GaitControllerConfig(_Validated):
+class GaitControllerConfig(Validated):
     """Everything the gait controller needs. Nested dataclasses; `from_dict` builds it from a
     (YAML-like) mapping of the same shape.
 
@@ -351,18 +315,23 @@ class GaitControllerConfig(_Validated):
     jump: HopConfig = field(default_factory=_default_jump)
     raibert: RaibertConfig = field(default_factory=RaibertConfig)
     fall: FallConfig = field(default_factory=FallConfig)
+    walk: VcosConfig = field(default_factory=VcosConfig)
+    walk_dual_impedance: DualImpedanceConfig = field(default_factory=DualImpedanceConfig)
+    walk_zmp: WalkZmpConfig = field(default_factory=WalkZmpConfig)
 
     def _validate(self, p):
-        _check(p, "control_period_s", self.control_period_s, 1e-4, 0.02)
-        _check(p, "max_forward_speed_m_s", self.max_forward_speed_m_s, 0.0, 2.0)
-        _check(p, "max_backward_speed_m_s", self.max_backward_speed_m_s, 0.0, 2.0)
-        _check(p, "max_yaw_rate_rad_s", self.max_yaw_rate_rad_s, 0.0, 3.0)
+        check_number(p, "control_period_s", self.control_period_s, 1e-4, 0.02)
+        check_number(p, "max_forward_speed_m_s", self.max_forward_speed_m_s, 0.0, 2.0)
+        check_number(p, "max_backward_speed_m_s", self.max_backward_speed_m_s, 0.0, 2.0)
+        check_number(p, "max_yaw_rate_rad_s", self.max_yaw_rate_rad_s, 0.0, 3.0)
         if not isinstance(self.jump_transition_hops, int) or not 1 <= self.jump_transition_hops <= 20:
             raise ConfigError("jump_transition_hops",
                               f"must be an integer in [1, 20], got {self.jump_transition_hops!r}")
         for key, cls in (("robot", RobotConfig), ("balance", BalanceConfig),
                          ("stand_up", StandUpConfig), ("pronk", HopConfig), ("jump", HopConfig),
-                         ("raibert", RaibertConfig), ("fall", FallConfig)):
+                         ("raibert", RaibertConfig), ("fall", FallConfig), ("walk", VcosConfig),
+                         ("walk_dual_impedance", DualImpedanceConfig),
+                         ("walk_zmp", WalkZmpConfig)):
             value = getattr(self, key)
             if not isinstance(value, cls):
                 raise ConfigError(key, f"must be a {cls.__name__}, got {type(value).__name__}")

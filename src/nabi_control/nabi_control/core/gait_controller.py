@@ -13,6 +13,8 @@ through in order, e.g. stand -> jump goes through pronk; "passive" is always acc
     pronk   -> jump, stand      spread to the directional stance over a few hops; land
     jump    -> pronk            close to the in-place stance over a few hops
     sit     -> stand            stand up again
+    stand   -> walk, walk_dual_impedance, walk_zmp    walk from the standing stance (walking)
+    walk*   -> stand            finish the step, back to balance
 
 Fall detection (in balance and pronking): roll or pitch beyond the limits, or the base too low
 over the feet -> passive damping, with the reason kept as the fault until the next request.
@@ -32,14 +34,17 @@ from nabi_control.core.config import GaitControllerConfig
 from nabi_control.core.states import (FALLS_ALL, FALLS_NONE, Context, PassiveState, Stances,
                                       State)
 from nabi_control.core.virtual_robot import VirtualRobot
+from nabi_control.core.walking import WALK_GAITS
+from nabi_control.core.walking import prepare as prepare_walk
 
-IMPLEMENTED_GAITS = ("passive", "stand", "pronk", "jump", "sit")
+IMPLEMENTED_GAITS = ("passive", "stand", "pronk", "jump", "sit") + WALK_GAITS
 TRANSITIONS = {
     "passive": ("stand",),
-    "stand": ("pronk", "sit"),
+    "stand": ("pronk", "sit") + WALK_GAITS,
     "pronk": ("jump", "stand"),
     "jump": ("pronk",),
     "sit": ("stand",),
+    **{walk: ("stand",) for walk in WALK_GAITS},
 }
 """Safe one-step gait transitions; "passive" is reachable from everywhere."""
 
@@ -147,8 +152,18 @@ class GaitController:
         if path is None:
             return False, f"no safe transition from {current} to {name}"
         self._path = path
+        for gait in path:
+            self.prepare(gait)  # here, in the request, not in a control tick
         via = f" via {', '.join(path[:-1])}" if len(path) > 1 else ""
         return True, f"{current} -> {name}{via}"
+
+    def prepare(self, name: str) -> None:
+        """Build what gait ``name`` needs before it is entered (the OSC model, the ZMP preview
+        gains: milliseconds to tens of milliseconds), so that no control tick pays for it.
+        `request_gait` calls it; a node that will request a gait from its control loop calls it
+        at start-up."""
+        if name in WALK_GAITS:
+            prepare_walk(name, self.ctx)
 
     # --- the loop --------------------------------------------------------------------------------
     def tick(self, measurements: JointMeasurements, imu: ImuSample | None,

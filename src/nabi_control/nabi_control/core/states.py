@@ -26,6 +26,7 @@ from dataclasses import dataclass, field, fields, replace
 
 from nabi_control.core.config import GaitControllerConfig, HopConfig
 from nabi_control.core.virtual_robot import N_LEGS, VirtualRobot
+from nabi_control.core.walking import WALK_GAITS, enter_walk
 
 FALLS_NONE, FALLS_TILT, FALLS_ALL = 0, 1, 2
 
@@ -54,6 +55,7 @@ class Context:
     cmd_vx_m_s: float = 0.0
     target: str | None = None
     events: list = field(default_factory=list)  # (name, stamp_s) detected this tick
+    cache: dict = field(default_factory=dict)  # per-controller objects states build once
 
     def event(self, name: str) -> None:
         self.events.append((name, self.now_s))
@@ -204,6 +206,13 @@ class BalanceState(State):
                 return HopState(robot, ctx, "pronk", phase="thrust")
         elif ctx.target == "sit":
             return SitState(robot, ctx)
+        elif ctx.target in WALK_GAITS:
+            # walk from a settled stance: the height setpoint at the standing stance, the body
+            # still
+            if abs(self.ds.z_cmd_m - z_target) < 1e-6 and \
+                    abs(robot.base_height_above_feet_m() + z_target) < 0.015 and \
+                    abs(robot.pitch) < 0.05 and abs(robot.pitch_rate) < 0.2:
+                return enter_walk(ctx.target, robot, ctx)
         self.phase = "balance" if abs(self.ds.z_cmd_m - z_target) < 1e-6 else (
             "lowering" if self.ds.z_cmd_m > z_target else "raising")
         self.ds.command(

@@ -286,6 +286,22 @@ class VirtualRobot:
             self._kd[j] = kd
             self._tau_ff[j] += float(tau_ff[k])
 
+    def add_joint_torque(self, i: int, tau_nm) -> None:
+        """Add joint torques on leg i (hip yaw, hip pitch, knee), N m, sent as feed-forward:
+        torque mode unless the joint also has stiffness or damping commanded. Unlike foot
+        forces these are not scaled into the torque-speed line here (the actuator saturates)."""
+        sl = self._leg_slices[i]
+        for k, j in enumerate(range(sl.start, sl.stop)):
+            self._tau_ff[j] += float(tau_nm[k])
+
+    def hold_joint(self, j: int, q_goal_rad: float, kp: float, kd: float) -> None:
+        """Joint impedance on the single joint j (JOINT_NAMES index), run by the actuator:
+        ``tau = kp (q_goal - q) - kd qd`` added to any feed-forward."""
+        self._q_goal[j] = float(q_goal_rad)
+        self._qd_goal[j] = 0.0
+        self._kp[j] = kp
+        self._kd[j] = kd
+
     def joint_damping(self, kd: float) -> None:
         """Viscous damping on every joint, run by the actuator (impedance mode, zero stiffness).
         Only where no joint impedance was commanded."""

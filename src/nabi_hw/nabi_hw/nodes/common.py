@@ -1,6 +1,7 @@
 """Pieces the hardware manager nodes share: QoS, stamps, declared parameters, diagnostics.
 
-Same conventions as the simulator node (nabi_sim.sim_node): state topics reliable depth 10,
+Same conventions as the simulator node (nabi_sim.sim_node): state topics nabi_ros.STATE_QOS
+(reliable, depth 1000),
 parameters typed, described and read-only, one DiagnosticStatus per loop.
 """
 from __future__ import annotations
@@ -13,13 +14,11 @@ from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from nabi_model.errors import NabiError
 from nabi_ros import run_node as _run_node
-from nabi_ros import stamp_msg, stamp_s  # noqa: F401  (re-exported for the nodes)
+from nabi_ros import STATE_QOS, stamp_msg, stamp_s  # noqa: F401  (re-exported for the nodes)
 
-STATE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 LEVEL_NAMES = {DiagnosticStatus.OK: "OK", DiagnosticStatus.WARN: "WARN",
                DiagnosticStatus.ERROR: "ERROR", DiagnosticStatus.STALE: "STALE"}
 

@@ -6,7 +6,7 @@ and stamps each sample on the host clock from the sensor's TimeStartup. A dedica
 thread reads samples as they arrive (not a ROS timer: the sensor is the clock) and publishes
 each one; rclpy spins in the main thread.
 
-``imu/data`` (sensor_msgs/Imu, reliable depth 10): frame ``imu.frame_id`` (base_link: the IMU
+``imu/data`` (sensor_msgs/Imu, reliable depth 1000): frame ``imu.frame_id`` (base_link: the IMU
 sits at the body centre, axes along the body), REP-103 frames -- orientation of base_link
 (FLU) in ENU, angular velocity and specific force in FLU (+9.81 m/s^2 on z at rest), converted
 from the device's NED/FRD by ``vn100_protocol.to_enu_flu``. Covariances are diagonal from the

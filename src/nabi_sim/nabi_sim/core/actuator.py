@@ -70,6 +70,9 @@ class BearActuatorBank:
         self.set_command(JointCommandArrays.damping(n_joints))
         self._res = config.encoder_resolution_rad
         self._inv_res = 1.0 / self._res
+        self._inv_dt = 1.0 / physics_dt_s
+        self._peak = config.peak_torque_nm
+        self._slope = config.peak_torque_nm / config.max_speed_rad_s
         self._last_list = None              # encoder reading [rad]
         self._qd_list = [0.0] * n_joints    # filtered velocity [rad/s]
         self._tau_list = [0.0] * n_joints   # applied torque after limits [N m]
@@ -91,9 +94,19 @@ class BearActuatorBank:
         resolved into those five vectors once here, not at every physics step.
         """
         cfg = self.config
-        self.command = command.copy()
+        self.mode = command.mode.copy()
+        modes = command.mode.tolist()
+        if all(m == MODE_IMPEDANCE for m in modes):
+            # the gait controller's usual command: the law's five vectors as they come
+            self._kp_list = command.kp_nm_per_rad.tolist()
+            self._kd_list = command.kd_nm_s_per_rad.tolist()
+            self._qg_list = command.position_rad.tolist()
+            self._qdg_list = command.velocity_rad_s.tolist()
+            self._ff_list = command.effort_nm.tolist()
+            self.torque_enable = np.full(self.n, TORQUE_ON, dtype=np.uint8)
+            return
         kp, kd, qg, qdg, ff, enable = [], [], [], [], [], []
-        for m, q, qd, tau, k_p, k_d in zip(command.mode.tolist(), command.position_rad.tolist(),
+        for m, q, qd, tau, k_p, k_d in zip(modes, command.position_rad.tolist(),
                                            command.velocity_rad_s.tolist(), command.effort_nm.tolist(),
                                            command.kp_nm_per_rad.tolist(), command.kd_nm_s_per_rad.tolist()):
             if m == MODE_IMPEDANCE:
@@ -112,27 +125,24 @@ class BearActuatorBank:
         self._kp_list, self._kd_list, self._qg_list, self._qdg_list, self._ff_list = kp, kd, qg, qdg, ff
         self.torque_enable = np.array(enable, dtype=np.uint8)
 
-    def sense(self, q_true_rad) -> None:
-        """Encoder read and velocity estimate, as the actuator MCU does it.
+    def step(self, q_true_rad) -> list[float]:
+        """One physics step of the actuator MCU: encoder read, velocity estimate, then the torque
+        each actuator applies this step [N m], a list of n floats.
 
-        Hot path (every physics step, six joints): plain floats, which on small vectors beat
-        numpy's per-call overhead several times over.
+        Hot path (every physics step, six joints): plain floats in one pass, which on small
+        vectors beat numpy's per-call overhead several times over.
         """
         res, inv_res = self._res, self._inv_res
         q_meas = [round(q * inv_res) * res for q in q_true_rad.tolist()]
         last = self._last_list if self._last_list is not None else q_meas
-        alpha, inv_dt = self._alpha, 1.0 / self.dt_s
-        qd = self._qd_list
-        self._qd_list = [v + alpha * ((q - q0) * inv_dt - v) for q, q0, v in zip(q_meas, last, qd)]
-        self._last_list = q_meas
-
-    def torque(self) -> list[float]:
-        """Torque each actuator applies this physics step [N m], a list of n floats."""
-        peak, slope = self.config.peak_torque_nm, self.config.peak_torque_nm / self.config.max_speed_rad_s
-        out = []
-        for q, qd, kp, kd, qg, qdg, ff in zip(self._last_list, self._qd_list, self._kp_list,
-                                               self._kd_list, self._qg_list, self._qdg_list,
-                                               self._ff_list):
+        alpha, inv_dt = self._alpha, self._inv_dt
+        peak, slope = self._peak, self._slope
+        qd_list, out = [], []
+        for q, q0, v, kp, kd, qg, qdg, ff in zip(q_meas, last, self._qd_list, self._kp_list,
+                                                 self._kd_list, self._qg_list, self._qdg_list,
+                                                 self._ff_list):
+            qd = v + alpha * ((q - q0) * inv_dt - v)
+            qd_list.append(qd)
             tau = kp * (qg - q) + kd * (qdg - qd) + ff
             # peak torque, then the torque-speed line when motoring (see `limit`)
             hi = lo = peak
@@ -141,7 +151,7 @@ class BearActuatorBank:
             elif qd < 0.0:
                 lo = max(0.0, peak + slope * qd)
             out.append(hi if tau > hi else (-lo if tau < -lo else tau))
-        self._tau_list = out
+        self._last_list, self._qd_list, self._tau_list = q_meas, qd_list, out
         return out
 
     @property

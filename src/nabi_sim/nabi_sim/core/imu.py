@@ -20,6 +20,11 @@ from nabi_model.errors import ConfigError
 VALID_RATES_HZ = (400.0, 800.0)
 
 
+def _floats(v) -> list:
+    """A list of floats from an array or a sequence (the hot path takes either)."""
+    return v.tolist() if isinstance(v, np.ndarray) else [float(x) for x in v]
+
+
 @dataclass(frozen=True)
 class ImuConfig:
     rate_hz: float = 400.0
@@ -97,25 +102,34 @@ class ImuModel:
         Inputs are in the IMU frame (= base_link, FLU) and the world frame (ENU). Runs at
         400-800 Hz inside the physics loop, so it works on floats rather than tiny arrays.
         """
-        n = self._rng.standard_normal(15).tolist()
+        # one draw for the whole sample (the same stream as drawing 15 and then 3), unrolled:
+        # this runs at 400-800 Hz inside the physics loop
+        (n0, n1, n2, n3, n4, n5, n6, n7, n8, n9, n10, n11, n12, n13, n14, n15, n16,
+         n17) = self._rng.standard_normal(18).tolist()
         wg, wa = self._walk_gyro, self._walk_accel
         sg, sa = self._sigma_gyro, self._sigma_accel
         bg, ba, err = self._bg, self._ba, self._err
-        decay, drive = self._gm_decay, self._gm_drive_list
-        for i in range(3):
-            bg[i] += wg * n[i]
-            ba[i] += wa * n[3 + i]
-            err[i] = decay * err[i] + drive[i] * n[6 + i]
-        g, a = gyro_true_rad_s.tolist(), specific_force_true_m_s2.tolist()
-        gyro = np.array([g[i] + bg[i] + sg * n[9 + i] for i in range(3)])
-        accel = np.array([a[i] + ba[i] + sa * n[12 + i] for i in range(3)])
+        decay, (d0, d1, d2) = self._gm_decay, self._gm_drive_list
+        bg[0] += wg * n0
+        bg[1] += wg * n1
+        bg[2] += wg * n2
+        ba[0] += wa * n3
+        ba[1] += wa * n4
+        ba[2] += wa * n5
+        err[0] = decay * err[0] + d0 * n6
+        err[1] = decay * err[1] + d1 * n7
+        err[2] = decay * err[2] + d2 * n8
+        g0, g1, g2 = _floats(gyro_true_rad_s)
+        a0, a1, a2 = _floats(specific_force_true_m_s2)
+        gyro = np.array((g0 + bg[0] + sg * n9, g1 + bg[1] + sg * n10, g2 + bg[2] + sg * n11))
+        accel = np.array((a0 + ba[0] + sa * n12, a1 + ba[1] + sa * n13, a2 + ba[2] + sa * n14))
         # attitude error as a small rotation in the world frame: q_meas = dq (x) q_true
         sn = self.config.attitude_noise_std_rad
-        noise_a = self._rng.standard_normal(3).tolist()
-        q = quat_mul_xyzw(quat_from_rotvec_xyzw([err[i] + sn * noise_a[i] for i in range(3)]),
-                          quat_world_imu_xyzw.tolist())
-        norm = math.sqrt(sum(c * c for c in q))
-        return np.array([c / norm for c in q]), gyro, accel
+        qx, qy, qz, qw = quat_mul_xyzw(
+            quat_from_rotvec_xyzw((err[0] + sn * n15, err[1] + sn * n16, err[2] + sn * n17)),
+            _floats(quat_world_imu_xyzw))
+        norm = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+        return np.array((qx / norm, qy / norm, qz / norm, qw / norm)), gyro, accel
 
     @property
     def gyro_bias_rad_s(self) -> np.ndarray:

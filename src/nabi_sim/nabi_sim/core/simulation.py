@@ -115,6 +115,13 @@ class Simulation:
         self._ground_mocap = int(m.body_mocapid[ground]) if ground >= 0 else -1
         if self._ground_mocap < 0:
             raise ConfigError("model", "model needs a mocap body 'ground' holding the floor")
+        self._divergence_warnings = tuple(
+            self.data.warning[w] for w in (mujoco.mjtWarning.mjWARN_BADQPOS,
+                                           mujoco.mjtWarning.mjWARN_BADQVEL,
+                                           mujoco.mjtWarning.mjWARN_BADQACC))
+        self._flags_sensing = int(m.opt.disableflags)
+        self._flags_quiet = self._flags_sensing | int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+        m.opt.disableflags = self._flags_quiet
         self.actuators = BearActuatorBank(config.actuator, len(JOINT_NAMES), self.physics_dt_s)
         self.imu = ImuModel(config.imu, config.seed)
         self._force6 = np.zeros(6)
@@ -142,7 +149,9 @@ class Simulation:
         self._push_until_s = -1.0
         self._force6[:] = 0.0
         d.xfrc_applied[:] = 0.0
+        m.opt.disableflags = self._flags_sensing
         mujoco.mj_forward(m, d)
+        m.opt.disableflags = self._flags_quiet
         self.actuators.reset(d.qpos[self._qadr])
         self.imu.reset(self.seed)
         self._imu_covariances = self.imu.covariances()
@@ -195,10 +204,9 @@ class Simulation:
     def step(self) -> None:
         """Advance one control period (config.control_period_s)."""
         m, d, act = self.model, self.data, self.actuators
-        qpos_joints, ctrl = self._qpos_joints, self._ctrl
+        qpos_joints, ctrl, opt = self._qpos_joints, self._ctrl, m.opt
         for _ in range(self.substeps):
-            act.sense(qpos_joints)
-            ctrl[:] = act.torque()
+            ctrl[:] = act.step(qpos_joints)
             if self._push_until_s >= 0.0:
                 if d.time < self._push_until_s - 1e-12:
                     d.xfrc_applied[self._base_body] = self._force6
@@ -210,17 +218,28 @@ class Simulation:
                 d.mocap_quat[self._ground_mocap] = rotation_from_roll_pitch_wxyz(roll, pitch)
                 if d.time - self._tilt_t0 >= self.config.tilt_ramp_s:
                     self._tilt_active = False
+            # the sensors (the IMU's only) are evaluated only in the physics steps whose end the
+            # IMU samples: the accelerometer needs MuJoCo's post-constraint pass, a few
+            # microseconds a step; sensors do not change the dynamics
+            sample = (self._step_count + 1) % self._imu_every == 0
+            if sample:
+                opt.disableflags = self._flags_sensing
             mujoco.mj_step(m, d)
             self._step_count += 1
-            if self._step_count % self._imu_every == 0:
+            if sample:
+                opt.disableflags = self._flags_quiet
                 self._sample_imu()
-        if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number or not np.isfinite(d.qpos).all():
-            raise SimulationError(f"physics diverged at t = {d.time:.4f} s (bad qacc or NaN state)")
+        # MuJoCo resets the state itself on a NaN, infinite or huge position, velocity or
+        # acceleration and counts a warning: the counters (live views) tell that it happened
+        q_bad, v_bad, a_bad = self._divergence_warnings
+        if q_bad.number or v_bad.number or a_bad.number:
+            raise SimulationError(f"physics diverged at t = {d.time:.4f} s (NaN, infinite or huge "
+                                  f"position, velocity or acceleration; MuJoCo reset the state)")
 
     def _sample_imu(self) -> None:
         sd = self.data.sensordata
-        q_xyzw = quat_wxyz_to_xyzw(sd[self._sensor["imu_quat"]])
-        q, gyro, accel = self.imu.sample(q_xyzw, sd[self._sensor["imu_gyro"]],
+        w, x, y, z = sd[self._sensor["imu_quat"]].tolist()
+        q, gyro, accel = self.imu.sample((x, y, z, w), sd[self._sensor["imu_gyro"]],
                                          sd[self._sensor["imu_accel"]])
         cov_q, cov_w, cov_a = self._imu_covariances
         self._imu_pending.append(ImuSample(self.time_s, q, gyro, accel, cov_q, cov_w, cov_a))
@@ -244,7 +263,7 @@ class Simulation:
             stamp_s=self.time_s, position_rad=act.position_rad.copy(),
             velocity_rad_s=act.velocity_rad_s.copy(), torque_nm=act.torque_nm.copy(),
             current_a=act.current_a, torque_enable=act.torque_enable.copy(),
-            mode=act.command.mode.copy(), bus_voltage_v=np.full(n, act.config.bus_voltage_v),
+            mode=act.mode.copy(), bus_voltage_v=np.full(n, act.config.bus_voltage_v),
             winding_temperature_c=np.full(n, 35.0), powerstage_temperature_c=np.full(n, 32.0),
             ic_temperature_c=np.full(n, 30.0), error_bits=zeros_u32, warning_bits=zeros_u32.copy())
 

@@ -1,0 +1,283 @@
+"""VCOS walking: virtually constrained operational-space control (dissertation 5.3.2). No ROS.
+
+Gait ``walk``, one state with two phases tied by events (Fig 5.6), and a third to stand in:
+
+  double_support  eqs 5.6-5.12: the whole-body force controller of balance (end-effector PD,
+                  gravity split, pitch regulation) with both foot setpoints shifted the same way
+                  (eq 5.11), which moves the body toward the next stance foot; liftoff (eq 5.12)
+                  once the body's capture point (position + velocity / omega of the inverted
+                  pendulum on that foot) is within liftoff_distance_m of it while the body
+                  moves toward it, so single support starts with the body in motion but short
+                  of the energy to pass the foot: it turns back during the step.
+  single_support  eqs 5.13-5.49: the stance leg holds body height and pitch and the swing leg
+                  follows a cycloid in the body frame, all through the operational-space
+                  inversion of the full rigid-body dynamics (`nabi_control.core.osc`); the
+                  body's horizontal position is left free (an inverted pendulum over the
+                  stance foot). Touchdown (eq 5.50: the swing foot pushed off its reference)
+                  or timeout (eq 5.51) -> double support, with the feet stored where they are.
+  standing        double support centred on the balance stance after a zero command, until
+                  the next command (or a request for another gait, which goes to balance).
+
+Stance bookkeeping (Fig 5.3). The legs never pass each other, so walking alternates a step of
+the leading leg (front when walking forward) that *widens* the stance by the step length and a
+step of the trailing leg that *narrows* it back to the nominal width (``walk.stance``, narrower
+than the balance stance: with the body over its stance foot, the swing foot must still reach
+the wide stance). Walking starts with a narrowing step from the balance stance and ends with a
+widening step back to it. Widths are kept as targets, not increments: each step aims the swing
+foot at ``stance foot +/- target width`` in the body frame, so an early or late touchdown does
+not accumulate. The body rocks toward each stance foot in turn (the gait is conservative,
+section 5.3.3) and covers one step length per pair of steps.
+
+Direction and step length come from ``cmd_vel``: the step length is ``|v| step_period_s``
+(at most max_step_length_m) and the direction its sign; both are taken at the start of each
+widening step. Below min_speed_m_s, or when another gait is requested, the walk finishes: a
+wide stance is narrowed by one more step, the leading leg steps out to the balance stance,
+the body is centred, and the state stands ("standing") or returns to balance.
+
+Cycloid (eqs 5.47-5.49). As printed, ``p_x(t) = Delta x_l / 2 (t - sin t)`` reaches
+``pi Delta x_l`` at ``t = 2 pi``; the step length is meant, so here ``Delta x_l / (2 pi)``.
+Eqs 5.45-5.46 print ``K_d (p_r - pdot)``; the velocity error ``K_d (pdot_r - pdot)`` is meant,
+and the reference's own acceleration is fed forward (exact tracking of the cycloid when the
+inversion is exact). The cycloid's z also descends linearly (in the cycloid's x shape) to
+touchdown_depth_m below where the foot started, so that the foot is pressed onto the ground at
+the end of the step. On flat ground the step usually ends by timeout (eq 5.51); on ground higher
+than expected (a slope, a bump) the foot meets it early and the deviation of eq 5.50 ends it.
+"""
+from __future__ import annotations
+
+import math
+
+from nabi_control.core.states import FALLS_ALL, BalanceState, Context, DoubleSupport, State
+from nabi_control.core.virtual_robot import N_LEGS, VirtualRobot
+
+TWO_PI = 2.0 * math.pi
+HIP_YAW_JOINTS = (0, 3)
+
+
+def cycloid(tau: float) -> tuple[float, float, float, float, float, float]:
+    """Unit cycloid of eqs 5.47-5.48 in the scaled time tau in [0, 2 pi] (eq 5.49).
+
+    Returns (sx, dsx, ddsx, sz, dszd, ddsz): sx = (tau - sin tau) / (2 pi) from 0 to 1 (the
+    horizontal progress), sz = (1 - cos tau) / 2 from 0 up to 1 and back (the lift), and their
+    first and second derivatives with respect to tau.
+    """
+    tau = min(max(tau, 0.0), TWO_PI)
+    s, c = math.sin(tau), math.cos(tau)
+    return ((tau - s) / TWO_PI, (1.0 - c) / TWO_PI, s / TWO_PI,
+            0.5 * (1.0 - c), 0.5 * s, 0.5 * c)
+
+
+def _osc(ctx: Context):
+    osc = ctx.cache.get("osc")
+    if osc is None:
+        from nabi_control.core.osc import SingleSupportOsc
+        osc = ctx.cache["osc"] = SingleSupportOsc()
+    return osc
+
+
+def prepare(ctx: Context) -> None:
+    """Build what the gait needs before it is entered (see `walking.prepare`)."""
+    _osc(ctx)
+
+
+class VcosWalkState(State):
+    """VCOS walking (gait ``walk``); see the module docstring."""
+    gait = "walk"
+    falls = FALLS_ALL
+
+    def __init__(self, robot: VirtualRobot, ctx: Context):
+        cfg = ctx.config.walk
+        self.osc = _osc(ctx)
+        stance = cfg.stance or ctx.stances.stand
+        self.nominal_width_m = 2.0 * stance[0]
+        self.balance_width_m = 2.0 * ctx.stances.stand[0]
+        self.z_stance_m = stance[1]
+        self.ds = DoubleSupport(-robot.base_height_above_feet_m())
+        self.direction = 1.0 if ctx.cmd_vx_m_s >= 0.0 else -1.0
+        self.step_length_m = 0.0
+        self.width = "balance"  # the stance now: "balance", "nominal" or "wide" (Fig 5.3)
+        self.steps = 0
+        self.finishing = False
+        self._begin_double_support(robot, ctx)
+
+    # --- bookkeeping ---------------------------------------------------------------------------
+    def _leading(self) -> int:
+        """The leg in front in the walking direction (0 front, 1 back)."""
+        return 0 if self.direction > 0.0 else 1
+
+    def _plan_next_step(self, ctx: Context) -> None:
+        """Which leg swings next, to which stance width, and which foot stands (Fig 5.3).
+
+        From the balance stance the trailing leg steps in to the nominal width; from the
+        nominal width the leading leg steps out by the step length (widening), and from the wide
+        stance the trailing leg steps in again (narrowing). Finishing from the nominal width,
+        the leading leg steps out to the balance stance; from the balance stance the body is
+        centred and the walk ends.
+        """
+        cfg = ctx.config.walk
+        v = ctx.cmd_vx_m_s
+        walking = ctx.target in (None, "walk") and abs(v) >= cfg.min_speed_m_s
+        if self.width in ("balance", "nominal") and walking:
+            self.direction = 1.0 if v > 0.0 else -1.0  # direction changes only here
+            self.step_length_m = min(cfg.max_step_length_m, abs(v) * cfg.step_period_s)
+        self.finishing = self.width == "balance" and not walking
+        if self.width == "nominal":
+            self.swing = self._leading()  # widening: the leading leg steps out
+            if walking:
+                self.next_width, self.target_width_m = "wide", \
+                    self.nominal_width_m + self.step_length_m
+            else:
+                self.next_width, self.target_width_m = "balance", self.balance_width_m
+        else:  # from the balance or the wide stance: the trailing leg steps in
+            self.swing = 1 - self._leading()
+            self.next_width, self.target_width_m = "nominal", self.nominal_width_m
+        self.stance = 1 - self.swing
+
+    def _begin_double_support(self, robot: VirtualRobot, ctx: Context) -> None:
+        self.phase = "double_support"
+        self.t_phase = ctx.now_s
+        self.x0 = [p[0] for p in robot.p_H_list]  # eq 5.11's r_BP,0: where the feet landed
+        self._plan_next_step(ctx)
+        self.ds.z_cmd_m = -robot.base_height_above_feet_m()
+
+    # --- the loop ------------------------------------------------------------------------------
+    def step(self, robot, ctx):
+        if self.phase == "single_support":
+            return self._single_support(robot, ctx)
+        return self._double_support(robot, ctx)  # double_support, standing
+
+    def _double_support(self, robot, ctx):
+        cfg = ctx.config.walk
+        bal = ctx.config.balance
+        t = ctx.now_s - self.t_phase
+        x0 = self.x0
+        if self.finishing:
+            # centre the body between the feet, then balance
+            mid = 0.5 * (x0[0] + x0[1])
+            x_d = [x - mid for x in x0]
+        else:
+            # eq 5.11: both setpoints shifted by the same Delta r_x toward the next stance
+            # foot, which moves the body toward it; Delta r_x puts the body's rest point
+            # ds_overshoot_m past where liftoff is due, so it never settles (section 5.3.2.1)
+            s = self.stance
+            toward = 1.0 if x0[s] > 0.0 else -1.0
+            shift = x0[s] - toward * (cfg.liftoff_distance_m - cfg.ds_overshoot_m)
+            x_d = [x - shift for x in x0]
+        self.ds.command(
+            robot, ctx, x_m=0.0, z_target_m=self.z_stance_m, kp_ee=cfg.kp_ds_ee_n_per_m,
+            kd_ee=cfg.kd_ds_ee_n_s_per_m, kp_pitch=cfg.kp_ds_pitch_n_per_rad,
+            kd_pitch=cfg.kd_ds_pitch_n_s_per_rad,
+            kp_roll=bal.kp_roll_n_per_rad if bal.roll_controller else 0.0,
+            kd_roll=bal.kd_roll_n_s_per_rad if bal.roll_controller else 0.0,
+            roll_threshold_rad=bal.roll_threshold_rad, pivot=False, x_d=x_d,
+            height_rate_m_s=bal.height_rate_m_s, max_reach_m=bal.max_leg_reach_m,
+            max_roll_force_n=bal.max_roll_force_n)
+        robot.joint_damping(cfg.joint_damping_nm_s_per_rad)
+
+        if self.finishing:
+            if self.phase == "standing":
+                if ctx.target not in (None, "walk"):
+                    return BalanceState(robot, ctx)
+                if abs(ctx.cmd_vx_m_s) >= cfg.min_speed_m_s:
+                    self._begin_double_support(robot, ctx)  # walk again
+            elif abs(robot.p_H_list[0][0] + robot.p_H_list[1][0]) < 0.02 and \
+                    abs(robot.base_velocity_H[0]) < 0.05:
+                ctx.event("stopped")
+                if ctx.target not in (None, "walk"):
+                    return BalanceState(robot, ctx)
+                self.phase = "standing"  # stand in the walk until the next command
+            return self
+        # eq 5.12: liftoff once the body is within liftoff_distance_m of the next stance foot
+        # while moving toward it, the distance measured to the body's capture point (position
+        # + velocity / omega of the inverted pendulum on that foot) rather than the body: single
+        # support then starts with the body swinging toward its stance foot without the energy
+        # to pass it, so it turns back during the step (the rocking of Fig 5.7)
+        s = self.stance
+        p_s, v_s = robot.p_H_list[s], robot.v_H_list[s]
+        toward = 1.0 if self.x0[s] > 0.0 else -1.0
+        omega = math.sqrt(robot.g_m_s2 / max(0.2, -p_s[2]))
+        to_foot_m = toward * p_s[0]     # body to the stance foot
+        speed_m_s = -toward * v_s[0]    # body speed toward it
+        if t >= cfg.min_double_support_s and speed_m_s > 0.0 and \
+                to_foot_m - speed_m_s / omega <= cfg.liftoff_distance_m:
+            ctx.event("liftoff")
+            self._begin_single_support(robot, ctx)
+            return self
+        if t > cfg.ds_timeout_s:
+            ctx.event("double_support_timeout")
+            self.finishing = True
+        return self
+
+    def _begin_single_support(self, robot, ctx):
+        cfg = ctx.config.walk
+        self.phase = "single_support"
+        self.t_phase = ctx.now_s
+        sw, st = self.swing, self.stance
+        p_sw, p_st = robot.p_B_list[sw], robot.p_B_list[st]
+        self.swing_start_B = (p_sw[0], p_sw[2])
+        self.swing_side = 1.0 if sw == 0 else -1.0  # the front foot is ahead of the back foot
+        self.swing_dz_B = p_st[2] - cfg.touchdown_depth_m - p_sw[2]
+        # eqs 5.43-5.44's constants: the height and pitch the body has at liftoff (a step in
+        # the setpoint would ask the stance knee for more than it has)
+        theta, _ = self.osc.state_from_joints(st, robot.q, robot.dq, robot.pitch,
+                                              robot.pitch_rate)
+        self.z0_m = float(theta[1])
+
+    def _single_support(self, robot, ctx):
+        cfg = ctx.config.walk
+        T = cfg.single_support_s
+        t = ctx.now_s - self.t_phase
+        tau = TWO_PI * t / T  # eq 5.49
+        w = TWO_PI / T
+        sx, dsx, ddsx, sz, dsz, ddsz = cycloid(tau)
+        x0, z0 = self.swing_start_B
+        # the swing foot's goal in B: the target stance width away from the stance foot, which
+        # moves in B as the body moves over it (its rate enters the reference's rate)
+        st = self.stance
+        dx = robot.p_B_list[st][0] + self.swing_side * self.target_width_m - x0
+        vdx = robot.v_B_list[st][0]
+        dz = self.swing_dz_B
+        h = cfg.step_height_m
+        # eqs 5.47-5.48 (see the module docstring), and their time derivatives
+        if tau < TWO_PI:
+            ref = (x0 + dx * sx, z0 + dz * sx + h * sz)
+            dref = (dx * dsx * w + vdx * sx, (dz * dsx + h * dsz) * w)
+            ddref = (dx * ddsx * w * w, (dz * ddsx + h * ddsz) * w * w)
+        else:
+            ref, dref, ddref = (x0 + dx, z0 + dz), (vdx, 0.0), (0.0, 0.0)
+
+        osc = self.osc
+        theta, u = osc.state_from_joints(self.stance, robot.q, robot.dq, robot.pitch,
+                                         robot.pitch_rate)
+        z_task_m = self.z0_m  # base height above the stance foot centre
+        xt, vt = osc.task_position(self.stance, theta), osc.task_velocity(self.stance, theta, u)
+        kp_sw, kd_sw = cfg.kp_swing_s2, cfg.kd_swing_s
+        udot_d = (
+            cfg.kp_z_s2 * (z_task_m - xt[0]) - cfg.kd_z_s * vt[0],             # eq 5.43
+            cfg.kp_pitch_s2 * (0.0 - xt[1]) - cfg.kd_pitch_s * vt[1],          # eq 5.44
+            ddref[0] + kp_sw[0] * (ref[0] - xt[2]) + kd_sw[0] * (dref[0] - vt[2]),  # eq 5.45
+            ddref[1] + kp_sw[2] * (ref[1] - xt[3]) + kd_sw[2] * (dref[1] - vt[3]),  # eq 5.46
+        )
+        result = osc.torques(self.stance, theta, u, udot_d)
+        tau_nm = result.tau_nm
+        for i in range(N_LEGS):
+            robot.add_joint_torque(i, (0.0, float(tau_nm[2 * i]), float(tau_nm[2 * i + 1])))
+        for j in HIP_YAW_JOINTS:
+            robot.hold_joint(j, 0.0, cfg.kp_yaw_nm_per_rad, cfg.kd_yaw_nm_s_per_rad)
+
+        # eq 5.50: touchdown, the swing foot pushed off its reference (armed on the way down)
+        dev = math.hypot(xt[2] - ref[0], xt[3] - ref[1])
+        armed = t >= cfg.touchdown_arm_fraction * T
+        if armed and dev > cfg.touchdown_deviation_m:
+            ctx.event("touchdown")
+            return self._end_step(robot, ctx)
+        if t >= T:  # eq 5.51
+            ctx.event("timeout")
+            return self._end_step(robot, ctx)
+        return self
+
+    def _end_step(self, robot, ctx):
+        self.steps += 1
+        self.width = self.next_width
+        self._begin_double_support(robot, ctx)
+        return self

@@ -1,0 +1,258 @@
+"""Parameters of the walking gaits (dissertation section 5.3 and chapter 2). No ROS.
+
+Same conventions as `nabi_control.core.config`: frozen dataclasses validated on construction,
+SI units in the names, stances as (x_m, z_m) of the front foot in H (the back foot mirrors x).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from nabi_model.errors import ConfigError
+
+from nabi_control.core.validation import Validated, check_gain3, check_number, check_stance
+
+
+@dataclass(frozen=True)
+class VcosConfig(Validated):
+    """VCOS walking, eqs 5.6-5.51 (gait ``walk``).
+
+    stance: nominal double-support stance (x_m, z_m) of the front foot in H; None = the
+    balance stance. The cycle (Fig 5.3): from the nominal stance the leading leg (front when
+    walking forward) steps out, widening the stance by the step length; from the wide stance
+    the trailing leg steps in, narrowing it back. 0.15 m (0.30 m between the feet, half the
+    balance stance's) lets the swing foot reach the wide stance with the body over its stance
+    foot; z -0.66 m lowers the body 7 cm for reach; both found by search in
+    benchmarks/bench_walk.py (a narrower stance loses the pitch authority of double support).
+    Double support (eqs 5.6-5.12): end-effector PD kp/kd_ds_ee (eq 5.8) about where the feet
+    landed, both setpoints shifted by the same Delta r_x toward the next stance foot (eq 5.11,
+    which moves the body toward it), so far that the body's rest point would be
+    ds_overshoot_m past where liftoff is due; gravity split (eq 5.9), pitch kp/kd_ds_pitch
+    (eq 5.10). Liftoff (eq 5.12) after at least min_double_support_s, once the body is within
+    liftoff_distance_m of the next stance foot while moving toward it, "the body" being its
+    capture point (position + velocity / omega, omega = sqrt(g / height), the inverted
+    pendulum on the stance foot). ds_timeout_s bounds the phase (then the walk finishes).
+    Single support (eqs 5.13-5.49): task PD gains on body height (kp/kd_z, 1/s^2, 1/s), body
+    pitch (kp/kd_pitch) and the swing foot in B (kp/kd_swing, x and z) around the cycloid of
+    step length and step_height_m over single_support_s (eqs 5.47-5.49).
+    Step length: |cmd_vel| * step_period_s, at most max_step_length_m; below
+    min_speed_m_s the walk finishes its step, steps back to the balance stance and stands.
+    Touchdown (eq 5.50): the swing foot off its reference by more than touchdown_deviation_m
+    once touchdown_arm_fraction of the cycloid has passed (the foot is on its way down);
+    timeout (eq 5.51) at single_support_s. touchdown_depth_m: the cycloid ends this far below
+    where the swing foot lifted off, so it is pressed onto the ground at the end.
+    kp/kd_yaw: joint impedance holding the hip yaw joints at zero (planar walking).
+    """
+    _prefix = "walk"
+    stance: tuple | None = (0.15, -0.66)
+    kp_ds_ee_n_per_m: tuple = (50.0, 3000.0, 2500.0)
+    kd_ds_ee_n_s_per_m: tuple = (30.0, 230.0, 80.0)
+    kp_ds_pitch_n_per_rad: float = 1500.0
+    kd_ds_pitch_n_s_per_rad: float = 100.0
+    ds_overshoot_m: float = 0.10
+    liftoff_distance_m: float = 0.03
+    min_double_support_s: float = 0.05
+    ds_timeout_s: float = 2.0
+    kp_z_s2: float = 200.0
+    kd_z_s: float = 30.0
+    kp_pitch_s2: float = 200.0
+    kd_pitch_s: float = 30.0
+    kp_swing_s2: tuple = (400.0, 0.0, 400.0)
+    kd_swing_s: tuple = (40.0, 0.0, 40.0)
+    step_height_m: float = 0.05
+    single_support_s: float = 0.4
+    step_period_s: float = 0.8
+    max_step_length_m: float = 0.20
+    min_speed_m_s: float = 0.02
+    touchdown_deviation_m: float = 0.02
+    touchdown_arm_fraction: float = 0.5
+    touchdown_depth_m: float = 0.01
+    kp_yaw_nm_per_rad: float = 20.0
+    kd_yaw_nm_s_per_rad: float = 0.5
+    joint_damping_nm_s_per_rad: float = 0.3
+
+    def _validate(self, p):
+        check_stance(p, "stance", self.stance)
+        for key in ("kp_ds_ee_n_per_m", "kd_ds_ee_n_s_per_m", "kp_swing_s2", "kd_swing_s"):
+            check_gain3(p, key, getattr(self, key))
+        for key in ("kp_ds_pitch_n_per_rad", "kd_ds_pitch_n_s_per_rad", "kp_z_s2", "kd_z_s",
+                    "kp_pitch_s2", "kd_pitch_s", "kp_yaw_nm_per_rad", "kd_yaw_nm_s_per_rad",
+                    "joint_damping_nm_s_per_rad"):
+            check_number(p, key, getattr(self, key), 0.0)
+        check_number(p, "ds_overshoot_m", self.ds_overshoot_m, 0.0, 0.3)
+        check_number(p, "liftoff_distance_m", self.liftoff_distance_m, 0.0, 0.3)
+        check_number(p, "min_double_support_s", self.min_double_support_s, 0.0, 1.0)
+        check_number(p, "touchdown_depth_m", self.touchdown_depth_m, 0.0, 0.05)
+        check_number(p, "ds_timeout_s", self.ds_timeout_s, 0.0, 10.0, lo_open=True)
+        check_number(p, "step_height_m", self.step_height_m, 0.0, 0.2, lo_open=True)
+        check_number(p, "single_support_s", self.single_support_s, 0.05, 2.0)
+        check_number(p, "step_period_s", self.step_period_s, 0.1, 5.0)
+        check_number(p, "max_step_length_m", self.max_step_length_m, 0.0, 0.3)
+        check_number(p, "min_speed_m_s", self.min_speed_m_s, 0.0, 0.5)
+        check_number(p, "touchdown_deviation_m", self.touchdown_deviation_m, 0.0, 0.2,
+                     lo_open=True)
+        check_number(p, "touchdown_arm_fraction", self.touchdown_arm_fraction, 0.0, 1.0)
+
+
+@dataclass(frozen=True)
+class DualImpedanceConfig(Validated):
+    """Dual-impedance walking, eqs 5.1-5.5 (gait ``walk_dual_impedance``). Experimental: the
+    dissertation reports that it never walked on NABi-2 (section 5.3.1).
+
+    Each leg is a virtual spring-damper from its hip to its foot in B (eq 5.1), the nominal leg
+    vector l0 of length l0 and angle gamma from B's -z axis toward +x (eq 5.2), embedded through
+    the foot Jacobian (eq 5.3). kp/kd_leg: the spring and damper, diagonal (x, y, z) in B (y holds
+    the foot in the leg plane); kp/kd_swing: the same for the swing leg. A stance leg's angle
+    setpoint is its own measured angle (a radial spring: the leg pivots freely about its foot,
+    the SLIP of Fig 5.1); gravity_feedforward: fraction of the stance leg's share of m g pushed
+    along the leg on top of the spring (0 = the pure spring of eq 5.1).
+    l0_minus_m: the nominal length l0-; delta_l_m: the impulse extension, l0+ = l0- + Delta l;
+    extend_tolerance_m: the extension counts as reached this close to l0+; extend_timeout_s.
+    Swing: the leg retracts by step_height_m below l0- on a half sine and swings to the
+    touchdown angle over swing_duration_s, then reaches down to l0- + touchdown_reach_m.
+    Touchdown angle (eq 5.4): gamma_TD = gamma*(v) + k_gamma (v - v_d) about the standing
+    stance's leg angle (mirrored per leg), gamma*(v) = asin(v neutral_stance_s / (2 l0-)) (the
+    Raibert neutral point), clamped to +/-max_gamma_offset_rad about the stance angle.
+    Touchdown detection (joint measurements only): past touchdown_arm_fraction of the swing,
+    the leg shorter than its setpoint by td_compression_m while lengthening slower than
+    td_length_rate_m_s (the ground stopped it), or after swing_timeout_s.
+    Pitch (eq 5.5): tau = kp_pitch (phi - 0) + kd_pitch phi_dot at the stance leg's hip pitch
+    joint (the reaction on the body is -tau). settle_s: double support at l0- before the first
+    impulse. joint_damping_nm_s_per_rad: viscous damping added on every joint.
+    """
+    _prefix = "walk_dual_impedance"
+    l0_minus_m: float = 0.665
+    delta_l_m: float = 0.03
+    kp_leg_n_per_m: tuple = (2500.0, 3000.0, 4000.0)
+    kd_leg_n_s_per_m: tuple = (60.0, 60.0, 100.0)
+    kp_swing_n_per_m: tuple = (3000.0, 3000.0, 3000.0)
+    kd_swing_n_s_per_m: tuple = (40.0, 60.0, 40.0)
+    gravity_feedforward: float = 0.0
+    extend_tolerance_m: float = 0.005
+    extend_timeout_s: float = 0.25
+    step_height_m: float = 0.05
+    swing_duration_s: float = 0.35
+    touchdown_reach_m: float = 0.02
+    touchdown_arm_fraction: float = 0.6
+    td_compression_m: float = 0.01
+    td_length_rate_m_s: float = 0.05
+    swing_timeout_s: float = 0.8
+    neutral_stance_s: float = 0.4
+    k_gamma_rad_s_per_m: float = 0.15
+    max_gamma_offset_rad: float = 0.3
+    kp_pitch_nm_per_rad: float = 200.0
+    kd_pitch_nm_s_per_rad: float = 15.0
+    settle_s: float = 0.3
+    joint_damping_nm_s_per_rad: float = 0.3
+
+    def _validate(self, p):
+        for key in ("kp_leg_n_per_m", "kd_leg_n_s_per_m", "kp_swing_n_per_m",
+                    "kd_swing_n_s_per_m"):
+            check_gain3(p, key, getattr(self, key))
+        check_number(p, "l0_minus_m", self.l0_minus_m, 0.3, 0.69)
+        check_number(p, "delta_l_m", self.delta_l_m, 0.0, 0.2, lo_open=True)
+        if self.l0_minus_m + self.delta_l_m > 0.699:
+            from nabi_model.errors import ConfigError
+            raise ConfigError(f"{p}.delta_l_m",
+                              f"l0+ = l0_minus_m + delta_l_m must stay inside the leg's 0.70 m "
+                              f"reach, got {self.l0_minus_m + self.delta_l_m!r}")
+        check_number(p, "gravity_feedforward", self.gravity_feedforward, 0.0, 1.5)
+        check_number(p, "extend_tolerance_m", self.extend_tolerance_m, 0.0, 0.1)
+        check_number(p, "step_height_m", self.step_height_m, 0.0, 0.2)
+        check_number(p, "touchdown_reach_m", self.touchdown_reach_m, 0.0, 0.1)
+        check_number(p, "touchdown_arm_fraction", self.touchdown_arm_fraction, 0.0, 1.0)
+        check_number(p, "td_compression_m", self.td_compression_m, 0.0, 0.1, lo_open=True)
+        check_number(p, "td_length_rate_m_s", self.td_length_rate_m_s, -1.0, 1.0)
+        for key in ("extend_timeout_s", "swing_duration_s", "swing_timeout_s",
+                    "neutral_stance_s"):
+            check_number(p, key, getattr(self, key), 0.0, 5.0, lo_open=True)
+        if self.swing_timeout_s < self.swing_duration_s:
+            from nabi_model.errors import ConfigError
+            raise ConfigError(f"{p}.swing_timeout_s",
+                              f"must be at least swing_duration_s ({self.swing_duration_s}), "
+                              f"got {self.swing_timeout_s!r}")
+        check_number(p, "k_gamma_rad_s_per_m", self.k_gamma_rad_s_per_m, -2.0, 2.0)
+        check_number(p, "max_gamma_offset_rad", self.max_gamma_offset_rad, 0.0, 0.8)
+        for key in ("kp_pitch_nm_per_rad", "kd_pitch_nm_s_per_rad", "joint_damping_nm_s_per_rad"):
+            check_number(p, key, getattr(self, key), 0.0)
+        check_number(p, "settle_s", self.settle_s, 0.0, 5.0)
+
+
+@dataclass(frozen=True)
+class WalkZmpConfig(Validated):
+    """The NABi-1 ZMP preview gait played back in position mode (gait ``walk_zmp``).
+
+    Experimental. The cart-table preview planner of chapter 2 (`zmp_preview`, eqs 2.1-2.16)
+    plans the centre of mass over a footstep plan; the trajectory is played back open loop
+    through inverse kinematics and stiff joint servos, as NABi-1 did.
+    The walk happens at body height -stance_z_m above the foot centres; lower_s: the min-jerk
+    move from the standing stance down to it. In single support the support foot is under the
+    centre of mass, 0.15 m inboard of its own hip whatever the stance: the straighter that leg,
+    the lower its knee torque (about 24 N m at the default height, 32 N m peak), so the walk is
+    as high as the first step allows: from the standing stance the trailing foot steps in to
+    the walking stance width_m (reaching 0.33 m from its hip), and the last step widens it back.
+    Footsteps: then the front foot steps forward by L, then the back foot by L (a step-to gait:
+    the feet are in one plane and cannot pass each other), L = |cmd_vel| * 2 (single_support_s
+    + double_support_s), at most max_step_length_m; below
+    min_speed_m_s no new steps are planned (the walk ends with both feet down). The swing foot
+    follows a cycloid of step_height_m over single_support_s. zmp_inset_m: the single-support
+    ZMP reference sits this far from the support foot toward the swing foot's side (0: on the
+    foot, as chapter 2; > 0 plans the centre of mass to turn back before it reaches the point
+    foot, toward the foot that lands next, instead of stopping on an unstable equilibrium).
+    Planner: preview_dt_s (T of eqs 2.4-2.9), preview_horizon_s, q_e, r_jerk (eq 2.12),
+    com_height_m (z_c; None = the walking body height plus com_offset_z_m, the legs' mass
+    lowering the centre of mass below the base). leg_mass_fraction: the legs' share of the mass
+    (model header: 20 %), each leg's taken at the midpoint of its hip and foot, so the body is
+    placed to put the whole robot's centre of mass on the plan (0: the body is the cart).
+    Servos: joint impedance kp_joint / kd_joint about the inverse-kinematics angles with their
+    rate as the velocity goal (see `zmp_walk` on why not MODE_POSITION); the hip yaw joints
+    held at zero with the same gains. The foot targets are played back in B for a level body
+    (their shape with the feet on the ground is what holds the body's pitch).
+    weight_feedforward: fraction of m g added as a foot force, split between the feet as the
+    planned ZMP is (all on the support foot in single support), so the servos need not sag to
+    carry the weight (0: pure position servos). hold_s: the plan's hold at its start and end.
+    """
+    _prefix = "walk_zmp"
+    stance_z_m: float = -0.69
+    width_m: float = 0.26
+    zmp_inset_m: float = 0.065
+    lower_s: float = 1.0
+    single_support_s: float = 0.25
+    double_support_s: float = 0.5
+    max_step_length_m: float = 0.1
+    min_speed_m_s: float = 0.02
+    step_height_m: float = 0.04
+    preview_dt_s: float = 0.005
+    preview_horizon_s: float = 1.6
+    q_e: float = 1.0
+    r_jerk: float = 1e-6
+    com_height_m: float | None = None
+    com_offset_z_m: float = -0.06
+    leg_mass_fraction: float = 0.2
+    kp_joint_nm_per_rad: float = 300.0
+    kd_joint_nm_s_per_rad: float = 3.0
+    weight_feedforward: float = 1.0
+    hold_s: float = 0.3
+
+    def _validate(self, p):
+        check_number(p, "stance_z_m", self.stance_z_m, -0.72, -0.3)
+        check_number(p, "width_m", self.width_m, 0.1, 0.6)
+        check_number(p, "zmp_inset_m", self.zmp_inset_m, -0.1, 0.1)
+        check_number(p, "lower_s", self.lower_s, 0.0, 10.0, lo_open=True)
+        check_number(p, "single_support_s", self.single_support_s, 0.05, 5.0)
+        check_number(p, "double_support_s", self.double_support_s, 0.01, 5.0)
+        check_number(p, "max_step_length_m", self.max_step_length_m, 0.0, 0.3)
+        check_number(p, "min_speed_m_s", self.min_speed_m_s, 0.0, 0.5)
+        check_number(p, "step_height_m", self.step_height_m, 0.0, 0.2, lo_open=True)
+        check_number(p, "preview_dt_s", self.preview_dt_s, 0.001, 0.05)
+        check_number(p, "preview_horizon_s", self.preview_horizon_s, 0.05, 5.0)
+        check_number(p, "q_e", self.q_e, 0.0, lo_open=True)
+        check_number(p, "r_jerk", self.r_jerk, 0.0, lo_open=True)
+        if self.com_height_m is not None:
+            check_number(p, "com_height_m", self.com_height_m, 0.1, 1.0)
+        check_number(p, "com_offset_z_m", self.com_offset_z_m, -0.3, 0.3)
+        check_number(p, "leg_mass_fraction", self.leg_mass_fraction, 0.0, 0.5)
+        check_number(p, "kp_joint_nm_per_rad", self.kp_joint_nm_per_rad, 0.0, 500.0,
+                     lo_open=True)
+        check_number(p, "kd_joint_nm_s_per_rad", self.kd_joint_nm_s_per_rad, 0.0, 20.0)
+        check_number(p, "hold_s", self.hold_s, 0.0, 5.0)
+        check_number(p, "weight_feedforward", self.weight_feedforward, 0.0, 1.5)
