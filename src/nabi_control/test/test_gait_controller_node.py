@@ -113,3 +113,35 @@ def test_pronks_in_place_with_events_and_clears_the_ground(graph):
     assert not got["gait"][-1].fault, got["gait"][-1].fault_reason
     back = g["set_gait"]("stand")
     assert back.success
+
+
+def test_walks_on_cmd_vel_and_stands_in_place_on_zero(graph):
+    """VCOS walking through the graph: the estimator's odometry, the controller's OSC and the
+    simulator over DDS in lockstep; progress measured from sim/ground_truth."""
+    g = graph
+    got = g["got"]
+    assert g["spin_until"](lambda: got["gait"][-1].gait == "stand" and got["gait"][-1].phase == "balance", 120)
+    ok = g["set_gait"]("walk")
+    assert ok.success, ok.message
+    forward = Twist()
+    forward.linear.x = 0.25
+
+    def walking_for(seconds):
+        t0 = sim_time(got)
+
+        def cond():
+            g["cmd_pub"].publish(forward)
+            return sim_time(got) > t0 + seconds or got["gait"][-1].fault
+        return cond
+
+    x0 = got["truth"][-1].pose.pose.position.x
+    assert g["spin_until"](walking_for(10.0), 240)
+    assert not got["gait"][-1].fault, got["gait"][-1].fault_reason
+    steps = {(m.last_event, m.last_event_stamp.sec, m.last_event_stamp.nanosec)
+             for m in got["gait"] if m.gait == "walk" and m.last_event in ("touchdown", "timeout")}
+    dx = got["truth"][-1].pose.pose.position.x - x0
+    assert len(steps) >= 8 and dx > 0.6, f"{len(steps)} steps, {dx:.2f} m in 10 s"
+    forward.linear.x = 0.0
+    assert g["spin_until"](lambda: (g["cmd_pub"].publish(forward) or
+                                    got["gait"][-1].phase in ("standing", "damping")), 240)
+    assert (got["gait"][-1].gait, got["gait"][-1].phase) == ("walk", "standing"), got["gait"][-1]
