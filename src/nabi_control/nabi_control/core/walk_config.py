@@ -34,7 +34,10 @@ class VcosConfig(Validated):
     Single support (eqs 5.13-5.49): task PD gains on body height (kp/kd_z, 1/s^2, 1/s), body
     pitch (kp/kd_pitch) and the swing foot in B (kp/kd_swing, x and z) around the cycloid of
     step length and step_height_m over single_support_s (eqs 5.47-5.49).
-    Step length: |cmd_vel| * step_period_s, at most max_step_length_m; below
+    Step length: |cmd_vel| * step_period_s, at most max_step_length_m; the body covers one
+    step length per widen-narrow pair of steps, which takes about 1.6 s, so with
+    step_period_s = 1.6 the mean speed follows the command (0.047, 0.091, 0.107 m/s at 0.05,
+    0.1, 0.12 m/s) up to about max_step_length_m / 1.6 s, and saturates above. Below
     min_speed_m_s the walk finishes its step, steps back to the balance stance and stands.
     Touchdown (eq 5.50): the swing foot off its reference by more than touchdown_deviation_m
     once touchdown_arm_fraction of the cycloid has passed (the foot is on its way down);
@@ -60,7 +63,7 @@ class VcosConfig(Validated):
     kd_swing_s: tuple = (40.0, 0.0, 40.0)
     step_height_m: float = 0.05
     single_support_s: float = 0.4
-    step_period_s: float = 0.8
+    step_period_s: float = 1.6
     max_step_length_m: float = 0.20
     min_speed_m_s: float = 0.02
     touchdown_deviation_m: float = 0.02
