@@ -7,7 +7,7 @@
   * directional pronking at cmd_vel +0.4 / 0 / -0.4 / 0 m/s: mean velocity over the steady
     state of each segment (last half), tracking error;
   * balance: sudden +/-0.5 rad ground tilt (pitch settling to 0.05 rad), and the largest lateral
-    push (0.1 s) survived with and without the roll controller.
+    push (0.1 s, and sustained for 1 s) survived with and without the roll controller.
 
 Run from the repository root:
 
@@ -32,7 +32,7 @@ import numpy as np
 HERE = Path(__file__).resolve()
 sys.path.insert(0, str(HERE.parents[1] / "test"))
 
-from closed_loop import ClosedLoop, apexes  # noqa: E402
+from closed_loop import ClosedLoop, jump_heights  # noqa: E402
 
 from nabi_control.core.config import GaitControllerConfig  # noqa: E402
 
@@ -85,7 +85,8 @@ def pronk_run(seed, duration_s, times):
     wall = time.perf_counter() - t0
     times.add(cl.trace)
     nominal_z = -cl.ctrl.stances.pronk[1] + FOOT_RADIUS_M
-    heights = apexes(cl.trace, n0)[2:] - nominal_z
+    # the first two hops build up; a flight the run ends in is left out (apex maybe not reached)
+    heights = jump_heights(cl.trace, n0, nominal_z)
     fell = cl.ctrl.gait == "passive"
     return {"seed": seed, "fell": fell, "fault": cl.ctrl.state().fault_reason,
             "time_s": float(cl.trace.t[-1] - cl.trace.t[n0]), "hops": int(len(heights)),
@@ -148,15 +149,15 @@ def push_survives(force_n, roll_controller, seed=2, duration_s=0.1):
     cl.run(0.3)
     cl.sim.push(np.array([0.0, force_n, 0.0]), duration_s)
     n0 = len(cl.trace.t)
-    cl.run(3.0, until=lambda c: c.ctrl.gait == "passive")
+    cl.run(duration_s + 3.0, until=lambda c: c.ctrl.gait == "passive")
     return cl.ctrl.gait != "passive", float(np.max(np.abs(cl.trace.roll[n0:])))
 
 
-def push_limit(roll_controller, lo=8.0, hi=30.0, tol=0.5):
-    """Largest force (N, for 0.1 s, sideways at the base) survived, by bisection."""
+def push_limit(roll_controller, lo=8.0, hi=30.0, tol=0.5, duration_s=0.1):
+    """Largest force (N, for duration_s, sideways at the base) survived, by bisection."""
     while hi - lo > tol:
         mid = 0.5 * (lo + hi)
-        ok, _ = push_survives(mid, roll_controller)
+        ok, _ = push_survives(mid, roll_controller, duration_s=duration_s)
         lo, hi = (mid, hi) if ok else (lo, mid)
     return lo
 
@@ -188,7 +189,10 @@ def main(argv=None):
     tilts = [tilt_run(a, s, times) for a in (0.5, -0.5) for s in seeds[:2]]
     tol = 1.0 if args.quick else 0.25
     pushes = {"with_roll_controller_n": push_limit(True, tol=tol),
-              "without_roll_controller_n": push_limit(False, tol=tol), "duration_s": 0.1}
+              "without_roll_controller_n": push_limit(False, tol=tol), "duration_s": 0.1,
+              "sustained_duration_s": 1.0,
+              "sustained_with_roll_controller_n": push_limit(True, 0.0, 10.0, tol / 2, 1.0),
+              "sustained_without_roll_controller_n": push_limit(False, 0.0, 10.0, tol / 2, 1.0)}
     result = {"ticks": times.table(), "pronk": pronk, "jump": jumps, "tilt": tilts,
               "push": pushes, "quick": args.quick, "wall_s": time.perf_counter() - t_start}
 
@@ -224,7 +228,9 @@ def main(argv=None):
               f"{t['settle_0_05_s']:.2f} |")
     print(f"\nlargest sideways push survived (0.1 s at the base): "
           f"{pushes['with_roll_controller_n']:.2f} N with the roll controller, "
-          f"{pushes['without_roll_controller_n']:.2f} N without")
+          f"{pushes['without_roll_controller_n']:.2f} N without; sustained for 1 s: "
+          f"{pushes['sustained_with_roll_controller_n']:.2f} N with, "
+          f"{pushes['sustained_without_roll_controller_n']:.2f} N without")
     if args.json:
         args.json.write_text(json.dumps(result, indent=1))
 

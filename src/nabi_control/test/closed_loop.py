@@ -108,3 +108,13 @@ def apexes(trace, start=0):
         else:
             i += 1
     return np.asarray(out)
+
+
+def jump_heights(trace, start, nominal_base_z_m, skip=2):
+    """Apex heights above nominal_base_z_m of the flights from index start on, less the first
+    ``skip`` (the pronking is still building up) and less a last flight the trace stops in
+    (its apex may not have been reached)."""
+    h = apexes(trace, start)
+    if len(trace.phase) and trace.phase[-1] == "flight":
+        h = h[:-1]
+    return h[skip:] - nominal_base_z_m

@@ -76,7 +76,7 @@ def _lateral_push(force_n, roll_controller, duration_s=0.1, seed=2):
     cl = standing(seed=seed, config=cfg)
     cl.sim.push(np.array([0.0, force_n, 0.0]), duration_s)
     n0 = len(cl.trace.t)
-    cl.run(3.0, until=lambda c: c.ctrl.gait == "passive")
+    cl.run(duration_s + 3.0, until=lambda c: c.ctrl.gait == "passive")
     return cl.ctrl.gait != "passive", float(np.max(np.abs(cl.trace.roll[n0:]))), cl
 
 
@@ -90,14 +90,20 @@ def test_roll_controller_engages_past_2_degrees_and_keeps_a_small_push_standing(
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "not met in this simulator: with both capsule feet on the ground the hip-yaw sideways "
-    "push cannot move the centre of pressure past the foot edge, so it cannot catch a robot "
-    "already tipping; 14 N x 0.1 s tips it over with and without the roll controller "
-    "(about 13.5 N x 0.1 s is survived either way; benchmarks/bench_control.py bisects the limit)"))
+    "not met in this simulator: the legs have no roll joint, so body, legs and capsule feet "
+    "roll as one rigid body; once it tips onto the capsule edges the hip-yaw sideways push is "
+    "an internal force, which cannot change the angular momentum about that edge (only the "
+    "body's own roll inertia, ~5 % of that about the edge, takes any), nor move the centre of "
+    "pressure past it. 14 N x 0.1 s tips it over with and without the roll controller, and "
+    "13.5 N x 0.1 s is survived either way; sustained for 1 s, 3.9 N is survived and 4 N tips "
+    "it either way (the 0.06 m contact line under the 0.68 m high centre of mass); neither a "
+    "5x or 50x kp_roll nor a 300 N cap changed that (benchmarks/bench_control.py bisects both "
+    "limits)"))
 def test_push_that_tips_the_robot_without_roll_control_is_survived_with_it():
-    without, _, _ = _lateral_push(14.0, roll_controller=False)
-    with_, _, _ = _lateral_push(14.0, roll_controller=True)
-    assert not without and with_
+    for force_n, duration_s in ((14.0, 0.1), (4.0, 1.0)):
+        without, _, _ = _lateral_push(force_n, roll_controller=False, duration_s=duration_s)
+        with_, _, _ = _lateral_push(force_n, roll_controller=True, duration_s=duration_s)
+        assert not without and with_, (force_n, duration_s)
 
 
 def test_fall_is_detected_and_ends_in_damping():

@@ -6,9 +6,9 @@ benchmarks/bench_control.py."""
 import numpy as np
 import pytest
 
-from closed_loop import ClosedLoop, apexes
+from closed_loop import ClosedLoop, jump_heights
 
-
+FOOT_RADIUS_M = 0.02
 
 
 def pronking(seed, duration_s):
@@ -39,15 +39,33 @@ def pronk_run():
     return pronking(seed=0, duration_s=10.0)
 
 
+def heights_of(cl, n0):
+    """Jump heights: base apex minus the base height in the nominal pronking stance (the foot
+    centre is one foot radius above the floor)."""
+    return jump_heights(cl.trace, n0, -cl.ctrl.stances.pronk[1] + FOOT_RADIUS_M)
+
+
 def test_in_place_pronking_jumps_at_least_15_cm_without_falling(pronk_run):
     cl, n0, _, _ = pronk_run
     assert cl.ctrl.gait == "pronk", cl.ctrl.state().fault_reason
-    nominal_base_z = -cl.ctrl.stances.pronk[1] + 0.02  # foot centre 0.02 above the floor
-    heights = apexes(cl.trace, n0)[2:] - nominal_base_z
+    heights = heights_of(cl, n0)
     assert len(heights) >= 10
     assert heights.min() >= 0.15, heights
     assert np.max(np.abs(cl.trace.pitch[n0:])) < 0.3
     assert np.max(np.abs(cl.trace.roll[n0:])) < 0.1
+
+
+def test_in_place_pronking_does_not_roll_over():
+    """The seed that rolled over first (after about 14 s, 20 hops) when the flight levelling
+    was stiff on the IMU's wandering roll: 20 s of hops >= 0.15 m, the roll kept small.
+    The full target (10 seeds x 60 s, every hop >= 0.15 m, no fall) is measured by
+    benchmarks/bench_control.py; here one seed for a third of that keeps CI fast."""
+    cl, n0, _, _ = pronking(seed=9, duration_s=20.0)
+    assert cl.ctrl.gait == "pronk", cl.ctrl.state().fault_reason
+    heights = heights_of(cl, n0)
+    assert len(heights) >= 30
+    assert heights.min() >= 0.15, heights
+    assert np.max(np.abs(cl.trace.roll[n0:])) < 0.06
 
 
 def test_events_cycle_and_match_the_true_contacts(pronk_run):

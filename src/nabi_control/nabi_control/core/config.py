@@ -144,8 +144,12 @@ class HopConfig(Validated):
     kp/kd_pitch: eq 3.6 in stance and thrust; kp/kd_roll: eq 3.7 in stance and thrust (off by
     default: on the ground a sideways push tips the hopping robot, it does not right it).
     Flight attitude, through the legs' reaction (the legs are 20 % of the mass):
-      k/kd_roll_flight: both feet swing sideways (hip yaw) by k roll + kd roll rate, at most
-        max_dy_m, which turns the body back toward level about x before the capsule feet land;
+      k/kd_roll_flight: both feet swing sideways (hip yaw) by k (roll - roll_ref) + kd roll
+        rate, at most max_dy_m, which turns the body back toward level about x before the
+        capsule feet land; roll_ref is the IMU's roll while the capsules stand on the ground
+        (stance and thrust), low-passed with roll_reference_time_constant_s: the body is levelled
+        to the ground it last stood on, so the slow error of the IMU's attitude filter
+        (VN-100, ~0.5 deg) does not tip every landing onto one end of the capsules;
       kp/kd_pitch_flight: the feet move up and down in opposite senses by kp pitch + kd pitch
         rate (at most max_dz_pitch_flight_m), which slows the pitching that the foot placement
         swing causes (section 5.4.1).
@@ -181,6 +185,7 @@ class HopConfig(Validated):
     k_roll_flight_m_per_rad: float = 0.2
     kd_roll_flight_m_s_per_rad: float = 0.1
     max_dy_m: float = 0.035
+    roll_reference_time_constant_s: float = 1.0
     kp_pitch_flight_m_per_rad: float = 0.0
     kd_pitch_flight_m_s_per_rad: float = 0.0
     max_dz_pitch_flight_m: float = 0.04
@@ -223,6 +228,8 @@ class HopConfig(Validated):
         check_number(p, "k_roll_flight_m_per_rad", self.k_roll_flight_m_per_rad, -2.0, 2.0)
         check_number(p, "kd_roll_flight_m_s_per_rad", self.kd_roll_flight_m_s_per_rad, -1.0, 1.0)
         check_number(p, "max_dy_m", self.max_dy_m, 0.0, 0.05)
+        check_number(p, "roll_reference_time_constant_s", self.roll_reference_time_constant_s,
+                     0.001, 100.0)
         check_number(p, "lateral_recenter_s", self.lateral_recenter_s, 0.01, 100.0)
         check_number(p, "thrust_max_roll_rate_rad_s", self.thrust_max_roll_rate_rad_s, 0.0, 10.0)
 
@@ -278,8 +285,14 @@ def _default_pronk() -> HopConfig:
     # hips: a vertical foot force loads the hip over 0.19 m, so the legs push ~3x the weight
     # within 32 N m; closer in (the standing 0.09 m) they push more, but the hip yaw joints,
     # whose sideways swing levels the body in flight, lose leverage and the hops roll over.
+    # The flight roll levelling is mostly rate damping (k_roll_flight 0.05, not 0.2): its roll
+    # term sees the VN-100's wandering attitude error (about 0.5 deg), which a stiffer term turns
+    # into rolled landings, each one rocking the capsules and launching the next flight with a
+    # roll rate of the opposite sign (a period-2 divergence over the hops). Thrust waits until
+    # that rocking has died down to 0.1 rad/s. Measured: benchmarks/bench_control.py.
     return HopConfig(nominal_stance=(0.34, -0.60), thrust_extension_m=0.12,
-                     kp_pitch_flight_m_per_rad=0.1, kd_pitch_flight_m_s_per_rad=0.03)
+                     kp_pitch_flight_m_per_rad=0.1, kd_pitch_flight_m_s_per_rad=0.03,
+                     k_roll_flight_m_per_rad=0.05, thrust_max_roll_rate_rad_s=0.1)
 
 
 def _default_jump() -> HopConfig:

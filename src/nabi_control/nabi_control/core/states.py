@@ -409,6 +409,16 @@ class HopState(State):
     legs' swing (the legs are a fifth of the mass), see HopConfig. Thrust waits at the nadir
     until the body stops rocking sideways on its narrow feet.
 
+    Roll over the hops (an addition to eq 3.7 for the flight): a landing with the body rolled
+    comes down on one end of each capsule; the stance rolls it back level, and the thrust
+    launches the next flight with that roll rate, so the next landing is rolled the other way.
+    When the levelling in flight overshoots, the landing rolls alternate in sign and grow from
+    hop to hop (a period-2 divergence). It overshot on the IMU's attitude error: the VN-100's
+    filter roll wanders by about half a degree, and levelling the body to it tips every landing
+    by a share of that error. So the flight levels roll relative to ``roll_ref``, the IMU's roll
+    while the capsules stood on the ground (low-passed over a few hops), its roll term is mostly
+    rate damping, and thrust waits for the rocking to settle (HopConfig, _default_pronk).
+
     Between the two, the stance parameters blend over ``jump_transition_hops`` hops (the feet can
     only spread or close in flight); alpha = 0 is pronk, alpha = 1 is jump.
     """
@@ -427,6 +437,8 @@ class HopState(State):
         self.t_td = ctx.now_s
         self.vd = 0.0
         self.hops = 0
+        # the IMU's roll while the capsule feet stand flat on the ground (see step)
+        self.roll_ref = robot.roll
         self._enter(phase, robot, ctx)
 
     def _blend(self, ctx) -> HopConfig:
@@ -499,8 +511,9 @@ class HopState(State):
             # swing), so the body is levelled before the capsule feet land (a rolled landing
             # comes down on one end of each capsule and rocks the robot sideways). The
             # correction adds to the sideways offset the feet lifted off with, which the stance
-            # only fades slowly (lateral_recenter_s): over the hops it integrates.
-            dy = _clamp(self.dy_lo + hop.k_roll_flight_m_per_rad * robot.roll
+            # only fades slowly (lateral_recenter_s): over the hops it integrates. The roll is
+            # taken from the ground the feet last stood on (roll_ref), not the IMU's absolute.
+            dy = _clamp(self.dy_lo + hop.k_roll_flight_m_per_rad * (robot.roll - self.roll_ref)
                         + hop.kd_roll_flight_m_s_per_rad * robot.roll_rate, hop.max_dy_m)
             # pitch in flight: swing the legs as a pair the way the body is pitching (front
             # foot down when nose-down), whose reaction slows the body (the leg swing of the
@@ -543,6 +556,10 @@ class HopState(State):
         # landed sideways: sliding the body quickly over its narrow feet (hip yaw) would tip it,
         # its reaction acting like the roll push of eq 3.7
         t_st = ctx.now_s - self.t_td
+        # the roll reference of the flight levelling: the IMU's roll while the capsules stand on
+        # the ground, low-passed over a few hops (the rocking of one stance averages out)
+        self.roll_ref += min(1.0, ctx.dt_s / hop.roll_reference_time_constant_s) * \
+            (robot.roll - self.roll_ref)
         fade = max(0.0, 1.0 - t_st / hop.lateral_recenter_s)
         y_d = [fade * y for y in self.y_td]
         if self.phase == "stance":
