@@ -89,21 +89,33 @@ def test_roll_controller_engages_past_2_degrees_and_keeps_a_small_push_standing(
     assert max_roll < 0.1
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "not met in this simulator: the legs have no roll joint, so body, legs and capsule feet "
-    "roll as one rigid body; once it tips onto the capsule edges the hip-yaw sideways push is "
-    "an internal force, which cannot change the angular momentum about that edge (only the "
-    "body's own roll inertia, ~5 % of that about the edge, takes any), nor move the centre of "
-    "pressure past it. 14 N x 0.1 s tips it over with and without the roll controller, and "
-    "13.5 N x 0.1 s is survived either way; sustained for 1 s, 3.9 N is survived and 4 N tips "
-    "it either way (the 0.06 m contact line under the 0.68 m high centre of mass); neither a "
-    "5x or 50x kp_roll nor a 300 N cap changed that (benchmarks/bench_control.py bisects both "
-    "limits)"))
 def test_push_that_tips_the_robot_without_roll_control_is_survived_with_it():
-    for force_n, duration_s in ((14.0, 0.1), (4.0, 1.0)):
-        without, _, _ = _lateral_push(force_n, roll_controller=False, duration_s=duration_s)
-        with_, _, _ = _lateral_push(force_n, roll_controller=True, duration_s=duration_s)
-        assert not without and with_, (force_n, duration_s)
+    """Section 3.4.1, Fig 3.7b: the roll controller "can also prevent the system from tipping
+    over". 14 N x 0.1 s sideways, either way, tips the robot over without it (on the capsule
+    ends the sideways push of eq 3.7 is an internal force); with it the recovery step
+    (states.RollRecoveryState: feet unloaded, swung with the hip yaw to roll the body back level
+    in the air) catches it and the robot ends balancing. Measured over seeds 0-5 and both
+    directions: tipped 12 of 12 without, survived 11 of 12 with (seed 5, -y, tips); 16 N x 0.1 s
+    tips it either way (benchmarks/bench_control.py bisects the limits)."""
+    for force_n in (14.0, -14.0):
+        without, _, _ = _lateral_push(force_n, roll_controller=False)
+        with_, _, cl = _lateral_push(force_n, roll_controller=True)
+        assert not without and with_, (force_n, cl.ctrl.state().fault_reason)
+        st = cl.ctrl.state()
+        assert st.gait == "stand" and st.phase == "balance", st
+        assert "roll_recovery" in cl.trace.phase
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "not met in this simulator for a sustained push: the recovery step levels the body in the "
+    "air with the reaction of a hip-yaw swing of at most ~4 cm (+/-0.5 rad), which is spent by "
+    "the first step, while the push keeps tipping it; 3.9 N for 1 s is survived and 4 N for "
+    "1 s tips it over with and without the roll controller (the 0.06 m contact line under the "
+    "0.68 m high centre of mass)"))
+def test_sustained_push_that_tips_the_robot_without_roll_control_is_survived_with_it():
+    without, _, _ = _lateral_push(4.0, roll_controller=False, duration_s=1.0)
+    with_, _, _ = _lateral_push(4.0, roll_controller=True, duration_s=1.0)
+    assert not without and with_
 
 
 def test_fall_is_detected_and_ends_in_damping():

@@ -65,6 +65,20 @@ class BalanceConfig(Validated):
     3.4.1. max_leg_reach_m: distance hip to foot centre the height setpoint never asks beyond
     (the leg is 0.70 m long; this keeps it off the straight-knee singularity on a slope).
     height_rate_m_s: how fast the height setpoint moves when the stance changes.
+
+    The roll recovery step (part of the roll controller, beyond eq 3.7; states.RollRecoveryState):
+    when the capture roll ``roll + roll_rate / omega_0`` (omega_0 = sqrt(g / h), h the base
+    height over the feet; roll from the IMU's level reading, low-passed over
+    recovery_roll_reference_time_constant_s while within roll_threshold_rad of it) passes
+    recovery_capture_roll_rad with the roll growing, the sideways push can no longer stop the
+    tip over the capsule ends. The feet are then unloaded (pulled up recovery_lift_m for
+    recovery_unload_s under the gains recovery_kp/kd, N/m and N s/m, x y z) and, from
+    recovery_swing_delay_s on (once clear), swung sideways by
+    ``k_roll (roll - roll_ref) + kd_roll roll_rate`` (recovery_k_roll_m_per_rad,
+    recovery_kd_roll_m_s_per_rad; at most recovery_step_m) with the hip yaw joints, whose
+    reaction rolls the body back level before the capsules land; balance resumes and the
+    offset fades to the leg planes over recovery_recenter_s. No new step within
+    recovery_cooldown_s of a landing. roll_recovery False: the sideways push only.
     """
     _prefix = "balance"
     stance: Stance | None = None
@@ -81,9 +95,38 @@ class BalanceConfig(Validated):
     max_leg_reach_m: float = 0.665
     height_rate_m_s: float = 0.25
     joint_damping_nm_s_per_rad: float = 0.3
+    roll_recovery: bool = True
+    recovery_capture_roll_rad: float = 0.07
+    recovery_step_m: float = 0.04
+    recovery_lift_m: float = 0.03
+    recovery_unload_s: float = 0.09
+    recovery_swing_delay_s: float = 0.025
+    recovery_k_roll_m_per_rad: float = 3.0
+    recovery_kd_roll_m_s_per_rad: float = 0.05
+    recovery_kp_n_per_m: tuple = (1500.0, 3000.0, 3000.0)
+    recovery_kd_n_s_per_m: tuple = (40.0, 100.0, 60.0)
+    recovery_recenter_s: float = 0.7
+    recovery_cooldown_s: float = 0.3
+    recovery_roll_reference_time_constant_s: float = 2.0
 
     def _validate(self, p):
         check_stance(p, "stance", self.stance)
+        check_number(p, "recovery_capture_roll_rad", self.recovery_capture_roll_rad, 0.0, 0.5,
+                     lo_open=True)
+        check_number(p, "recovery_step_m", self.recovery_step_m, 0.0, 0.08)
+        check_number(p, "recovery_lift_m", self.recovery_lift_m, 0.0, 0.1)
+        check_number(p, "recovery_unload_s", self.recovery_unload_s, 0.0, 0.5, lo_open=True)
+        check_number(p, "recovery_swing_delay_s", self.recovery_swing_delay_s, 0.0,
+                     self.recovery_unload_s)
+        check_number(p, "recovery_k_roll_m_per_rad", self.recovery_k_roll_m_per_rad, 0.0, 10.0)
+        check_number(p, "recovery_kd_roll_m_s_per_rad", self.recovery_kd_roll_m_s_per_rad, 0.0,
+                     1.0)
+        check_gain3(p, "recovery_kp_n_per_m", self.recovery_kp_n_per_m)
+        check_gain3(p, "recovery_kd_n_s_per_m", self.recovery_kd_n_s_per_m)
+        check_number(p, "recovery_recenter_s", self.recovery_recenter_s, 0.0, 20.0, lo_open=True)
+        check_number(p, "recovery_cooldown_s", self.recovery_cooldown_s, 0.0, 5.0)
+        check_number(p, "recovery_roll_reference_time_constant_s",
+                     self.recovery_roll_reference_time_constant_s, 0.0, 60.0, lo_open=True)
         check_gain3(p, "kp_ee_n_per_m", self.kp_ee_n_per_m)
         check_gain3(p, "kd_ee_n_s_per_m", self.kd_ee_n_s_per_m)
         for key in ("kp_pitch_n_per_rad", "kd_pitch_n_s_per_rad", "kp_roll_n_per_rad",

@@ -11,6 +11,7 @@ States and their phases:
   PassiveState   "passive"  damping            start, after a fault, on request
   StandUpState   "stand"    fold, rise         from rest or a collapsed pose to the stance
   BalanceState   "stand"    balance            double support, eqs 3.2-3.9
+  RollRecoveryState "stand" roll_recovery      a sideways recovery step (section 3.4.1)
   HopState       "pronk"    thrust, flight,    in-place pronking (section 3.4.2, Fig 3.8), and
                  "jump"     stance             directional pronking (section 5.4, eqs 5.52-5.60)
   SitState       "sit"      lower, fold,       down to rest, then damping
@@ -187,12 +188,28 @@ class BalanceState(State):
 
     Also raises or lowers the body at ``balance.height_rate_m_s`` between the standing stance and
     the in-place pronking stance, and leaves for pronking (once lowered) or sitting down.
+
+    With the roll controller on, a tip the sideways push of eq 3.7 cannot stop is handed to
+    `RollRecoveryState` (a recovery step, an addition to eq 3.7; see there); the feet come back
+    from it offset sideways and drift back to the leg planes over
+    ``balance.recovery_recenter_s``.
     """
     gait = "stand"
     phase = "balance"
 
-    def __init__(self, robot: VirtualRobot, ctx: Context):
+    def __init__(self, robot: VirtualRobot, ctx: Context, y0_m=(0.0, 0.0),
+                 roll_ref_rad: float | None = None):
         self.ds = DoubleSupport(-robot.base_height_above_feet_m())
+        # the IMU's roll while the capsules stand flat, low-passed: the level the recovery step
+        # aims for (the VN-100's filter roll is off by up to a degree, a good share of the tip)
+        self.roll_ref_rad = robot.roll if roll_ref_rad is None else roll_ref_rad
+        # the sideways offset (in B) the feet landed with after a recovery step, fading to the
+        # leg planes; no new step before t_step_ok_s
+        self.y0_m = tuple(y0_m)
+        self.t0_s = ctx.now_s
+        recovered = any(y != 0.0 for y in self.y0_m)
+        self.t_step_ok_s = ctx.now_s + (ctx.config.balance.recovery_cooldown_s if recovered
+                                        else 0.0)
 
     def step(self, robot, ctx):
         cfg = ctx.config.balance
@@ -213,8 +230,15 @@ class BalanceState(State):
                     abs(robot.base_height_above_feet_m() + z_target) < 0.015 and \
                     abs(robot.pitch) < 0.05 and abs(robot.pitch_rate) < 0.2:
                 return enter_walk(ctx.target, robot, ctx)
+        if abs(robot.roll - self.roll_ref_rad) < cfg.roll_threshold_rad:
+            self.roll_ref_rad += min(1.0, ctx.dt_s / cfg.recovery_roll_reference_time_constant_s) \
+                * (robot.roll - self.roll_ref_rad)
+        if cfg.roll_controller and cfg.roll_recovery and ctx.now_s >= self.t_step_ok_s and \
+                tipping_over(robot, cfg.recovery_capture_roll_rad, self.roll_ref_rad):
+            return RollRecoveryState(robot, ctx, self.roll_ref_rad)
         self.phase = "balance" if abs(self.ds.z_cmd_m - z_target) < 1e-6 else (
             "lowering" if self.ds.z_cmd_m > z_target else "raising")
+        fade = max(0.0, 1.0 - (ctx.now_s - self.t0_s) / cfg.recovery_recenter_s)
         self.ds.command(
             robot, ctx, x_m=stand[0], z_target_m=z_target, kp_ee=cfg.kp_ee_n_per_m,
             kd_ee=cfg.kd_ee_n_s_per_m, kp_pitch=cfg.kp_pitch_n_per_rad,
@@ -223,7 +247,76 @@ class BalanceState(State):
             kd_roll=cfg.kd_roll_n_s_per_rad if cfg.roll_controller else 0.0,
             roll_threshold_rad=cfg.roll_threshold_rad,
             pivot=cfg.unknown_terrain, height_rate_m_s=cfg.height_rate_m_s,
-            max_reach_m=cfg.max_leg_reach_m, max_roll_force_n=cfg.max_roll_force_n)
+            max_reach_m=cfg.max_leg_reach_m, max_roll_force_n=cfg.max_roll_force_n,
+            y_d=(fade * self.y0_m[0], fade * self.y0_m[1]))
+        robot.joint_damping(cfg.joint_damping_nm_s_per_rad)
+        return self
+
+
+def tipping_over(robot: VirtualRobot, capture_roll_rad: float, roll_ref_rad: float = 0.0
+                 ) -> bool:
+    """Whether the robot is tipping over the ends of its capsule feet, from the IMU and the leg
+    kinematics only: the capture roll of the inverted pendulum over the foot edge,
+    ``roll + roll_rate / omega_0`` with ``omega_0 = sqrt(g / h)`` (h the base height over the
+    feet, roll from roll_ref_rad, the IMU's roll when level), is beyond capture_roll_rad and the
+    roll is growing that way."""
+    h = max(robot.base_height_above_feet_m(), 0.1)
+    roll = robot.roll - roll_ref_rad
+    capture = roll + robot.roll_rate / math.sqrt(robot.g_m_s2 / h)
+    return abs(capture) > capture_roll_rad and roll * robot.roll_rate > 0.0 and \
+        roll * capture > 0.0
+
+
+class RollRecoveryState(State):
+    """A recovery step of the roll controller: an addition to eq 3.7 (section 3.4.1).
+
+    The dissertation's roll controller "can also prevent the system from tipping over" (section
+    3.4.1, Fig 3.7b) by a sideways foot force through the hip yaw joints. On NABi-2's capsule
+    feet that only holds while the capsules stand flat: the legs have no roll joint, so once the
+    robot tips onto the capsule ends the sideways push between two planted feet is an internal
+    force, and the lateral motion of the centre of mass is fixed by the angular momentum about
+    the capsule edge. Off the ground it is not: when `tipping_over` says the tip is past
+    capture, the feet are unloaded (pulled up by ``recovery_lift_m``; with no ground force the
+    body no longer speeds up over the edge) and, once clear (``recovery_swing_delay_s``), the
+    hip yaw joints swing both feet sideways, front and back in opposite senses through the
+    end-effector PD whose y axis is held in B (as the pronking flight's roll correction). The
+    legs are a fifth of the mass and the body's own roll inertia is small, so the reaction of
+    that swing rolls the body back level about the system's centre of mass: the feet go away
+    from the fall, ``dy = k_roll (roll - roll_ref) + kd_roll roll_rate`` (at most
+    ``recovery_step_m``), and the capsules land flat with the centre of mass inside them.
+    After ``recovery_unload_s`` balance resumes (the weight back on the feet, eq 3.7 on again)
+    and the feet drift back to the leg planes over ``recovery_recenter_s``. roll_ref is the
+    IMU's roll while the capsules stood flat (the VN-100's roll is off by up to a degree).
+    The stroke (+/-0.5 rad of hip yaw, ~4 cm at the stance) bounds what it can take: an
+    impulse, not a sustained push (test/test_closed_loop_balance.py).
+    """
+    gait = "stand"
+    phase = "roll_recovery"
+    falls = FALLS_TILT  # the feet leave the ground: the base-height check does not apply
+
+    def __init__(self, robot: VirtualRobot, ctx: Context, roll_ref_rad: float = 0.0):
+        cfg = ctx.config.balance
+        self.t0_s = ctx.now_s
+        self.roll_ref_rad = roll_ref_rad
+        self.dy_m = 0.0
+        self.z_lift_m = 0.5 * (robot.p_H_list[0][2] + robot.p_H_list[1][2]) + cfg.recovery_lift_m
+        ctx.event("roll_recovery")
+
+    def step(self, robot, ctx):
+        cfg = ctx.config.balance
+        if ctx.now_s - self.t0_s >= cfg.recovery_unload_s:
+            return BalanceState(robot, ctx, y0_m=(self.dy_m, self.dy_m),
+                                roll_ref_rad=self.roll_ref_rad)
+        x = ctx.stances.stand[0]
+        # the feet leave the ground first: swung while still planted, the yaw would only push
+        # the body the other way (an internal force, the reason for this step)
+        if ctx.now_s - self.t0_s >= cfg.recovery_swing_delay_s:
+            self.dy_m = _clamp(cfg.recovery_k_roll_m_per_rad * (robot.roll - self.roll_ref_rad)
+                               + cfg.recovery_kd_roll_m_s_per_rad * robot.roll_rate,
+                               cfg.recovery_step_m)
+        for i in range(N_LEGS):
+            robot.ee_pd(i, (robot.mirror[i] * x, self.dy_m, self.z_lift_m),
+                        cfg.recovery_kp_n_per_m, cfg.recovery_kd_n_s_per_m)
         robot.joint_damping(cfg.joint_damping_nm_s_per_rad)
         return self
 
