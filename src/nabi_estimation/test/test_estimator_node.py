@@ -89,17 +89,22 @@ def test_estimate_tracks_ground_truth_through_a_push(graph):
     assert spin_until(future.done, 20) and future.result().success
     start = len(got["odom"])
     assert spin_until(lambda: len(got["odom"]) >= start + 600, 90)  # 1.5 s of estimates
-    truth = {round(t(m), 4): m for m in got["truth"]}
+    # the nearest truth sample within a millisecond (truth is 1 kHz; a test process busy under
+    # CI load may drop some of it, so exact stamp matches alone can be too few)
+    truth = sorted(got["truth"], key=t)
+    truth_t = np.array([t(m) for m in truth])
     errors, peak = [], 0.0
     for m in got["odom"][start:]:
-        g = truth.get(round(t(m), 4))
-        if g is None:
+        k = int(np.clip(np.searchsorted(truth_t, t(m)), 1, len(truth_t) - 1))
+        k = k if abs(truth_t[k] - t(m)) < abs(truth_t[k - 1] - t(m)) else k - 1
+        if abs(truth_t[k] - t(m)) > 1.0e-3 + 1e-6:
             continue
+        g = truth[k]
         v_est = np.array([m.twist.twist.linear.x, m.twist.twist.linear.y])
         v_true = np.array([g.twist.twist.linear.x, g.twist.twist.linear.y])
         errors.append(np.linalg.norm(v_est - v_true))
         peak = max(peak, float(np.linalg.norm(v_true)))
-    assert len(errors) > 200  # IMU stamps (2.5 ms) meet truth stamps (1 ms) every 5 ms
+    assert len(errors) > 300  # of the 600 estimates, most have a truth sample within 1 ms
     assert peak > 0.03, "the push must move the base"
     assert math.sqrt(np.mean(np.square(errors))) < 0.05, "horizontal velocity RMSE (base frame)"
 
