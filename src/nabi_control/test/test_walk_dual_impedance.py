@@ -18,7 +18,7 @@ from nabi_control.core.dual_impedance import (leg_polar, leg_vector, spring_forc
                                               touchdown_angle)
 from nabi_control.core.walk_config import DualImpedanceConfig
 
-from closed_loop import ClosedLoop
+from walking_runs import gait_run
 
 GAIT = "walk_dual_impedance"
 
@@ -78,26 +78,7 @@ def test_config_is_validated():
 
 
 def walking(seed, duration_s, vx=0.2):
-    cl = ClosedLoop("stand", seed=seed)
-    cl.stand_up()
-    cl.cmd_vel = (vx, 0.0)
-    ok, msg = cl.ctrl.request_gait(GAIT)
-    assert ok, msg
-    n0 = len(cl.trace.t)
-    events, last, contacts = [], [None], []
-
-    def watch(c):
-        contacts.append(c.sim.foot_contacts().in_contact.copy())
-        st = c.ctrl.state()
-        key = (st.last_event, st.last_event_stamp_s)
-        if st.event_count and key != last[0]:
-            last[0] = key
-            events.append((st.last_event, len(contacts) - 1, getattr(c.ctrl._state, "leg", None)))
-        return c.ctrl.gait == "passive"
-
-    cl.run(duration_s, until=watch)
-    cl.contacts = np.asarray(contacts)
-    return cl, n0, events
+    return gait_run(GAIT, seed, duration_s, vx)
 
 
 @pytest.fixture(scope="module")

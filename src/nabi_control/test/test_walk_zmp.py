@@ -22,7 +22,7 @@ from nabi_control.core.zmp_preview import (ZmpPreviewConfig, ZmpPreviewControlle
 from nabi_control.core.zmp_walk import (FootstepSchedule, cycloid, footstep_length, leg_fk_B,
                                         leg_ik_B)
 
-from closed_loop import ClosedLoop
+from walking_runs import gait_run
 
 GAIT = "walk_zmp"
 
@@ -157,24 +157,8 @@ def test_config_is_validated():
 
 
 def walking(seed, duration_s, vx=0.2):
-    cl = ClosedLoop("stand", seed=seed)
-    cl.stand_up()
-    cl.cmd_vel = (vx, 0.0)
-    ok, msg = cl.ctrl.request_gait(GAIT)
-    assert ok, msg
-    n0 = len(cl.trace.t)
-    events, last = [], [None]
-
-    def watch(c):
-        st = c.ctrl.state()
-        key = (st.last_event, st.last_event_stamp_s)
-        if st.event_count and key != last[0]:
-            last[0] = key
-            events.append(st.last_event)
-        return c.ctrl.gait == "passive"
-
-    cl.run(duration_s, until=watch)
-    return cl, n0, events
+    cl, n0, events = gait_run(GAIT, seed, duration_s, vx)
+    return cl, n0, [name for name, _, _ in events]
 
 
 @pytest.fixture(scope="module")

@@ -63,3 +63,30 @@ def walk_run(seed: int, speed_m_s: float, steps: int, config=None, time_limit_s:
     out["tick_us"] = {p: {"p50": float(np.median(v) * 1e6), "p99": float(np.percentile(v, 99) * 1e6)}
                       for p, v in ticks.items()}
     return out
+
+
+def gait_run(gait: str, seed: int, duration_s: float, vx_m_s: float = 0.2):
+    """Stand up, request ``gait`` at cmd_vel ``vx_m_s`` and run for duration_s (or until the
+    controller goes passive). Returns (closed loop, index of the first tick in the gait,
+    events): events are (name, tick index from that first tick, the state's ``leg`` if it has
+    one) in order; the simulator's true foot contacts of every tick are in ``cl.contacts``."""
+    cl = ClosedLoop("stand", seed=seed)
+    cl.stand_up()
+    cl.cmd_vel = (vx_m_s, 0.0)
+    ok, msg = cl.ctrl.request_gait(gait)
+    assert ok, msg
+    n0 = len(cl.trace.t)
+    events, last, contacts = [], [None], []
+
+    def watch(c):
+        contacts.append(c.sim.foot_contacts().in_contact.copy())
+        st = c.ctrl.state()
+        key = (st.last_event, st.last_event_stamp_s)
+        if st.event_count and key != last[0]:
+            last[0] = key
+            events.append((st.last_event, len(contacts) - 1, getattr(c.ctrl._state, "leg", None)))
+        return c.ctrl.gait == "passive"
+
+    cl.run(duration_s, until=watch)
+    cl.contacts = np.asarray(contacts)
+    return cl, n0, events
