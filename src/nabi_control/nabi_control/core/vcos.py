@@ -112,7 +112,7 @@ class VcosWalkState(State):
         nominal width the leading leg steps out by the step length (widening), and from the wide
         stance the trailing leg steps in again (narrowing). Finishing from the nominal width,
         the leading leg steps out to the balance stance; from the balance stance the body is
-        centred and the walk ends.
+        centred and the walk stands ("standing") until the next command or gait request.
         """
         cfg = ctx.config.walk
         v = ctx.cmd_vx_m_s
@@ -152,7 +152,7 @@ class VcosWalkState(State):
         t = ctx.now_s - self.t_phase
         x0 = self.x0
         if self.finishing:
-            # centre the body between the feet, then balance
+            # centre the body between the feet, then stand (or hand over to balance)
             mid = 0.5 * (x0[0] + x0[1])
             x_d = [x - mid for x in x0]
         else:
