@@ -9,7 +9,7 @@ import pytest
 from closed_loop import ClosedLoop
 from walking_runs import walk_run
 
-from nabi_control.core.vcos import TWO_PI, cycloid
+from nabi_control.core.walking import TWO_PI, cycloid
 
 
 def test_cycloid_lifts_and_sets_down_over_one_period():

@@ -37,7 +37,6 @@ from nabi_control.core.virtual_robot import VirtualRobot
 from nabi_control.core.walking import WALK_GAITS
 from nabi_control.core.walking import prepare as prepare_walk
 
-IMPLEMENTED_GAITS = ("passive", "stand", "pronk", "jump", "sit") + WALK_GAITS
 TRANSITIONS = {
     "passive": ("stand",),
     "stand": ("pronk", "sit") + WALK_GAITS,
@@ -134,9 +133,6 @@ class GaitController:
         """Ask for a gait (the gait/set service). Returns (accepted, message)."""
         if name not in GAIT_NAMES:
             return False, f"unknown gait {name!r}; gaits are {', '.join(GAIT_NAMES)}"
-        if name not in IMPLEMENTED_GAITS:
-            return False, (f"gait {name!r} is not implemented by this controller "
-                           f"(available: {', '.join(IMPLEMENTED_GAITS)})")
         current = self._state.gait
         if name == "passive":
             self._path = []

@@ -49,22 +49,9 @@ import math
 
 from nabi_control.core.states import FALLS_ALL, BalanceState, Context, DoubleSupport, State
 from nabi_control.core.virtual_robot import N_LEGS, VirtualRobot
+from nabi_control.core.walking import TWO_PI, cycloid
 
-TWO_PI = 2.0 * math.pi
 HIP_YAW_JOINTS = (0, 3)
-
-
-def cycloid(tau: float) -> tuple[float, float, float, float, float, float]:
-    """Unit cycloid of eqs 5.47-5.48 in the scaled time tau in [0, 2 pi] (eq 5.49).
-
-    Returns (sx, dsx, ddsx, sz, dszd, ddsz): sx = (tau - sin tau) / (2 pi) from 0 to 1 (the
-    horizontal progress), sz = (1 - cos tau) / 2 from 0 up to 1 and back (the lift), and their
-    first and second derivatives with respect to tau.
-    """
-    tau = min(max(tau, 0.0), TWO_PI)
-    s, c = math.sin(tau), math.cos(tau)
-    return ((tau - s) / TWO_PI, (1.0 - c) / TWO_PI, s / TWO_PI,
-            0.5 * (1.0 - c), 0.5 * s, 0.5 * c)
 
 
 def _osc(ctx: Context):

@@ -154,7 +154,6 @@ class DualImpedanceConfig(Validated):
         check_number(p, "l0_minus_m", self.l0_minus_m, 0.3, 0.69)
         check_number(p, "delta_l_m", self.delta_l_m, 0.0, 0.2, lo_open=True)
         if self.l0_minus_m + self.delta_l_m > 0.699:
-            from nabi_model.errors import ConfigError
             raise ConfigError(f"{p}.delta_l_m",
                               f"l0+ = l0_minus_m + delta_l_m must stay inside the leg's 0.70 m "
                               f"reach, got {self.l0_minus_m + self.delta_l_m!r}")
@@ -169,7 +168,6 @@ class DualImpedanceConfig(Validated):
                     "neutral_stance_s"):
             check_number(p, key, getattr(self, key), 0.0, 5.0, lo_open=True)
         if self.swing_timeout_s < self.swing_duration_s:
-            from nabi_model.errors import ConfigError
             raise ConfigError(f"{p}.swing_timeout_s",
                               f"must be at least swing_duration_s ({self.swing_duration_s}), "
                               f"got {self.swing_timeout_s!r}")

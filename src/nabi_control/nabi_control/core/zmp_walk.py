@@ -46,6 +46,8 @@ import numpy as np
 
 from nabi_control.core.states import FALLS_ALL, BalanceState, Context, State, min_jerk
 from nabi_control.core.virtual_robot import N_LEGS, VirtualRobot
+from nabi_control.core.walking import TWO_PI
+from nabi_control.core.walking import cycloid as unit_cycloid
 from nabi_control.core.zmp_preview import ZmpPreviewConfig, ZmpPreviewController
 
 _MAX_REACH_FRACTION = 0.995  # of femur + tibia: stay off the straight-leg singularity
@@ -58,12 +60,9 @@ def cycloid(s: float, x0_m: float, x1_m: float, height_m: float) -> tuple[float,
     x = x0 + (x1 - x0) (theta - sin theta) / (2 pi), z = h (1 - cos theta) / 2, theta = 2 pi s:
     zero velocity at both ends, the apex at s = 1/2. Returns (x, z, dx/ds, dz/ds).
     """
-    s = min(1.0, max(0.0, s))
-    th = 2.0 * math.pi * s
+    sx, dsx, _, sz, dsz, _ = unit_cycloid(TWO_PI * s)  # eqs 5.47-5.48, one shape for all gaits
     d = x1_m - x0_m
-    x = x0_m + d * (th - math.sin(th)) / (2.0 * math.pi)
-    z = 0.5 * height_m * (1.0 - math.cos(th))
-    return x, z, d * (1.0 - math.cos(th)), math.pi * height_m * math.sin(th)
+    return x0_m + d * sx, height_m * sz, TWO_PI * d * dsx, TWO_PI * height_m * dsz
 
 
 def leg_fk_B(q_hip_rad: float, q_knee_rad: float, hip_x_m: float, hip_z_m: float,
