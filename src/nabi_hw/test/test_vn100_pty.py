@@ -116,12 +116,16 @@ def test_sensor_reset_to_factory_is_renegotiated(link_path):
                 emu.model.flash = {k: list(v) for k, v in emu.model.flash.items()}
                 emu.model.flash[5] = ["115200"]
                 emu.model.reset(time.monotonic())
+            # Bytes the sensor sent before its reset may still be in flight: wait for the
+            # reconnect itself, then for a sample that came after it.
             deadline = time.monotonic() + 5
             got = []
             while not got:
                 assert time.monotonic() < deadline, "did not renegotiate"
-                got = [x for x in imu.read() if x.time_startup_ns is not None]
-            assert emu.model.baud == 921600 and imu.statistics().reconnects >= 1
+                samples = imu.read()
+                if imu.statistics().reconnects >= 1:
+                    got = [x for x in samples if x.time_startup_ns is not None]
+            assert emu.model.baud == 921600
 
 
 def test_corrupted_traffic_counted_and_survived(link_path):
