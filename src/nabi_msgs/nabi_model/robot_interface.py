@@ -22,6 +22,7 @@ MODE_IMPEDANCE = 3
 MODE_DAMPING = 4
 MODES = (MODE_TORQUE, MODE_VELOCITY, MODE_POSITION, MODE_IMPEDANCE, MODE_DAMPING)
 """Same values as nabi_msgs/JointCommand.MODE_* (a test checks they agree)."""
+_MODE_SET = frozenset(MODES)
 
 
 class CommandError(NabiError, ValueError):
@@ -129,6 +130,15 @@ def command_from_fields(name: Sequence[str], mode: Sequence[int], position_rad: 
         raise CommandError("joint command names no joint")
     if wrong:
         raise CommandError(f"joint command arrays must all have len(name) = {n}; got {wrong}")
+    if n == len(joint_names) and list(name) == list(joint_names):
+        # the usual message, every joint in order: check whole columns, build the arrays at once
+        # (this runs at the control rate in every node that takes commands); a message that
+        # fails any check goes the per-joint way below, which names the culprit
+        columns = (position_rad, velocity_rad_s, effort_nm, kp_nm_per_rad, kd_nm_s_per_rad)
+        isfinite = math.isfinite
+        if (all(m in _MODE_SET for m in mode) and all(isfinite(x) for c in columns for x in c)
+                and min(kp_nm_per_rad) >= 0 and min(kd_nm_s_per_rad) >= 0):
+            return JointCommandArrays(np.array(mode, dtype=np.uint8), *(np.array(c, dtype=float) for c in columns))
     index = {j: i for i, j in enumerate(joint_names)}
     out = base.copy()
     seen = set()

@@ -37,15 +37,24 @@ class SafetyLimits:
                 raise ConfigError(key, f"must be a positive finite number, got {value!r}")
         if np.any(np.asarray(self.position_min_rad) >= np.asarray(self.position_max_rad)):
             raise ConfigError("position_min_rad", "must be below position_max_rad for every joint")
+        # derived once: make_safe runs every control period and must not redo numpy work
+        object.__setattr__(self, "_has_position_limits", bool(
+            np.any(np.isfinite(self.position_min_rad)) or np.any(np.isfinite(self.position_max_rad))))
+        object.__setattr__(self, "_bounds_cache", {})
 
     @property
     def has_position_limits(self) -> bool:
-        return bool(np.any(np.isfinite(self.position_min_rad)) or np.any(np.isfinite(self.position_max_rad)))
+        return self._has_position_limits
 
     def position_bounds_lists(self, n: int) -> tuple[list, list]:
-        """(lower, upper) position limits as n-element lists of floats [rad]."""
-        return (np.broadcast_to(self.position_min_rad, (n,)).astype(float).tolist(),
-                np.broadcast_to(self.position_max_rad, (n,)).astype(float).tolist())
+        """(lower, upper) position limits as n-element lists of floats [rad] (shared, do not
+        modify)."""
+        bounds = self._bounds_cache.get(n)
+        if bounds is None:
+            bounds = (np.broadcast_to(self.position_min_rad, (n,)).astype(float).tolist(),
+                      np.broadcast_to(self.position_max_rad, (n,)).astype(float).tolist())
+            self._bounds_cache[n] = bounds
+        return bounds
 
 
 @dataclass
@@ -65,7 +74,8 @@ def make_safe(command: JointCommandArrays | None, command_age_s: float, position
 
     This runs every control period in the simulator and every bus cycle in the hardware
     managers, on six joints: the checks run on one list of floats (numpy's per-call cost on
-    6-element arrays would dominate), and the output arrays are only built once.
+    6-element arrays would dominate), and output arrays are only built when something was
+    clamped; otherwise the command passes through as the same object (read-only for callers).
     """
     n = len(position_rad)
 
@@ -83,7 +93,8 @@ def make_safe(command: JointCommandArrays | None, command_age_s: float, position
     isfinite = math.isfinite
     if not all(map(isfinite, q)) or not all(map(isfinite, qd)):
         return damp("non-finite joint measurement")
-    if limits.has_position_limits:
+    limited = limits.has_position_limits
+    if limited:
         lo, hi = limits.position_bounds_lists(n)
         outside = [i for i in range(n) if not lo[i] <= q[i] <= hi[i]]
         if outside:
@@ -110,9 +121,11 @@ def make_safe(command: JointCommandArrays | None, command_age_s: float, position
     out_tau, out_kp, out_kd, out_vel = (clip(tau, -t_max, t_max), clip(kp, 0.0, kp_max),
                                         clip(kd, 0.0, kd_max), clip(vel, -v_max, v_max))
     out_goal = goal
-    if limits.has_position_limits:
+    if limited:
         out_goal = [lo[i] if x < lo[i] else (hi[i] if x > hi[i] else x) for i, x in enumerate(goal)]
     clamped = (out_tau != tau or out_kp != kp or out_kd != kd or out_vel != vel or out_goal != goal)
+    if not clamped:  # the usual case: the command itself (callers treat it as read-only)
+        return SafeCommand(command, None, False)
     out = JointCommandArrays(command.mode.copy(), np.array(out_goal), np.array(out_vel),
                              np.array(out_tau), np.array(out_kp), np.array(out_kd))
     return SafeCommand(out, None, clamped)

@@ -93,6 +93,22 @@ def test_valid_fields_become_arrays_in_joint_order():
     assert np.all(cmd.mode == MODE_TORQUE)
 
 
+def test_in_order_and_permuted_messages_give_the_same_command():
+    # joints in JOINT_NAMES order take a whole-column path; any other order goes joint by joint
+    rng = np.random.default_rng(4)
+    cols = {k: rng.uniform(0.0, 3.0, 6).tolist() for k in
+            ("position_rad", "velocity_rad_s", "effort_nm", "kp_nm_per_rad", "kd_nm_s_per_rad")}
+    modes = [MODE_TORQUE, MODE_IMPEDANCE, MODE_DAMPING, MODE_IMPEDANCE, MODE_TORQUE, MODE_IMPEDANCE]
+    in_order = command_from_fields(**fields(mode=modes, **cols), base=JointCommandArrays.damping())
+    perm = [3, 0, 5, 1, 4, 2]
+    shuffled = fields(name=[JOINT_NAMES[i] for i in perm], mode=[modes[i] for i in perm],
+                      **{k: [v[i] for i in perm] for k, v in cols.items()})
+    permuted = command_from_fields(**shuffled, base=JointCommandArrays.damping())
+    for key in ("mode",) + tuple(cols):
+        a, b = getattr(in_order, key), getattr(permuted, key)
+        assert a.dtype == b.dtype and a.tolist() == b.tolist(), key
+
+
 def test_a_subset_of_joints_keeps_the_rest_of_the_base():
     f = fields(name=["back_knee"], mode=[MODE_TORQUE], position_rad=[0.0], velocity_rad_s=[0.0],
                effort_nm=[2.0], kp_nm_per_rad=[0.0], kd_nm_s_per_rad=[0.0])

@@ -11,11 +11,17 @@ Clocks (parameter clock_mode):
   header.stamp is t_k or later arrives (the controller echoes the stamp of the state it
   answered), then steps; if none comes within lockstep_timeout_s of wall time it steps anyway on
   the last command (which ages in simulated time, so the safety layer turns it into damping).
-  Given a deterministic controller, a seed gives the same run bit for bit, as fast as the graph
-  allows.
+  The first state goes out once a controller is matched (a joint_commands publisher and a
+  joint_states subscriber), or after lockstep_start_timeout_s. Given a deterministic
+  controller, a seed gives the same run bit for bit, as fast as the graph allows. While waiting it polls for lockstep_poll_s before it sleeps: the answer usually
+  comes within a few hundred microseconds, and waking a sleeping executor costs tens.
   With max_real_time_factor > 0 lockstep is also paced: never faster than that multiple of the
   wall clock (1.0 for interactive use: deterministic, and as fast as a person watches).
 Both publish /clock; every other node runs with use_sim_time.
+
+The per-period messages (joint_states, /clock, imu/data, sim/ground_truth, sim/contacts) are
+encoded by nabi_ros.cdr and published as bytes, and joint_commands is decoded from its bytes:
+rclpy's per-message conversion was most of this loop's cost. Subscribers see ordinary messages.
 """
 from __future__ import annotations
 
@@ -39,7 +45,10 @@ from nabi_model.robot_interface import CommandError, JointCommandArrays, command
 from nabi_model.safety import SafetyLimits, make_safe
 from nabi_msgs.msg import ActuatorStatus, FootContact, JointCommand
 from nabi_msgs.srv import ApplyPush, ResetSim, SetGroundTilt
-from nabi_ros import STATE_QOS, actuator_status_msg, run_node, stamp_msg, stamp_s
+from nabi_ros import STATE_QOS, actuator_status_msg, run_node, stamp_msg
+from nabi_ros.cdr import (CdrError, ClockEncoder, FootContactEncoder, ImuEncoder, JointStateEncoder,
+                          OdometryEncoder, decode_joint_command, split_stamp)
+from rclpy.serialization import deserialize_message
 
 from nabi_sim.core.actuator import ActuatorConfig
 from nabi_sim.core.imu import ImuConfig
@@ -54,6 +63,12 @@ class SimNode(Node):
         "imu_rate_hz": (400.0, "IMU output rate (VN-100: 800 Hz / divisor) [Hz]", (400.0, 800.0)),
         "clock_mode": ("realtime", "realtime (wall-clock paced) or lockstep", ("realtime", "lockstep")),
         "lockstep_timeout_s": (0.1, "lockstep: wall time to wait for an answer [s]", (0.001, 10.0)),
+        "lockstep_start_timeout_s": (10.0, "lockstep: wait this long for a controller (a joint_commands "
+                                           "publisher and a joint_states subscriber, both matched) "
+                                           "before the first state goes out [s]", (0.0, 600.0)),
+        "lockstep_poll_s": (0.0005, "lockstep: poll for the answer this long before sleeping, 0 = "
+                                    "always sleep (waking a sleeping executor adds tens of us) [s]",
+                            (0.0, 0.01)),
         "max_real_time_factor": (0.0, "lockstep: run at most this many times real time, 0 = as fast "
                                       "as the graph allows", (0.0, 1000.0)),
         "seed": (0, "seed of every noise source", (0, 2**31 - 1)),
@@ -91,7 +106,9 @@ class SimNode(Node):
         self.pub_contacts = self.create_publisher(FootContact, "sim/contacts", STATE_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", 10)
         self.pub_clock = self.create_publisher(Clock, "/clock", STATE_QOS)
-        self.create_subscription(JointCommand, "joint_commands", self._on_command, STATE_QOS)
+        # raw: the command's bytes are decoded here (nabi_ros.cdr), not by rclpy's conversion
+        self._command_sub = self.create_subscription(JointCommand, "joint_commands",
+                                                     self._on_command_bytes, STATE_QOS, raw=True)
         self.create_service(ResetSim, "sim/reset", self._on_reset)
         self.create_service(ApplyPush, "sim/push", self._on_push)
         self.create_service(SetGroundTilt, "sim/ground_tilt", self._on_tilt)
@@ -112,16 +129,18 @@ class SimNode(Node):
         if self.p["render_path"]:
             from nabi_sim.core.render import RunRenderer
             self.renderer = RunRenderer(self.sim.model, self.p["render_path"], fps=float(self.p["render_fps"]))
-        self._joint_msg = JointState(name=list(JOINT_NAMES))
+        # the per-period messages are encoded in place (nabi_ros.cdr) and published as bytes
+        self._joint_cdr = JointStateEncoder(JOINT_NAMES)
+        self._clock_cdr = ClockEncoder()
+        self._imu_cdr = ImuEncoder("base_link")
+        self._truth_cdr = OdometryEncoder("world", "base_link")
+        self._contacts_cdr = FootContactEncoder(LEG_NAMES, "ground_truth", "world")
         # sensor-to-command latency: wall time each state went out, matched by the answer's stamp
         self._published_wall: dict[int, float] = {}
         self._latency_us: deque = deque(maxlen=5000)
-        self._truth_msg = Odometry(child_frame_id="base_link")
-        self._truth_msg.header.frame_id = "world"
-        self._contacts_msg = FootContact(name=list(LEG_NAMES), source="ground_truth")
-        self._contacts_msg.header.frame_id = "world"
         self._contacts_every = max(1, round(1.0 / (self.p["contacts_rate_hz"] * config.control_period_s)))
-        self.publish_state()
+        if not self.lockstep:
+            self.publish_state()  # lockstep: once a controller is there (run)
         self.get_logger().info(
             f"simulating NABi-2 from keyframe '{config.keyframe}', seed {config.seed}, "
             f"{self.p['clock_mode']} clock, control period {config.control_period_s * 1e3:.2f} ms, "
@@ -149,23 +168,43 @@ class SimNode(Node):
             return None
 
     # --- callbacks: store only ------------------------------------------------------------
-    def _on_command(self, msg: JointCommand) -> None:
+    def _on_command_bytes(self, data: bytes) -> None:
+        try:
+            fields = decode_joint_command(data)
+        except CdrError:
+            try:  # not little-endian CDR or not decodable here: let rclpy read it
+                msg = deserialize_message(data, JointCommand)
+            except Exception as exc:  # rclpy raises several types for bytes it cannot read
+                self._reject(f"undecodable joint command ({len(data)} bytes): {exc}")
+                return
+            fields = ((msg.header.stamp.sec, msg.header.stamp.nanosec), msg.name, msg.mode,
+                      msg.position_rad, msg.velocity_rad_s, msg.effort_nm, msg.kp_nm_per_rad,
+                      msg.kd_nm_s_per_rad)
+        self._on_command(*fields)
+
+    def _on_command(self, stamp, name, mode, position_rad, velocity_rad_s, effort_nm,
+                    kp_nm_per_rad, kd_nm_s_per_rad) -> None:
+        """A JointCommand's fields ((sec, nanosec) stamp, then as in the message)."""
         base = self._command if self._command is not None else JointCommandArrays.damping()
         try:
-            command = command_from_fields(msg.name, msg.mode, msg.position_rad, msg.velocity_rad_s,
-                                          msg.effort_nm, msg.kp_nm_per_rad, msg.kd_nm_s_per_rad, base)
+            command = command_from_fields(name, mode, position_rad, velocity_rad_s, effort_nm,
+                                          kp_nm_per_rad, kd_nm_s_per_rad, base)
         except CommandError as exc:
-            self._rejected += 1
-            if str(exc) != self._last_reject_reason:
-                self.get_logger().error(f"joint command rejected: {exc}")
-                self._last_reject_reason = str(exc)
+            self._reject(f"joint command rejected: {exc}")
             return
         self._command = command
         self._command_rx_sim_s = self.sim.time_s
-        sent = self._published_wall.get(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
+        sec, nanosec = stamp
+        sent = self._published_wall.get(sec * 1_000_000_000 + nanosec)
         if sent is not None:
             self._latency_us.append((time.perf_counter() - sent) * 1e6)
-        self._answered_stamp_s = max(self._answered_stamp_s, stamp_s(msg.header.stamp))
+        self._answered_stamp_s = max(self._answered_stamp_s, sec + nanosec * 1e-9)
+
+    def _reject(self, reason: str) -> None:
+        self._rejected += 1
+        if reason != self._last_reject_reason:
+            self.get_logger().error(reason)
+            self._last_reject_reason = reason
 
     def _on_reset(self, request, response):
         try:
@@ -234,53 +273,31 @@ class SimNode(Node):
         """Publish the state of this instant. joint_states goes first: it is what a lockstep
         controller answers, and the other messages go out while it computes."""
         sim = self.sim
-        stamp = stamp_msg(sim.time_s)
-        js = self._joint_msg
-        js.header.stamp = stamp
-        js.position, js.velocity, js.effort = sim.joint_state()
-        self.pub_joint.publish(js)
+        stamp = split_stamp(sim.time_s)
+        self.pub_joint.publish(self._joint_cdr.encode(stamp, *sim.joint_state()))
         published = self._published_wall
-        published[stamp.sec * 1_000_000_000 + stamp.nanosec] = time.perf_counter()
+        published[stamp[0] * 1_000_000_000 + stamp[1]] = time.perf_counter()
         if len(published) > 256:
             del published[next(iter(published))]
-        self.pub_clock.publish(Clock(clock=stamp))
+        self.pub_clock.publish(self._clock_cdr.encode(stamp))
         for sample in sim.take_imu_samples():
-            self.pub_imu.publish(self._imu_msg(sample))
+            self.pub_imu.publish(self._imu_cdr.encode(
+                split_stamp(sample.stamp_s), sample.orientation_xyzw.tolist(),
+                sample.orientation_covariance.tolist(), sample.angular_velocity_rad_s.tolist(),
+                sample.angular_velocity_covariance.tolist(), sample.linear_acceleration_m_s2.tolist(),
+                sample.linear_acceleration_covariance.tolist()))
         gt = sim.ground_truth()
-        odom = self._truth_msg
-        odom.header.stamp = stamp
-        pose, twist = odom.pose.pose, odom.twist.twist
-        pose.position.x, pose.position.y, pose.position.z = gt.position_world_m.tolist()
-        (pose.orientation.x, pose.orientation.y, pose.orientation.z,
-         pose.orientation.w) = gt.orientation_world_xyzw.tolist()
-        twist.linear.x, twist.linear.y, twist.linear.z = gt.linear_velocity_base_m_s.tolist()
-        twist.angular.x, twist.angular.y, twist.angular.z = gt.angular_velocity_base_rad_s.tolist()
-        self.pub_truth.publish(odom)
+        self.pub_truth.publish(self._truth_cdr.encode(
+            stamp, gt.position_world_m.tolist(), gt.orientation_world_xyzw.tolist(),
+            gt.linear_velocity_base_m_s.tolist(), gt.angular_velocity_base_rad_s.tolist()))
         if self._steps % self._contacts_every == 0:
             contacts = sim.foot_contacts()
-            msg = self._contacts_msg
-            msg.header.stamp = stamp
-            msg.in_contact = contacts.in_contact.tolist()
-            msg.probability = contacts.in_contact.astype(float).tolist()
-            msg.normal_force_n = contacts.normal_force_n.tolist()
-            self.pub_contacts.publish(msg)
+            in_contact = contacts.in_contact.tolist()
+            self.pub_contacts.publish(self._contacts_cdr.encode(
+                stamp, in_contact, [float(c) for c in in_contact], contacts.normal_force_n.tolist()))
         if self._steps % self._status_every == 0:
-            self.pub_status.publish(actuator_status_msg(JOINT_NAMES, sim.joint_measurements(), stamp))
-
-    def _imu_msg(self, sample) -> Imu:
-        msg = Imu()
-        msg.header.stamp = stamp_msg(sample.stamp_s)
-        msg.header.frame_id = "base_link"
-        o = msg.orientation
-        o.x, o.y, o.z, o.w = sample.orientation_xyzw.tolist()
-        w, a = msg.angular_velocity, msg.linear_acceleration
-        w.x, w.y, w.z = sample.angular_velocity_rad_s.tolist()
-        a.x, a.y, a.z = sample.linear_acceleration_m_s2.tolist()
-        msg.orientation_covariance = sample.orientation_covariance.tolist()
-        msg.angular_velocity_covariance = sample.angular_velocity_covariance.tolist()
-        msg.linear_acceleration_covariance = sample.linear_acceleration_covariance.tolist()
-        return msg
-
+            self.pub_status.publish(actuator_status_msg(JOINT_NAMES, sim.joint_measurements(),
+                                                        stamp_msg(sim.time_s)))
 
     def publish_diagnostics(self) -> None:
         fault = self._applied_fault
@@ -306,14 +323,29 @@ class SimNode(Node):
         if self.renderer is not None and self.renderer.frame_count:
             print(f"sim_node: wrote {self.renderer.close()}", file=sys.stderr)
 
+    def _wait_for_controller(self, executor, timeout_s: float) -> None:
+        """Lockstep: hold the first state until a controller is matched both ways, so that the
+        first answer is not lost to discovery and a seed gives the same run every time."""
+        deadline = time.monotonic() + timeout_s
+        while rclpy.ok() and time.monotonic() < deadline:
+            if self._command_sub.get_publisher_count() > 0 and self.pub_joint.get_subscription_count() > 0:
+                return
+            executor.spin_once(timeout_sec=0.01)
+        self.get_logger().warning(f"no controller matched within {timeout_s:.1f} s; stepping on the "
+                                  f"lockstep timeout")
+
     def run(self, executor) -> int:
         """The loop: callbacks are served while waiting; the physics advances on our clock."""
         period = self.sim.config.control_period_s
         duration = float(self.p["duration_s"])
         timeout = float(self.p["lockstep_timeout_s"])
+        poll_s = float(self.p["lockstep_poll_s"])
         max_rtf = float(self.p["max_real_time_factor"])
         wall_start = time.monotonic()
         sim_start = self.sim.time_s
+        if self.lockstep:
+            self._wait_for_controller(executor, float(self.p["lockstep_start_timeout_s"]))
+            self.publish_state()
         waited_since = time.monotonic()
         while rclpy.ok():
             if duration > 0 and self.sim.time_s >= duration - 1e-9:
@@ -329,7 +361,8 @@ class SimNode(Node):
                     self.advance()
                     waited_since = time.monotonic()
                 else:
-                    executor.spin_once(timeout_sec=max(0.0, timeout - (time.monotonic() - waited_since)))
+                    waited = time.monotonic() - waited_since
+                    executor.spin_once(timeout_sec=0.0 if waited < poll_s else max(0.0, timeout - waited))
             else:
                 due = wall_start + (self.sim.time_s - sim_start + period)
                 now = time.monotonic()

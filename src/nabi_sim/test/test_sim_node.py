@@ -62,7 +62,8 @@ class Peer:
             cmd = self.cmd
             if self.corrupt is not None:
                 cmd = self.corrupt(cmd)
-            cmd.header.stamp = msg.header.stamp
+            if not isinstance(cmd, bytes):  # bytes: published as they are (malformed on purpose)
+                cmd.header.stamp = msg.header.stamp
             self.pub.publish(cmd)
 
     def spin_until(self, condition, timeout_s=30.0):
@@ -152,6 +153,11 @@ def test_bad_commands_are_rejected_counted_and_the_sim_keeps_running(graph):
                                             velocity_rad_s=[0.0], effort_nm=[0.0], kp_nm_per_rad=[0.0],
                                             kd_nm_s_per_rad=[0.0])
     assert peer.spin_until(lambda: "unknown joint" in (peer.diagnostics_value("last_rejection") or ""), 60)
+    # bytes that are no JointCommand at all (a truncated CDR message): counted, never applied
+    rejected = int(peer.diagnostics_value("rejected_commands"))
+    peer.corrupt = lambda cmd: b"\x00\x01\x00\x00\x07\x00\x00\x00"
+    assert peer.spin_until(lambda: "undecodable" in (peer.diagnostics_value("last_rejection") or ""), 60)
+    assert int(peer.diagnostics_value("rejected_commands")) > rejected
     # unanswered, the lockstep clock steps on its timeout: slower, but it keeps stepping
     assert len(peer.received["joint_states"]) > before + 20, "the simulation must keep stepping"
     peer.corrupt = None

@@ -106,6 +106,7 @@ class Simulation:
                             for leg in LEG_NAMES]
         if min(self._foot_geoms + [self._floor_geom]) < 0:
             raise ConfigError("model", "model needs geoms 'floor', 'front_foot' and 'back_foot'")
+        self._leg_of_foot_geom = {geom: k for k, geom in enumerate(self._foot_geoms)}
         self._elliptic = m.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
         self._imu_site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, IMU_SITE_NAME)
         self._sensor = {name: slice(m.sensor_adr[i], m.sensor_adr[i] + m.sensor_dim[i])
@@ -277,10 +278,31 @@ class Simulation:
 
     def foot_contacts(self) -> FootContacts:
         d, m = self.data, self.model
-        in_contact = np.zeros(len(LEG_NAMES), dtype=bool)
-        force_n = np.zeros(len(LEG_NAMES))
-        if d.ncon == 0:
-            return FootContacts(self.time_s, in_contact, force_n)
+        n_con = d.ncon
+        if n_con == 0:
+            return FootContacts(self.time_s, np.zeros(len(LEG_NAMES), dtype=bool), np.zeros(len(LEG_NAMES)))
+        # a handful of contacts, read once as lists (numpy's per-call cost would dominate; this
+        # runs every control period in the node)
+        contact = d.contact
+        geoms = contact.geom.tolist()
+        if self._elliptic:
+            # elliptic cones: the first constraint row of a contact is its normal force
+            normal = d.efc_force[contact.efc_address].tolist()
+        else:
+            wrench = np.zeros(6)
+            normal = []
+            for i in range(n_con):
+                mujoco.mj_contactForce(m, d, i, wrench)
+                normal.append(float(wrench[0]))
+        floor, leg_of = self._floor_geom, self._leg_of_foot_geom
+        in_contact = [False] * len(LEG_NAMES)
+        force_n = [0.0] * len(LEG_NAMES)
+        for (g1, g2), f in zip(geoms, normal):
+            k = leg_of.get(g2) if g1 == floor else (leg_of.get(g1) if g2 == floor else None)
+            if k is not None:
+                in_contact[k] = True
+                force_n[k] += f
+        return FootContacts(self.time_s, np.array(in_contact), np.array(force_n))
         geoms = d.contact.geom  # (ncon, 2), struct-of-arrays view: no per-contact Python objects
         if self._elliptic:
             # elliptic cones: the first constraint row of a contact is its normal force

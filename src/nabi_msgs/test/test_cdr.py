@@ -1,0 +1,143 @@
+"""nabi_ros.cdr against rclpy's own serializer: every encoder's bytes deserialize to the message
+built the ordinary way, the joint command decoder reads what rclpy serializes (any frame id,
+names and lengths, so every alignment case), and malformed bytes give CdrError only."""
+import random
+
+import numpy as np
+import pytest
+from nav_msgs.msg import Odometry
+from rclpy.serialization import deserialize_message, serialize_message
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu, JointState
+
+from nabi_model.names import JOINT_NAMES, LEG_NAMES
+from nabi_msgs.msg import FootContact, JointCommand
+from nabi_ros import stamp_msg
+from nabi_ros.cdr import (CdrError, ClockEncoder, FootContactEncoder, ImuEncoder, JointStateEncoder,
+                          OdometryEncoder, decode_joint_command, split_stamp)
+
+STAMPS_S = [0.0, 0.001, 1.5, 12.000999999, 7.9999999996, 1e6 + 0.25]
+
+
+def test_split_stamp_matches_stamp_msg():
+    for t in STAMPS_S + [float("nan"), float("inf")]:
+        m = stamp_msg(t)
+        assert split_stamp(t) == (m.sec, m.nanosec)
+
+
+@pytest.mark.parametrize("t_s", STAMPS_S)
+def test_clock(t_s):
+    assert deserialize_message(ClockEncoder().encode(split_stamp(t_s)), Clock) == Clock(clock=stamp_msg(t_s))
+
+
+@pytest.mark.parametrize("frame_id", ["", "b", "base_link"])
+def test_joint_state_any_frame_and_values(frame_id):
+    rng = np.random.default_rng(1)
+    enc = JointStateEncoder(JOINT_NAMES, frame_id)
+    for t_s in STAMPS_S:
+        q, qd, tau = (rng.normal(size=6).tolist() for _ in range(3))
+        expected = JointState(name=list(JOINT_NAMES), position=q, velocity=qd, effort=tau)
+        expected.header.stamp, expected.header.frame_id = stamp_msg(t_s), frame_id
+        data = enc.encode(split_stamp(t_s), q, qd, tau)
+        assert deserialize_message(data, JointState) == expected
+        assert len(data) == enc.size_bytes
+
+
+def test_odometry():
+    rng = np.random.default_rng(2)
+    enc = OdometryEncoder("world", "base_link")
+    for t_s in STAMPS_S:
+        p, o, v, w = rng.normal(size=3), rng.normal(size=4), rng.normal(size=3), rng.normal(size=3)
+        expected = Odometry(child_frame_id="base_link")
+        expected.header.stamp, expected.header.frame_id = stamp_msg(t_s), "world"
+        pose, twist = expected.pose.pose, expected.twist.twist
+        pose.position.x, pose.position.y, pose.position.z = p.tolist()
+        pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w = o.tolist()
+        twist.linear.x, twist.linear.y, twist.linear.z = v.tolist()
+        twist.angular.x, twist.angular.y, twist.angular.z = w.tolist()
+        data = enc.encode(split_stamp(t_s), p.tolist(), o.tolist(), v.tolist(), w.tolist())
+        assert deserialize_message(data, Odometry) == expected
+
+
+def test_imu():
+    rng = np.random.default_rng(3)
+    enc = ImuEncoder("base_link")
+    for t_s in STAMPS_S:
+        cols = [rng.normal(size=k).tolist() for k in (4, 9, 3, 9, 3, 9)]
+        expected = Imu()
+        expected.header.stamp, expected.header.frame_id = stamp_msg(t_s), "base_link"
+        o, w, a = expected.orientation, expected.angular_velocity, expected.linear_acceleration
+        o.x, o.y, o.z, o.w = cols[0]
+        w.x, w.y, w.z = cols[2]
+        a.x, a.y, a.z = cols[4]
+        expected.orientation_covariance = cols[1]
+        expected.angular_velocity_covariance = cols[3]
+        expected.linear_acceleration_covariance = cols[5]
+        assert deserialize_message(enc.encode(split_stamp(t_s), *cols), Imu) == expected
+
+
+@pytest.mark.parametrize("frame_id", ["", "world", "odom"])
+def test_foot_contact(frame_id):
+    enc = FootContactEncoder(LEG_NAMES, "ground_truth", frame_id)
+    for contact in ([True, False], [False, True], [True, True], [False, False]):
+        p = [float(c) for c in contact]
+        f = [12.5 * c for c in contact]
+        expected = FootContact(name=list(LEG_NAMES), in_contact=contact, probability=p,
+                               normal_force_n=f, source="ground_truth")
+        expected.header.stamp, expected.header.frame_id = stamp_msg(3.25), frame_id
+        assert deserialize_message(enc.encode(split_stamp(3.25), contact, p, f), FootContact) == expected
+
+
+def random_command(rng: random.Random) -> JointCommand:
+    n = rng.randint(0, 7)
+
+    def column(k):
+        return [rng.uniform(-1e3, 1e3) for _ in range(k)]
+    names = [rng.choice(list(JOINT_NAMES) + ["", "x", "hip_yaw_ünicode"]) for _ in range(n)]
+    # lengths that disagree are the validation's business; the decoder reads what is there
+    lengths = [n if rng.random() < 0.8 else rng.randint(0, 7) for _ in range(6)]
+    msg = JointCommand(name=names, mode=[rng.randint(0, 255) for _ in range(lengths[0])],
+                       position_rad=column(lengths[1]), velocity_rad_s=column(lengths[2]),
+                       effort_nm=column(lengths[3]), kp_nm_per_rad=column(lengths[4]),
+                       kd_nm_s_per_rad=column(lengths[5]))
+    msg.header.frame_id = "f" * rng.randint(0, 9)
+    msg.header.stamp.sec, msg.header.stamp.nanosec = rng.randint(-5, 10**6), rng.randint(0, 999_999_999)
+    return msg
+
+
+def test_joint_command_decoder_reads_what_rclpy_writes():
+    rng = random.Random(5)
+    for _ in range(500):
+        msg = random_command(rng)
+        stamp, name, mode, q, qd, tau, kp, kd = decode_joint_command(serialize_message(msg))
+        assert stamp == (msg.header.stamp.sec, msg.header.stamp.nanosec)
+        assert list(name) == list(msg.name) and mode == list(msg.mode)
+        for got, want in zip((q, qd, tau, kp, kd), (msg.position_rad, msg.velocity_rad_s, msg.effort_nm,
+                                                      msg.kp_nm_per_rad, msg.kd_nm_s_per_rad)):
+            assert list(got) == list(want)
+
+
+def test_malformed_joint_commands_give_cdr_error_only():
+    rng = random.Random(6)
+    data = serialize_message(random_command(rng))
+    for cut in range(len(data)):  # every truncation
+        try:
+            decode_joint_command(data[:cut])
+        except CdrError:
+            pass
+    with pytest.raises(CdrError, match="little-endian"):
+        decode_joint_command(b"\x00\x00\x00\x00" + data[4:])
+    for _ in range(2000):  # random corruption: a typed error or some decoded fields, nothing else
+        bad = bytearray(data)
+        for _ in range(rng.randint(1, 6)):
+            bad[rng.randrange(4, len(bad))] = rng.randrange(256)
+        try:
+            decode_joint_command(bytes(bad))
+        except CdrError:
+            pass
+    with pytest.raises(CdrError, match="names in"):
+        decode_joint_command(CDR_HEADER_AND_HUGE_COUNT)
+
+
+CDR_HEADER_AND_HUGE_COUNT = b"\x00\x01\x00\x00" + bytes(8) + b"\x01\x00\x00\x00\x00\x00\x00\x00" + \
+    b"\xff\xff\xff\x7f" + bytes(16)
