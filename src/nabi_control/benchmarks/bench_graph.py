@@ -4,9 +4,9 @@ sensor-to-command latency, with the simulator on the wall clock (realtime) so th
 what a 1 kHz robot would see.
 
     scripts/nabi dev python src/nabi_control/benchmarks/bench_graph.py [--seconds 20] [--gait pronk]
-        [--clock lockstep] [--cmd-vx 0.25]
+        [--clock lockstep] [--max-rtf 0] [--sim-param lockstep_poll_s:=0.0] [--cmd-vx 0.25]
 
-Starts sim_node (realtime, or lockstep paced at 1x), estimator_node and gait_controller (auto stand, then --gait), lets the
+Starts sim_node (realtime, or lockstep paced at --max-rtf, 1x by default), estimator_node and gait_controller (auto stand, then --gait), lets the
 robot stand up and run, and reads the nodes' own diagnostics: the controller's tick rate and its
 in-process tick time and receive-to-publish time; the simulator's state-to-command latency (wall
 time from publishing joint_states stamped t to receiving the command stamped t, both DDS hops
@@ -41,6 +41,10 @@ def main() -> int:
     parser.add_argument("--gait", default="stand", help="gait to run while measuring")
     parser.add_argument("--clock", choices=("realtime", "lockstep"), default="realtime",
                         help="sim clock; lockstep is paced at 1x real time")
+    parser.add_argument("--max-rtf", type=float, default=1.0,
+                        help="lockstep: sim_node max_real_time_factor (0 = as fast as the graph allows)")
+    parser.add_argument("--sim-param", action="append", default=[], metavar="NAME:=VALUE",
+                        help="another sim_node parameter (repeatable)")
     parser.add_argument("--cmd-vx", type=float, default=0.0,
                         help="cmd_vel linear.x published at 20 Hz throughout, m/s (walk, jump)")
     args = parser.parse_args()
@@ -50,8 +54,9 @@ def main() -> int:
              start("nabi_control.gait_controller_node", "-p", "use_sim_time:=true", "-p", "auto_stand:=true",
                    *gait, env=env)]
     time.sleep(3.0)
-    procs.append(start("nabi_sim.sim_node", "-p", f"clock_mode:={args.clock}", "-p", "max_real_time_factor:=1.0",
-                       "-p", "diagnostics_rate_hz:=1.0", env=env))
+    procs.append(start("nabi_sim.sim_node", "-p", f"clock_mode:={args.clock}",
+                       "-p", f"max_real_time_factor:={float(args.max_rtf)}", "-p", "diagnostics_rate_hz:=1.0",
+                       *(arg for p in args.sim_param for arg in ("-p", p)), env=env))
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=DOMAIN_ID)
     node = rclpy.create_node("bench_graph", context=context)

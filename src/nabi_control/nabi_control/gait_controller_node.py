@@ -29,7 +29,7 @@ from nabi_model.names import GAIT_NAMES, JOINT_NAMES
 from nabi_model.robot_interface import ImuSample, JointMeasurements, StateEstimate
 from nabi_msgs.msg import ActuatorStatus, GaitState, JointCommand
 from nabi_msgs.srv import SetGait
-from nabi_ros import run_node, stamp_msg, stamp_s
+from nabi_ros import declare_parameter, run_node, stamp_msg, stamp_s
 
 from nabi_control.core.config import GaitControllerConfig
 from nabi_control.core.gait_controller import GaitController
@@ -46,7 +46,7 @@ class GaitControllerNode(Node):
             d = ParameterDescriptor(description=description, read_only=True)
             if low is not None:
                 d.floating_point_range = [FloatingPointRange(from_value=low, to_value=high)]
-            return self.declare_parameter(name, default, d).value
+            return declare_parameter(self, name, default, d)
 
         self.rate_hz = param("control_rate_hz", 1000.0, "most ticks per second [Hz]", 50.0, 2000.0)
         self.cmd_timeout_s = param("cmd_vel_timeout_s", 0.5, "older cmd_vel counts as zero [s]", 0.01, 10.0)

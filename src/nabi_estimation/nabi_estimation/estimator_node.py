@@ -30,7 +30,7 @@ from nabi_model.model import load_pinocchio
 from nabi_model.names import JOINT_NAMES, LEG_NAMES
 from nabi_model.robot_interface import ImuSample
 from nabi_msgs.msg import EstimatorStatus, FootContact
-from nabi_ros import run_node, stamp_msg, stamp_s
+from nabi_ros import declare_parameter, run_node, stamp_msg, stamp_s
 
 from nabi_estimation.core.contact import ContactDetector
 from nabi_estimation.core.ekf import ERR_PHI, ERR_R, ERR_V, EkfConfig, LegImuEkf
@@ -48,7 +48,7 @@ class EstimatorNode(Node):
             d = ParameterDescriptor(description=description, read_only=True)
             if low is not None:
                 d.floating_point_range = [FloatingPointRange(from_value=low, to_value=high)]
-            return self.declare_parameter(name, default, d).value
+            return declare_parameter(self, name, default, d)
 
         self.kind = param("estimator", "ekf", "ekf (Bloesch 2012, chapter 4.5) or kinematic (4.6)")
         self.contact_source = param("contact_source", "proprioception",

@@ -55,6 +55,20 @@ def actuator_status_msg(names, m, stamp=None):
     return msg
 
 
+def declare_parameter(node, name: str, default, descriptor):
+    """node.declare_parameter(...).value, with rclpy's wrong-type and out-of-range refusals
+    turned into a NabiError that names the parameter (run_node prints it in one line, exit 2)
+    instead of a traceback."""
+    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+    try:
+        return node.declare_parameter(name, default, descriptor).value
+    except InvalidParameterTypeException as exc:
+        hint = " (a float needs a decimal point: 0.0, not 0)" if isinstance(default, float) else ""
+        raise NabiError(f"parameter {name}: {exc}{hint}") from None
+    except InvalidParameterValueException as exc:
+        raise NabiError(f"parameter {name}: {exc}") from None
+
+
 def run_node(node_factory, label: str, args=None) -> int:
     """The main of a NABi-2 node: init, build the node, run its loop on the events executor.
 

@@ -2,7 +2,7 @@
 """Real-time factor of the NABi-2 simulation: the core alone, and the node in lockstep with a
 controller-like peer at 1 kHz (hold_peer answering every state over DDS).
 
-    scripts/nabi exec python src/nabi_sim/benchmarks/bench_sim.py [--quick]
+    scripts/nabi dev python src/nabi_sim/benchmarks/bench_sim.py [--quick] [--sim-param lockstep_poll_s:=0.0]
 
 Prints a markdown table and one JSON line. Medians over repeated runs (shared, noisy machine).
 """
@@ -47,7 +47,7 @@ def core_rtf(sim_seconds: float) -> dict:
             "period_us_p99": float(np.percentile(period_us, 99))}
 
 
-def node_rtf(sim_seconds: float, domain_id: int) -> dict:
+def node_rtf(sim_seconds: float, domain_id: int, sim_params: tuple[str, ...] = ()) -> dict:
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     peer = subprocess.Popen([sys.executable, "-m", "nabi_sim.tools.hold_peer"], env=env,
                             start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -55,7 +55,8 @@ def node_rtf(sim_seconds: float, domain_id: int) -> dict:
         time.sleep(2.0)  # let the peer come up and be discovered
         sim = subprocess.Popen(
             [sys.executable, "-m", "nabi_sim.sim_node", "--ros-args", "-p", "clock_mode:=lockstep",
-             "-p", f"duration_s:={sim_seconds}", "-p", "lockstep_timeout_s:=0.1"],
+             "-p", f"duration_s:={sim_seconds}", "-p", "lockstep_timeout_s:=0.1",
+             *(arg for p in sim_params for arg in ("-p", p))],
             env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         t_start = t_end = None
         timeouts = 0
@@ -79,10 +80,13 @@ def node_rtf(sim_seconds: float, domain_id: int) -> dict:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="short runs, for a smoke check")
+    parser.add_argument("--sim-param", action="append", default=[], metavar="NAME:=VALUE",
+                        help="a sim_node parameter for the lockstep runs (repeatable), e.g. "
+                             "lockstep_poll_s:=0")
     args = parser.parse_args()
     core_s, node_s, reps = (2.0, 2.0, 2) if args.quick else (10.0, 10.0, 3)
     core = [core_rtf(core_s) for _ in range(reps)]
-    node = [node_rtf(node_s, 150 + k) for k in range(reps)]
+    node = [node_rtf(node_s, 150 + k, tuple(args.sim_param)) for k in range(reps)]
     result = {
         "machine": f"{platform.node()} {platform.processor() or platform.machine()}, {os.cpu_count()} cores",
         "core_rtf_median": statistics.median(r["rtf"] for r in core),
@@ -91,6 +95,7 @@ def main() -> int:
         "node_lockstep_rtf_median": statistics.median(r["rtf"] for r in node),
         "node_runs": node, "core_runs": [round(r["rtf"], 2) for r in core],
         "sim_seconds": {"core": core_s, "node": node_s}, "repetitions": reps,
+        "sim_params": args.sim_param,
     }
     print("| measurement | median | runs |")
     print("|---|---|---|")

@@ -45,7 +45,7 @@ from nabi_model.robot_interface import CommandError, JointCommandArrays, command
 from nabi_model.safety import SafetyLimits, make_safe
 from nabi_msgs.msg import ActuatorStatus, FootContact, JointCommand
 from nabi_msgs.srv import ApplyPush, ResetSim, SetGroundTilt
-from nabi_ros import STATE_QOS, actuator_status_msg, run_node, stamp_msg
+from nabi_ros import STATE_QOS, actuator_status_msg, declare_parameter, run_node, stamp_msg
 from nabi_ros.cdr import (CdrError, ClockEncoder, FootContactEncoder, ImuEncoder, JointStateEncoder,
                           OdometryEncoder, decode_joint_command, split_stamp)
 from rclpy.serialization import deserialize_message
@@ -152,7 +152,7 @@ class SimNode(Node):
             descriptor.floating_point_range = [FloatingPointRange(from_value=bounds[0], to_value=bounds[1])]
         elif isinstance(bounds, tuple) and isinstance(default, int) and not isinstance(default, bool):
             descriptor.integer_range = [IntegerRange(from_value=bounds[0], to_value=bounds[1], step=1)]
-        value = self.declare_parameter(name, default, descriptor).value
+        value = declare_parameter(self, name, default, descriptor)
         if isinstance(bounds, tuple) and isinstance(default, str) and value not in bounds:
             raise NabiError(f"parameter {name}: {value!r} is not one of {bounds}")
         if name == "imu_rate_hz" and value not in (400.0, 800.0):

@@ -17,7 +17,7 @@ from rclpy.node import Node
 
 from nabi_model.errors import NabiError
 from nabi_ros import run_node as _run_node
-from nabi_ros import STATE_QOS, stamp_msg, stamp_s  # noqa: F401  (re-exported for the nodes)
+from nabi_ros import STATE_QOS, declare_parameter, stamp_msg, stamp_s  # noqa: F401  (re-exported for the nodes)
 
 LEVEL_NAMES = {DiagnosticStatus.OK: "OK", DiagnosticStatus.WARN: "WARN",
                DiagnosticStatus.ERROR: "ERROR", DiagnosticStatus.STALE: "STALE"}
@@ -31,7 +31,7 @@ def declare_string(node: Node, name: str, default: str, description: str,
                    choices: tuple[str, ...] | None = None) -> str:
     """A read-only string parameter; ``choices`` are checked (NabiError naming it)."""
     descriptor = ParameterDescriptor(description=description, read_only=True)
-    value = node.declare_parameter(name, default, descriptor).value
+    value = declare_parameter(node, name, default, descriptor)
     if choices is not None and value not in choices:
         raise NabiError(f"parameter {name}: {value!r} is not one of {choices}")
     return value
