@@ -1,4 +1,5 @@
-"""Graph test: the real estimator_node on the real sim_node (lockstep, held standing by hold_peer).
+"""Graph test: the real estimator_node on the real sim_node (lockstep paced at 1x, held standing
+by hold_peer).
 
 Checks odom flows at the IMU rate with the contract's frames and covariances, tracks the
 simulator's ground truth through a lateral push, and never publishes non-finite output when
@@ -26,7 +27,7 @@ from nabi_msgs.msg import EstimatorStatus, FootContact  # noqa: E402
 from nabi_msgs.srv import ApplyPush  # noqa: E402
 
 DOMAIN_ID = 1 + os.getpid() % 40
-QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)  # 1 s of 1 kHz truth: a starved test catches up
 
 
 @pytest.fixture(scope="module")
@@ -35,7 +36,10 @@ def graph():
     procs = [start_node("nabi_sim.tools.hold_peer", env=env),
              start_node("nabi_estimation.estimator_node", env=env)]
     time.sleep(2.0)
-    procs.append(start_node("nabi_sim.sim_node", "-p", "clock_mode:=lockstep", "-p", "seed:=3", env=env))
+    # lockstep paced at real time, as the graph runs by default (config/sim.yaml): hold_peer
+    # answers so fast that the unpaced simulator outruns this test's subscriber
+    procs.append(start_node("nabi_sim.sim_node", "-p", "clock_mode:=lockstep", "-p", "seed:=3",
+                            "-p", "max_real_time_factor:=1.0", env=env))
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=DOMAIN_ID)
     node = rclpy.create_node("estimator_test", context=context)
