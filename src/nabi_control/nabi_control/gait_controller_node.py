@@ -6,6 +6,10 @@ publishes joint_commands stamped with the stamp of the state it answers (the sim
 clock waits for that), gait/state, and diagnostics. Starts passive (damping). cmd_vel older than
 cmd_vel_timeout_s counts as zero; a missing or stale estimate is passed on as None (gaits that
 need it fall back or refuse); a fall or any fault puts the controller in damping and says why.
+
+The per-tick traffic (joint_states, imu/data, the estimate in, joint_commands out) is decoded
+from and encoded to bytes by nabi_ros.cdr: rclpy's per-message conversion was a large part of
+each tick. Bytes in another encapsulation go through rclpy's deserializer.
 """
 from __future__ import annotations
 
@@ -13,6 +17,7 @@ import math
 import sys
 import time
 from collections import deque
+from typing import NamedTuple
 
 import numpy as np
 import rclpy
@@ -29,13 +34,50 @@ from nabi_model.names import GAIT_NAMES, JOINT_NAMES
 from nabi_model.robot_interface import ImuSample, JointMeasurements, StateEstimate
 from nabi_msgs.msg import ActuatorStatus, GaitState, JointCommand
 from nabi_msgs.srv import SetGait
-from nabi_ros import declare_parameter, run_node, stamp_msg, stamp_s
+from nabi_ros import declare_parameter, run_node, stamp_msg
+from nabi_ros.cdr import (CdrError, JointCommandEncoder, decode_imu, decode_joint_state,
+                          decode_odometry)
+from rclpy.serialization import deserialize_message
 
 from nabi_control.core.config import GaitControllerConfig
 from nabi_control.core.gait_controller import GaitController
 
 STATE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 N = len(JOINT_NAMES)
+
+
+class JointSample(NamedTuple):
+    """A received joint_states message: stamp (sec, nanosec), then the message's fields."""
+    stamp: tuple[int, int]
+    name: tuple
+    position: tuple
+    velocity: tuple
+    effort: tuple
+
+
+class OdometrySample(NamedTuple):
+    """A received estimate: stamp (sec, nanosec); twist in the child (base) frame."""
+    stamp: tuple[int, int]
+    position: tuple
+    orientation_xyzw: tuple
+    linear: tuple
+    angular: tuple
+
+
+def _decoded(data: bytes, decode, kind, fields):
+    """decode(data), or rclpy's deserializer for bytes it does not read (then fields(msg));
+    None when neither can."""
+    try:
+        return decode(data)
+    except CdrError:
+        try:
+            return fields(deserialize_message(data, kind))
+        except Exception:  # rclpy raises several types for bytes it cannot read
+            return None
+
+
+def _stamp(msg) -> tuple[int, int]:
+    return msg.header.stamp.sec, msg.header.stamp.nanosec
 
 
 class GaitControllerNode(Node):
@@ -66,26 +108,26 @@ class GaitControllerNode(Node):
         self.pub_cmd = self.create_publisher(JointCommand, "joint_commands", STATE_QOS)
         self.pub_state = self.create_publisher(GaitState, "gait/state", STATE_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", 10)
-        self.create_subscription(JointState, "joint_states", self._on_joints, STATE_QOS)
-        self.create_subscription(Imu, "imu/data", self._on_imu, STATE_QOS)
+        self.create_subscription(JointState, "joint_states", self._on_joints_bytes, STATE_QOS, raw=True)
+        self.create_subscription(Imu, "imu/data", self._on_imu_bytes, STATE_QOS, raw=True)
         self.create_subscription(ActuatorStatus, "actuator_status", self._on_status, STATE_QOS)
         estimate_topic = "odom" if self.estimate_source == "odom" else "sim/ground_truth"
-        self.create_subscription(Odometry, estimate_topic, self._on_odom, STATE_QOS)
+        self.create_subscription(Odometry, estimate_topic, self._on_odom_bytes, STATE_QOS, raw=True)
         self.create_subscription(Twist, "cmd_vel", self._on_twist, 10)
         self.create_subscription(TwistStamped, "cmd_vel_stamped", self._on_twist_stamped, 10)
         self.create_service(SetGait, "gait/set", self._on_set_gait)
 
-        self._joints: JointState | None = None
+        self._joints: JointSample | None = None
         self._joints_new = False
         self._imu: ImuSample | None = None
         self._current_a = np.zeros(N)
-        self._odom: Odometry | None = None
+        self._odom: OdometrySample | None = None
         self._odom_rx_s = -math.inf
         self._cmd_vel = (0.0, 0.0)
         self._cmd_rx_s = -math.inf
         self._rejected_joint_states = 0
         self._index = None
-        self._cmd_msg = JointCommand(name=list(JOINT_NAMES))
+        self._cmd_cdr = JointCommandEncoder(JOINT_NAMES)
         self._last_state_pub_s = -math.inf
         self._last_reported = None
         self._tick_us = deque(maxlen=2000)
@@ -105,11 +147,19 @@ class GaitControllerNode(Node):
     def _now_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
-    def _on_joints(self, msg: JointState) -> None:
-        if self._index is None or list(msg.name) != self._names:
+    def _on_joints_bytes(self, data: bytes) -> None:
+        sample = _decoded(data, decode_joint_state, JointState, lambda m: (
+            _stamp(m), tuple(m.name), tuple(m.position), tuple(m.velocity), tuple(m.effort)))
+        if sample is None:
+            self._rejected_joint_states += 1
+            return
+        self._on_joints(JointSample(*sample))
+
+    def _on_joints(self, msg: JointSample) -> None:
+        if self._index is None or msg.name != self._names:
             try:
                 self._index = np.array([list(msg.name).index(j) for j in JOINT_NAMES])
-                self._names = list(msg.name)
+                self._names = msg.name
             except ValueError:
                 self._rejected_joint_states += 1
                 self._index = None
@@ -121,10 +171,15 @@ class GaitControllerNode(Node):
         self._joints_new = True
         self._joints_rx_wall = time.perf_counter()
 
-    def _on_imu(self, msg: Imu) -> None:
-        o, w, a = msg.orientation, msg.angular_velocity, msg.linear_acceleration
-        self._imu = ImuSample(stamp_s(msg.header.stamp), np.array([o.x, o.y, o.z, o.w]),
-                              np.array([w.x, w.y, w.z]), np.array([a.x, a.y, a.z]))
+    def _on_imu_bytes(self, data: bytes) -> None:
+        sample = _decoded(data, decode_imu, Imu, lambda m: (
+            _stamp(m), (m.orientation.x, m.orientation.y, m.orientation.z, m.orientation.w),
+            (m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z),
+            (m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z)))
+        if sample is None:
+            return
+        (sec, nanosec), quat, gyro, accel = sample
+        self._imu = ImuSample(sec + nanosec * 1e-9, np.array(quat), np.array(gyro), np.array(accel))
 
     def _on_status(self, msg: ActuatorStatus) -> None:
         try:
@@ -132,8 +187,15 @@ class GaitControllerNode(Node):
         except (ValueError, IndexError):
             pass
 
-    def _on_odom(self, msg: Odometry) -> None:
-        self._odom = msg
+    def _on_odom_bytes(self, data: bytes) -> None:
+        def fields(m):
+            p, q = m.pose.pose.position, m.pose.pose.orientation
+            v, w = m.twist.twist.linear, m.twist.twist.angular
+            return (_stamp(m), (p.x, p.y, p.z), (q.x, q.y, q.z, q.w), (v.x, v.y, v.z), (w.x, w.y, w.z))
+        sample = _decoded(data, decode_odometry, Odometry, fields)
+        if sample is None:
+            return
+        self._odom = OdometrySample(*sample)
         self._odom_rx_s = self._now_s()
 
     def _on_twist(self, msg: Twist) -> None:
@@ -149,11 +211,12 @@ class GaitControllerNode(Node):
         return response
 
     # --- conversions ---------------------------------------------------------------------------
-    def _measurements(self, msg: JointState) -> JointMeasurements:
+    def _measurements(self, msg: JointSample) -> JointMeasurements:
         idx = self._index
         effort = np.array(msg.effort)[idx] if len(msg.effort) == len(msg.name) else np.zeros(N)
         zeros = np.zeros(N)
-        return JointMeasurements(stamp_s(msg.header.stamp), np.array(msg.position)[idx],
+        sec, nanosec = msg.stamp
+        return JointMeasurements(sec + nanosec * 1e-9, np.array(msg.position)[idx],
                                  np.array(msg.velocity)[idx], effort, self._current_a.copy(),
                                  np.ones(N, dtype=np.uint8), np.zeros(N, dtype=np.uint8),
                                  zeros, zeros, zeros, zeros, np.zeros(N, np.uint32), np.zeros(N, np.uint32))
@@ -162,17 +225,16 @@ class GaitControllerNode(Node):
         msg = self._odom
         if msg is None or now_s - self._odom_rx_s > self.estimate_timeout_s:
             return None
-        p, q = msg.pose.pose.position, msg.pose.pose.orientation
-        v, w = msg.twist.twist.linear, msg.twist.twist.angular
-        quat = np.array([q.x, q.y, q.z, q.w])
-        x, y, z, qw = quat
+        quat = np.array(msg.orientation_xyzw)
+        x, y, z, qw = msg.orientation_xyzw
         rot = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - qw * z), 2 * (x * z + qw * y)],
                         [2 * (x * y + qw * z), 1 - 2 * (x * x + z * z), 2 * (y * z - qw * x)],
                         [2 * (x * z - qw * y), 2 * (y * z + qw * x), 1 - 2 * (x * x + y * y)]])
         # nav_msgs/Odometry: twist in the child (base) frame; StateEstimate wants odom-frame velocity
-        v_odom = rot @ np.array([v.x, v.y, v.z])
-        return StateEstimate(stamp_s(msg.header.stamp), np.array([p.x, p.y, p.z]), quat, v_odom,
-                             np.array([w.x, w.y, w.z]), np.full((2, 3), np.nan), np.zeros(2, bool))
+        v_odom = rot @ np.array(msg.linear)
+        sec, nanosec = msg.stamp
+        return StateEstimate(sec + nanosec * 1e-9, np.array(msg.position), quat, v_odom,
+                             np.array(msg.angular), np.full((2, 3), np.nan), np.zeros(2, bool))
 
     # --- the loop --------------------------------------------------------------------------------
     def tick(self) -> None:
@@ -181,27 +243,24 @@ class GaitControllerNode(Node):
         t0 = time.perf_counter()
         now = self._now_s()
         cmd_vel = self._cmd_vel if now - self._cmd_rx_s <= self.cmd_timeout_s else None
+        sec, nanosec = msg.stamp
+        state_s = sec + nanosec * 1e-9
         try:
             command = self.controller.tick(self._measurements(msg), self._imu, self._estimate(now),
-                                           cmd_vel, now_s=stamp_s(msg.header.stamp))
+                                           cmd_vel, now_s=state_s)
         except (NabiError, ValueError, np.linalg.LinAlgError) as exc:
             self.get_logger().error(f"controller tick failed: {exc}; requesting passive")
             self.controller.request_gait("passive")
             return
-        out = self._cmd_msg
-        out.header.stamp = msg.header.stamp  # the state this command answers
-        out.mode = command.mode.tolist()
-        out.position_rad = command.position_rad.tolist()
-        out.velocity_rad_s = command.velocity_rad_s.tolist()
-        out.effort_nm = command.effort_nm.tolist()
-        out.kp_nm_per_rad = command.kp_nm_per_rad.tolist()
-        out.kd_nm_s_per_rad = command.kd_nm_s_per_rad.tolist()
-        self.pub_cmd.publish(out)
+        self.pub_cmd.publish(self._cmd_cdr.encode(  # stamped with the state this command answers
+            msg.stamp, command.mode.tolist(), command.position_rad.tolist(),
+            command.velocity_rad_s.tolist(), command.effort_nm.tolist(),
+            command.kp_nm_per_rad.tolist(), command.kd_nm_s_per_rad.tolist()))
         t1 = time.perf_counter()
         self._tick_us.append((t1 - t0) * 1e6)
         self._latency_us.append((t1 - self._joints_rx_wall) * 1e6)
         self._tick_walls.append(t1)
-        self._publish_state(stamp_s(msg.header.stamp))
+        self._publish_state(state_s)
         if self.initial_gait and not self._initial_requested:
             status = self.controller.state()
             if status.gait == "stand" and status.target_gait == "stand" and status.phase == "balance":
@@ -253,7 +312,8 @@ class GaitControllerNode(Node):
         while rclpy.ok():
             executor.spin_once(timeout_sec=0.05)
             if self._joints_new:
-                t = stamp_s(self._joints.header.stamp)
+                sec, nanosec = self._joints.stamp
+                t = sec + nanosec * 1e-9
                 if t - last_tick_stamp >= 0.9 * min_period or t < last_tick_stamp:  # reset: time went back
                     last_tick_stamp = t
                     self.tick()

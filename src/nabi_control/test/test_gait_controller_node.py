@@ -15,8 +15,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "test"))
 from graph_processes import isolated_env, start_node, stop_nodes  # noqa: E402
 
 rclpy = pytest.importorskip("rclpy")
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import Twist  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 
 from nabi_msgs.msg import ActuatorStatus, GaitState  # noqa: E402
@@ -145,3 +147,29 @@ def test_walks_on_cmd_vel_and_stands_in_place_on_zero(graph):
     assert g["spin_until"](lambda: (g["cmd_pub"].publish(forward) or
                                     got["gait"][-1].phase in ("standing", "damping")), 240)
     assert (got["gait"][-1].gait, got["gait"][-1].phase) == ("walk", "standing"), got["gait"][-1]
+
+
+def test_undecodable_joint_states_are_counted_and_the_controller_runs_on(graph):
+    """Bytes on joint_states that no reader can decode (a truncated message, rclpy's
+    deserializer refuses it too) are counted on diagnostics; the controller keeps answering."""
+    g = graph
+    got, node = g["got"], g["node"]
+    diagnostics = []
+    node.create_subscription(DiagnosticArray, "diagnostics", diagnostics.append, 10)
+    bad = node.create_publisher(JointState, "joint_states", QOS)
+    assert g["spin_until"](lambda: bad.get_subscription_count() > 0, 30)
+
+    def rejected():
+        values = [kv.value for array in diagnostics for s in array.status if "gait controller" in s.name
+                  for kv in s.values if kv.key == "rejected_joint_states"]
+        return int(values[-1]) if values else None
+
+    for _ in range(5):
+        bad.publish(b"\x00\x01\x00\x00\x07\x00\x00\x00")
+    assert g["spin_until"](lambda: (rejected() or 0) >= 5, 30), rejected()
+    t0 = sim_time(got)
+    assert g["spin_until"](lambda: sim_time(got) > t0 + 0.5, 60), "lockstep must go on: answers continue"
+    assert not got["gait"][-1].fault, got["gait"][-1].fault_reason
+    # the estimator reads joint_states through rclpy: it must survive the same bytes
+    assert all(proc.poll() is None for proc in g["procs"].values()), \
+        {name: proc.poll() for name, proc in g["procs"].items()}

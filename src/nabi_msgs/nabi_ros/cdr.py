@@ -109,26 +109,40 @@ class ClockEncoder(_Encoder):
         return bytes(self._buf)
 
 
-class JointStateEncoder(_Encoder):
-    """sensor_msgs/JointState with fixed joint names: position, velocity, effort per joint."""
+class _JointVectorsEncoder(_Encoder):
+    """Header, fixed joint names, a uint8 sequence if `with_modes`, then `columns` float64
+    sequences of one value per joint (JointState, JointCommand)."""
 
-    def __init__(self, names: Sequence[str], frame_id: str = ""):
+    def __init__(self, names: Sequence[str], frame_id: str, columns: int, with_modes: bool):
         n = len(names)
         layout = _Layout()
         self._stamp_at = layout.header(frame_id)
         layout.strings(names)
-        self._at = [layout.f64_sequence(n) for _ in range(3)]
+        if with_modes:
+            layout.u32(n)
+            self._mode_at = layout.slot(f"{n}B", 1)
+            self._modes = struct.Struct(f"<{n}B")
+        self._at = [layout.f64_sequence(n) for _ in range(columns)]
         self._vector = struct.Struct(f"<{n}d")
         self._finish(layout)
 
+    def _pack(self, stamp: tuple[int, int], columns) -> bytes:
+        buf, pack = self._buf, self._vector.pack_into
+        _STAMP.pack_into(buf, self._stamp_at, *stamp)
+        for at, column in zip(self._at, columns):
+            pack(buf, at, *column)
+        return bytes(buf)
+
+
+class JointStateEncoder(_JointVectorsEncoder):
+    """sensor_msgs/JointState with fixed joint names: position, velocity, effort per joint."""
+
+    def __init__(self, names: Sequence[str], frame_id: str = ""):
+        super().__init__(names, frame_id, columns=3, with_modes=False)
+
     def encode(self, stamp: tuple[int, int], position: Sequence[float], velocity: Sequence[float],
                effort: Sequence[float]) -> bytes:
-        buf, pack, (at_q, at_qd, at_tau) = self._buf, self._vector.pack_into, self._at
-        _STAMP.pack_into(buf, self._stamp_at, *stamp)
-        pack(buf, at_q, *position)
-        pack(buf, at_qd, *velocity)
-        pack(buf, at_tau, *effort)
-        return bytes(buf)
+        return self._pack(stamp, (position, velocity, effort))
 
 
 class OdometryEncoder(_Encoder):
@@ -206,6 +220,93 @@ class FootContactEncoder(_Encoder):
         return bytes(buf)
 
 
+class JointCommandEncoder(_JointVectorsEncoder):
+    """nabi_msgs/JointCommand with fixed joint names (every joint, every period)."""
+
+    def __init__(self, names: Sequence[str], frame_id: str = ""):
+        super().__init__(names, frame_id, columns=5, with_modes=True)
+
+    def encode(self, stamp: tuple[int, int], mode: Sequence[int], position_rad: Sequence[float],
+               velocity_rad_s: Sequence[float], effort_nm: Sequence[float],
+               kp_nm_per_rad: Sequence[float], kd_nm_s_per_rad: Sequence[float]) -> bytes:
+        self._modes.pack_into(self._buf, self._mode_at, *mode)
+        return self._pack(stamp, (position_rad, velocity_rad_s, effort_nm, kp_nm_per_rad,
+                                  kd_nm_s_per_rad))
+
+
+# --- decoding ---------------------------------------------------------------------------------
+# Offsets are absolute in `data`; alignment counts from the end of the 4-byte header.
+
+class _Reader:
+    """Reads one little-endian CDR message front to back; every problem is a CdrError."""
+
+    __slots__ = ("data", "at", "end", "what")
+
+    def __init__(self, data: bytes, what: str):
+        if data[:2] != CDR_LE_HEADER[:2]:
+            raise CdrError(f"{what}: encapsulation {bytes(data[:2]).hex()} is not little-endian "
+                           f"CDR (00 01)")
+        self.data, self.at, self.end, self.what = data, 4, len(data), what
+
+    def u32(self) -> int:
+        at = self.at + (-(self.at - 4) % 4)
+        if at + 4 > self.end:
+            raise CdrError(f"{self.what}: truncated ({self.end} bytes)")
+        self.at = at + 4
+        return _U32.unpack_from(self.data, at)[0]
+
+    def stamp(self) -> tuple[int, int]:
+        if self.at + 8 > self.end:  # the header comes first: aligned already
+            raise CdrError(f"{self.what}: truncated ({self.end} bytes)")
+        value = _STAMP.unpack_from(self.data, self.at)
+        self.at += 8
+        return value
+
+    def string(self) -> str:
+        length = self.u32()
+        at, data = self.at, self.data
+        if length == 0 or at + length > self.end or data[at + length - 1] != 0:
+            raise CdrError(f"{self.what}: malformed string")
+        self.at = at + length
+        try:
+            return data[at:at + length - 1].decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise CdrError(f"{self.what}: string is not UTF-8: {exc}") from None
+
+    def header(self) -> tuple[int, int]:
+        """std_msgs/Header: the stamp (the frame id is read past)."""
+        stamp = self.stamp()
+        self.string()
+        return stamp
+
+    def strings(self) -> tuple[str, ...]:
+        count = self.u32()
+        if count > (self.end - self.at) // 5:  # a string takes at least 4 + 1 bytes
+            raise CdrError(f"{self.what}: {count} strings in {self.end - self.at} bytes")
+        return tuple(self.string() for _ in range(count))
+
+    def u8_sequence(self) -> list[int]:
+        count = self.u32()
+        at = self.at
+        if at + count > self.end:
+            raise CdrError(f"{self.what}: {count} bytes announced, {self.end - at} left")
+        self.at = at + count
+        return list(self.data[at:at + count])
+
+    def f64s(self, count: int) -> tuple[float, ...]:
+        """`count` float64 (a fixed array, or a sequence's elements after its count)."""
+        if not count:
+            return ()
+        at = self.at + (-(self.at - 4) % 8)
+        if count > (self.end - at) // 8:
+            raise CdrError(f"{self.what}: {count} float64 announced, {self.end - at} bytes left")
+        self.at = at + 8 * count
+        return struct.unpack_from(f"<{count}d", self.data, at)
+
+    def f64_sequence(self) -> tuple[float, ...]:
+        return self.f64s(self.u32())
+
+
 def decode_joint_command(data: bytes) -> tuple:
     """nabi_msgs/JointCommand bytes -> ((sec, nanosec), name, mode, position_rad,
     velocity_rad_s, effort_nm, kp_nm_per_rad, kd_nm_s_per_rad): name a tuple of str, mode a
@@ -216,52 +317,34 @@ def decode_joint_command(data: bytes) -> tuple:
     bytes that follow, a string without its NUL or not UTF-8. Lengths are not checked against
     each other here: that is the command validation's job.
     """
-    if data[:2] != CDR_LE_HEADER[:2]:
-        raise CdrError(f"joint command: encapsulation {bytes(data[:2]).hex()} is not "
-                       f"little-endian CDR (00 01)")
-    end = len(data)
-    unpack_u32 = _U32.unpack_from
-    try:
-        stamp = _STAMP.unpack_from(data, 4)
-        body = 12                                     # offsets below are absolute; body at 4
-        (length,) = unpack_u32(data, body)           # header.frame_id
-        at = body + 4 + length
-        at += -(at - 4) % 4
-        (count,) = unpack_u32(data, at)
-        at += 4
-        if count > (end - at) // 5:                   # a name takes at least 4 + 1 bytes
-            raise CdrError(f"joint command: {count} names in {end - at} bytes")
-        names = []
-        for _ in range(count):
-            at += -(at - 4) % 4
-            (length,) = unpack_u32(data, at)
-            at += 4
-            if length == 0 or at + length > end or data[at + length - 1] != 0:
-                raise CdrError("joint command: malformed joint name")
-            names.append(data[at:at + length - 1].decode("utf-8"))
-            at += length
-        at += -(at - 4) % 4
-        (count,) = unpack_u32(data, at)
-        at += 4
-        if at + count > end:
-            raise CdrError(f"joint command: {count} modes in {end - at} bytes")
-        mode = list(data[at:at + count])
-        at += count
-        columns = []
-        for _ in range(5):
-            at += -(at - 4) % 4
-            (count,) = unpack_u32(data, at)
-            at += 4
-            if count:
-                at += -(at - 4) % 8
-                if count > (end - at) // 8:
-                    raise CdrError(f"joint command: {count} values in {end - at} bytes")
-                columns.append(struct.unpack_from(f"<{count}d", data, at))
-                at += 8 * count
-            else:
-                columns.append(())
-    except struct.error as exc:
-        raise CdrError(f"joint command: truncated ({end} bytes): {exc}") from None
-    except UnicodeDecodeError as exc:
-        raise CdrError(f"joint command: joint name is not UTF-8: {exc}") from None
-    return (stamp, tuple(names), mode, *columns)
+    r = _Reader(data, "joint command")
+    stamp = r.header()
+    return (stamp, r.strings(), r.u8_sequence(), r.f64_sequence(), r.f64_sequence(),
+            r.f64_sequence(), r.f64_sequence(), r.f64_sequence())
+
+
+def decode_joint_state(data: bytes) -> tuple:
+    """sensor_msgs/JointState bytes -> ((sec, nanosec), name, position, velocity, effort);
+    CdrError as decode_joint_command."""
+    r = _Reader(data, "joint state")
+    stamp = r.header()
+    return stamp, r.strings(), r.f64_sequence(), r.f64_sequence(), r.f64_sequence()
+
+
+def decode_imu(data: bytes) -> tuple:
+    """sensor_msgs/Imu bytes -> ((sec, nanosec), orientation_xyzw, angular_velocity_rad_s,
+    linear_acceleration_m_s2) (tuples of 4, 3, 3 floats; covariances read past)."""
+    r = _Reader(data, "imu")
+    stamp = r.header()
+    body = r.f64s(37)
+    return stamp, body[0:4], body[13:16], body[25:28]
+
+
+def decode_odometry(data: bytes) -> tuple:
+    """nav_msgs/Odometry bytes -> ((sec, nanosec), position, orientation_xyzw, linear, angular)
+    (tuples of 3, 4, 3, 3 floats; twist in the child frame as the message has it)."""
+    r = _Reader(data, "odometry")
+    stamp = r.header()
+    r.string()  # child_frame_id
+    body = r.f64s(85)
+    return stamp, body[0:3], body[3:7], body[43:46], body[46:49]

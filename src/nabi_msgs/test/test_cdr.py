@@ -13,8 +13,9 @@ from sensor_msgs.msg import Imu, JointState
 from nabi_model.names import JOINT_NAMES, LEG_NAMES
 from nabi_msgs.msg import FootContact, JointCommand
 from nabi_ros import stamp_msg
-from nabi_ros.cdr import (CdrError, ClockEncoder, FootContactEncoder, ImuEncoder, JointStateEncoder,
-                          OdometryEncoder, decode_joint_command, split_stamp)
+from nabi_ros.cdr import (CdrError, ClockEncoder, FootContactEncoder, ImuEncoder, JointCommandEncoder,
+                          JointStateEncoder, OdometryEncoder, decode_imu, decode_joint_command,
+                          decode_joint_state, decode_odometry, split_stamp)
 
 STAMPS_S = [0.0, 0.001, 1.5, 12.000999999, 7.9999999996, 1e6 + 0.25]
 
@@ -117,25 +118,85 @@ def test_joint_command_decoder_reads_what_rclpy_writes():
             assert list(got) == list(want)
 
 
-def test_malformed_joint_commands_give_cdr_error_only():
-    rng = random.Random(6)
-    data = serialize_message(random_command(rng))
-    for cut in range(len(data)):  # every truncation
-        try:
-            decode_joint_command(data[:cut])
-        except CdrError:
-            pass
-    with pytest.raises(CdrError, match="little-endian"):
-        decode_joint_command(b"\x00\x00\x00\x00" + data[4:])
-    for _ in range(2000):  # random corruption: a typed error or some decoded fields, nothing else
+def test_joint_command_encoder():
+    rng = np.random.default_rng(7)
+    enc = JointCommandEncoder(JOINT_NAMES)
+    for t_s in STAMPS_S:
+        mode = rng.integers(0, 5, 6).tolist()
+        cols = [rng.normal(size=6).tolist() for _ in range(5)]
+        expected = JointCommand(name=list(JOINT_NAMES), mode=mode, position_rad=cols[0],
+                                velocity_rad_s=cols[1], effort_nm=cols[2], kp_nm_per_rad=cols[3],
+                                kd_nm_s_per_rad=cols[4])
+        expected.header.stamp = stamp_msg(t_s)
+        assert deserialize_message(enc.encode(split_stamp(t_s), mode, *cols), JointCommand) == expected
+
+
+def test_joint_state_imu_odometry_decoders_read_what_rclpy_writes():
+    rng = random.Random(8)
+    for _ in range(200):
+        n = rng.randint(0, 8)
+        js = JointState(name=[rng.choice(["a", "knee", "", "hip_pitch"]) for _ in range(n)],
+                        position=[rng.uniform(-9, 9) for _ in range(n)],
+                        velocity=[rng.uniform(-9, 9) for _ in range(rng.choice([0, n]))],
+                        effort=[rng.uniform(-9, 9) for _ in range(rng.choice([0, n, 1]))])
+        js.header.frame_id = "x" * rng.randint(0, 7)
+        js.header.stamp.sec, js.header.stamp.nanosec = rng.randint(0, 9999), rng.randint(0, 999_999_999)
+        stamp, name, q, qd, tau = decode_joint_state(serialize_message(js))
+        assert stamp == (js.header.stamp.sec, js.header.stamp.nanosec) and list(name) == js.name
+        assert (list(q), list(qd), list(tau)) == (list(js.position), list(js.velocity), list(js.effort))
+
+        imu = Imu()
+        imu.header.frame_id = "y" * rng.randint(0, 7)
+        values = [rng.uniform(-9, 9) for _ in range(10)]
+        o, w, a = imu.orientation, imu.angular_velocity, imu.linear_acceleration
+        o.x, o.y, o.z, o.w, w.x, w.y, w.z, a.x, a.y, a.z = values
+        imu.orientation_covariance = [rng.random() for _ in range(9)]
+        imu.linear_acceleration_covariance = [rng.random() for _ in range(9)]
+        stamp, quat, gyro, accel = decode_imu(serialize_message(imu))
+        assert list(quat) + list(gyro) + list(accel) == values
+
+        odom = Odometry(child_frame_id="c" * rng.randint(0, 9))
+        odom.header.frame_id = "o" * rng.randint(0, 7)
+        values = [rng.uniform(-9, 9) for _ in range(13)]
+        p, q = odom.pose.pose.position, odom.pose.pose.orientation
+        v, w = odom.twist.twist.linear, odom.twist.twist.angular
+        p.x, p.y, p.z, q.x, q.y, q.z, q.w, v.x, v.y, v.z, w.x, w.y, w.z = values
+        odom.pose.covariance = [rng.random() for _ in range(36)]
+        odom.twist.covariance = [rng.random() for _ in range(36)]
+        stamp, pos, quat, lin, ang = decode_odometry(serialize_message(odom))
+        assert list(pos) + list(quat) + list(lin) + list(ang) == values
+
+
+def corrupt_versions(data: bytes, rng: random.Random, count: int = 1500):
+    yield from (data[:cut] for cut in range(len(data)))  # every truncation
+    for _ in range(count):  # random bytes changed
         bad = bytearray(data)
         for _ in range(rng.randint(1, 6)):
             bad[rng.randrange(4, len(bad))] = rng.randrange(256)
+        yield bytes(bad)
+
+
+@pytest.mark.parametrize("decode, message", [
+    (decode_joint_command, lambda rng: random_command(rng)),
+    (decode_joint_state, lambda rng: JointState(name=list(JOINT_NAMES), position=[1.0] * 6,
+                                                velocity=[2.0] * 6, effort=[3.0] * 6)),
+    (decode_imu, lambda rng: Imu()),
+    (decode_odometry, lambda rng: Odometry(child_frame_id="base_link")),
+])
+def test_malformed_bytes_give_cdr_error_only(decode, message):
+    rng = random.Random(6)
+    data = serialize_message(message(rng))
+    for bad in corrupt_versions(data, rng):  # a typed error or some decoded fields, nothing else
         try:
-            decode_joint_command(bytes(bad))
+            decode(bad)
         except CdrError:
             pass
-    with pytest.raises(CdrError, match="names in"):
+    with pytest.raises(CdrError, match="little-endian"):
+        decode(b"\x00\x00\x00\x00" + data[4:])
+
+
+def test_absurd_counts_are_refused_before_reading():
+    with pytest.raises(CdrError, match="strings in"):
         decode_joint_command(CDR_HEADER_AND_HUGE_COUNT)
 
 
