@@ -78,7 +78,8 @@ def run_graph(salt: int, seed: int) -> tuple[dict, dict]:
         deadline = time.monotonic() + 90
         while sim.poll() is None and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.01)
-        assert sim.poll() == 0, f"sim_node did not finish:\n{sim.stdout.read() if sim.poll() is not None else ''}"
+        output = sim.stdout.read() if sim.poll() is not None else ""
+        assert sim.poll() == 0, f"sim_node did not finish:\n{output}"
         settle = time.monotonic() + 1.0  # what is still in flight
         while time.monotonic() < settle:
             executor.spin_once(timeout_sec=0.01)
@@ -101,7 +102,8 @@ def test_same_seed_same_trajectory_bit_for_bit_across_processes():
     truth_2, imu_2 = run_graph(62, seed=11)
     keys = common(truth_1, truth_2, int(0.9 * SIM_SECONDS * 1000))
     differing = [k for k in keys if truth_1[k] != truth_2[k]]
-    assert not differing, f"{len(differing)} of {len(keys)} ground-truth samples differ, first at {differing[0]}"
+    assert not differing, \
+        f"{len(differing)} of {len(keys)} ground-truth samples differ, first at {differing[0]}"
     moved = max(abs(truth_1[k][2] - truth_1[keys[0]][2]) for k in keys)
     assert moved > 1e-3, "the run must be dynamic for the comparison to mean something"
     keys = common(imu_1, imu_2, int(0.9 * SIM_SECONDS * 400))

@@ -6,11 +6,12 @@ what a 1 kHz robot would see.
     scripts/nabi dev python src/nabi_control/benchmarks/bench_graph.py [--seconds 20] [--gait pronk]
         [--clock lockstep] [--max-rtf 0] [--sim-param lockstep_poll_s:=0.0] [--cmd-vx 0.25]
 
-Starts sim_node (realtime, or lockstep paced at --max-rtf, 1x by default), estimator_node and gait_controller (auto stand, then --gait), lets the
-robot stand up and run, and reads the nodes' own diagnostics: the controller's tick rate and its
-in-process tick time and receive-to-publish time; the simulator's state-to-command latency (wall
-time from publishing joint_states stamped t to receiving the command stamped t, both DDS hops
-included). Prints a markdown table and one JSON line.
+Starts sim_node (realtime, or lockstep paced at --max-rtf, 1x by default), estimator_node and
+gait_controller (auto stand, then --gait), lets the robot stand up and run, and reads the nodes'
+own diagnostics: the controller's tick rate and its in-process tick time and receive-to-publish
+time; the simulator's state-to-command latency (wall time from publishing joint_states stamped t
+to receiving the command stamped t, both DDS hops included). Prints a markdown table and one
+JSON line.
 """
 from __future__ import annotations
 

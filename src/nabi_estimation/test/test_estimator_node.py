@@ -27,7 +27,8 @@ from nabi_msgs.msg import EstimatorStatus, FootContact  # noqa: E402
 from nabi_msgs.srv import ApplyPush  # noqa: E402
 
 DOMAIN_ID = 1 + os.getpid() % 40
-QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)  # 1 s of 1 kHz truth: a starved test catches up
+# 1 s of 1 kHz truth: a test process starved for a moment catches up instead of losing samples
+QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 
 
 @pytest.fixture(scope="module")

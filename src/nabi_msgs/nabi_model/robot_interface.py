@@ -138,7 +138,8 @@ def command_from_fields(name: Sequence[str], mode: Sequence[int], position_rad: 
         isfinite = math.isfinite
         if (all(m in _MODE_SET for m in mode) and all(isfinite(x) for c in columns for x in c)
                 and min(kp_nm_per_rad) >= 0 and min(kd_nm_s_per_rad) >= 0):
-            return JointCommandArrays(np.array(mode, dtype=np.uint8), *(np.array(c, dtype=float) for c in columns))
+            return JointCommandArrays(np.array(mode, dtype=np.uint8),
+                                      *(np.array(c, dtype=float) for c in columns))
     index = {j: i for i, j in enumerate(joint_names)}
     out = base.copy()
     seen = set()

@@ -13,8 +13,9 @@ Clocks (parameter clock_mode):
   the last command (which ages in simulated time, so the safety layer turns it into damping).
   The first state goes out once a controller is matched (a joint_commands publisher and a
   joint_states subscriber), or after lockstep_start_timeout_s. Given a deterministic
-  controller, a seed gives the same run bit for bit, as fast as the graph allows. While waiting it polls for lockstep_poll_s before it sleeps: the answer usually
-  comes within a few hundred microseconds, and waking a sleeping executor costs tens.
+  controller, a seed gives the same run bit for bit, as fast as the graph allows. While
+  waiting it polls for lockstep_poll_s before it sleeps: the answer usually comes within a few
+  hundred microseconds, and waking a sleeping executor costs tens.
   With max_real_time_factor > 0 lockstep is also paced: never faster than that multiple of the
   wall clock (1.0 for interactive use: deterministic, and as fast as a person watches).
 Both publish /clock; every other node runs with use_sim_time.
@@ -341,11 +342,11 @@ class SimNode(Node):
         timeout = float(self.p["lockstep_timeout_s"])
         poll_s = float(self.p["lockstep_poll_s"])
         max_rtf = float(self.p["max_real_time_factor"])
-        wall_start = time.monotonic()
-        sim_start = self.sim.time_s
         if self.lockstep:
             self._wait_for_controller(executor, float(self.p["lockstep_start_timeout_s"]))
             self.publish_state()
+        wall_start = time.monotonic()  # after the wait: pacing must not sprint to make it up
+        sim_start = self.sim.time_s
         waited_since = time.monotonic()
         while rclpy.ok():
             if duration > 0 and self.sim.time_s >= duration - 1e-9:

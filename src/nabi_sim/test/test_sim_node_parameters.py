@@ -14,7 +14,8 @@ import pytest
     ("imu_rate_hz:=500.0", "is not 400 or 800"),
 ])
 def test_bad_parameter_exits_2_naming_it(param, words):
-    env = dict(os.environ, ROS_DOMAIN_ID=str(200 + os.getpid() % 30), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    env = dict(os.environ, ROS_DOMAIN_ID=str(200 + os.getpid() % 30),
+               ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     out = subprocess.run([sys.executable, "-m", "nabi_sim.sim_node", "--ros-args", "-p", param],
                          env=env, capture_output=True, text=True, timeout=60)
     name = param.split(":=")[0]

@@ -280,7 +280,8 @@ class Simulation:
         d, m = self.data, self.model
         n_con = d.ncon
         if n_con == 0:
-            return FootContacts(self.time_s, np.zeros(len(LEG_NAMES), dtype=bool), np.zeros(len(LEG_NAMES)))
+            return FootContacts(self.time_s, np.zeros(len(LEG_NAMES), dtype=bool),
+                                np.zeros(len(LEG_NAMES)))
         # a handful of contacts, read once as lists (numpy's per-call cost would dominate; this
         # runs every control period in the node)
         contact = d.contact
@@ -303,20 +304,3 @@ class Simulation:
                 in_contact[k] = True
                 force_n[k] += f
         return FootContacts(self.time_s, np.array(in_contact), np.array(force_n))
-        geoms = d.contact.geom  # (ncon, 2), struct-of-arrays view: no per-contact Python objects
-        if self._elliptic:
-            # elliptic cones: the first constraint row of a contact is its normal force
-            normal = d.efc_force[d.contact.efc_address]
-        else:
-            wrench = np.zeros(6)
-            normal = np.empty(d.ncon)
-            for i in range(d.ncon):
-                mujoco.mj_contactForce(m, d, i, wrench)
-                normal[i] = wrench[0]
-        on_floor = (geoms == self._floor_geom).any(axis=1)
-        for k, geom in enumerate(self._foot_geoms):
-            mine = on_floor & (geoms == geom).any(axis=1)
-            if mine.any():
-                in_contact[k] = True
-                force_n[k] = float(normal[mine].sum())
-        return FootContacts(self.time_s, in_contact, force_n)
