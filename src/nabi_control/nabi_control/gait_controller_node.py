@@ -34,10 +34,9 @@ from nabi_model.names import GAIT_NAMES, JOINT_NAMES
 from nabi_model.robot_interface import ImuSample, JointMeasurements, StateEstimate
 from nabi_msgs.msg import ActuatorStatus, GaitState, JointCommand
 from nabi_msgs.srv import SetGait
-from nabi_ros import declare_parameter, run_node, stamp_msg
-from nabi_ros.cdr import (CdrError, JointCommandEncoder, decode_imu, decode_joint_state,
-                          decode_odometry)
-from rclpy.serialization import deserialize_message
+from nabi_ros import (declare_parameter, decode_or_deserialize, imu_fields, joint_state_fields,
+                      odometry_fields, run_node, stamp_msg)
+from nabi_ros.cdr import JointCommandEncoder, decode_imu, decode_joint_state, decode_odometry
 
 from nabi_control.core.config import GaitControllerConfig
 from nabi_control.core.gait_controller import GaitController
@@ -62,22 +61,6 @@ class OdometrySample(NamedTuple):
     orientation_xyzw: tuple
     linear: tuple
     angular: tuple
-
-
-def _decoded(data: bytes, decode, kind, fields):
-    """decode(data), or rclpy's deserializer for bytes it does not read (then fields(msg));
-    None when neither can."""
-    try:
-        return decode(data)
-    except CdrError:
-        try:
-            return fields(deserialize_message(data, kind))
-        except Exception:  # rclpy raises several types for bytes it cannot read
-            return None
-
-
-def _stamp(msg) -> tuple[int, int]:
-    return msg.header.stamp.sec, msg.header.stamp.nanosec
 
 
 class GaitControllerNode(Node):
@@ -148,8 +131,7 @@ class GaitControllerNode(Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _on_joints_bytes(self, data: bytes) -> None:
-        sample = _decoded(data, decode_joint_state, JointState, lambda m: (
-            _stamp(m), tuple(m.name), tuple(m.position), tuple(m.velocity), tuple(m.effort)))
+        sample = decode_or_deserialize(data, decode_joint_state, JointState, joint_state_fields)
         if sample is None:
             self._rejected_joint_states += 1
             return
@@ -172,10 +154,7 @@ class GaitControllerNode(Node):
         self._joints_rx_wall = time.perf_counter()
 
     def _on_imu_bytes(self, data: bytes) -> None:
-        sample = _decoded(data, decode_imu, Imu, lambda m: (
-            _stamp(m), (m.orientation.x, m.orientation.y, m.orientation.z, m.orientation.w),
-            (m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z),
-            (m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z)))
+        sample = decode_or_deserialize(data, decode_imu, Imu, imu_fields)
         if sample is None:
             return
         (sec, nanosec), quat, gyro, accel = sample
@@ -188,11 +167,7 @@ class GaitControllerNode(Node):
             pass
 
     def _on_odom_bytes(self, data: bytes) -> None:
-        def fields(m):
-            p, q = m.pose.pose.position, m.pose.pose.orientation
-            v, w = m.twist.twist.linear, m.twist.twist.angular
-            return (_stamp(m), (p.x, p.y, p.z), (q.x, q.y, q.z, q.w), (v.x, v.y, v.z), (w.x, w.y, w.z))
-        sample = _decoded(data, decode_odometry, Odometry, fields)
+        sample = decode_or_deserialize(data, decode_odometry, Odometry, odometry_fields)
         if sample is None:
             return
         self._odom = OdometrySample(*sample)

@@ -6,7 +6,8 @@ contact decision (proprioceptive ContactDetector, or sim/contacts for tests), an
 `odom` (nav_msgs/Odometry, odom -> base_link, twist in base_link, with covariances), `contacts`
 (nabi_msgs/FootContact) and `estimator/status`, plus diagnostics. A divergence (NaN, covariance
 blow-up, gated innovations) is reset inside the filter; the node says so on diagnostics and
-publishes nothing for that sample.
+publishes nothing for that sample. The per-sample traffic (imu/data and joint_states in, odom and
+contacts out) is decoded and encoded by nabi_ros.cdr instead of rclpy's message conversion.
 """
 from __future__ import annotations
 
@@ -30,7 +31,10 @@ from nabi_model.model import load_pinocchio
 from nabi_model.names import JOINT_NAMES, LEG_NAMES
 from nabi_model.robot_interface import ImuSample
 from nabi_msgs.msg import EstimatorStatus, FootContact
-from nabi_ros import declare_parameter, run_node, stamp_msg, stamp_s
+from nabi_ros import (declare_parameter, decode_or_deserialize, imu_fields, joint_state_fields,
+                      run_node, stamp_msg)
+from nabi_ros.cdr import (FootContactEncoder, OdometryEncoder, decode_imu, decode_joint_state,
+                          split_stamp)
 
 from nabi_estimation.core.contact import ContactDetector
 from nabi_estimation.core.ekf import ERR_PHI, ERR_R, ERR_V, EkfConfig, LegImuEkf
@@ -69,8 +73,9 @@ class EstimatorNode(Node):
         self.pub_contacts = self.create_publisher(FootContact, "contacts", STATE_QOS)
         self.pub_status = self.create_publisher(EstimatorStatus, "estimator/status", 10)
         self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", 10)
-        self.create_subscription(Imu, "imu/data", self._on_imu, STATE_QOS)
-        self.create_subscription(JointState, "joint_states", self._on_joints, STATE_QOS)
+        # raw: the per-sample traffic is decoded and encoded by nabi_ros.cdr, not by rclpy
+        self.create_subscription(Imu, "imu/data", self._on_imu_bytes, STATE_QOS, raw=True)
+        self.create_subscription(JointState, "joint_states", self._on_joints_bytes, STATE_QOS, raw=True)
         if self.contact_source == "ground_truth":
             self.create_subscription(FootContact, "sim/contacts", self._on_true_contacts, STATE_QOS)
 
@@ -86,31 +91,36 @@ class EstimatorNode(Node):
         self._step_us = deque(maxlen=2000)
         self._last_status_s = -math.inf
         self._dropped_imu = 0
-        self._odom = Odometry(child_frame_id="base_link")
-        self._odom.header.frame_id = "odom"
-        self._contacts = FootContact(name=list(LEG_NAMES), source=self.contact_source)
+        self._odom_cdr = OdometryEncoder("odom", "base_link")
+        self._contacts_cdr = FootContactEncoder(LEG_NAMES, self.contact_source)
         self.get_logger().info(f"{self.kind} estimator, contacts from {self.contact_source}")
 
     # --- callbacks store ---------------------------------------------------------------------
-    def _on_imu(self, msg: Imu) -> None:
+    def _on_imu_bytes(self, data: bytes) -> None:
+        sample = decode_or_deserialize(data, decode_imu, Imu, imu_fields)
+        if sample is None:
+            return
         if len(self._imu_queue) == self._imu_queue.maxlen:
             self._dropped_imu += 1
-        o, w, a = msg.orientation, msg.angular_velocity, msg.linear_acceleration
-        self._imu_queue.append(ImuSample(stamp_s(msg.header.stamp), np.array([o.x, o.y, o.z, o.w]),
-                                         np.array([w.x, w.y, w.z]), np.array([a.x, a.y, a.z])))
+        (sec, nanosec), quat, gyro, accel = sample
+        self._imu_queue.append(ImuSample(sec + nanosec * 1e-9, np.array(quat), np.array(gyro),
+                                         np.array(accel)))
 
-    def _on_joints(self, msg: JointState) -> None:
-        names = list(msg.name)
+    def _on_joints_bytes(self, data: bytes) -> None:
+        sample = decode_or_deserialize(data, decode_joint_state, JointState, joint_state_fields)
+        if sample is None:
+            return
+        (sec, nanosec), names, position, velocity, effort = sample
         try:
             idx = [names.index(j) for j in JOINT_NAMES]
         except ValueError:
             return
-        if len(msg.position) != len(names) or len(msg.velocity) != len(names):
+        if len(position) != len(names) or len(velocity) != len(names):
             return
-        self._q = np.array(msg.position)[idx]
-        self._qd = np.array(msg.velocity)[idx]
-        self._tau = np.array(msg.effort)[idx] if len(msg.effort) == len(names) else np.zeros(len(idx))
-        self._joint_stamp_s = stamp_s(msg.header.stamp)
+        self._q = np.array(position)[idx]
+        self._qd = np.array(velocity)[idx]
+        self._tau = np.array(effort)[idx] if len(effort) == len(names) else np.zeros(len(idx))
+        self._joint_stamp_s = sec + nanosec * 1e-9
 
     def _on_true_contacts(self, msg: FootContact) -> None:
         self._true_contact = np.array(msg.in_contact, dtype=bool)
@@ -158,35 +168,27 @@ class EstimatorNode(Node):
         self._publish(imu, estimate, contact, force)
 
     def _publish(self, imu: ImuSample, estimate, contact, force) -> None:
-        odom = self._odom
-        odom.header.stamp = stamp_msg(imu.stamp_s)
-        pose, twist = odom.pose.pose, odom.twist.twist
-        pose.position.x, pose.position.y, pose.position.z = estimate.position_odom_m.tolist()
-        o = estimate.orientation_odom_xyzw.tolist()
-        pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w = o
+        stamp = split_stamp(imu.stamp_s)
         R = quat_xyzw_to_matrix(estimate.orientation_odom_xyzw)
-        v_B = R.T @ estimate.linear_velocity_odom_m_s
-        twist.linear.x, twist.linear.y, twist.linear.z = v_B.tolist()
-        twist.angular.x, twist.angular.y, twist.angular.z = estimate.angular_velocity_base_rad_s.tolist()
+        v_B = R.T @ estimate.linear_velocity_odom_m_s  # nav_msgs/Odometry: twist in the child frame
+        pose_cov = twist_cov = None
         if self.kind == "ekf":
             P = self.filter.covariance
-            pose_cov = np.zeros((6, 6))
-            pose_cov[:3, :3] = P[ERR_R, ERR_R]
-            pose_cov[3:, 3:] = P[ERR_PHI, ERR_PHI]
-            pose_cov[:3, 3:] = P[ERR_R, ERR_PHI]
-            pose_cov[3:, :3] = P[ERR_PHI, ERR_R]
-            twist_cov = np.zeros((6, 6))
-            twist_cov[:3, :3] = R.T @ P[ERR_V, ERR_V] @ R
-            twist_cov[3:, 3:] = np.diag([1e-4] * 3)
-            odom.pose.covariance = pose_cov.ravel().tolist()
-            odom.twist.covariance = twist_cov.ravel().tolist()
-        self.pub_odom.publish(odom)
-        c = self._contacts
-        c.header.stamp = odom.header.stamp
-        c.in_contact = [bool(v) for v in contact]
-        c.probability = [1.0 if v else 0.0 for v in contact]
-        c.normal_force_n = [float(f) for f in force]
-        self.pub_contacts.publish(c)
+            pose = np.zeros((6, 6))
+            pose[:3, :3] = P[ERR_R, ERR_R]
+            pose[3:, 3:] = P[ERR_PHI, ERR_PHI]
+            pose[:3, 3:] = P[ERR_R, ERR_PHI]
+            pose[3:, :3] = P[ERR_PHI, ERR_R]
+            twist = np.zeros((6, 6))
+            twist[:3, :3] = R.T @ P[ERR_V, ERR_V] @ R
+            twist[3:, 3:] = np.diag([1e-4] * 3)
+            pose_cov, twist_cov = pose.ravel().tolist(), twist.ravel().tolist()
+        self.pub_odom.publish(self._odom_cdr.encode(
+            stamp, estimate.position_odom_m.tolist(), estimate.orientation_odom_xyzw.tolist(),
+            v_B.tolist(), estimate.angular_velocity_base_rad_s.tolist(), pose_cov, twist_cov))
+        in_contact = [bool(v) for v in contact]
+        self.pub_contacts.publish(self._contacts_cdr.encode(
+            stamp, in_contact, [1.0 if v else 0.0 for v in in_contact], [float(f) for f in force]))
         if imu.stamp_s - self._last_status_s >= 1.0 / self.status_rate_hz:
             self._last_status_s = imu.stamp_s
             self._publish_status(imu.stamp_s, contact)
@@ -194,7 +196,7 @@ class EstimatorNode(Node):
     def _publish_status(self, t_s: float, contact) -> None:
         msg = EstimatorStatus(estimator=self.kind, foot_name=list(LEG_NAMES),
                               foot_in_contact=[bool(v) for v in contact])
-        msg.header.stamp = self._odom.header.stamp
+        msg.header.stamp = stamp_msg(t_s)
         msg.step_time_us = float(self._step_us[-1]) if self._step_us else 0.0
         if self.kind == "ekf":
             d = self.filter.diagnostics()
@@ -225,7 +227,7 @@ class EstimatorNode(Node):
         status = DiagnosticStatus(level=level, name=f"{self.get_name()}: estimator", hardware_id="nabi2",
                                   message=message, values=[KeyValue(key=k, value=v) for k, v in values.items()])
         array = DiagnosticArray(status=[status])
-        array.header.stamp = self._odom.header.stamp
+        array.header.stamp = stamp_msg(t_s)
         self.pub_diag.publish(array)
 
     def run(self, executor) -> int:

@@ -69,6 +69,43 @@ def declare_parameter(node, name: str, default, descriptor):
         raise NabiError(f"parameter {name}: {exc}") from None
 
 
+def decode_or_deserialize(data: bytes, decode, msg_type, fields):
+    """A raw subscription's bytes through `decode` (a nabi_ros.cdr decoder), or, for bytes it
+    does not read (another encapsulation), rclpy's deserializer and then fields(msg), which
+    returns what decode would. None when neither can read them."""
+    from nabi_ros.cdr import CdrError
+    from rclpy.serialization import deserialize_message
+    try:
+        return decode(data)
+    except CdrError:
+        try:
+            return fields(deserialize_message(data, msg_type))
+        except Exception:  # rclpy raises several types for bytes it cannot read
+            return None
+
+
+def _stamp_pair(msg) -> tuple[int, int]:
+    return msg.header.stamp.sec, msg.header.stamp.nanosec
+
+
+def joint_state_fields(m) -> tuple:
+    """sensor_msgs/JointState -> what nabi_ros.cdr.decode_joint_state gives."""
+    return _stamp_pair(m), tuple(m.name), tuple(m.position), tuple(m.velocity), tuple(m.effort)
+
+
+def imu_fields(m) -> tuple:
+    """sensor_msgs/Imu -> what nabi_ros.cdr.decode_imu gives."""
+    o, w, a = m.orientation, m.angular_velocity, m.linear_acceleration
+    return _stamp_pair(m), (o.x, o.y, o.z, o.w), (w.x, w.y, w.z), (a.x, a.y, a.z)
+
+
+def odometry_fields(m) -> tuple:
+    """nav_msgs/Odometry -> what nabi_ros.cdr.decode_odometry gives."""
+    p, q = m.pose.pose.position, m.pose.pose.orientation
+    v, w = m.twist.twist.linear, m.twist.twist.angular
+    return _stamp_pair(m), (p.x, p.y, p.z), (q.x, q.y, q.z, q.w), (v.x, v.y, v.z), (w.x, w.y, w.z)
+
+
 def run_node(node_factory, label: str, args=None) -> int:
     """The main of a NABi-2 node: init, build the node, run its loop on the events executor.
 

@@ -146,8 +146,7 @@ class JointStateEncoder(_JointVectorsEncoder):
 
 
 class OdometryEncoder(_Encoder):
-    """nav_msgs/Odometry with fixed frames; the covariances stay zero (the simulator's truth is
-    exact)."""
+    """nav_msgs/Odometry with fixed frames; covariances (row-major 6x6) zero unless given."""
 
     def __init__(self, frame_id: str, child_frame_id: str):
         layout = _Layout()
@@ -157,15 +156,21 @@ class OdometryEncoder(_Encoder):
         self._twist_at = layout.slot("6d36d", 8)   # linear, angular, covariance
         self._pose = struct.Struct("<7d")
         self._twist = struct.Struct("<6d")
+        self._covariance = struct.Struct("<36d")
         self._finish(layout)
 
     def encode(self, stamp: tuple[int, int], position_m: Sequence[float],
                orientation_xyzw: Sequence[float], linear_m_s: Sequence[float],
-               angular_rad_s: Sequence[float]) -> bytes:
+               angular_rad_s: Sequence[float], pose_covariance: Sequence[float] | None = None,
+               twist_covariance: Sequence[float] | None = None) -> bytes:
         buf = self._buf
         _STAMP.pack_into(buf, self._stamp_at, *stamp)
         self._pose.pack_into(buf, self._pose_at, *position_m, *orientation_xyzw)
         self._twist.pack_into(buf, self._twist_at, *linear_m_s, *angular_rad_s)
+        if pose_covariance is not None:
+            self._covariance.pack_into(buf, self._pose_at + 7 * 8, *pose_covariance)
+        if twist_covariance is not None:
+            self._covariance.pack_into(buf, self._twist_at + 6 * 8, *twist_covariance)
         return bytes(buf)
 
 

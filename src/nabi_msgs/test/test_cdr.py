@@ -12,7 +12,7 @@ from sensor_msgs.msg import Imu, JointState
 
 from nabi_model.names import JOINT_NAMES, LEG_NAMES
 from nabi_msgs.msg import FootContact, JointCommand
-from nabi_ros import stamp_msg
+from nabi_ros import imu_fields, joint_state_fields, odometry_fields, stamp_msg
 from nabi_ros.cdr import (CdrError, ClockEncoder, FootContactEncoder, ImuEncoder, JointCommandEncoder,
                           JointStateEncoder, OdometryEncoder, decode_imu, decode_joint_command,
                           decode_joint_state, decode_odometry, split_stamp)
@@ -58,6 +58,35 @@ def test_odometry():
         twist.angular.x, twist.angular.y, twist.angular.z = w.tolist()
         data = enc.encode(split_stamp(t_s), p.tolist(), o.tolist(), v.tolist(), w.tolist())
         assert deserialize_message(data, Odometry) == expected
+
+
+def test_odometry_with_covariances_and_the_next_without():
+    rng = np.random.default_rng(9)
+    enc = OdometryEncoder("odom", "base_link")
+    pose_cov, twist_cov = rng.normal(size=36).tolist(), rng.normal(size=36).tolist()
+    values = [rng.normal(size=k).tolist() for k in (3, 4, 3, 3)]
+    got = deserialize_message(enc.encode((4, 5), *values, pose_cov, twist_cov), Odometry)
+    assert list(got.pose.covariance) == pose_cov and list(got.twist.covariance) == twist_cov
+    assert [got.pose.pose.position.x, got.twist.twist.angular.z] == [values[0][0], values[3][2]]
+    # covariances are kept until given again (the estimator gives them every time)
+    again = deserialize_message(enc.encode((4, 6), *values), Odometry)
+    assert list(again.pose.covariance) == pose_cov
+
+
+def test_message_fields_give_what_the_decoders_give():
+    rng = random.Random(10)
+    for _ in range(50):
+        js = JointState(name=[rng.choice(JOINT_NAMES) for _ in range(rng.randint(0, 6))])
+        js.position = [rng.random() for _ in js.name]
+        js.velocity = [rng.random() for _ in js.name]
+        js.header.stamp.sec, js.header.stamp.nanosec = rng.randint(0, 99), rng.randint(0, 999_999_999)
+        assert joint_state_fields(js) == decode_joint_state(serialize_message(js))
+        imu = Imu()
+        imu.orientation.y, imu.angular_velocity.z, imu.linear_acceleration.x = (rng.random() for _ in range(3))
+        assert imu_fields(imu) == decode_imu(serialize_message(imu))
+        odom = Odometry()
+        odom.pose.pose.position.z, odom.twist.twist.linear.y = rng.random(), rng.random()
+        assert odometry_fields(odom) == decode_odometry(serialize_message(odom))
 
 
 def test_imu():
