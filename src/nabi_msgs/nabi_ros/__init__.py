@@ -106,6 +106,13 @@ def odometry_fields(m) -> tuple:
     return _stamp_pair(m), (p.x, p.y, p.z), (q.x, q.y, q.z, q.w), (v.x, v.y, v.z), (w.x, w.y, w.z)
 
 
+def joint_command_fields(m) -> tuple:
+    """nabi_msgs/JointCommand -> what nabi_ros.cdr.decode_joint_command gives."""
+    return (_stamp_pair(m), tuple(m.name), list(m.mode), tuple(m.position_rad),
+            tuple(m.velocity_rad_s), tuple(m.effort_nm), tuple(m.kp_nm_per_rad),
+            tuple(m.kd_nm_s_per_rad))
+
+
 def run_node(node_factory, label: str, args=None) -> int:
     """The main of a NABi-2 node: init, build the node, run its loop on the events executor.
 

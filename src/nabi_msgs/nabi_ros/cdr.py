@@ -128,7 +128,7 @@ class _JointVectorsEncoder(_Encoder):
 
     def _pack(self, stamp: tuple[int, int], columns) -> bytes:
         buf, pack = self._buf, self._vector.pack_into
-        _STAMP.pack_into(buf, self._stamp_at, *stamp)
+        self._stamp(stamp)
         for at, column in zip(self._at, columns):
             pack(buf, at, *column)
         return bytes(buf)
@@ -164,7 +164,7 @@ class OdometryEncoder(_Encoder):
                angular_rad_s: Sequence[float], pose_covariance: Sequence[float] | None = None,
                twist_covariance: Sequence[float] | None = None) -> bytes:
         buf = self._buf
-        _STAMP.pack_into(buf, self._stamp_at, *stamp)
+        self._stamp(stamp)
         self._pose.pack_into(buf, self._pose_at, *position_m, *orientation_xyzw)
         self._twist.pack_into(buf, self._twist_at, *linear_m_s, *angular_rad_s)
         if pose_covariance is not None:
@@ -191,7 +191,7 @@ class ImuEncoder(_Encoder):
                linear_acceleration_m_s2: Sequence[float],
                linear_acceleration_covariance: Sequence[float]) -> bytes:
         buf = self._buf
-        _STAMP.pack_into(buf, self._stamp_at, *stamp)
+        self._stamp(stamp)
         self._body.pack_into(buf, self._body_at, *orientation_xyzw, *orientation_covariance,
                              *angular_velocity_rad_s, *angular_velocity_covariance,
                              *linear_acceleration_m_s2, *linear_acceleration_covariance)
@@ -218,7 +218,7 @@ class FootContactEncoder(_Encoder):
     def encode(self, stamp: tuple[int, int], in_contact: Sequence[bool],
                probability: Sequence[float], normal_force_n: Sequence[float]) -> bytes:
         buf = self._buf
-        _STAMP.pack_into(buf, self._stamp_at, *stamp)
+        self._stamp(stamp)
         self._flags.pack_into(buf, self._contact_at, *in_contact)
         self._vector.pack_into(buf, self._probability_at, *probability)
         self._vector.pack_into(buf, self._force_at, *normal_force_n)

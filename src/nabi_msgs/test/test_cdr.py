@@ -12,7 +12,7 @@ from sensor_msgs.msg import Imu, JointState
 
 from nabi_model.names import JOINT_NAMES, LEG_NAMES
 from nabi_msgs.msg import FootContact, JointCommand
-from nabi_ros import imu_fields, joint_state_fields, odometry_fields, stamp_msg
+from nabi_ros import imu_fields, joint_command_fields, joint_state_fields, odometry_fields, stamp_msg
 from nabi_ros.cdr import (CdrError, ClockEncoder, FootContactEncoder, ImuEncoder, JointCommandEncoder,
                           JointStateEncoder, OdometryEncoder, decode_imu, decode_joint_command,
                           decode_joint_state, decode_odometry, split_stamp)
@@ -87,6 +87,8 @@ def test_message_fields_give_what_the_decoders_give():
         odom = Odometry()
         odom.pose.pose.position.z, odom.twist.twist.linear.y = rng.random(), rng.random()
         assert odometry_fields(odom) == decode_odometry(serialize_message(odom))
+        cmd = random_command(rng)
+        assert joint_command_fields(cmd) == decode_joint_command(serialize_message(cmd))
 
 
 def test_imu():

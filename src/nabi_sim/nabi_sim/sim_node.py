@@ -46,10 +46,10 @@ from nabi_model.robot_interface import CommandError, JointCommandArrays, command
 from nabi_model.safety import SafetyLimits, make_safe
 from nabi_msgs.msg import ActuatorStatus, FootContact, JointCommand
 from nabi_msgs.srv import ApplyPush, ResetSim, SetGroundTilt
-from nabi_ros import STATE_QOS, actuator_status_msg, declare_parameter, run_node, stamp_msg
-from nabi_ros.cdr import (CdrError, ClockEncoder, FootContactEncoder, ImuEncoder, JointStateEncoder,
+from nabi_ros import (STATE_QOS, actuator_status_msg, declare_parameter, decode_or_deserialize,
+                      joint_command_fields, run_node, stamp_msg)
+from nabi_ros.cdr import (ClockEncoder, FootContactEncoder, ImuEncoder, JointStateEncoder,
                           OdometryEncoder, decode_joint_command, split_stamp)
-from rclpy.serialization import deserialize_message
 
 from nabi_sim.core.actuator import ActuatorConfig
 from nabi_sim.core.imu import ImuConfig
@@ -170,17 +170,10 @@ class SimNode(Node):
 
     # --- callbacks: store only ------------------------------------------------------------
     def _on_command_bytes(self, data: bytes) -> None:
-        try:
-            fields = decode_joint_command(data)
-        except CdrError:
-            try:  # not little-endian CDR or not decodable here: let rclpy read it
-                msg = deserialize_message(data, JointCommand)
-            except Exception as exc:  # rclpy raises several types for bytes it cannot read
-                self._reject(f"undecodable joint command ({len(data)} bytes): {exc}")
-                return
-            fields = ((msg.header.stamp.sec, msg.header.stamp.nanosec), msg.name, msg.mode,
-                      msg.position_rad, msg.velocity_rad_s, msg.effort_nm, msg.kp_nm_per_rad,
-                      msg.kd_nm_s_per_rad)
+        fields = decode_or_deserialize(data, decode_joint_command, JointCommand, joint_command_fields)
+        if fields is None:
+            self._reject(f"undecodable joint command ({len(data)} bytes)")
+            return
         self._on_command(*fields)
 
     def _on_command(self, stamp, name, mode, position_rad, velocity_rad_s, effort_nm,
