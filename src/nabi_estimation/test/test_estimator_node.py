@@ -63,20 +63,23 @@ def graph():
     procs = [start_node("nabi_sim.tools.hold_peer", env=env),
              start_node("nabi_estimation.estimator_node", env=env)]
     time.sleep(2.0)
-    # lockstep paced at real time, as the graph runs by default (config/sim.yaml): hold_peer
-    # answers so fast that the unpaced simulator outruns this test's subscriber
+    # lockstep paced at half real time: hold_peer answers so fast that the unpaced simulator
+    # outruns this test's subscriber, and at 1x (the graph's default) a CI machine under load
+    # starved this process until it dropped a third of the estimates and truth (the estimator's
+    # own real-time rate is a benchmark's question, docs/BENCHMARKS.md)
     procs.append(start_node("nabi_sim.sim_node", "-p", "clock_mode:=lockstep", "-p", "seed:=3",
-                            "-p", "max_real_time_factor:=1.0", env=env))
+                            "-p", "max_real_time_factor:=0.5", env=env))
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=DOMAIN_ID)
     node = rclpy.create_node("estimator_test", context=context)
     executor = rclpy.executors.SingleThreadedExecutor(context=context)
     executor.add_node(node)
-    got = {"odom": Received(Odometry), "truth": Received(Odometry), "status": [], "contacts": []}
+    got = {"odom": Received(Odometry), "truth": Received(Odometry), "status": [],
+           "contacts": Received(FootContact)}
     node.create_subscription(Odometry, "odom", got["odom"].append, QOS, raw=True)
     node.create_subscription(Odometry, "sim/ground_truth", got["truth"].append, QOS, raw=True)
     node.create_subscription(EstimatorStatus, "estimator/status", got["status"].append, 10)
-    node.create_subscription(FootContact, "contacts", got["contacts"].append, QOS)
+    node.create_subscription(FootContact, "contacts", got["contacts"].append, QOS, raw=True)
 
     def spin_until(cond, timeout_s=60.0):
         deadline = time.monotonic() + timeout_s
@@ -106,7 +109,7 @@ def test_odom_flows_at_the_imu_rate_with_the_contract_frames(graph):
     assert np.median(spacing) == pytest.approx(1 / 400.0, abs=1e-6)
     cov = np.array(odom.pose.covariance).reshape(6, 6)
     assert np.all(np.diag(cov) > 0) and np.allclose(cov, cov.T)
-    assert spin_until(lambda: got["status"] and got["contacts"], 30)
+    assert spin_until(lambda: got["status"] and len(got["contacts"]), 30)
     assert got["status"][-1].healthy and got["status"][-1].estimator == "ekf"
     assert list(got["contacts"][-1].in_contact) == [True, True]
 
@@ -146,10 +149,15 @@ def test_estimate_tracks_ground_truth_through_a_push(graph):
         v_true = np.array([g.twist.twist.linear.x, g.twist.twist.linear.y])
         errors.append(np.linalg.norm(v_est - v_true))
         peak = max(peak, float(np.linalg.norm(v_true)))
-    # a quarter of the ~620 estimates with a truth sample within 1 ms: under heavy load the
-    # simulator's writer overwrites truth this test has not acknowledged yet
+    # The window must be covered, not complete: CI under load once saw 489 of the ~620 (at 1x
+    # pacing), the estimator's or this test's reader dropping some, which the EKF bridges by the
+    # stamps. Half the estimates, no gap over 50 ms, and a quarter with a truth sample within
+    # 1 ms (the simulator's writer may overwrite truth this test has not acknowledged).
     n_truth = sum(1 for x in truth_t if t_push - 0.05 <= x <= t_push + 1.5)
-    assert len(window) > 500 and len(errors) > 150, (len(window), len(errors), n_truth)
+    window_t = sorted(t(m) for m in window)
+    gaps_s = np.diff([t_push - 0.05] + window_t + [t_push + 1.5])
+    counts = (len(window), len(errors), n_truth, float(gaps_s.max()))
+    assert len(window) > 310 and gaps_s.max() < 0.05 and len(errors) > 150, counts
     assert peak > 0.03, "the push must move the base"
     assert math.sqrt(np.mean(np.square(errors))) < 0.05, "horizontal velocity RMSE (base frame)"
 
