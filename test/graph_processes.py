@@ -1,11 +1,50 @@
 """Starting and stopping the node processes of a graph test (used by the packages' graph tests
-and the cross-package tests). Only processes started here are signalled, by process group."""
+and the cross-package tests), and the ROS domain each graph runs in. Only processes started here
+are signalled, by process group."""
 from __future__ import annotations
 
+import fcntl
 import os
 import signal
 import subprocess
 import sys
+import tempfile
+from pathlib import Path
+
+# 0 is every user's default; 42-44 are kept free for interactive runs beside the tests
+DOMAINS = [d for d in range(1, 102) if d not in (42, 43, 44)]
+_LOCK_DIR = Path(tempfile.gettempdir()) / "nabi_ros_domains"
+_claimed: dict[object, int] = {}
+_locks: dict[int, object] = {}
+
+
+def claim_domain(key: object) -> int:
+    """A ROS_DOMAIN_ID no other process on this machine has claimed, the same one for the same
+    key within this process. colcon runs two packages' tests at once: domains picked from the
+    pid alone collided now and then, mixing two graphs. A claim is an exclusive lock on
+    /tmp/nabi_ros_domains/<id>.lock, released when this process ends, however it ends."""
+    start = os.getpid() % len(DOMAINS)
+    return _claim(key, DOMAINS[start:] + DOMAINS[:start])
+
+
+def _claim(key: object, order: list[int]) -> int:
+    """claim_domain, trying the domains in this order."""
+    if key in _claimed:
+        return _claimed[key]
+    _LOCK_DIR.mkdir(exist_ok=True)
+    for domain in order:
+        if domain in _locks:
+            continue
+        handle = open(_LOCK_DIR / f"{domain}.lock", "a")
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.close()
+            continue
+        _locks[domain] = handle
+        _claimed[key] = domain
+        return domain
+    raise RuntimeError(f"every ROS domain in {order} is claimed (locks in {_LOCK_DIR})")
 
 
 def isolated_env(domain_id: int) -> dict:

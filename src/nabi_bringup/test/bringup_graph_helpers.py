@@ -2,14 +2,16 @@
 import os
 import signal
 import subprocess
+import sys
+from pathlib import Path
 
-_BUSY = {42, 43, 44}  # kept free for the lead's interactive runs
+sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "test"))
+from graph_processes import claim_domain  # noqa: E402
 
 
 def domain_id(salt: int) -> int:
-    """A ROS_DOMAIN_ID in 1..101 (not 42-44), different per test (salt) and per test run (pid)."""
-    candidates = [d for d in range(1, 102) if d not in _BUSY]
-    return candidates[(os.getpid() * 7 + salt * 13) % len(candidates)]
+    """The ROS_DOMAIN_ID of test `salt`, claimed so no other test process uses it meanwhile."""
+    return claim_domain(("bringup", salt))
 
 
 def ros_env(salt: int) -> dict:

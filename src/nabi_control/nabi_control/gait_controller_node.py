@@ -13,6 +13,7 @@ each tick. Bytes in another encapsulation go through rclpy's deserializer.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 import time
@@ -82,11 +83,17 @@ class GaitControllerNode(Node):
         self.initial_gait = param("initial_gait", "", "gait to enter once standing ('' = stay passive "
                                   "unless auto_stand)")
         self.auto_stand = param("auto_stand", False, "request stand at start")
+        roll_controller = param("roll_controller", True, "the roll controller of section 3.4.1 "
+                                "(eq 3.7 and the recovery step); false only for experiments like "
+                                "Fig 3.7b's push without it")
         if self.estimate_source not in ("odom", "ground_truth"):
             raise NabiError(f"parameter estimate_source: {self.estimate_source!r} is not odom or ground_truth")
         if self.initial_gait and self.initial_gait not in GAIT_NAMES:
             raise NabiError(f"parameter initial_gait: {self.initial_gait!r} is not one of {GAIT_NAMES}")
-        self.controller = GaitController(GaitControllerConfig(control_period_s=1.0 / self.rate_hz))
+        config = GaitControllerConfig(control_period_s=1.0 / self.rate_hz)
+        config = dataclasses.replace(config, balance=dataclasses.replace(config.balance,
+                                                                         roll_controller=roll_controller))
+        self.controller = GaitController(config)
 
         self.pub_cmd = self.create_publisher(JointCommand, "joint_commands", STATE_QOS)
         self.pub_state = self.create_publisher(GaitState, "gait/state", STATE_QOS)
@@ -125,6 +132,9 @@ class GaitControllerNode(Node):
             self.get_logger().info(f"start: request stand: {message}")
         self.get_logger().info(f"gait controller up, passive; estimate from {estimate_topic}, "
                                f"at most {self.rate_hz:.0f} ticks/s")
+        if not roll_controller:
+            self.get_logger().warn("roll controller OFF (parameter roll_controller): a sideways "
+                                   "push or a roll beyond 2 deg is not corrected")
 
     # --- callbacks store ---------------------------------------------------------------------
     def _now_s(self) -> float:
@@ -270,7 +280,8 @@ class GaitControllerNode(Node):
                   "tick_rate_hz": f"{rate:.1f}", "tick_us_p50": f"{np.median(tick):.0f}",
                   "tick_us_p99": f"{np.percentile(tick, 99):.0f}",
                   "latency_us_p50": f"{np.median(lat):.0f}", "latency_us_p99": f"{np.percentile(lat, 99):.0f}",
-                  "rejected_joint_states": str(self._rejected_joint_states)}
+                  "rejected_joint_states": str(self._rejected_joint_states),
+                  "roll_controller": "on" if self.controller.config.balance.roll_controller else "OFF"}
         status = DiagnosticStatus(level=DiagnosticStatus.WARN if s.fault else DiagnosticStatus.OK,
                                   name=f"{self.get_name()}: gait controller", hardware_id="nabi2",
                                   message=f"damping: {s.fault_reason}" if s.fault else f"{s.gait}/{s.phase}",

@@ -3,7 +3,6 @@
 The test node plays the operator: asks for gaits over gait/set, sends cmd_vel, and measures the
 robot from sim/ground_truth.
 """
-import os
 import sys
 import time
 from pathlib import Path
@@ -12,7 +11,7 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "test"))
-from graph_processes import isolated_env, start_node, stop_nodes  # noqa: E402
+from graph_processes import claim_domain, isolated_env, start_node, stop_nodes  # noqa: E402
 
 rclpy = pytest.importorskip("rclpy")
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
@@ -24,7 +23,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from nabi_msgs.msg import ActuatorStatus, GaitState  # noqa: E402
 from nabi_msgs.srv import SetGait  # noqa: E402
 
-DOMAIN_ID = 50 + os.getpid() % 40
+DOMAIN_ID = claim_domain("gait_controller_node_test")
 QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
 
 

@@ -6,7 +6,6 @@ simulator's ground truth through a lateral push, and never publishes non-finite 
 corrupt IMU samples are injected.
 """
 import math
-import os
 import sys
 import time
 from pathlib import Path
@@ -15,7 +14,7 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "test"))
-from graph_processes import isolated_env, start_node, stop_nodes  # noqa: E402
+from graph_processes import claim_domain, isolated_env, start_node, stop_nodes  # noqa: E402
 
 rclpy = pytest.importorskip("rclpy")
 from geometry_msgs.msg import Vector3  # noqa: E402
@@ -27,7 +26,7 @@ from sensor_msgs.msg import Imu  # noqa: E402
 from nabi_msgs.msg import EstimatorStatus, FootContact  # noqa: E402
 from nabi_msgs.srv import ApplyPush  # noqa: E402
 
-DOMAIN_ID = 1 + os.getpid() % 40
+DOMAIN_ID = claim_domain("estimator_node_test")
 # 1 s of 1 kHz truth: a test process starved for a moment catches up instead of losing samples
 QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 

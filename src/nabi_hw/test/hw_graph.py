@@ -22,16 +22,13 @@ import yaml
 PKG_ROOT = Path(__file__).resolve().parents[1]
 SRC = PKG_ROOT.parent
 SHIPPED_CONFIG = PKG_ROOT / "config" / "hardware.yaml"
-_used_domains: set[int] = set()
+sys.path.insert(0, str(SRC.parent / "test"))
+from graph_processes import claim_domain  # noqa: E402
 
 
 def domain_id(index: int) -> int:
-    """A ROS domain in 1..101 from the pid and an index, avoiding 42/43 and ones used here."""
-    d = 1 + (os.getpid() * 7 + index * 13) % 101
-    while d in (42, 43) or d in _used_domains:
-        d = 1 + d % 101
-    _used_domains.add(d)
-    return d
+    """The ROS domain of graph `index`, claimed so no other test process uses it meanwhile."""
+    return claim_domain(("nabi_hw", index))
 
 
 def graph_namespace(index: int) -> str:

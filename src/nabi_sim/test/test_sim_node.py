@@ -6,12 +6,15 @@ DDS traffic is isolated per module (own ROS_DOMAIN_ID, localhost discovery).
 """
 import math
 import os
-import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "test"))
+from graph_processes import claim_domain, stop_nodes  # noqa: E402
 
 rclpy = pytest.importorskip("rclpy")
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
@@ -27,7 +30,7 @@ from nabi_msgs.msg import ActuatorStatus, FootContact, JointCommand  # noqa: E40
 from nabi_msgs.srv import ApplyPush, ResetSim, SetGroundTilt  # noqa: E402
 from nabi_sim.sim_node import STATE_QOS  # noqa: E402
 
-DOMAIN_ID = 100 + os.getpid() % 100
+DOMAIN_ID = claim_domain("sim_node_test")
 
 
 class Peer:
@@ -105,13 +108,7 @@ def graph():
     finally:
         peer.node.destroy_node()
         rclpy.shutdown(context=context)
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGINT)
-            try:
-                proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait()
+        stop_nodes([proc])
 
 
 def test_state_flows_and_the_robot_stands_on_answered_commands(graph):

@@ -1,10 +1,13 @@
 """A wrong sim_node parameter stops the node at start with one line naming it and exit status 2
 (no traceback, nothing simulated): a wrong type, a value out of range, an unknown choice."""
-import os
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "test"))
+from graph_processes import isolated_env, claim_domain  # noqa: E402
 
 
 @pytest.mark.parametrize("param, words", [
@@ -14,8 +17,7 @@ import pytest
     ("imu_rate_hz:=500.0", "is not 400 or 800"),
 ])
 def test_bad_parameter_exits_2_naming_it(param, words):
-    env = dict(os.environ, ROS_DOMAIN_ID=str(200 + os.getpid() % 30),
-               ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    env = isolated_env(claim_domain("sim_node_parameters"))
     out = subprocess.run([sys.executable, "-m", "nabi_sim.sim_node", "--ros-args", "-p", param],
                          env=env, capture_output=True, text=True, timeout=60)
     name = param.split(":=")[0]

@@ -1,0 +1,366 @@
+#!/usr/bin/env python3
+"""Issue 5's acceptance runs through the real node graph: each run is `scripts/nabi sim`
+(simulator in lockstep, estimator, gait controller, recorder) with this script as the operator
+(cmd_vel, sim/ground_tilt, sim/push), measured afterwards from the recorded sim/ground_truth.
+
+    scripts/nabi dev python src/nabi_control/benchmarks/bench_graph_gaits.py
+        [--scenarios pronk,jump,tilt,push] [--seeds 10] [--pronk-seconds 60] [--max-rtf 0]
+        [--json out.json] [--keep DIR]
+
+  pronk  --seeds runs of --pronk-seconds of in-place pronking: falls; jump height per hop (base
+         apex minus the base height in the nominal pronking stance, the control benchmark's
+         definition); the first two hops build up and are left out.
+  jump   directional pronking with cmd_vel +0.4, 0, -0.4, 0 m/s (--segment-seconds each, after
+         4 s in place): mean base velocity over the last half of each segment (the controller
+         acts on the estimator's velocity, so this also measures the EKF in flight).
+  tilt   a sudden +0.5 and -0.5 rad ground tilt while balancing: largest body pitch, and when it
+         is last outside 0.05 rad.
+  push   a lateral 14 N x 0.1 s push while balancing, with and without the roll controller
+         (gait_controller roll_controller), seeds 0-2: tipped over or not.
+
+The simulator runs lockstep, unpaced by default (--max-rtf 0: as fast as the graph allows;
+every state answered, so the physics does not depend on the machine's speed). Prints a
+Markdown report; --json writes every number.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import re
+import shutil
+import struct
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import rclpy
+import rclpy.executors
+from geometry_msgs.msg import Twist, Vector3
+from rosgraph_msgs.msg import Clock
+
+from nabi_bringup.analysis import metrics
+from nabi_bringup.analysis.bag import Bag, gait_series, odom_series
+from nabi_bringup.analysis.report import ReportOptions, build_report
+from nabi_bringup.start_sim import default_config_dir
+from nabi_control.core.config import GaitControllerConfig
+from nabi_control.core.gait_controller import GaitController
+from nabi_msgs.msg import GaitState
+from nabi_msgs.srv import ApplyPush, SetGroundTilt
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "test"))
+from graph_processes import stop_nodes  # noqa: E402
+
+DOMAIN_ID = 161
+FOOT_RADIUS_M = 0.02
+RECORDED = ["sim/ground_truth", "sim/contacts", "gait/state", "cmd_vel", "odom"]
+PUSH_N, PUSH_S = 14.0, 0.1
+
+
+class Operator:
+    """This script's node in the graph: the sim time (from /clock, read as bytes), the gait
+    state, cmd_vel, and the experiment services. Actions are scheduled in sim time."""
+
+    def __init__(self, node):
+        self.node = node
+        self.t_s = 0.0
+        self.gait, self.phase = "", ""
+        self.first_seen: dict[str, float] = {}
+        node.create_subscription(Clock, "/clock", self._on_clock, 10, raw=True)
+        node.create_subscription(GaitState, "gait/state", self._on_gait, 50)
+        self.cmd_pub = node.create_publisher(Twist, "cmd_vel", 10)
+        self._cmd_vx = None
+        self._cmd_sent_s = -math.inf
+        self.events: list[dict] = []
+
+    def _on_clock(self, data: bytes) -> None:
+        if len(data) >= 12:
+            sec, nanosec = struct.unpack_from("<iI" if data[1] == 1 else ">iI", data, 4)
+            self.t_s = sec + nanosec * 1e-9
+
+    def _on_gait(self, msg: GaitState) -> None:
+        self.gait, self.phase = msg.gait, msg.phase
+        self.first_seen.setdefault(f"{msg.gait}/{msg.phase}", self.t_s)
+        self.first_seen.setdefault(msg.gait, self.t_s)
+
+    def command(self, vx_m_s: float) -> None:
+        """cmd_vel, sent again every 0.05 s of sim time (the controller zeroes a stale one)."""
+        if vx_m_s != self._cmd_vx or self.t_s - self._cmd_sent_s >= 0.05:
+            msg = Twist()
+            msg.linear.x = float(vx_m_s)
+            self.cmd_pub.publish(msg)
+            self._cmd_vx, self._cmd_sent_s = vx_m_s, self.t_s
+
+    def call(self, srv_type, name: str, request, executor, what: str) -> None:
+        client = self.node.create_client(srv_type, name)
+        if not client.wait_for_service(timeout_sec=30):
+            raise RuntimeError(f"{name}: no service")
+        t_called = self.t_s
+        future = client.call_async(request)
+        executor.spin_until_future_complete(future, timeout_sec=30)
+        result = future.result()
+        if result is None or not result.success:
+            raise RuntimeError(f"{name}: {what} refused: {getattr(result, 'message', 'no answer')}")
+        self.events.append({"what": what, "t_called_s": t_called, "t_done_s": self.t_s})
+
+
+def config_dir(workdir: Path, max_rtf: float, controller: dict) -> Path:
+    """nabi_bringup's config/ with the simulator's pacing, the recorded topics and controller
+    parameters replaced (what a user does with `nabi sim --config-dir`)."""
+    out = workdir / "config"
+    shutil.copytree(default_config_dir(), out)
+    sim = out / "sim.yaml"
+    text, n = re.subn(r"(?m)^(\s*max_real_time_factor:\s*)[0-9.]+", rf"\g<1>{float(max_rtf)}",
+                      sim.read_text())
+    if n != 1:
+        raise RuntimeError(f"{sim}: no max_real_time_factor line to set")
+    sim.write_text(text)
+    rec = out / "recorder.yaml"
+    text, n = re.subn(r"(?m)^(\s*topics:\s*)\[\]", r"\g<1>" + json.dumps(RECORDED), rec.read_text())
+    if n != 1:
+        raise RuntimeError(f"{rec}: no 'topics: []' line to set")
+    rec.write_text(text)
+    ctrl = out / "gait_controller.yaml"
+    ctrl.write_text(ctrl.read_text().rstrip("\n") + "\n" + "".join(
+        f"    {k}: {json.dumps(v)}\n" for k, v in controller.items()))
+    return out
+
+
+def run_graph(workdir: Path, seed: int, duration_s: float, gait: str | None, max_rtf: float,
+              controller: dict, script) -> tuple[Path, Operator, float]:
+    """One `nabi sim --headless --duration ... --record` run with `script(op, executor)` called
+    while it runs; returns the bag, the operator and the wall time."""
+    workdir.mkdir(parents=True)
+    bag = workdir / "bag"
+    cmd = [sys.executable, "-m", "nabi_bringup.start_sim", "--headless", "--duration", str(duration_s),
+           "--seed", str(seed), "--record", str(bag),
+           "--config-dir", str(config_dir(workdir, max_rtf, controller))]
+    if gait:
+        cmd += ["--gait", gait]
+    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN_ID), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    log = open(workdir / "graph.log", "w")
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=DOMAIN_ID)
+    node = rclpy.create_node("bench_operator", context=context)
+    executor = rclpy.executors.SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    op = Operator(node)
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    try:
+        while proc.poll() is None:
+            executor.spin_once(timeout_sec=0.01)
+            script(op, executor)
+        wall = time.perf_counter() - t0
+        if proc.returncode != 0:
+            raise RuntimeError(f"graph exited {proc.returncode}: see {workdir / 'graph.log'}")
+    finally:
+        stop_nodes([proc])  # SIGINT to the process group if still running (an error above)
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+        log.close()
+    return bag, op, wall
+
+
+def read_run(bag_dir: Path):
+    bag = Bag.open(bag_dir)
+    data = bag.read(["sim/ground_truth", "gait/state"])
+    return bag, odom_series(data["sim/ground_truth"]), gait_series(data["gait/state"])
+
+
+def nominal_pronk_base_z_m() -> float:
+    """Base height in the nominal pronking stance: the stance's foot depth below the base plus
+    the foot radius (as bench_control.py measures it)."""
+    return float(-GaitController().stances.pronk[1] + FOOT_RADIUS_M)
+
+
+def first_time(gait_s, name: str) -> float:
+    k = next((i for i, g in enumerate(gait_s.gait) if g == name), None)
+    return math.nan if k is None else float(gait_s.t_s[k])
+
+
+# --- scenarios --------------------------------------------------------------------------------
+
+def pronk_run(workdir, seed, seconds, max_rtf):
+    bag_dir, op, wall = run_graph(workdir, seed, seconds + 6.0, "pronk", max_rtf, {}, lambda op, ex: None)
+    bag, truth, gait_s = read_run(bag_dir)
+    report = build_report(bag, ReportOptions())
+    t_pronk = first_time(gait_s, "pronk")
+    z0 = nominal_pronk_base_z_m()
+    apexes = [a for a in metrics.as_dict(metrics.jump_apexes(truth.t_s, truth.p_m, _flights(bag)))
+              if a["t_s"] > t_pronk]
+    heights = np.array([a["height_m"] - z0 for a in apexes[2:]])
+    rpy = metrics.roll_pitch_yaw(truth.q_xyzw[truth.t_s > t_pronk])
+    pronk_span = float(truth.t_s[-1] - t_pronk)
+    passive_after = any(g == "passive" and t > t_pronk for g, t in zip(gait_s.gait, gait_s.t_s))
+    return {"seed": seed, "pronk_s": pronk_span, "falls": report["falls"]["count"],
+            "controller_damped": passive_after, "hops": int(len(heights)),
+            "height_min_m": float(heights.min()) if len(heights) else math.nan,
+            "height_mean_m": float(heights.mean()) if len(heights) else math.nan,
+            "height_max_m": float(heights.max()) if len(heights) else math.nan,
+            "max_abs_roll_rad": float(np.abs(rpy[:, 0]).max()),
+            "max_abs_pitch_rad": float(np.abs(rpy[:, 1]).max()),
+            "wall_s": wall, "sim_per_wall": float(truth.t_s[-1] / wall)}
+
+
+def _flights(bag: Bag):
+    from nabi_bringup.analysis.bag import contact_series
+    contacts = contact_series(bag.read(["sim/contacts"])["sim/contacts"])
+    return metrics.flight_intervals(contacts.t_s, contacts.in_contact, ReportOptions().min_flight_s)
+
+
+def jump_run(workdir, seed, segment_s, max_rtf):
+    plan = [("in place", 0.0, 4.0), ("forward", 0.4, segment_s), ("stop", 0.0, segment_s),
+            ("backward", -0.4, segment_s), ("stop again", 0.0, segment_s)]
+    edges = np.cumsum([0.0] + [d for _, _, d in plan])
+
+    def script(op, executor):
+        t_jump = op.first_seen.get("jump")
+        if t_jump is None:
+            return
+        k = int(np.searchsorted(edges, op.t_s - t_jump, side="right")) - 1
+        op.command(plan[min(max(k, 0), len(plan) - 1)][1])
+
+    bag_dir, op, wall = run_graph(workdir, seed, 8.0 + edges[-1], "jump", max_rtf, {}, script)
+    bag, truth, gait_s = read_run(bag_dir)
+    t_jump = first_time(gait_s, "jump")
+    out = []
+    for (name, vx, _), t_a, t_b in zip(plan, t_jump + edges[:-1], t_jump + edges[1:]):
+        half = (truth.t_s >= 0.5 * (t_a + t_b)) & (truth.t_s <= t_b)
+        if half.sum() < 10:
+            out.append({"segment": name, "cmd_m_s": vx, "mean_v_m_s": math.nan})
+            continue
+        t, x = truth.t_s[half], truth.p_m[half, 0]
+        v = float((x[-1] - x[0]) / (t[-1] - t[0]))
+        out.append({"segment": name, "cmd_m_s": vx, "mean_v_m_s": v, "error_m_s": v - vx})
+    falls = build_report(bag, ReportOptions())["falls"]["count"]
+    return {"seed": seed, "segments": out, "falls": falls, "wall_s": wall}
+
+
+def balance_script(action):
+    """Once the robot has balanced for 1 s of sim time: action(op, executor), once."""
+    done = [False]
+
+    def script(op, executor):
+        t_bal = op.first_seen.get("stand/balance")
+        if not done[0] and t_bal is not None and op.t_s > t_bal + 1.0:
+            done[0] = True
+            action(op, executor)
+    return script
+
+
+def tilt_run(workdir, seed, tilt_rad, max_rtf):
+    def tilt(op, executor):
+        op.call(SetGroundTilt, "sim/ground_tilt", SetGroundTilt.Request(pitch_rad=tilt_rad), executor,
+                f"tilt {tilt_rad:+.2f} rad")
+
+    bag_dir, op, wall = run_graph(workdir, seed, 8.0, None, max_rtf, {}, balance_script(tilt))
+    bag, truth, _ = read_run(bag_dir)
+    t_tilt = op.events[0]["t_called_s"]
+    after = truth.t_s >= t_tilt
+    pitch = metrics.roll_pitch_yaw(truth.q_xyzw[after])[:, 1]
+    outside = np.flatnonzero(np.abs(pitch) > 0.05)
+    return {"seed": seed, "tilt_rad": tilt_rad, "falls": build_report(bag, ReportOptions())["falls"]["count"],
+            "max_abs_pitch_rad": float(np.abs(pitch).max()),
+            "settle_0_05_s": float(truth.t_s[after][outside[-1]] - t_tilt) if len(outside) else 0.0,
+            "observed_s": float(truth.t_s[-1] - t_tilt), "final_pitch_rad": float(pitch[-1]),
+            "wall_s": wall}
+
+
+def push_run(workdir, seed, roll_controller, max_rtf):
+    def push(op, executor):
+        op.call(ApplyPush, "sim/push", ApplyPush.Request(force_world_n=Vector3(y=PUSH_N), duration_s=PUSH_S),
+                executor, f"push {PUSH_N} N x {PUSH_S} s")
+
+    bag_dir, op, wall = run_graph(workdir, seed, 7.0, None, max_rtf, {"roll_controller": roll_controller},
+                                  balance_script(push))
+    bag, truth, _ = read_run(bag_dir)
+    after = truth.t_s >= op.events[0]["t_called_s"]
+    roll = metrics.roll_pitch_yaw(truth.q_xyzw[after])[:, 0]
+    falls = build_report(bag, ReportOptions())["falls"]["count"]
+    return {"seed": seed, "roll_controller": roll_controller, "tipped": falls > 0,
+            "max_abs_roll_rad": float(np.abs(roll).max()),
+            "observed_s": float(truth.t_s[-1] - op.events[0]["t_called_s"]), "wall_s": wall}
+
+
+# --- report -----------------------------------------------------------------------------------
+
+def markdown(results: dict) -> str:
+    lines = []
+    if "pronk" in results:
+        runs = results["pronk"]
+        lines += ["| seed | pronking [s] | falls | hops | height min / mean / max [m] | max roll / pitch [rad] | sim s per wall s |",
+                  "|---|---|---|---|---|---|---|"]
+        for r in runs:
+            lines.append(f"| {r['seed']} | {r['pronk_s']:.1f} | {r['falls']} | {r['hops']} | "
+                         f"{r['height_min_m']:.3f} / {r['height_mean_m']:.3f} / {r['height_max_m']:.3f} | "
+                         f"{r['max_abs_roll_rad']:.3f} / {r['max_abs_pitch_rad']:.3f} | {r['sim_per_wall']:.2f} |")
+        ok = sum(r["falls"] == 0 and not r["controller_damped"] and r["height_min_m"] >= 0.15 for r in runs)
+        lines += ["", f"in-place pronking: {ok} of {len(runs)} runs without a fall, every hop >= 0.15 m", ""]
+    if "jump" in results:
+        lines += ["| seed | " + " | ".join(s["segment"] for s in results["jump"][0]["segments"]) + " | falls |",
+                  "|---|" + "---|" * (len(results["jump"][0]["segments"]) + 1)]
+        for r in results["jump"]:
+            lines.append(f"| {r['seed']} | " + " | ".join(
+                f"{s['cmd_m_s']:+.1f} -> {s['mean_v_m_s']:+.3f}" for s in r["segments"]) + f" | {r['falls']} |")
+        lines.append("")
+    if "tilt" in results:
+        lines += ["| seed | tilt [rad] | max pitch [rad] | last outside 0.05 rad [s] | falls |", "|---|---|---|---|---|"]
+        for r in results["tilt"]:
+            lines.append(f"| {r['seed']} | {r['tilt_rad']:+.2f} | {r['max_abs_pitch_rad']:.3f} | "
+                         f"{r['settle_0_05_s']:.2f} (of {r['observed_s']:.1f} observed) | {r['falls']} |")
+        lines.append("")
+    if "push" in results:
+        lines += [f"| seed | roll controller | {PUSH_N} N x {PUSH_S} s push | max roll [rad] |", "|---|---|---|---|"]
+        for r in results["push"]:
+            lines.append(f"| {r['seed']} | {'on' if r['roll_controller'] else 'off'} | "
+                         f"{'tipped over' if r['tipped'] else 'survived'} | {r['max_abs_roll_rad']:.3f} |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--scenarios", default="pronk,jump,tilt,push")
+    parser.add_argument("--seeds", type=int, default=10, help="pronk: seeds 0..N-1")
+    parser.add_argument("--pronk-seconds", type=float, default=60.0)
+    parser.add_argument("--segment-seconds", type=float, default=8.0, help="jump: each cmd_vel segment")
+    parser.add_argument("--max-rtf", type=float, default=0.0, help="sim lockstep pacing (0 = unpaced)")
+    parser.add_argument("--json", default=None)
+    parser.add_argument("--keep", default=None, metavar="DIR", help="keep the bags and logs here")
+    args = parser.parse_args(argv)
+    scenarios = args.scenarios.split(",")
+    unknown = set(scenarios) - {"pronk", "jump", "tilt", "push"}
+    if unknown:
+        parser.error(f"unknown scenarios {sorted(unknown)}")
+    root = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="bench_graph_gaits_"))
+    results: dict = {"started": time.strftime("%Y-%m-%d %H:%M"), "load_1min": os.getloadavg()[0],
+                     "max_rtf": args.max_rtf}
+    t0 = time.perf_counter()
+    runs = {"pronk": [(f"pronk_{s}", pronk_run, s, args.pronk_seconds) for s in range(args.seeds)],
+            "jump": [(f"jump_{s}", jump_run, s, args.segment_seconds) for s in (0, 1)],
+            "tilt": [(f"tilt_{s}_{i}", tilt_run, s, tilt) for s in (0, 1) for i, tilt in enumerate((0.5, -0.5))],
+            "push": [(f"push_{s}_{on}", push_run, s, on) for s in (0, 1, 2) for on in (False, True)]}
+    try:
+        for scenario in scenarios:
+            results[scenario] = []
+            for name, run, seed, arg in runs[scenario]:
+                results[scenario].append(run(root / name, seed, arg, args.max_rtf))
+                print(json.dumps({"run": name, **results[scenario][-1]}), flush=True)
+    finally:
+        if not args.keep:
+            shutil.rmtree(root, ignore_errors=True)
+    results["wall_s"] = time.perf_counter() - t0
+    print(markdown(results))
+    print(f"wall {results['wall_s']:.0f} s, load at start {results['load_1min']:.1f}")
+    if args.json:
+        Path(args.json).write_text(json.dumps(results, indent=1) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
