@@ -251,14 +251,17 @@ def test_bad_commands_are_rejected_and_counted(graph):
     unknown = JointCommand(name=["front_ankle"], mode=[0], position_rad=[0.0],
                            velocity_rad_s=[0.0], effort_nm=[5.0], kp_nm_per_rad=[0.0],
                            kd_nm_s_per_rad=[0.0])
-    for bad, words in ((nan, "nan"), (unknown, "unknown joint 'front_ankle'")):
+    # bytes no reader can decode (a truncated message): the managers read joint_commands raw
+    truncated = b"\x00\x01\x00\x00\x07\x00\x00\x00"
+    for bad, words in ((nan, "nan"), (unknown, "unknown joint 'front_ankle'"),
+                       (truncated, "undecodable joint command (8 bytes)")):
         g.commander.pub.publish(bad)
         for c in LEG_NAMES:
             g.wait(lambda c=c: words in g.diag(c)[2]["last_rejection"].lower(),
                    f"{c} names the rejection {words!r}")
     for c in LEG_NAMES:
-        g.wait(lambda c=c: int(g.diag(c)[2]["rejected_commands"]) >= before[c] + 2,
-               f"{c} counts both rejections")
+        g.wait(lambda c=c: int(g.diag(c)[2]["rejected_commands"]) >= before[c] + 3,
+               f"{c} counts all three rejections")
     # nothing of them was applied: the good command still holds
     assert g.status("front", 1, "goal_iq") == pytest.approx(1.0, rel=1e-5)
     assert g.torque_enable("front") == [1, 1, 1]

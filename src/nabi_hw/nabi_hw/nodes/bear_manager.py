@@ -73,7 +73,10 @@ from nabi_model.robot_interface import (CommandError, JointCommandArrays, JointM
                                         command_from_fields)
 from nabi_model.safety import make_safe
 from nabi_msgs.msg import ActuatorStatus, JointCommand
-from nabi_ros import actuator_status_msg
+from nabi_ros import (actuator_status_msg, decode_or_deserialize, joint_command_fields,
+                      joint_state_fields)
+from nabi_ros.cdr import (JointCommandEncoder, JointStateEncoder, decode_joint_command,
+                          decode_joint_state, split_stamp)
 
 from nabi_hw.bear_backend import BearChainBackend, safety_limits
 from nabi_hw.config import load_hardware_config
@@ -110,7 +113,10 @@ class BearManager(HardwareNode):
         self.pub_applied = self.create_publisher(JointCommand, f"{prefix}/applied_command",
                                                  STATE_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", 10)
-        self.create_subscription(JointCommand, "joint_commands", self._on_command, STATE_QOS)
+        # the per-cycle traffic goes as bytes through nabi_ros.cdr (rclpy's message conversion
+        # was most of a publication's cost in the simulator, which publishes the same messages)
+        self.create_subscription(JointCommand, "joint_commands", self._on_command_bytes, STATE_QOS,
+                                 raw=True)
         self.create_service(SetBool, f"{chain}/enable", self._on_enable)
         self.create_service(Trigger, f"{chain}/estop", self._on_estop)
 
@@ -123,7 +129,8 @@ class BearManager(HardwareNode):
             self.pub_status = self.create_publisher(ActuatorStatus, "actuator_status", STATE_QOS)
             for leg in self.others:
                 self.create_subscription(JointState, f"hw/{leg}/joint_states",
-                                         lambda msg, leg=leg: self._on_half(leg, msg), STATE_QOS)
+                                         lambda data, leg=leg: self._on_half_bytes(leg, data),
+                                         STATE_QOS, raw=True)
                 self.create_subscription(ActuatorStatus, f"hw/{leg}/actuator_status",
                                          lambda msg, leg=leg: self._on_half_status(leg, msg),
                                          STATE_QOS)
@@ -153,9 +160,10 @@ class BearManager(HardwareNode):
         self._rate_t0 = time.monotonic()
         self._rate_cycles0 = 0
         self.cycle_rate_hz = 0.0
-        self._half_msg = JointState(name=list(self.cfg.joint_names))
+        self._half_cdr = JointStateEncoder(self.cfg.joint_names)
+        self._applied_cdr = JointCommandEncoder(self.cfg.joint_names)
         self._idle_command = JointCommandArrays.damping(len(self.cfg.joints))
-        self._joint_msg = JointState(name=list(JOINT_NAMES))
+        self._joint_cdr = JointStateEncoder(JOINT_NAMES)
 
     # ------------------------------------------------------------------ start / stop
 
@@ -182,18 +190,26 @@ class BearManager(HardwareNode):
 
     # ------------------------------------------------------------------ callbacks: store
 
-    def _on_command(self, msg: JointCommand) -> None:
+    def _on_command_bytes(self, data: bytes) -> None:
+        fields = decode_or_deserialize(data, decode_joint_command, JointCommand, joint_command_fields)
+        if fields is None:
+            self._reject(CommandError(f"undecodable joint command ({len(data)} bytes)"))
+            return
+        self._on_command(*fields[1:])
+
+    def _on_command(self, name, mode, position_rad, velocity_rad_s, effort_nm, kp_nm_per_rad,
+                    kd_nm_s_per_rad) -> None:
+        """A JointCommand's fields (as in the message, without the header)."""
         # every message is validated whole (a malformed one is counted by every manager);
         # only one that names a joint of this chain refreshes this chain's command
         base = self._command_6 if self._command_6 is not None else JointCommandArrays.damping()
         try:
-            command = command_from_fields(msg.name, msg.mode, msg.position_rad,
-                                          msg.velocity_rad_s, msg.effort_nm, msg.kp_nm_per_rad,
-                                          msg.kd_nm_s_per_rad, base)
+            command = command_from_fields(name, mode, position_rad, velocity_rad_s, effort_nm,
+                                          kp_nm_per_rad, kd_nm_s_per_rad, base)
         except CommandError as exc:
             self._reject(exc)
             return
-        if not self._chain_joints.intersection(msg.name):
+        if not self._chain_joints.intersection(name):
             return
         idx = self._chain_index
         mine = JointCommandArrays(command.mode[idx], command.position_rad[idx],
@@ -250,12 +266,19 @@ class BearManager(HardwareNode):
         response.message = "; ".join(parts)
         return response
 
-    def _on_half(self, leg: str, msg: JointState) -> None:
-        if tuple(msg.name) != leg_joint_names(leg):
+    def _on_half_bytes(self, leg: str, data: bytes) -> None:
+        """The other chain's half of joint_states; one that is undecodable, names other joints
+        or whose vectors do not match its names is counted and never merged."""
+        sample = decode_or_deserialize(data, decode_joint_state, JointState, joint_state_fields)
+        if sample is None:
             self.foreign_halves += 1
             return
-        self.joint_merger.offer(leg, stamp_s(msg.header.stamp),
-                                (msg.position, msg.velocity, msg.effort))
+        (sec, nanosec), name, position, velocity, effort = sample
+        if name != leg_joint_names(leg) or not (
+                len(position) == len(velocity) == len(effort) == len(name)):
+            self.foreign_halves += 1
+            return
+        self.joint_merger.offer(leg, sec + nanosec * 1e-9, (position, velocity, effort))
 
     def _on_half_status(self, leg: str, msg: ActuatorStatus) -> None:
         if tuple(msg.name) != leg_joint_names(leg):
@@ -371,23 +394,16 @@ class BearManager(HardwareNode):
         backend = self.backend
         q, qd = backend.joint_position_velocity()
         t = time.time()  # hardware runs on the system clock (ROS time without use_sim_time)
-        msg = self._half_msg
-        msg.header.stamp = stamp_msg(t)
-        msg.position = q.tolist()
-        msg.velocity = qd.tolist()
-        msg.effort = backend.joint_torque().tolist()
-        self.pub_half.publish(msg)
+        half = (q.tolist(), qd.tolist(), backend.joint_torque().tolist())
+        self.pub_half.publish(self._half_cdr.encode(split_stamp(t), *half))
         if self.merging:
-            self.joint_merger.offer(self.chain, t, (msg.position, msg.velocity, msg.effort))
+            self.joint_merger.offer(self.chain, t, half)
             merged = self.joint_merger.combine()
             if merged is not None:
                 stamp, halves = merged
-                js = self._joint_msg
-                js.header.stamp = stamp_msg(stamp)
-                js.position = [x for h in halves for x in h[0]]
-                js.velocity = [x for h in halves for x in h[1]]
-                js.effort = [x for h in halves for x in h[2]]
-                self.pub_joint.publish(js)
+                self.pub_joint.publish(self._joint_cdr.encode(
+                    split_stamp(stamp), [x for h in halves for x in h[0]],
+                    [x for h in halves for x in h[1]], [x for h in halves for x in h[2]]))
 
     def _publish_status(self, m: JointMeasurements, applied: JointCommandArrays) -> None:
         t = time.time()
@@ -396,15 +412,11 @@ class BearManager(HardwareNode):
         msg = actuator_status_msg(names, m)
         msg.header.stamp = stamp
         self.pub_half_status.publish(msg)
-        cmd = JointCommand(name=names)
-        cmd.header.stamp = stamp
-        cmd.mode = applied.mode.astype(np.uint8).tolist()
-        cmd.position_rad = applied.position_rad.tolist()
-        cmd.velocity_rad_s = applied.velocity_rad_s.tolist()
-        cmd.effort_nm = applied.effort_nm.tolist()
-        cmd.kp_nm_per_rad = applied.kp_nm_per_rad.tolist()
-        cmd.kd_nm_s_per_rad = applied.kd_nm_s_per_rad.tolist()
-        self.pub_applied.publish(cmd)
+        self.pub_applied.publish(self._applied_cdr.encode(
+            (stamp.sec, stamp.nanosec), applied.mode.astype(np.uint8).tolist(),
+            applied.position_rad.tolist(), applied.velocity_rad_s.tolist(),
+            applied.effort_nm.tolist(), applied.kp_nm_per_rad.tolist(),
+            applied.kd_nm_s_per_rad.tolist()))
         if self.merging:
             self.status_merger.offer(self.chain, t, msg)
             merged = self.status_merger.combine()

@@ -10,7 +10,6 @@ import sys
 from collections.abc import Callable, Iterable
 
 import rclpy
-from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
@@ -21,10 +20,6 @@ from nabi_ros import STATE_QOS, declare_parameter, stamp_msg, stamp_s  # noqa: F
 
 LEVEL_NAMES = {DiagnosticStatus.OK: "OK", DiagnosticStatus.WARN: "WARN",
                DiagnosticStatus.ERROR: "ERROR", DiagnosticStatus.STALE: "STALE"}
-
-
-def stamp_from_ns(t_ns: int) -> TimeMsg:
-    return TimeMsg(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
 
 
 def declare_string(node: Node, name: str, default: str, description: str,

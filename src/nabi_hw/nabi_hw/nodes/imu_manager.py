@@ -29,12 +29,13 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from sensor_msgs.msg import Imu
 
+from nabi_ros.cdr import ImuEncoder
+
 from nabi_hw.config import load_hardware_config
 from nabi_hw.core.vn100_protocol import BinaryOutputConfig, to_enu_flu
 from nabi_hw.drivers.vn100 import Vn100
 from nabi_hw.nodes.common import (STATE_QOS, HardwareNode, declare_string, diagnostic_status,
-                                  require_system_clock, run_node,
-                                  stamp_from_ns)
+                                  require_system_clock, run_node)
 
 
 def diagonal(variances) -> list[float]:
@@ -59,6 +60,7 @@ class ImuManager(HardwareNode):
         self._absent_cov = [-1.0] + [0.0] * 8
         self._gyro_cov = diagonal([cfg.angular_velocity_stddev_rad_s ** 2] * 3)
         self._accel_cov = diagonal([cfg.linear_acceleration_stddev_m_s2 ** 2] * 3)
+        self._imu_cdr = ImuEncoder(cfg.frame_id)
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self.published = 0
@@ -95,7 +97,7 @@ class ImuManager(HardwareNode):
             try:
                 samples = self.imu.read()  # waits up to read_timeout_s for data
                 for sample in samples:
-                    self.pub_imu.publish(self._imu_msg(sample))
+                    self.pub_imu.publish(self._imu_bytes(sample))
                 if samples:
                     self._last_sample_s = time.monotonic()
                 elif not self.imu.connected:
@@ -110,33 +112,29 @@ class ImuManager(HardwareNode):
                 logger.error(f"imu loop error {type(exc).__name__}: {exc}")
                 self._stop.wait(0.1)
 
-    def _imu_msg(self, sample) -> Imu:
+    def _imu_bytes(self, sample) -> bytes:
+        """imu/data for one sample in ENU/FLU, encoded by nabi_ros.cdr (rclpy's conversion was
+        most of a publication's cost); a quantity the sensor did not send goes out as zeros
+        with covariance[0] = -1, as sensor_msgs/Imu prescribes for a missing estimate."""
         r = to_enu_flu(sample)
-        msg = Imu()
-        msg.header.frame_id = self.cfg.frame_id
         stamp_ns = r.stamp_ns if r.stamp_ns is not None else time.time_ns()
-        msg.header.stamp = stamp_from_ns(stamp_ns)
+        stamp = divmod(int(stamp_ns), 1_000_000_000)
         if r.orientation_xyzw is not None:
-            o = msg.orientation
-            o.x, o.y, o.z, o.w = r.orientation_xyzw.tolist()
-            msg.orientation_covariance = self._orientation_cov
+            orientation, orientation_cov = r.orientation_xyzw.tolist(), self._orientation_cov
         else:
-            msg.orientation_covariance = self._absent_cov
+            orientation, orientation_cov = (0.0, 0.0, 0.0, 1.0), self._absent_cov
             self.without_orientation += 1
         if r.angular_velocity_rad_per_s is not None:
-            w = msg.angular_velocity
-            w.x, w.y, w.z = r.angular_velocity_rad_per_s.tolist()
-            msg.angular_velocity_covariance = self._gyro_cov
+            gyro, gyro_cov = r.angular_velocity_rad_per_s.tolist(), self._gyro_cov
         else:
-            msg.angular_velocity_covariance = self._absent_cov
+            gyro, gyro_cov = (0.0, 0.0, 0.0), self._absent_cov
         if r.linear_acceleration_m_per_s2 is not None:
-            a = msg.linear_acceleration
-            a.x, a.y, a.z = r.linear_acceleration_m_per_s2.tolist()
-            msg.linear_acceleration_covariance = self._accel_cov
+            accel, accel_cov = r.linear_acceleration_m_per_s2.tolist(), self._accel_cov
         else:
-            msg.linear_acceleration_covariance = self._absent_cov
+            accel, accel_cov = (0.0, 0.0, 0.0), self._absent_cov
         self.published += 1
-        return msg
+        return self._imu_cdr.encode(stamp, orientation, orientation_cov, gyro, gyro_cov, accel,
+                                    accel_cov)
 
     def _publish_diagnostics(self, now: float) -> None:
         s = self.imu.statistics()
