@@ -31,11 +31,24 @@ def _claim(key: object, order: list[int]) -> int:
     """claim_domain, trying the domains in this order."""
     if key in _claimed:
         return _claimed[key]
+    # shared by every user of the machine (DDS domains are): anyone may create and lock in it
     _LOCK_DIR.mkdir(exist_ok=True)
+    try:
+        os.chmod(_LOCK_DIR, 0o1777)
+    except OSError:  # another user's directory, already made so
+        pass
     for domain in order:
         if domain in _locks:
             continue
-        handle = open(_LOCK_DIR / f"{domain}.lock", "a")
+        try:
+            fd = os.open(_LOCK_DIR / f"{domain}.lock", os.O_RDWR | os.O_CREAT, 0o666)
+        except OSError:  # a lock file of another user we may not open: theirs
+            continue
+        try:
+            os.fchmod(fd, 0o666)  # the umask took write from the others
+        except OSError:  # not ours: already made so by its owner
+            pass
+        handle = os.fdopen(fd, "r+")
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:

@@ -47,15 +47,14 @@ from nabi_bringup.analysis import metrics
 from nabi_bringup.analysis.bag import Bag, gait_series, odom_series
 from nabi_bringup.analysis.report import ReportOptions, build_report
 from nabi_bringup.start_sim import default_config_dir
-from nabi_control.core.config import GaitControllerConfig
 from nabi_control.core.gait_controller import GaitController
 from nabi_msgs.msg import GaitState
 from nabi_msgs.srv import ApplyPush, SetGroundTilt
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "test"))
-from graph_processes import stop_nodes  # noqa: E402
+from graph_processes import claim_domain, stop_nodes  # noqa: E402
 
-DOMAIN_ID = 161
+DOMAIN_ID = None  # claimed in main()
 FOOT_RADIUS_M = 0.02
 RECORDED = ["sim/ground_truth", "sim/contacts", "gait/state", "cmd_vel", "odom"]
 PUSH_N, PUSH_S = 14.0, 0.1
@@ -142,16 +141,18 @@ def run_graph(workdir: Path, seed: int, duration_s: float, gait: str | None, max
     if gait:
         cmd += ["--gait", gait]
     env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN_ID), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    log = open(workdir / "graph.log", "w")
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=DOMAIN_ID)
     node = rclpy.create_node("bench_operator", context=context)
     executor = rclpy.executors.SingleThreadedExecutor(context=context)
     executor.add_node(node)
     op = Operator(node)
-    t0 = time.perf_counter()
-    proc = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    log = open(workdir / "graph.log", "w")
+    proc = None
     try:
+        t0 = time.perf_counter()
+        proc = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT,
+                                start_new_session=True)
         while proc.poll() is None:
             executor.spin_once(timeout_sec=0.01)
             script(op, executor)
@@ -159,7 +160,8 @@ def run_graph(workdir: Path, seed: int, duration_s: float, gait: str | None, max
         if proc.returncode != 0:
             raise RuntimeError(f"graph exited {proc.returncode}: see {workdir / 'graph.log'}")
     finally:
-        stop_nodes([proc])  # SIGINT to the process group if still running (an error above)
+        if proc is not None:
+            stop_nodes([proc])  # SIGINT to the process group if still running (an error above)
         node.destroy_node()
         rclpy.shutdown(context=context)
         log.close()
@@ -179,8 +181,12 @@ def nominal_pronk_base_z_m() -> float:
 
 
 def first_time(gait_s, name: str) -> float:
+    """When gait/state first said this gait; a run that never got there is an error."""
     k = next((i for i, g in enumerate(gait_s.gait) if g == name), None)
-    return math.nan if k is None else float(gait_s.t_s[k])
+    if k is None:
+        raise RuntimeError(f"the controller never entered {name!r} (gaits seen: "
+                           f"{sorted(set(gait_s.gait))})")
+    return float(gait_s.t_s[k])
 
 
 # --- scenarios --------------------------------------------------------------------------------
@@ -253,6 +259,14 @@ def balance_script(action):
     return script
 
 
+def action_time(op: Operator, workdir: Path) -> float:
+    """Sim time of the run's one experiment action; a run that never balanced is an error."""
+    if not op.events:
+        raise RuntimeError(f"the robot never balanced for 1 s, nothing was done: see "
+                           f"{workdir / 'graph.log'}")
+    return op.events[0]["t_called_s"]
+
+
 def tilt_run(workdir, seed, tilt_rad, max_rtf):
     def tilt(op, executor):
         op.call(SetGroundTilt, "sim/ground_tilt", SetGroundTilt.Request(pitch_rad=tilt_rad), executor,
@@ -260,7 +274,7 @@ def tilt_run(workdir, seed, tilt_rad, max_rtf):
 
     bag_dir, op, wall = run_graph(workdir, seed, 8.0, None, max_rtf, {}, balance_script(tilt))
     bag, truth, _ = read_run(bag_dir)
-    t_tilt = op.events[0]["t_called_s"]
+    t_tilt = action_time(op, workdir)
     after = truth.t_s >= t_tilt
     pitch = metrics.roll_pitch_yaw(truth.q_xyzw[after])[:, 1]
     outside = np.flatnonzero(np.abs(pitch) > 0.05)
@@ -279,12 +293,13 @@ def push_run(workdir, seed, roll_controller, max_rtf):
     bag_dir, op, wall = run_graph(workdir, seed, 7.0, None, max_rtf, {"roll_controller": roll_controller},
                                   balance_script(push))
     bag, truth, _ = read_run(bag_dir)
-    after = truth.t_s >= op.events[0]["t_called_s"]
+    t_push = action_time(op, workdir)
+    after = truth.t_s >= t_push
     roll = metrics.roll_pitch_yaw(truth.q_xyzw[after])[:, 0]
     falls = build_report(bag, ReportOptions())["falls"]["count"]
     return {"seed": seed, "roll_controller": roll_controller, "tipped": falls > 0,
             "max_abs_roll_rad": float(np.abs(roll).max()),
-            "observed_s": float(truth.t_s[-1] - op.events[0]["t_called_s"]), "wall_s": wall}
+            "observed_s": float(truth.t_s[-1] - t_push), "wall_s": wall}
 
 
 # --- report -----------------------------------------------------------------------------------
@@ -333,6 +348,8 @@ def main(argv=None) -> int:
     parser.add_argument("--json", default=None)
     parser.add_argument("--keep", default=None, metavar="DIR", help="keep the bags and logs here")
     args = parser.parse_args(argv)
+    global DOMAIN_ID
+    DOMAIN_ID = claim_domain("bench_graph_gaits")  # never shared with a test or another run
     scenarios = args.scenarios.split(",")
     unknown = set(scenarios) - {"pronk", "jump", "tilt", "push"}
     if unknown:

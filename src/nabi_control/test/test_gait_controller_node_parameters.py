@@ -1,6 +1,6 @@
 """gait_controller parameters: a wrong one stops the node at start with one line naming it and
-exit status 2; `roll_controller:=false` (for experiments like Fig 3.7b) is said at start and on
-every diagnostics message, so a robot running without it cannot go unnoticed."""
+exit status 2; `roll_controller:=false` (for experiments like Fig 3.7b) is shown on every
+diagnostics message (and logged at start), so a robot running without it cannot go unnoticed."""
 import subprocess
 import sys
 import time

@@ -1,8 +1,10 @@
 """estimator_node: the EKF (or the kinematic baseline) over imu/data and joint_states. Thin.
 
-Callbacks store: IMU samples go into a queue, the latest joint state and actuator torques are
-kept. The loop runs one filter step per IMU sample, in order, with the latest joints and the
-contact decision (proprioceptive ContactDetector, or sim/contacts for tests), and publishes
+Callbacks store: IMU samples go into a queue, joint states into a short history (0.25 s). The
+loop runs one filter step per IMU sample, in order, with the joint state of that sample's time
+(the newest stamped at or before it: a process that falls behind still fuses each IMU sample
+with the legs as they were then, not as they are now) and the contact decision
+(proprioceptive ContactDetector, or sim/contacts for tests), and publishes
 `odom` (nav_msgs/Odometry, odom -> base_link, twist in base_link, with covariances), `contacts`
 (nabi_msgs/FootContact) and `estimator/status`, plus diagnostics. A divergence (NaN, covariance
 blow-up, gated innovations) is reset inside the filter; the node says so on diagnostics and
@@ -45,8 +47,8 @@ STATE_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
 
 
 class EstimatorNode(Node):
-    def __init__(self):
-        super().__init__("estimator")
+    def __init__(self, **node_kwargs):
+        super().__init__("estimator", **node_kwargs)
 
         def param(name, default, description, low=None, high=None):
             d = ParameterDescriptor(description=description, read_only=True)
@@ -80,6 +82,8 @@ class EstimatorNode(Node):
             self.create_subscription(FootContact, "sim/contacts", self._on_true_contacts, STATE_QOS)
 
         self._imu_queue: deque = deque(maxlen=100)
+        # (stamp_s, q, qd, tau) in JOINT_NAMES order, stamps increasing
+        self._joint_history: deque = deque(maxlen=250)
         self._q = None
         self._qd = None
         self._tau = None
@@ -117,18 +121,35 @@ class EstimatorNode(Node):
             return
         if len(position) != len(names) or len(velocity) != len(names):
             return
-        self._q = np.array(position)[idx]
-        self._qd = np.array(velocity)[idx]
-        self._tau = np.array(effort)[idx] if len(effort) == len(names) else np.zeros(len(idx))
-        self._joint_stamp_s = sec + nanosec * 1e-9
+        stamp_s = sec + nanosec * 1e-9
+        history = self._joint_history
+        if history and stamp_s < history[-1][0]:
+            history.clear()  # time went back: a simulator reset
+        elif history and stamp_s == history[-1][0]:
+            history.pop()  # the same instant again: the newer message wins
+        tau = np.array(effort)[idx] if len(effort) == len(names) else np.zeros(len(idx))
+        history.append((stamp_s, np.array(position)[idx], np.array(velocity)[idx], tau))
+
+    def _use_joints_at(self, t_s: float) -> None:
+        """The joint state for an IMU sample stamped t_s: the newest at or before it, else
+        (the sample is older than the whole history) the oldest held."""
+        history = self._joint_history
+        chosen = history[0]
+        for sample in reversed(history):
+            if sample[0] <= t_s + 1e-9:
+                chosen = sample
+                break
+        self._joint_stamp_s, self._q, self._qd, self._tau = chosen
 
     def _on_true_contacts(self, msg: FootContact) -> None:
         self._true_contact = np.array(msg.in_contact, dtype=bool)
 
     # --- the loop ------------------------------------------------------------------------------
     def process(self) -> None:
-        while self._imu_queue and self._q is not None:
-            self._step(self._imu_queue.popleft())
+        while self._imu_queue and self._joint_history:
+            imu = self._imu_queue.popleft()
+            self._use_joints_at(imu.stamp_s)
+            self._step(imu)
 
     def _contact(self, imu: ImuSample) -> tuple[np.ndarray, np.ndarray]:
         if self.contact_source == "ground_truth" and self._true_contact is not None:
