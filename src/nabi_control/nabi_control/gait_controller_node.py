@@ -133,8 +133,8 @@ class GaitControllerNode(Node):
         self.get_logger().info(f"gait controller up, passive; estimate from {estimate_topic}, "
                                f"at most {self.rate_hz:.0f} ticks/s")
         if not roll_controller:
-            self.get_logger().warning("roll controller OFF (parameter roll_controller): a sideways "
-                                   "push or a roll beyond 2 deg is not corrected")
+            self.get_logger().warning("roll controller OFF (parameter roll_controller): a "
+                                      "sideways push or a roll beyond 2 deg is not corrected")
 
     # --- callbacks store ---------------------------------------------------------------------
     def _now_s(self) -> float:
