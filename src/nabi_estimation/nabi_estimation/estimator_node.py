@@ -1,6 +1,6 @@
 """estimator_node: the EKF (or the kinematic baseline) over imu/data and joint_states. Thin.
 
-Callbacks store: IMU samples go into a queue, joint states into a short history (0.25 s). The
+Callbacks store: IMU samples go into a queue, joint states into a history (1 s). The
 loop runs one filter step per IMU sample, in order, with the joint state of that sample's time
 (the newest stamped at or before it: a process that falls behind still fuses each IMU sample
 with the legs as they were then, not as they are now) and the contact decision
@@ -44,6 +44,10 @@ from nabi_estimation.core.kinematic_estimator import KinematicEstimator
 from nabi_estimation.core.so3 import quat_xyzw_to_matrix
 
 STATE_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+# inputs: a second of samples, so a node starved for a moment catches up on every one of them
+# (each fused with the joints of its time) instead of losing them in the subscription queue
+IMU_QOS = QoSProfile(depth=800, reliability=ReliabilityPolicy.RELIABLE)
+JOINT_QOS = QoSProfile(depth=2000, reliability=ReliabilityPolicy.RELIABLE)
 
 
 class EstimatorNode(Node):
@@ -76,14 +80,15 @@ class EstimatorNode(Node):
         self.pub_status = self.create_publisher(EstimatorStatus, "estimator/status", 10)
         self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", 10)
         # raw: the per-sample traffic is decoded and encoded by nabi_ros.cdr, not by rclpy
-        self.create_subscription(Imu, "imu/data", self._on_imu_bytes, STATE_QOS, raw=True)
-        self.create_subscription(JointState, "joint_states", self._on_joints_bytes, STATE_QOS, raw=True)
+        self.create_subscription(Imu, "imu/data", self._on_imu_bytes, IMU_QOS, raw=True)
+        self.create_subscription(JointState, "joint_states", self._on_joints_bytes, JOINT_QOS,
+                                 raw=True)
         if self.contact_source == "ground_truth":
             self.create_subscription(FootContact, "sim/contacts", self._on_true_contacts, STATE_QOS)
 
-        self._imu_queue: deque = deque(maxlen=100)
+        self._imu_queue: deque = deque(maxlen=800)
         # (stamp_s, q, qd, tau) in JOINT_NAMES order, stamps increasing
-        self._joint_history: deque = deque(maxlen=250)
+        self._joint_history: deque = deque(maxlen=2000)
         self._q = None
         self._qd = None
         self._tau = None

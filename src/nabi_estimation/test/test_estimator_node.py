@@ -62,12 +62,13 @@ def graph():
     procs = [start_node("nabi_sim.tools.hold_peer", env=env),
              start_node("nabi_estimation.estimator_node", env=env)]
     time.sleep(2.0)
-    # lockstep paced at half real time: hold_peer answers so fast that the unpaced simulator
-    # outruns this test's subscriber, and at 1x (the graph's default) a CI machine under load
-    # starved this process until it dropped a third of the estimates and truth (the estimator's
-    # own real-time rate is a benchmark's question, docs/BENCHMARKS.md)
+    # lockstep paced at a quarter of real time: hold_peer answers so fast that the unpaced
+    # simulator outruns this test's subscriber, and at 1x (the graph's default) and 0.5x CI,
+    # testing another package's closed loops on the other core, starved this process until it
+    # lost a third of the estimates or 85 ms of them in a row (the estimator's own real-time
+    # rate is a benchmark's question, docs/BENCHMARKS.md)
     procs.append(start_node("nabi_sim.sim_node", "-p", "clock_mode:=lockstep", "-p", "seed:=3",
-                            "-p", "max_real_time_factor:=0.5", env=env))
+                            "-p", "max_real_time_factor:=0.25", env=env))
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=DOMAIN_ID)
     node = rclpy.create_node("estimator_test", context=context)
