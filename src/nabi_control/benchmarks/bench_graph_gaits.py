@@ -197,8 +197,8 @@ def pronk_run(workdir, seed, seconds, max_rtf):
     report = build_report(bag, ReportOptions())
     t_pronk = first_time(gait_s, "pronk")
     z0 = nominal_pronk_base_z_m()
-    apexes = [a for a in metrics.as_dict(metrics.jump_apexes(truth.t_s, truth.p_m, _flights(bag)))
-              if a["t_s"] > t_pronk]
+    # the report's apexes: one per flight phase of the true contacts
+    apexes = [a for a in report["jumps"]["apexes"] if a["t_s"] > t_pronk]
     heights = np.array([a["height_m"] - z0 for a in apexes[2:]])
     rpy = metrics.roll_pitch_yaw(truth.q_xyzw[truth.t_s > t_pronk])
     pronk_span = float(truth.t_s[-1] - t_pronk)
@@ -211,12 +211,6 @@ def pronk_run(workdir, seed, seconds, max_rtf):
             "max_abs_roll_rad": float(np.abs(rpy[:, 0]).max()),
             "max_abs_pitch_rad": float(np.abs(rpy[:, 1]).max()),
             "wall_s": wall, "sim_per_wall": float(truth.t_s[-1] / wall)}
-
-
-def _flights(bag: Bag):
-    from nabi_bringup.analysis.bag import contact_series
-    contacts = contact_series(bag.read(["sim/contacts"])["sim/contacts"])
-    return metrics.flight_intervals(contacts.t_s, contacts.in_contact, ReportOptions().min_flight_s)
 
 
 def jump_run(workdir, seed, segment_s, max_rtf):
