@@ -250,11 +250,18 @@ def main(args=None) -> int:
     # Our own handlers: rclpy's would shut the context down at once, before the bag is finished.
     signal.signal(signal.SIGINT, stop)
     signal.signal(signal.SIGTERM, stop)
+    from nabi_ros import apply_realtime_from_environment, raise_loop_thread
+    try:
+        realtime = apply_realtime_from_environment("recorder")  # NABI_RT, before the middleware's threads
+    except NabiError as exc:
+        print(f"recorder: {exc}", file=sys.stderr, flush=True)
+        return 2
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     code = 0
     try:
         node = Recorder()
+        raise_loop_thread("recorder", realtime)
         from rclpy.experimental import EventsExecutor
         executor = EventsExecutor()
         executor.add_node(node)

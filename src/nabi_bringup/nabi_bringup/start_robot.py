@@ -12,6 +12,7 @@ exits non-zero.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import signal
 import sys
@@ -40,7 +41,19 @@ def check_ports(ports: dict[str, str]) -> list[str]:
     return problems
 
 
-def graph(config_file: Path, namespace: str) -> list[NodeSpec]:
+# The real-time treatment of the robot's processes (NABI_RT, nabi_model.realtime; --scheduling
+# rt, the default), on the lines measured in simulation (start_sim.REALTIME): each limb chain's
+# bus loop at SCHED_FIFO on a core of its own (the dissertation's per-chain processes), the IMU
+# and the controller below them, the estimator at a high normal weight. The kernel's real-time
+# budget is per core (95 %): a bus loop that never sleeps would be throttled for 50 ms of every
+# second. The shipped loop blocks on every reply (max_cycle_rate_hz 0: as fast as the bus
+# answers); whether that leaves enough idle time on the robot's wire is for the
+# hardware-in-the-loop issue to measure (set max_cycle_rate_hz if it does not).
+REALTIME = {"bear_front": "fifo:80 cpus=0", "bear_back": "fifo:80 cpus=1", "imu": "fifo:75 cpus=1",
+            "gait_controller": "fifo:70 cpus=0", "estimator": "other nice=-10"}
+
+
+def graph(config_file: Path, namespace: str, scheduling: str = "rt") -> list[NodeSpec]:
     common = ["-r", f"__ns:={namespace}"] if namespace else []
     params = ["-p", f"config_file:={config_file}"]
     specs = [_spec(f"bear_{leg}", "bear_manager", "nabi_hw.nodes.bear_manager",
@@ -54,6 +67,8 @@ def graph(config_file: Path, namespace: str) -> list[NodeSpec]:
     specs.append(NodeSpec("gait_controller", "nabi_control", "gait_controller", tuple(common),
                           "issue 5 (gait state machine)", module="nabi_control.gait_controller_node",
                           stage=STAGE_COMMAND))
+    if scheduling == "rt":
+        specs = [dataclasses.replace(spec, realtime=REALTIME.get(spec.name, "")) for spec in specs]
     return specs
 
 
@@ -62,6 +77,9 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument("--config", metavar="YAML", default=None,
                         help="hardware configuration (default: nabi_hw/config/hardware.yaml)")
     parser.add_argument("--namespace", default="", help="ROS namespace of the whole graph")
+    parser.add_argument("--scheduling", choices=("rt", "normal"), default="rt",
+                        help="rt: each process asks for real-time priority and a core (reported "
+                             "in one line where refused; default); normal: ordinary processes")
     return parser.parse_args(argv)
 
 
@@ -83,7 +101,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     install = Path(os.environ.get("NABI_WORKSPACE", ".")) / "install"
     supervisor = Supervisor(install)
-    present, missing = supervisor.available(graph(config_file, args.namespace))
+    present, missing = supervisor.available(graph(config_file, args.namespace, args.scheduling))
     if missing:
         names = ", ".join(f"{s.name} ({s.package}/{s.executable})" for s in missing)
         print(f"[nabi] robot: not built: {names}; run scripts/nabi build. Nothing started.",

@@ -14,6 +14,7 @@ Ctrl-C stops everything cleanly (see `supervisor`).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import os
 import signal
@@ -25,6 +26,23 @@ from nabi_model.names import GAIT_NAMES
 from nabi_bringup.supervisor import STAGE_COMMAND, STAGE_OBSERVER, STAGE_ROBOT, NodeSpec, Supervisor
 
 CONTROLLERS = ("gait_controller", "hold_peer")
+
+# The real-time treatment of each node (NABI_RT, nabi_model.realtime), applied with
+# --scheduling rt (the default). Chosen from measurements (docs/BENCHMARKS.md, Real time):
+# - the 1 kHz path -- the simulator standing in for the bus managers, the gait controller -- at
+#   SCHED_FIFO, each on a core of its own, so neither waits for the other nor for anything else;
+# - the estimator (400 Hz, it may lag: the controller takes the newest estimate) at normal
+#   scheduling with a high weight: at SCHED_FIFO beside the simulator the RT tasks of that core
+#   passed the kernel's 95 % real-time budget and the whole core was throttled for 50 ms of every
+#   second (sched_rt_runtime_us), which dropped the robot;
+# - the recorder's middleware threads at SCHED_FIFO 10 so that its transport is drained at once
+#   (a full shared-memory queue makes the publishers re-send), its Python threads normal;
+# - no locked memory: mlockall(MCL_FUTURE) made the first use of every new mapping fault the
+#   whole of it in, and a controller tick took 50 ms once.
+# Nothing spins: every loop sleeps until its next deadline or input.
+REALTIME = {"sim": "fifo:80 cpus=1", "gait_controller": "fifo:70 cpus=0",
+            "hold_peer": "fifo:70 cpus=0", "estimator": "other nice=-10",
+            "recorder": "fifo:10 python=other"}
 
 
 def default_config_dir() -> Path:
@@ -50,7 +68,7 @@ def graph(args: argparse.Namespace, config_dir: Path) -> list[NodeSpec]:
         return ["--params-file", str(path)] if path.exists() else []
 
     # command-line options come after the file, so they win
-    sim_args = common + params("sim") + ["-p", f"seed:={args.seed}"]
+    sim_args = common + params("sim") + ["-p", f"seed:={args.seed}", "-p", f"clock_mode:={args.clock}"]
     if args.headless:
         sim_args += ["-p", "headless:=true", "-p", "viewer:=false"]
     elif args.viewer:
@@ -77,6 +95,8 @@ def graph(args: argparse.Namespace, config_dir: Path) -> list[NodeSpec]:
                               tuple(common + params("recorder") + ["-p", f"output_dir:={args.record}"]),
                               "issue 7 (recording)", module="nabi_bringup.recorder",
                               stage=STAGE_OBSERVER, check_exit=True))
+    if args.scheduling == "rt":
+        specs = [dataclasses.replace(spec, realtime=REALTIME.get(spec.name, "")) for spec in specs]
     return specs
 
 
@@ -101,6 +121,14 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument("--gait", choices=GAIT_NAMES, default=None,
                         help="gait to enter once the robot stands (gait controller initial_gait)")
     parser.add_argument("--seed", type=int, default=0, help="seed of every noise source")
+    parser.add_argument("--clock", choices=("realtime", "lockstep"), default="realtime",
+                        help="realtime: the simulated robot never waits for the controller, as "
+                             "the robot does not (default); lockstep: it steps once each state "
+                             "is answered (deterministic for a seed; benchmarks and tests)")
+    parser.add_argument("--scheduling", choices=("rt", "normal"), default="rt",
+                        help="rt: each node asks the OS for real-time priority, a core and "
+                             "locked memory (reported in one line where refused; default); "
+                             "normal: ordinary processes")
     parser.add_argument("--record", metavar="DIR", default=None,
                         help="record every topic into the rosbag2 bag directory DIR (must not exist)")
     parser.add_argument("--namespace", type=namespace_arg, default="", help="ROS namespace of the whole graph")

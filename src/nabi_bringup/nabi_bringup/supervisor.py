@@ -50,6 +50,7 @@ class NodeSpec:
     module: str = ""
     stage: int = STAGE_COMMAND
     check_exit: bool = False
+    realtime: str = ""  # NABI_RT for this node (nabi_model.realtime), '' = the environment's
 
     def path(self, install_prefix: Path) -> Path:
         return install_prefix / "lib" / self.package / self.executable
@@ -122,11 +123,14 @@ class Supervisor:
         cmd = spec.command(self._install)
         if cmd is None:
             raise FileNotFoundError(f"{spec.package}/{spec.executable} is neither installed nor importable")
+        if spec.realtime:
+            env = dict(os.environ if env is None else env, NABI_RT=spec.realtime)
         self._procs[spec.name] = subprocess.Popen(cmd, env=env, start_new_session=True,
                                                   preexec_fn=self._preexec)
         self._specs[spec.name] = spec
         how = f"python -m {spec.module}" if cmd[1] == "-m" else f"{spec.package}/{spec.executable}"
-        print(f"[nabi] started {spec.name} (pid {self._procs[spec.name].pid}): {how}", flush=True)
+        rt = f" [NABI_RT={spec.realtime}]" if spec.realtime else ""
+        print(f"[nabi] started {spec.name} (pid {self._procs[spec.name].pid}): {how}{rt}", flush=True)
 
     def returncode(self, name: str) -> int | None:
         proc = self._procs.get(name)

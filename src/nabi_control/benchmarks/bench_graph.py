@@ -95,11 +95,13 @@ def main() -> int:
                 os.killpg(proc.pid, signal.SIGKILL)
     ctrl, sim = latest.get("gait_controller", {}), latest.get("sim", {})
     result = {"gait": ctrl.get("gait"), "phase": ctrl.get("phase"), "fault": ctrl.get("fault"),
-              "tick_rate_hz": ctrl.get("tick_rate_hz"), "tick_us_p50": ctrl.get("tick_us_p50"),
-              "tick_us_p99": ctrl.get("tick_us_p99"), "node_latency_us_p50": ctrl.get("latency_us_p50"),
-              "node_latency_us_p99": ctrl.get("latency_us_p99"),
-              "state_to_command_us_p50": sim.get("state_to_command_latency_us_p50"),
-              "state_to_command_us_p99": sim.get("state_to_command_latency_us_p99"),
+              "ticks_per_wall_s": ctrl.get("loop_ticks_per_wall_s"), "tick_us_p50": ctrl.get("tick_us_p50"),
+              "tick_us_p99": ctrl.get("tick_us_p99"), "node_latency_ms_p50": ctrl.get("loop_latency_ms_p50"),
+              "node_latency_ms_p99": ctrl.get("loop_latency_ms_p99"),
+              "controller_overrun_pct": ctrl.get("loop_overrun_pct"),
+              "state_to_command_ms_p50": sim.get("loop_latency_ms_p50"),
+              "state_to_command_ms_p99": sim.get("loop_latency_ms_p99"),
+              "unanswered_steps": sim.get("unanswered_steps"),
               "sim_time_s": sim.get("sim_time_s"), "wall_s": 15.0 + args.seconds}
     print("| measurement | value |")
     print("|---|---|")

@@ -1,11 +1,17 @@
 #!/usr/bin/env python3
-"""Issue 5's acceptance runs through the real node graph: each run is `scripts/nabi sim`
-(simulator in lockstep, estimator, gait controller, recorder) with this script as the operator
-(cmd_vel, sim/ground_tilt, sim/push), measured afterwards from the recorded sim/ground_truth.
+"""Issue 5's and 12's acceptance runs through the real node graph: each run is `scripts/nabi
+sim` (simulator, estimator, gait controller, recorder) with this script as the operator
+(cmd_vel, sim/ground_tilt, sim/push), measured afterwards from the recorded sim/ground_truth,
+and the loops' deadline figures from the recorded diagnostics (nabi_model.realtime.LoopStats).
 
     scripts/nabi dev python src/nabi_control/benchmarks/bench_graph_gaits.py
-        [--scenarios pronk,jump,tilt,push] [--seeds 10] [--pronk-seconds 60] [--max-rtf 0]
+        [--scenarios stand,pronk,jump,tilt,walk,push] [--seeds 10] [--pronk-seconds 60]
+        [--clock lockstep|realtime] [--scheduling rt|normal] [--load N] [--max-rtf 0]
         [--json out.json] [--keep DIR]
+
+  stand  --stand-seconds of balancing (seed 0): falls, largest tilt.
+  walk   VCOS walking at +0.25 m/s until --walk-steps steps (touchdown or timeout events)
+         have been taken: falls, steps, mean speed.
 
   pronk  --seeds runs of --pronk-seconds of in-place pronking: falls; jump height per hop (base
          apex minus the base height in the nominal pronking stance, the control benchmark's
@@ -18,9 +24,14 @@
   push   a lateral 14 N x 0.1 s push while balancing, with and without the roll controller
          (gait_controller roll_controller), seeds 0-2: tipped over or not.
 
-The simulator runs lockstep, unpaced by default (--max-rtf 0: as fast as the graph allows;
-every state answered, so the physics does not depend on the machine's speed). Prints a
-Markdown report; --json writes every number.
+--clock lockstep (default): the simulator waits for every answer, unpaced (--max-rtf 0: as
+fast as the graph allows), so the physics does not depend on the machine's speed. --clock
+realtime: the simulated robot never waits, as the robot does not; --scheduling picks the
+start script's real-time treatment of the nodes (rt, the default, or normal) and --load N runs N
+CPU-bound processes at normal priority beside the graph (what a browser or a compile does to a
+laptop). Each run's table row carries the clock, the simulator's state-to-command latency
+p50/p99, the controller's overruns and its ticks per second of wall time. Prints a Markdown
+report; --json writes every number.
 """
 from __future__ import annotations
 
@@ -56,7 +67,9 @@ from graph_processes import claim_domain, stop_nodes  # noqa: E402
 
 DOMAIN_ID = None  # claimed in main()
 FOOT_RADIUS_M = 0.02
-RECORDED = ["sim/ground_truth", "sim/contacts", "gait/state", "cmd_vel", "odom"]
+RECORDED = ["sim/ground_truth", "sim/contacts", "gait/state", "cmd_vel", "odom", "diagnostics"]
+WALK_SPEED_M_S = 0.25
+SETTINGS = {"clock": "lockstep", "scheduling": "rt"}  # set in main()
 PUSH_N, PUSH_S = 14.0, 0.1
 
 
@@ -136,7 +149,8 @@ def run_graph(workdir: Path, seed: int, duration_s: float, gait: str | None, max
     workdir.mkdir(parents=True)
     bag = workdir / "bag"
     cmd = [sys.executable, "-m", "nabi_bringup.start_sim", "--headless", "--duration", str(duration_s),
-           "--seed", str(seed), "--record", str(bag),
+           "--seed", str(seed), "--record", str(bag), "--clock", SETTINGS["clock"],
+           "--scheduling", SETTINGS["scheduling"],
            "--config-dir", str(config_dir(workdir, max_rtf, controller))]
     if gait:
         cmd += ["--gait", gait]
@@ -166,6 +180,22 @@ def run_graph(workdir: Path, seed: int, duration_s: float, gait: str | None, max
         rclpy.shutdown(context=context)
         log.close()
     return bag, op, wall
+
+
+def deadlines(report: dict) -> dict:
+    """The run's deadline figures: the simulator's state-to-command latency and unanswered
+    steps, the controller's overruns and ticks per wall second (from the recorded diagnostics)."""
+    d = report.get("deadlines", {})
+    sim = next((v for k, v in d.items() if k.startswith("sim")), {})
+    ctrl = next((v for k, v in d.items() if k.startswith("gait_controller")), {})
+    est = next((v for k, v in d.items() if k.startswith("estimator")), {})
+    return {"clock": SETTINGS["clock"], "scheduling": SETTINGS["scheduling"],
+            "s2c_p50_ms": sim.get("loop_latency_ms_p50"), "s2c_p99_ms": sim.get("loop_latency_ms_p99"),
+            "s2c_max_ms": sim.get("loop_latency_ms_max"), "sim_overrun_pct": sim.get("loop_overrun_pct"),
+            "unanswered_steps": sim.get("unanswered_steps"), "sim_steps": sim.get("loop_ticks"),
+            "ctrl_overrun_pct": ctrl.get("loop_overrun_pct"), "ctrl_longest_gap_ms": ctrl.get("loop_longest_gap_ms"),
+            "ctrl_ticks_per_wall_s": ctrl.get("loop_ticks_per_wall_s"),
+            "est_latency_p99_ms": est.get("loop_latency_ms_p99")}
 
 
 def read_run(bag_dir: Path):
@@ -210,7 +240,7 @@ def pronk_run(workdir, seed, seconds, max_rtf):
             "height_max_m": float(heights.max()) if len(heights) else math.nan,
             "max_abs_roll_rad": float(np.abs(rpy[:, 0]).max()),
             "max_abs_pitch_rad": float(np.abs(rpy[:, 1]).max()),
-            "wall_s": wall, "sim_per_wall": float(truth.t_s[-1] / wall)}
+            "wall_s": wall, "sim_per_wall": float(truth.t_s[-1] / wall), **deadlines(report)}
 
 
 def jump_run(workdir, seed, segment_s, max_rtf):
@@ -237,8 +267,9 @@ def jump_run(workdir, seed, segment_s, max_rtf):
         t, x = truth.t_s[half], truth.p_m[half, 0]
         v = float((x[-1] - x[0]) / (t[-1] - t[0]))
         out.append({"segment": name, "cmd_m_s": vx, "mean_v_m_s": v, "error_m_s": v - vx})
-    falls = build_report(bag, ReportOptions())["falls"]["count"]
-    return {"seed": seed, "segments": out, "falls": falls, "wall_s": wall}
+    report = build_report(bag, ReportOptions())
+    return {"seed": seed, "segments": out, "falls": report["falls"]["count"], "wall_s": wall,
+            **deadlines(report)}
 
 
 def balance_script(action):
@@ -272,7 +303,8 @@ def tilt_run(workdir, seed, tilt_rad, max_rtf):
     after = truth.t_s >= t_tilt
     pitch = metrics.roll_pitch_yaw(truth.q_xyzw[after])[:, 1]
     outside = np.flatnonzero(np.abs(pitch) > 0.05)
-    return {"seed": seed, "tilt_rad": tilt_rad, "falls": build_report(bag, ReportOptions())["falls"]["count"],
+    report = build_report(bag, ReportOptions())
+    return {"seed": seed, "tilt_rad": tilt_rad, "falls": report["falls"]["count"], **deadlines(report),
             "max_abs_pitch_rad": float(np.abs(pitch).max()),
             "settle_0_05_s": float(truth.t_s[after][outside[-1]] - t_tilt) if len(outside) else 0.0,
             "observed_s": float(truth.t_s[-1] - t_tilt), "final_pitch_rad": float(pitch[-1]),
@@ -290,38 +322,100 @@ def push_run(workdir, seed, roll_controller, max_rtf):
     t_push = action_time(op, workdir)
     after = truth.t_s >= t_push
     roll = metrics.roll_pitch_yaw(truth.q_xyzw[after])[:, 0]
-    falls = build_report(bag, ReportOptions())["falls"]["count"]
-    return {"seed": seed, "roll_controller": roll_controller, "tipped": falls > 0,
+    report = build_report(bag, ReportOptions())
+    falls = report["falls"]["count"]
+    return {"seed": seed, "roll_controller": roll_controller, "tipped": falls > 0, **deadlines(report),
             "max_abs_roll_rad": float(np.abs(roll).max()),
             "observed_s": float(truth.t_s[-1] - t_push), "wall_s": wall}
 
 
+def stand_run(workdir, seed, seconds, max_rtf):
+    bag_dir, op, wall = run_graph(workdir, seed, seconds + 4.0, None, max_rtf, {}, lambda op, ex: None)
+    bag, truth, gait_s = read_run(bag_dir)
+    report = build_report(bag, ReportOptions())
+    t_bal = first_time(gait_s, "stand")
+    rpy = metrics.roll_pitch_yaw(truth.q_xyzw[truth.t_s > t_bal + 2.0])
+    return {"seed": seed, "stand_s": float(truth.t_s[-1] - t_bal), "falls": report["falls"]["count"],
+            "max_abs_roll_rad": float(np.abs(rpy[:, 0]).max()), "max_abs_pitch_rad": float(np.abs(rpy[:, 1]).max()),
+            "wall_s": wall, **deadlines(report)}
+
+
+def walk_run(workdir, seed, steps, max_rtf):
+    """Walk at WALK_SPEED_M_S; the run lasts long enough for `steps` steps at the slowest
+    cadence seen (1.6 s per widen-narrow cycle of two steps, with margin)."""
+    def script(op, executor):
+        if op.first_seen.get("walk") is not None:
+            op.command(WALK_SPEED_M_S)
+
+    bag_dir, op, wall = run_graph(workdir, seed, 8.0 + 1.2 * steps, "walk", max_rtf, {}, script)
+    bag, truth, gait_s = read_run(bag_dir)
+    report = build_report(bag, ReportOptions())
+    t_walk = first_time(gait_s, "walk")
+    ends = {(round(float(t), 4), e) for g, e, t in zip(gait_s.gait, gait_s.last_event, gait_s.last_event_t_s)
+            if g == "walk" and e in ("touchdown", "timeout") and t > t_walk}
+    after = truth.t_s > t_walk + 2.0
+    t, x = truth.t_s[after], truth.p_m[after, 0]
+    return {"seed": seed, "steps": len(ends), "falls": report["falls"]["count"],
+            "mean_v_m_s": float((x[-1] - x[0]) / (t[-1] - t[0])) if len(t) > 1 else math.nan,
+            "wall_s": wall, **deadlines(report)}
+
+
 # --- report -----------------------------------------------------------------------------------
+
+def deadline_cells(r: dict) -> str:
+    def f(key, digits=2):
+        v = r.get(key)
+        return "n/a" if v is None else f"{v:.{digits}f}"
+    return (f"{r['clock']} | {f('s2c_p50_ms')} / {f('s2c_p99_ms')} / {f('s2c_max_ms', 1)} | "
+            f"{f('ctrl_overrun_pct', 3)} | {f('ctrl_ticks_per_wall_s', 0)}")
+
+
+DEADLINE_HEAD = "clock | state-to-command p50 / p99 / max [ms] | controller overruns [%] | controller ticks per wall s"
+
 
 def markdown(results: dict) -> str:
     lines = []
     if "pronk" in results:
         runs = results["pronk"]
-        lines += ["| seed | pronking [s] | falls | hops | height min / mean / max [m] | max roll / pitch [rad] | sim s per wall s |",
-                  "|---|---|---|---|---|---|---|"]
+        lines += ["| seed | pronking [s] | falls | hops | height min / mean / max [m] | max roll / pitch [rad] | sim s per wall s | "
+                  + DEADLINE_HEAD + " |", "|---|---|---|---|---|---|---|---|---|---|---|"]
         for r in runs:
             lines.append(f"| {r['seed']} | {r['pronk_s']:.1f} | {r['falls']} | {r['hops']} | "
                          f"{r['height_min_m']:.3f} / {r['height_mean_m']:.3f} / {r['height_max_m']:.3f} | "
-                         f"{r['max_abs_roll_rad']:.3f} / {r['max_abs_pitch_rad']:.3f} | {r['sim_per_wall']:.2f} |")
+                         f"{r['max_abs_roll_rad']:.3f} / {r['max_abs_pitch_rad']:.3f} | {r['sim_per_wall']:.2f} | "
+                         f"{deadline_cells(r)} |")
         ok = sum(r["falls"] == 0 and not r["controller_damped"] and r["height_min_m"] >= 0.15 for r in runs)
         lines += ["", f"in-place pronking: {ok} of {len(runs)} runs without a fall, every hop >= 0.15 m", ""]
+    if "stand" in results:
+        lines += ["| seed | standing [s] | falls | max roll / pitch [rad] | " + DEADLINE_HEAD + " |",
+                  "|---|---|---|---|---|---|---|---|"]
+        for r in results["stand"]:
+            lines.append(f"| {r['seed']} | {r['stand_s']:.1f} | {r['falls']} | {r['max_abs_roll_rad']:.3f} / "
+                         f"{r['max_abs_pitch_rad']:.3f} | {deadline_cells(r)} |")
+        lines.append("")
+    if "walk" in results:
+        lines += [f"| seed | steps at {WALK_SPEED_M_S} m/s | falls | mean speed [m/s] | " + DEADLINE_HEAD + " |",
+                  "|---|---|---|---|---|---|---|---|"]
+        for r in results["walk"]:
+            lines.append(f"| {r['seed']} | {r['steps']} | {r['falls']} | {r['mean_v_m_s']:+.3f} | {deadline_cells(r)} |")
+        lines.append("")
     if "jump" in results:
         lines += ["| seed | " + " | ".join(s["segment"] for s in results["jump"][0]["segments"]) + " | falls |",
                   "|---|" + "---|" * (len(results["jump"][0]["segments"]) + 1)]
+        lines[-2] = lines[-2] + " " + DEADLINE_HEAD + " |"
+        lines[-1] = lines[-1] + "---|---|---|---|"
         for r in results["jump"]:
             lines.append(f"| {r['seed']} | " + " | ".join(
-                f"{s['cmd_m_s']:+.1f} -> {s['mean_v_m_s']:+.3f}" for s in r["segments"]) + f" | {r['falls']} |")
+                f"{s['cmd_m_s']:+.1f} -> {s['mean_v_m_s']:+.3f}" for s in r["segments"]) + f" | {r['falls']} | "
+                f"{deadline_cells(r)} |")
         lines.append("")
     if "tilt" in results:
-        lines += ["| seed | tilt [rad] | max pitch [rad] | last outside 0.05 rad [s] | falls |", "|---|---|---|---|---|"]
+        lines += ["| seed | tilt [rad] | max pitch [rad] | last outside 0.05 rad [s] | falls | " + DEADLINE_HEAD + " |",
+                  "|---|---|---|---|---|---|---|---|---|"]
         for r in results["tilt"]:
             lines.append(f"| {r['seed']} | {r['tilt_rad']:+.2f} | {r['max_abs_pitch_rad']:.3f} | "
-                         f"{r['settle_0_05_s']:.2f} (of {r['observed_s']:.1f} observed) | {r['falls']} |")
+                         f"{r['settle_0_05_s']:.2f} (of {r['observed_s']:.1f} observed) | {r['falls']} | "
+                         f"{deadline_cells(r)} |")
         lines.append("")
     if "push" in results:
         lines += [f"| seed | roll controller | {PUSH_N} N x {PUSH_S} s push | max roll [rad] |", "|---|---|---|---|"]
@@ -335,6 +429,13 @@ def markdown(results: dict) -> str:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--scenarios", default="pronk,jump,tilt,push")
+    parser.add_argument("--clock", choices=("lockstep", "realtime"), default="lockstep")
+    parser.add_argument("--scheduling", choices=("rt", "normal"), default="rt",
+                        help="the start script's real-time treatment of the nodes")
+    parser.add_argument("--load", type=int, default=0, metavar="N",
+                        help="N CPU-bound processes at normal priority beside the graph")
+    parser.add_argument("--stand-seconds", type=float, default=120.0)
+    parser.add_argument("--walk-steps", type=int, default=20)
     parser.add_argument("--seeds", type=int, default=10, help="pronk: seeds 0..N-1")
     parser.add_argument("--pronk-seconds", type=float, default=60.0)
     parser.add_argument("--segment-seconds", type=float, default=8.0, help="jump: each cmd_vel segment")
@@ -345,17 +446,23 @@ def main(argv=None) -> int:
     global DOMAIN_ID
     DOMAIN_ID = claim_domain("bench_graph_gaits")  # never shared with a test or another run
     scenarios = args.scenarios.split(",")
-    unknown = set(scenarios) - {"pronk", "jump", "tilt", "push"}
+    unknown = set(scenarios) - {"stand", "pronk", "jump", "tilt", "walk", "push"}
     if unknown:
         parser.error(f"unknown scenarios {sorted(unknown)}")
     root = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="bench_graph_gaits_"))
+    SETTINGS.update(clock=args.clock, scheduling=args.scheduling)
     results: dict = {"started": time.strftime("%Y-%m-%d %H:%M"), "load_1min": os.getloadavg()[0],
-                     "max_rtf": args.max_rtf}
+                     "max_rtf": args.max_rtf, "clock": args.clock, "scheduling": args.scheduling,
+                     "cpu_hogs": args.load}
     t0 = time.perf_counter()
-    runs = {"pronk": [(f"pronk_{s}", pronk_run, s, args.pronk_seconds) for s in range(args.seeds)],
+    runs = {"stand": [("stand_0", stand_run, 0, args.stand_seconds)],
+            "walk": [("walk_0", walk_run, 0, args.walk_steps)],
+            "pronk": [(f"pronk_{s}", pronk_run, s, args.pronk_seconds) for s in range(args.seeds)],
             "jump": [(f"jump_{s}", jump_run, s, args.segment_seconds) for s in (0, 1)],
             "tilt": [(f"tilt_{s}_{i}", tilt_run, s, tilt) for s in (0, 1) for i, tilt in enumerate((0.5, -0.5))],
             "push": [(f"push_{s}_{on}", push_run, s, on) for s in (0, 1, 2) for on in (False, True)]}
+    hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"], start_new_session=True)
+            for _ in range(args.load)]
     try:
         for scenario in scenarios:
             results[scenario] = []
@@ -363,11 +470,13 @@ def main(argv=None) -> int:
                 results[scenario].append(run(root / name, seed, arg, args.max_rtf))
                 print(json.dumps({"run": name, **results[scenario][-1]}), flush=True)
     finally:
+        stop_nodes(hogs)
         if not args.keep:
             shutil.rmtree(root, ignore_errors=True)
     results["wall_s"] = time.perf_counter() - t0
     print(markdown(results))
-    print(f"wall {results['wall_s']:.0f} s, load at start {results['load_1min']:.1f}")
+    print(f"wall {results['wall_s']:.0f} s, load at start {results['load_1min']:.1f}, clock {args.clock}, "
+          f"scheduling {args.scheduling}, {args.load} CPU hogs beside the graph")
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=1) + "\n")
     return 0

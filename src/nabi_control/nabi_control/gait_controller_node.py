@@ -27,22 +27,21 @@ from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, JointState
 
 from nabi_model.errors import NabiError
 from nabi_model.names import GAIT_NAMES, JOINT_NAMES
+from nabi_model.realtime import IdleCollector, LoopStats
 from nabi_model.robot_interface import ImuSample, JointMeasurements, StateEstimate
 from nabi_msgs.msg import ActuatorStatus, GaitState, JointCommand
 from nabi_msgs.srv import SetGait
-from nabi_ros import (declare_parameter, decode_or_deserialize, imu_fields, joint_state_fields,
+from nabi_ros import (LATEST_QOS, STATE_QOS, declare_parameter, decode_or_deserialize, imu_fields, joint_state_fields,
                       odometry_fields, run_node, stamp_msg)
 from nabi_ros.cdr import JointCommandEncoder, decode_imu, decode_joint_state, decode_odometry
 
 from nabi_control.core.config import GaitControllerConfig
 from nabi_control.core.gait_controller import GaitController
 
-STATE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 N = len(JOINT_NAMES)
 
 
@@ -98,11 +97,12 @@ class GaitControllerNode(Node):
         self.pub_cmd = self.create_publisher(JointCommand, "joint_commands", STATE_QOS)
         self.pub_state = self.create_publisher(GaitState, "gait/state", STATE_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", 10)
-        self.create_subscription(JointState, "joint_states", self._on_joints_bytes, STATE_QOS, raw=True)
-        self.create_subscription(Imu, "imu/data", self._on_imu_bytes, STATE_QOS, raw=True)
-        self.create_subscription(ActuatorStatus, "actuator_status", self._on_status, STATE_QOS)
+        # inputs: the latest value only; a tick acts on the newest state, never on a backlog
+        self.create_subscription(JointState, "joint_states", self._on_joints_bytes, LATEST_QOS, raw=True)
+        self.create_subscription(Imu, "imu/data", self._on_imu_bytes, LATEST_QOS, raw=True)
+        self.create_subscription(ActuatorStatus, "actuator_status", self._on_status, LATEST_QOS)
         estimate_topic = "odom" if self.estimate_source == "odom" else "sim/ground_truth"
-        self.create_subscription(Odometry, estimate_topic, self._on_odom_bytes, STATE_QOS, raw=True)
+        self.create_subscription(Odometry, estimate_topic, self._on_odom_bytes, LATEST_QOS, raw=True)
         self.create_subscription(Twist, "cmd_vel", self._on_twist, 10)
         self.create_subscription(TwistStamped, "cmd_vel_stamped", self._on_twist_stamped, 10)
         self.create_service(SetGait, "gait/set", self._on_set_gait)
@@ -121,8 +121,10 @@ class GaitControllerNode(Node):
         self._last_state_pub_s = -math.inf
         self._last_reported = None
         self._tick_us = deque(maxlen=2000)
-        self._latency_us = deque(maxlen=2000)
-        self._tick_walls = deque(maxlen=2000)
+        # deadline accounting (wall clock): ticks, overruns, receive-to-publish latency
+        self.loop_stats = LoopStats(1.0 / self.rate_hz)
+        self.idle_collector = IdleCollector()
+        self.realtime_line = ""
         self._last_diag_wall = time.monotonic()
         self._initial_requested = False
         if self.initial_gait:
@@ -243,8 +245,9 @@ class GaitControllerNode(Node):
             command.kp_nm_per_rad.tolist(), command.kd_nm_s_per_rad.tolist()))
         t1 = time.perf_counter()
         self._tick_us.append((t1 - t0) * 1e6)
-        self._latency_us.append((t1 - self._joints_rx_wall) * 1e6)
-        self._tick_walls.append(t1)
+        self.loop_stats.tick(t0)
+        self.loop_stats.busy(t1 - t0)
+        self.loop_stats.latency(t1 - self._joints_rx_wall)
         self._publish_state(state_s)
         if self.initial_gait and not self._initial_requested:
             status = self.controller.state()
@@ -272,16 +275,14 @@ class GaitControllerNode(Node):
 
     def _publish_diagnostics(self) -> None:
         s = self.controller.state()
-        walls = list(self._tick_walls)
-        rate = (len(walls) - 1) / (walls[-1] - walls[0]) if len(walls) > 2 and walls[-1] > walls[0] else 0.0
         tick = np.array(self._tick_us) if self._tick_us else np.zeros(1)
-        lat = np.array(self._latency_us) if self._latency_us else np.zeros(1)
         values = {"gait": s.gait, "phase": s.phase, "fault": s.fault_reason,
-                  "tick_rate_hz": f"{rate:.1f}", "tick_us_p50": f"{np.median(tick):.0f}",
-                  "tick_us_p99": f"{np.percentile(tick, 99):.0f}",
-                  "latency_us_p50": f"{np.median(lat):.0f}", "latency_us_p99": f"{np.percentile(lat, 99):.0f}",
+                  "tick_us_p50": f"{np.median(tick):.0f}", "tick_us_p99": f"{np.percentile(tick, 99):.0f}",
                   "rejected_joint_states": str(self._rejected_joint_states),
-                  "roll_controller": "on" if self.controller.config.balance.roll_controller else "OFF"}
+                  "roll_controller": "on" if self.controller.config.balance.roll_controller else "OFF",
+                  "realtime": self.realtime_line, "gc_collections": str(self.idle_collector.collections),
+                  "gc_longest_ms": f"{self.idle_collector.longest_s * 1e3:.3f}",
+                  **self.loop_stats.values()}
         status = DiagnosticStatus(level=DiagnosticStatus.WARN if s.fault else DiagnosticStatus.OK,
                                   name=f"{self.get_name()}: gait controller", hardware_id="nabi2",
                                   message=f"damping: {s.fault_reason}" if s.fault else f"{s.gait}/{s.phase}",
@@ -303,6 +304,9 @@ class GaitControllerNode(Node):
                 if t - last_tick_stamp >= 0.9 * min_period or t < last_tick_stamp:  # reset: time went back
                     last_tick_stamp = t
                     self.tick()
+                    # idle time until the next state is due: the garbage collector's turn
+                    self.idle_collector.maybe_collect(
+                        min_period - (time.perf_counter() - self._joints_rx_wall) - 0.0002)
                 else:
                     self._joints_new = False
             if time.monotonic() - self._last_diag_wall > 1.0:

@@ -31,6 +31,7 @@ from nabi_model.errors import NabiError
 from nabi_model.kinematics import LegKinematics
 from nabi_model.model import load_pinocchio
 from nabi_model.names import JOINT_NAMES, LEG_NAMES
+from nabi_model.realtime import IdleCollector, LoopStats
 from nabi_model.robot_interface import ImuSample
 from nabi_msgs.msg import EstimatorStatus, FootContact
 from nabi_ros import (declare_parameter, decode_or_deserialize, imu_fields, joint_state_fields,
@@ -66,6 +67,8 @@ class EstimatorNode(Node):
         self.status_rate_hz = param("status_rate_hz", 50.0, "estimator/status rate [Hz]", 1.0, 1000.0)
         self.joint_timeout_s = param("joint_timeout_s", 0.05, "older joint states: no foot update [s]",
                                      0.001, 1.0)
+        imu_rate_hz = param("imu_rate_hz", 400.0, "the IMU's sample rate, the period of this node's "
+                            "deadline accounting [Hz]", 10.0, 2000.0)
         if self.kind not in ("ekf", "kinematic"):
             raise NabiError(f"parameter estimator: {self.kind!r} is not ekf or kinematic")
         if self.contact_source not in ("proprioception", "ground_truth"):
@@ -100,6 +103,11 @@ class EstimatorNode(Node):
         self._step_us = deque(maxlen=2000)
         self._last_status_s = -math.inf
         self._dropped_imu = 0
+        # deadline accounting (wall clock): a tick per fused IMU sample, latency receive-to-odom
+        self.loop_stats = LoopStats(1.0 / imu_rate_hz)
+        self.idle_collector = IdleCollector()
+        self.realtime_line = ""
+        self._imu_rx_wall = deque(maxlen=800)
         self._odom_cdr = OdometryEncoder("odom", "base_link")
         self._contacts_cdr = FootContactEncoder(LEG_NAMES, self.contact_source)
         self.get_logger().info(f"{self.kind} estimator, contacts from {self.contact_source}")
@@ -114,6 +122,7 @@ class EstimatorNode(Node):
         (sec, nanosec), quat, gyro, accel = sample
         self._imu_queue.append(ImuSample(sec + nanosec * 1e-9, np.array(quat), np.array(gyro),
                                          np.array(accel)))
+        self._imu_rx_wall.append(time.perf_counter())
 
     def _on_joints_bytes(self, data: bytes) -> None:
         sample = decode_or_deserialize(data, decode_joint_state, JointState, joint_state_fields)
@@ -153,8 +162,15 @@ class EstimatorNode(Node):
     def process(self) -> None:
         while self._imu_queue and self._joint_history:
             imu = self._imu_queue.popleft()
+            rx_wall = self._imu_rx_wall.popleft()
             self._use_joints_at(imu.stamp_s)
-            self._step(imu)
+            started = time.perf_counter()
+            self.loop_stats.tick(started)
+            published = self._step(imu)
+            done = time.perf_counter()
+            self.loop_stats.busy(done - started)
+            if published:
+                self.loop_stats.latency(done - rx_wall)
 
     def _contact(self, imu: ImuSample) -> tuple[np.ndarray, np.ndarray]:
         if self.contact_source == "ground_truth" and self._true_contact is not None:
@@ -163,7 +179,8 @@ class EstimatorNode(Node):
                                    R_WB=quat_xyzw_to_matrix(imu.orientation_xyzw))
         return est.in_contact, est.normal_force_n
 
-    def _step(self, imu: ImuSample) -> None:
+    def _step(self, imu: ImuSample) -> bool:
+        """One filter step; True if an estimate was published."""
         t0 = time.perf_counter()
         contact, force = self._contact(imu)
         q = self._q if imu.stamp_s - self._joint_stamp_s <= self.joint_timeout_s else np.full(6, math.nan)
@@ -173,7 +190,7 @@ class EstimatorNode(Node):
             else:
                 self.filter.initialize(imu.stamp_s, self._q, contact, imu.orientation_xyzw)
             self._initialized = True
-            return
+            return False
         if self.kind == "ekf":
             healthy = self.filter.step(imu.stamp_s, imu.angular_velocity_rad_s, imu.linear_acceleration_m_s2,
                                        q, contact, orientation_xyzw=imu.orientation_xyzw)
@@ -187,11 +204,12 @@ class EstimatorNode(Node):
             self.get_logger().warning(f"estimator reset: {self.filter.last_reset_reason}")
             self._publish_diagnostics(imu.stamp_s)
         if not healthy:
-            return
+            return False
         estimate = self.filter.estimate()
         if not (np.all(np.isfinite(estimate.position_odom_m)) and np.all(np.isfinite(estimate.linear_velocity_odom_m_s))):
-            return
+            return False
         self._publish(imu, estimate, contact, force)
+        return True
 
     def _publish(self, imu: ImuSample, estimate, contact, force) -> None:
         stamp = split_stamp(imu.stamp_s)
@@ -242,7 +260,9 @@ class EstimatorNode(Node):
     def _publish_diagnostics(self, t_s: float) -> None:
         steps = np.array(self._step_us) if self._step_us else np.zeros(1)
         values = {"estimator": self.kind, "step_us_p50": f"{np.median(steps):.0f}",
-                  "step_us_p99": f"{np.percentile(steps, 99):.0f}", "dropped_imu": str(self._dropped_imu)}
+                  "step_us_p99": f"{np.percentile(steps, 99):.0f}", "dropped_imu": str(self._dropped_imu),
+                  "realtime": self.realtime_line, "gc_collections": str(self.idle_collector.collections),
+                  "gc_longest_ms": f"{self.idle_collector.longest_s * 1e3:.3f}", **self.loop_stats.values()}
         level = DiagnosticStatus.OK
         message = "running"
         if self.kind == "ekf":
@@ -260,6 +280,8 @@ class EstimatorNode(Node):
         while rclpy.ok():
             executor.spin_once(timeout_sec=0.05)
             self.process()
+            # the queue is empty: the next sample is most of a period away
+            self.idle_collector.maybe_collect(0.5 * self.loop_stats.period_s)
         return 0
 
 

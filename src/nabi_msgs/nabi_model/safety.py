@@ -129,3 +129,9 @@ def make_safe(command: JointCommandArrays | None, command_age_s: float, position
     out = JointCommandArrays(command.mode.copy(), np.array(out_goal), np.array(out_vel),
                              np.array(out_tau), np.array(out_kp), np.array(out_kd))
     return SafeCommand(out, None, clamped)
+
+
+def fault_kind(fault: str | None) -> str | None:
+    """What a fault is, without its changing numbers ("stale command" for "stale command:
+    0.061 s old"): nodes log and publish a fault once per kind, not once per cycle."""
+    return None if fault is None else fault.split(":", 1)[0]

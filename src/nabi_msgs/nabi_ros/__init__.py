@@ -13,7 +13,7 @@ import rclpy.executors
 from builtin_interfaces.msg import Time as TimeMsg
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-from nabi_model.errors import NabiError
+from nabi_model.errors import ConfigError, NabiError
 
 
 # The QoS of every state topic a robot-side node publishes (joint states, IMU, actuator status,
@@ -21,6 +21,12 @@ from nabi_model.errors import NabiError
 # (a recorder on a loaded computer) gets what it missed re-sent instead of losing it (with depth
 # 10 a starved recorder lost 0.5-2 % of the 1 kHz joint states here).
 STATE_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+
+# The QoS of a state a loop acts on (the controller's joint states, IMU and estimate, the
+# simulator's joint commands): the latest value only. A loop that fell behind for a moment acts
+# on the newest sample next instead of working through a backlog of old ones (ros2_control's
+# real-time buffers; the dissertation's shared memory always read the newest value).
+LATEST_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 
 
 def stamp_s(stamp) -> float:
@@ -113,19 +119,61 @@ def joint_command_fields(m) -> tuple:
             tuple(m.kd_nm_s_per_rad))
 
 
+def apply_realtime_from_environment(label: str):
+    """The process's real-time request (NABI_RT, nabi_model.realtime) applied before rclpy
+    starts the middleware's threads, which inherit it; one line on stderr says what was granted
+    or refused. Returns the RealtimeReport; a malformed NABI_RT raises ConfigError."""
+    from nabi_model import realtime
+    request = realtime.RealtimeRequest.from_environment()
+    report = realtime.apply(request, middleware_below=MIDDLEWARE_BELOW_LOOP)
+    return report
+
+
+# The middleware's threads run this many priority levels below the node's loop thread. 0: at the
+# loop's own level. Tried at 1 (docs/BENCHMARKS.md, Real time): the loop then preempts its own
+# receive threads too, and the state-to-command p99 did not improve (0.62 -> 0.79 ms, one run
+# each): the answer the loop waits for arrives through those threads.
+MIDDLEWARE_BELOW_LOOP = 0
+
+
+def raise_loop_thread(label: str, report):
+    """After rclpy.init and the node: the calling (loop) thread to the full requested priority;
+    one line on stderr says what was granted or refused."""
+    from nabi_model import realtime
+    realtime.raise_loop_thread(report)
+    if report.request != realtime.RealtimeRequest() or report.refused:
+        print(f"{label}: {report.line()}", file=sys.stderr, flush=True)
+    return report
+
+
 def run_node(node_factory, label: str, args=None) -> int:
-    """The main of a NABi-2 node: init, build the node, run its loop on the events executor.
+    """The main of a NABi-2 node: real-time treatment, init, build the node, run its loop on
+    the events executor.
+
+    The real-time request in NABI_RT (scheduling class, CPUs, locked memory) is applied first;
+    node.realtime_line says what was granted (for diagnostics). A node with an
+    `idle_collector` (nabi_model.realtime.IdleCollector) has it started once it is built: the
+    garbage collector is then off except when the node's loop calls it in idle time.
 
     node_factory() builds the node; node.run(executor) is its loop (callbacks store, the loop
     computes) and returns the exit status; node.close(), if present, runs before the node is
     destroyed. Ctrl-C or an external shutdown exit 0; a NabiError or ValueError from the node
     (bad parameters, bad configuration) is printed in one line and exits 2.
     """
+    try:
+        report = apply_realtime_from_environment(label)
+    except ConfigError as exc:
+        print(f"{label}: {exc}", file=sys.stderr)
+        return 2
     rclpy.init(args=args)
     node = None
     code = 1
     try:
         node = node_factory()
+        node.realtime_line = raise_loop_thread(label, report).line()
+        collector = getattr(node, "idle_collector", None)
+        if collector is not None:
+            collector.start()  # start-up is over: freeze it, collect in the loop's idle time
         # rclpy's C++ events executor: spin_once costs a quarter of SingleThreadedExecutor's
         from rclpy.experimental import EventsExecutor
         executor = EventsExecutor()
@@ -138,6 +186,9 @@ def run_node(node_factory, label: str, args=None) -> int:
         code = 2
     finally:
         if node is not None:
+            collector = getattr(node, "idle_collector", None)
+            if collector is not None:
+                collector.stop()
             close = getattr(node, "close", None)
             if close is not None:
                 close()

@@ -6,7 +6,9 @@ the experiment services sim/reset, sim/push, sim/ground_tilt. The physics core i
 nabi_sim.core.simulation; this node only converts messages, paces the clock and keeps safe.
 
 Clocks (parameter clock_mode):
-- realtime: one control period is stepped each time the wall clock has advanced by it.
+- realtime: one control period is stepped each time the wall clock has advanced by it, on the
+  newest command received by then (the command subscription keeps only the latest), as the
+  actuators of the robot do; a state not answered before the next step counts as unanswered.
 - lockstep: after publishing the state stamped t_k the node waits until a joint command whose
   header.stamp is t_k or later arrives (the controller echoes the stamp of the state it
   answered), then steps; if none comes within lockstep_timeout_s of wall time it steps anyway on
@@ -18,7 +20,9 @@ Clocks (parameter clock_mode):
   hundred microseconds, and waking a sleeping executor costs tens.
   With max_real_time_factor > 0 lockstep is also paced: never faster than that multiple of the
   wall clock (1.0 for interactive use: deterministic, and as fast as a person watches).
-Both publish /clock; every other node runs with use_sim_time.
+Both publish /clock; every other node runs with use_sim_time. Deadline accounting of the stepping
+loop (nabi_model.realtime.LoopStats: overruns, longest gap, state-to-command latency) goes out
+on diagnostics; real-time scheduling comes from NABI_RT (nabi_ros.run_node).
 
 The per-period messages (joint_states, /clock, imu/data, sim/ground_truth, sim/contacts) are
 encoded by nabi_ros.cdr and published as bytes, and joint_commands is decoded from its bytes:
@@ -29,7 +33,6 @@ from __future__ import annotations
 import math
 import sys
 import time
-from collections import deque
 
 import numpy as np
 import rclpy
@@ -42,11 +45,12 @@ from sensor_msgs.msg import Imu, JointState
 
 from nabi_model.errors import NabiError
 from nabi_model.names import JOINT_NAMES, KEYFRAME_NAMES, LEG_NAMES
+from nabi_model.realtime import IdleCollector, LoopStats
 from nabi_model.robot_interface import CommandError, JointCommandArrays, command_from_fields
-from nabi_model.safety import SafetyLimits, make_safe
+from nabi_model.safety import SafetyLimits, fault_kind, make_safe
 from nabi_msgs.msg import ActuatorStatus, FootContact, JointCommand
 from nabi_msgs.srv import ApplyPush, ResetSim, SetGroundTilt
-from nabi_ros import (STATE_QOS, actuator_status_msg, declare_parameter, decode_or_deserialize,
+from nabi_ros import (LATEST_QOS, STATE_QOS, actuator_status_msg, declare_parameter, decode_or_deserialize,
                       joint_command_fields, run_node, stamp_msg)
 from nabi_ros.cdr import (ClockEncoder, FootContactEncoder, ImuEncoder, JointStateEncoder,
                           OdometryEncoder, decode_joint_command, split_stamp)
@@ -107,9 +111,12 @@ class SimNode(Node):
         self.pub_contacts = self.create_publisher(FootContact, "sim/contacts", STATE_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", 10)
         self.pub_clock = self.create_publisher(Clock, "/clock", STATE_QOS)
-        # raw: the command's bytes are decoded here (nabi_ros.cdr), not by rclpy's conversion
-        self._command_sub = self.create_subscription(JointCommand, "joint_commands",
-                                                     self._on_command_bytes, STATE_QOS, raw=True)
+        # raw: the command's bytes are decoded here (nabi_ros.cdr), not by rclpy's conversion.
+        # realtime: the latest command only (an actuator latches the newest); lockstep keeps a
+        # queue, so that no answer is lost to a command from another node arriving just after it
+        self._command_sub = self.create_subscription(
+            JointCommand, "joint_commands", self._on_command_bytes,
+            STATE_QOS if self.lockstep else LATEST_QOS, raw=True)
         self.create_service(ResetSim, "sim/reset", self._on_reset)
         self.create_service(ApplyPush, "sim/push", self._on_push)
         self.create_service(SetGroundTilt, "sim/ground_tilt", self._on_tilt)
@@ -138,7 +145,12 @@ class SimNode(Node):
         self._contacts_cdr = FootContactEncoder(LEG_NAMES, "ground_truth", "world")
         # sensor-to-command latency: wall time each state went out, matched by the answer's stamp
         self._published_wall: dict[int, float] = {}
-        self._latency_us: deque = deque(maxlen=5000)
+        # deadline accounting of the stepping loop (wall clock): ticks are steps, latency is
+        # state-to-command; unanswered: steps taken before the state they follow was answered
+        self.loop_stats = LoopStats(config.control_period_s)
+        self._unanswered_steps = 0
+        self.idle_collector = IdleCollector()
+        self.realtime_line = ""
         self._contacts_every = max(1, round(1.0 / (self.p["contacts_rate_hz"] * config.control_period_s)))
         if not self.lockstep:
             self.publish_state()  # lockstep: once a controller is there (run)
@@ -191,7 +203,7 @@ class SimNode(Node):
         sec, nanosec = stamp
         sent = self._published_wall.get(sec * 1_000_000_000 + nanosec)
         if sent is not None:
-            self._latency_us.append((time.perf_counter() - sent) * 1e6)
+            self.loop_stats.latency(time.perf_counter() - sent)
         self._answered_stamp_s = max(self._answered_stamp_s, sec + nanosec * 1e-9)
 
     def _reject(self, reason: str) -> None:
@@ -239,14 +251,19 @@ class SimNode(Node):
 
     def advance(self) -> None:
         """One control period: make the command safe, step the physics, publish."""
+        started = time.perf_counter()
+        self.loop_stats.tick(started)
+        if not self.answered():
+            self._unanswered_steps += 1
         meas = self.sim.actuators
         safe = make_safe(self._command, self.sim.time_s - self._command_rx_sim_s,
                          meas.position_rad, meas.velocity_rad_s, self.limits, self._fault)
-        if safe.fault != self._applied_fault:
+        if fault_kind(safe.fault) != fault_kind(self._applied_fault):  # once per kind, not per step
+            self._applied_fault = safe.fault
             if safe.fault:
                 self.get_logger().warning(f"damping: {safe.fault}")
-            self._applied_fault = safe.fault
             self.publish_diagnostics()
+        self._applied_fault = safe.fault
         self.sim.set_command(safe.command)
         try:
             self.sim.step()
@@ -262,6 +279,7 @@ class SimNode(Node):
             self._viewer.sync()
         if self.renderer is not None:
             self.renderer.maybe_capture(self.sim.data)
+        self.loop_stats.busy(time.perf_counter() - started)
 
     def publish_state(self) -> None:
         """Publish the state of this instant. joint_states goes first: it is what a lockstep
@@ -303,11 +321,11 @@ class SimNode(Node):
                 ("sim_time_s", f"{self.sim.time_s:.3f}"), ("steps", self._steps),
                 ("clock_mode", self.p["clock_mode"]), ("rejected_commands", self._rejected),
                 ("last_rejection", self._last_reject_reason), ("seed", self.sim.seed),
-                ("fault", fault or ""),
-                ("state_to_command_latency_us_p50", f"{np.median(self._latency_us):.0f}" if self._latency_us else ""),
-                ("state_to_command_latency_us_p99",
-                 f"{np.percentile(self._latency_us, 99):.0f}" if self._latency_us else ""),
-                ("answered_states", len(self._latency_us)))])
+                ("fault", fault or ""), ("unanswered_steps", self._unanswered_steps),
+                ("realtime", self.realtime_line),
+                ("gc_collections", self.idle_collector.collections),
+                ("gc_longest_ms", f"{self.idle_collector.longest_s * 1e3:.3f}"),
+                *self.loop_stats.values().items())])
         array = DiagnosticArray(status=[status])
         array.header.stamp = stamp_msg(self.sim.time_s)
         self.pub_diag.publish(array)
@@ -354,6 +372,7 @@ class SimNode(Node):
                             continue
                     self.advance()
                     waited_since = time.monotonic()
+                    self.idle_collector.maybe_collect(0.0)  # only when overdue: answers come first
                 else:
                     waited = time.monotonic() - waited_since
                     executor.spin_once(timeout_sec=0.0 if waited < poll_s else max(0.0, timeout - waited))
@@ -364,6 +383,8 @@ class SimNode(Node):
                     self.advance()
                     if now - due > 0.5:  # fell far behind (debugger, overload): do not sprint
                         wall_start = now - (self.sim.time_s - sim_start)
+                    # idle time before the next step: the answer is on its way meanwhile
+                    self.idle_collector.maybe_collect(due + period - time.monotonic() - 0.0005)
                 executor.spin_once(timeout_sec=max(0.0, due - time.monotonic()))
         return 0
 

@@ -1,6 +1,7 @@
 """`scripts/nabi report BAG`: summary metrics of a recorded run, as a dict (JSON) and as text.
 
-Sections: the bag; loop rates of every topic; jump apex heights (ground truth, flight phases
+Sections: the bag; loop rates of every topic; deadline accounting of every node loop that owns a
+period (the last `loop_*` figures each node put on `diagnostics`: nabi_model.realtime.LoopStats); jump apex heights (ground truth, flight phases
 from the true contacts); velocity tracking against the command in use (GaitState.cmd_vel, else
 cmd_vel / cmd_vel_stamped); falls; the mechanical cost of transport (eq 6.1); the estimator's
 velocity error against ground truth. A section whose data is not in the bag says why instead.
@@ -51,7 +52,7 @@ def robot_mass_kg() -> tuple[float, str]:
 
 def build_report(bag: Bag, options: ReportOptions = ReportOptions()) -> dict:
     data = bag.read(["joint_states", "sim/ground_truth", "sim/contacts", "contacts", "gait/state",
-                     "cmd_vel", "cmd_vel_stamped", "odom"])
+                     "cmd_vel", "cmd_vel_stamped", "odom", "diagnostics"])
     joints = joint_series(data["joint_states"])
     truth = odom_series(data["sim/ground_truth"])
     true_contacts = contact_series(data["sim/contacts"])
@@ -70,6 +71,7 @@ def build_report(bag: Bag, options: ReportOptions = ReportOptions()) -> dict:
                                          float(max(s.max() for s in stamped if len(s)))]
     report["loop_rates"] = {name: {"type": times.type_name, **metrics.loop_rate(times.log_ns, times.stamp_s)}
                             for name, times in sorted(bag.times.items())}
+    report["deadlines"] = deadline_figures(data["diagnostics"])
 
     # jumps
     contacts = true_contacts or est_contacts
@@ -147,6 +149,34 @@ def build_report(bag: Bag, options: ReportOptions = ReportOptions()) -> dict:
     return report
 
 
+LOOP_KEYS = ("loop_period_ms", "loop_ticks", "loop_overruns", "loop_overrun_pct", "loop_longest_gap_ms",
+             "loop_ticks_per_wall_s", "loop_busy_ms_p50", "loop_busy_ms_p99", "loop_busy_ms_max",
+             "loop_latency_count", "loop_latency_ms_p50", "loop_latency_ms_p99",
+             "loop_latency_ms_max")
+EXTRA_KEYS = ("unanswered_steps", "clock_mode", "realtime", "gc_collections", "gc_longest_ms")
+
+
+def deadline_figures(diagnostics) -> dict:
+    """Per diagnostics status name that carries loop_* keys: its last figures (whole-run
+    counters and percentiles, so the last message sums up the run). Numbers as floats."""
+    out: dict = {}
+    for _, msg in diagnostics:
+        for status in msg.status:
+            values = {kv.key: kv.value for kv in status.values}
+            if "loop_ticks" not in values:
+                continue
+            figures = {}
+            for key in LOOP_KEYS + EXTRA_KEYS:
+                if key not in values:
+                    continue
+                try:
+                    figures[key] = float(values[key]) if key not in ("clock_mode", "realtime") else values[key]
+                except ValueError:
+                    figures[key] = None
+            out[status.name] = figures
+    return out
+
+
 def command_from_gait(gait: GaitSeries) -> CommandSeries:
     """The command the gait controller had in use (after clamping and staleness checks)."""
     return CommandSeries(gait.t_s, gait.cmd[:, 0], gait.cmd[:, 1])
@@ -172,6 +202,21 @@ def format_text(report: dict) -> str:
         gap = _fmt(r.get("stamp_max_gap_s", r.get("receive_max_gap_s")), "s", 4)
         lines.append(f"  {name:32s} {r['count']:8d} msgs  {stamp:>11s} / {_fmt(r.get('receive_rate_hz'), 'Hz', 1):>11s}"
                      f"  max gap {gap}")
+
+    if report.get("deadlines"):
+        lines.append("loop deadlines (wall clock, whole run; overrun: a tick 1.5 periods after the last):")
+        for name, d in report["deadlines"].items():
+            lines.append(f"  {name}: period {_fmt(d.get('loop_period_ms'), 'ms')}, {_fmt(d.get('loop_ticks'), '', 0)} ticks, "
+                         f"{_fmt(d.get('loop_ticks_per_wall_s'), '/s', 1)}, overruns {_fmt(d.get('loop_overruns'), '', 0)} "
+                         f"({_fmt(d.get('loop_overrun_pct'), '%')}), longest gap {_fmt(d.get('loop_longest_gap_ms'), 'ms')}; "
+                         f"busy p50 {_fmt(d.get('loop_busy_ms_p50'), 'ms')}, p99 {_fmt(d.get('loop_busy_ms_p99'), 'ms')}, "
+                         f"max {_fmt(d.get('loop_busy_ms_max'), 'ms')}")
+            lines.append(f"    latency p50 {_fmt(d.get('loop_latency_ms_p50'), 'ms')}, p99 {_fmt(d.get('loop_latency_ms_p99'), 'ms')}, "
+                         f"max {_fmt(d.get('loop_latency_ms_max'), 'ms')} over {_fmt(d.get('loop_latency_count'), '', 0)}"
+                         + (f"; unanswered steps {_fmt(d['unanswered_steps'], '', 0)}" if "unanswered_steps" in d else "")
+                         + (f"; {d['realtime']}" if d.get("realtime") else ""))
+    else:
+        lines.append("loop deadlines: not available: no diagnostics with loop_* figures in the bag")
 
     def section(title, body):
         lines.append(f"{title}:")

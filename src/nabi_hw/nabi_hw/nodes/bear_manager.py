@@ -71,7 +71,7 @@ from nabi_model.errors import ConfigError
 from nabi_model.names import JOINT_NAMES, LEG_NAMES, leg_joint_names
 from nabi_model.robot_interface import (CommandError, JointCommandArrays, JointMeasurements,
                                         command_from_fields)
-from nabi_model.safety import make_safe
+from nabi_model.safety import fault_kind, make_safe
 from nabi_msgs.msg import ActuatorStatus, JointCommand
 from nabi_ros import (actuator_status_msg, decode_or_deserialize, joint_command_fields,
                       joint_state_fields)
@@ -481,10 +481,6 @@ class BearManager(HardwareNode):
 _DIGITS = re.compile(r"\d+(\.\d+)?")
 
 
-def fault_kind(fault: str | None) -> str | None:
-    """What a fault is, without its changing numbers ("stale command" for "stale command:
-    0.061 s old"): logged and published once per kind."""
-    return None if fault is None else fault.split(":", 1)[0]
 
 
 

@@ -1,0 +1,366 @@
+"""Real-time treatment of one process, and deadline accounting of one loop. No ROS.
+
+What a real-time robot process asks of the OS (ros2_control's controller manager, the ROS 2
+real-time guidance, the dissertation's per-chain processes; ../shared/reference/realtime.md):
+
+- a real-time scheduling class (SCHED_FIFO or SCHED_RR at a priority), so that a loop that
+  sleeps until its deadline is woken at once and is not shared out with every other runnable
+  job on the machine;
+- CPU affinity, so that the loop is not migrated between cores;
+- locked memory (mlockall), so that no page of it is ever swapped or faulted in late;
+- the garbage collector out of the deadline: everything allocated during start-up frozen
+  (gc.freeze), automatic collection off, and a small collection run by the loop itself in its
+  idle time (IdleCollector).
+
+The request comes from the environment (``NABI_RT``, set per node by the start scripts, or by a
+user in front of ``ros2 run``) so that it is applied first thing in the process, before the
+middleware starts its threads: they inherit the scheduling class of the thread that creates
+them. A request the OS refuses (no privilege) is reported in one line and the process runs on
+at normal priority: real time is never required to run.
+
+``NABI_RT`` grammar (words separated by spaces)::
+
+    fifo:80 cpus=1 mlock        SCHED_FIFO priority 80, on CPU 1, memory locked
+    rr:20                       SCHED_RR priority 20
+    fifo:10 python=other        the middleware's threads at SCHED_FIFO 10, the Python threads
+                                (the node's own work) at normal priority: a subscriber that must
+                                drain its transport promptly but whose work can wait (recorder)
+    other nice=-10              normal scheduling at a higher weight (nice -20..19)
+    other                       normal scheduling (the default when NABI_RT is unset)
+
+LoopStats keeps the deadline accounting of a loop that owns a period: ticks, overruns (a tick
+more than 1.5 periods after the previous one), the longest gap, ticks per second of wall time,
+and a latency histogram (whole-run p50, p99, max without keeping every sample).
+"""
+from __future__ import annotations
+
+import ctypes
+import gc
+import math
+import os
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from nabi_model.errors import ConfigError
+
+ENV_VAR = "NABI_RT"
+POLICIES = {"fifo": "SCHED_FIFO", "rr": "SCHED_RR", "other": "SCHED_OTHER"}
+MCL_CURRENT, MCL_FUTURE = 1, 2
+
+
+@dataclass(frozen=True)
+class RealtimeRequest:
+    """What a process asks for. policy: fifo, rr or other; priority 1-99 for fifo and rr;
+    cpus: the CPUs it may run on (empty: any); lock_memory: mlockall(current | future)."""
+    policy: str = "other"
+    priority: int = 0
+    cpus: tuple[int, ...] = ()
+    lock_memory: bool = False
+    python_other: bool = False  # after start-up, the Python threads back to SCHED_OTHER
+    nice: int = 0               # SCHED_OTHER weight (threads created afterwards inherit it)
+
+    def __post_init__(self):
+        if self.policy not in POLICIES:
+            raise ConfigError(ENV_VAR, f"policy {self.policy!r} is not one of {sorted(POLICIES)}")
+        if self.policy == "other" and self.priority != 0:
+            raise ConfigError(ENV_VAR, "policy other takes no priority")
+        if self.policy != "other" and not 1 <= self.priority <= 99:
+            raise ConfigError(ENV_VAR, f"priority {self.priority} is not in 1..99")
+        if not -20 <= self.nice <= 19:
+            raise ConfigError(ENV_VAR, f"nice {self.nice} is not in -20..19")
+        if any(c < 0 for c in self.cpus):
+            raise ConfigError(ENV_VAR, f"cpus {self.cpus}: a CPU number is negative")
+
+    @classmethod
+    def parse(cls, text: str) -> "RealtimeRequest":
+        """From NABI_RT's grammar (module docstring); a wrong word raises ConfigError."""
+        policy, priority, cpus, lock, python_other, nice = "other", 0, (), False, False, 0
+        for word in text.split():
+            head, _, value = word.partition(":") if ":" in word else word.partition("=")
+            if head in POLICIES:
+                policy = head
+                try:
+                    priority = int(value) if value else (0 if head == "other" else 50)
+                except ValueError:
+                    raise ConfigError(ENV_VAR, f"{word!r}: priority is not an integer") from None
+            elif head == "cpus":
+                try:
+                    cpus = tuple(sorted({int(c) for c in value.split(",") if c}))
+                except ValueError:
+                    raise ConfigError(ENV_VAR, f"{word!r}: cpus=N[,M...] with integers") from None
+                if not cpus:
+                    raise ConfigError(ENV_VAR, f"{word!r}: no CPU named")
+            elif word == "mlock":
+                lock = True
+            elif word == "python=other":
+                python_other = True
+            elif head == "nice":
+                try:
+                    nice = int(value)
+                except ValueError:
+                    raise ConfigError(ENV_VAR, f"{word!r}: nice=N with an integer") from None
+            else:
+                raise ConfigError(ENV_VAR, f"{word!r} is not fifo:N, rr:N, other, cpus=N[,M], "
+                                           "mlock, nice=N or python=other")
+        return cls(policy, priority, cpus, lock, python_other, nice)
+
+    def text(self) -> str:
+        """The NABI_RT form of this request (parse(text()) == self)."""
+        words = [self.policy if self.policy == "other" else f"{self.policy}:{self.priority}"]
+        if self.cpus:
+            words.append("cpus=" + ",".join(str(c) for c in self.cpus))
+        if self.lock_memory:
+            words.append("mlock")
+        if self.python_other:
+            words.append("python=other")
+        if self.nice:
+            words.append(f"nice={self.nice}")
+        return " ".join(words)
+
+    @classmethod
+    def from_environment(cls, environ=None) -> "RealtimeRequest":
+        text = (os.environ if environ is None else environ).get(ENV_VAR, "").strip()
+        return cls.parse(text) if text else cls()
+
+
+@dataclass
+class RealtimeReport:
+    """What was asked and what the OS granted; refused: one reason per refused part."""
+    request: RealtimeRequest
+    policy: str = "SCHED_OTHER"
+    priority: int = 0
+    cpus: tuple[int, ...] = ()
+    memory_locked: bool = False
+    python_other: bool = False
+    nice: int = 0
+    refused: list[str] = field(default_factory=list)
+
+    def line(self) -> str:
+        """One line for the log and for diagnostics."""
+        granted = f"{self.policy}" + (f" {self.priority}" if self.priority else "")
+        granted += f" nice {self.nice}" if self.nice else ""
+        granted += f", cpus {','.join(map(str, self.cpus))}" + (", memory locked" if self.memory_locked else "")
+        if self.python_other:
+            granted = f"middleware threads {granted}; Python threads SCHED_OTHER"
+        if not self.refused:
+            return f"real time: {granted}"
+        return f"real time: {granted}; REFUSED: {'; '.join(self.refused)} (running on without it)"
+
+
+def apply(request: RealtimeRequest, middleware_below: int = 0) -> RealtimeReport:
+    """Apply the request to the calling thread (threads created afterwards inherit the
+    scheduling class and affinity) and the whole process (memory). Never raises for a refusal.
+
+    middleware_below > 0: the calling thread gets the priority less that much (at least 1), so
+    that the threads the middleware creates next inherit it; raise_loop_thread() then gives the
+    loop thread the full priority. The loop then preempts its own middleware threads (a reliable
+    writer re-sending a backlog to a slow subscriber ran for 40 ms at the loop's priority here)."""
+    report = RealtimeReport(request)
+    if request.lock_memory:
+        try:
+            libc = ctypes.CDLL("libc.so.6", use_errno=True)
+            if libc.mlockall(MCL_CURRENT | MCL_FUTURE) == 0:
+                report.memory_locked = True
+            else:
+                report.refused.append(f"mlockall: {os.strerror(ctypes.get_errno())}")
+        except OSError as exc:
+            report.refused.append(f"mlockall: {exc}")
+    if request.cpus:
+        try:
+            os.sched_setaffinity(0, set(request.cpus))
+        except (OSError, ValueError) as exc:
+            report.refused.append(f"cpus {request.cpus}: {exc}")
+    if request.nice:
+        try:
+            os.setpriority(os.PRIO_PROCESS, 0, request.nice)  # this thread; later ones inherit
+        except OSError as exc:
+            report.refused.append(f"nice {request.nice}: {exc.strerror or exc}")
+    if request.policy != "other":
+        policy = getattr(os, POLICIES[request.policy])
+        try:
+            os.sched_setscheduler(0, policy, os.sched_param(max(1, request.priority - middleware_below)))
+        except OSError as exc:
+            report.refused.append(f"{POLICIES[request.policy]} {request.priority}: {exc.strerror or exc}")
+    _describe(report)
+    return report
+
+
+def raise_loop_thread(report: RealtimeReport) -> RealtimeReport:
+    """The calling (loop) thread to the requested priority, after apply(..., middleware_below);
+    with python_other, every Python thread (the middleware's are not) to SCHED_OTHER instead."""
+    request = report.request
+    if request.python_other:
+        import threading
+        for thread in threading.enumerate():
+            try:
+                os.sched_setscheduler(thread.native_id or 0, os.SCHED_OTHER, os.sched_param(0))
+            except OSError as exc:
+                report.refused.append(f"python threads to SCHED_OTHER: {exc}")
+        report.python_other = True
+        return report  # the report keeps describing the middleware's threads
+    if request.policy != "other" and not any(r.startswith(POLICIES[request.policy]) for r in report.refused):
+        try:
+            os.sched_setscheduler(0, getattr(os, POLICIES[request.policy]), os.sched_param(request.priority))
+        except OSError as exc:
+            report.refused.append(f"{POLICIES[request.policy]} {request.priority}: {exc.strerror or exc}")
+    _describe(report)
+    return report
+
+
+def _describe(report: RealtimeReport) -> None:
+    """What the calling thread has now."""
+    current = os.sched_getscheduler(0)
+    report.policy = next((name for name in POLICIES.values() if getattr(os, name) == current), str(current))
+    report.priority = os.sched_getparam(0).sched_priority
+    report.nice = os.getpriority(os.PRIO_PROCESS, 0)
+    report.cpus = tuple(sorted(os.sched_getaffinity(0)))
+
+
+class IdleCollector:
+    """The garbage collector kept out of the deadline.
+
+    start() (once start-up is over): gc.freeze() moves every object allocated so far out of
+    collection, and automatic collection is turned off. The loop then calls maybe_collect(slack_s)
+    when it has slack_s of idle time before its next deadline: a young-generation collection every
+    young_every_s, a full one (of what was allocated since start-up) every full_every_s, each
+    only when the slack exceeds min_slack_s. Durations are kept for diagnostics.
+    """
+
+    def __init__(self, young_every_s: float = 0.1, full_every_s: float = 10.0,
+                 min_slack_s: float = 0.0004):
+        if not (young_every_s > 0 and full_every_s > 0 and min_slack_s >= 0):
+            raise ValueError("IdleCollector: periods must be > 0 and min_slack_s >= 0")
+        self.young_every_s = young_every_s
+        self.full_every_s = full_every_s
+        self.min_slack_s = min_slack_s
+        self.active = False
+        self.collections = 0
+        self.longest_s = 0.0
+        self._next_young = self._next_full = 0.0
+
+    def start(self) -> None:
+        gc.collect()
+        gc.freeze()
+        gc.disable()
+        now = time.monotonic()
+        self._next_young, self._next_full = now + self.young_every_s, now + self.full_every_s
+        self.active = True
+
+    def stop(self) -> None:
+        if self.active:
+            gc.enable()
+            self.active = False
+
+    def maybe_collect(self, slack_s: float) -> bool:
+        """Collect if one is due and slack_s (idle time before the deadline) allows; True if
+        it did. Overdue by a whole period it collects anyway: memory must not grow unbounded."""
+        if not self.active:
+            return False
+        now = time.monotonic()
+        if now < self._next_young:
+            return False
+        overdue = now > self._next_young + self.young_every_s * 10
+        if slack_s < self.min_slack_s and not overdue:
+            return False
+        full = now >= self._next_full
+        gc.collect(2 if full else 0)
+        done = time.monotonic()
+        self.longest_s = max(self.longest_s, done - now)
+        self.collections += 1
+        self._next_young = done + self.young_every_s
+        if full:
+            self._next_full = done + self.full_every_s
+        return True
+
+
+class LogHistogram:
+    """Whole-run percentiles of a positive quantity (seconds) without keeping the samples:
+    log-spaced bins from 1 us to 10 s, each 2 % wide. Adding a sample allocates nothing."""
+    BIN_RATIO = 1.02
+    LOW_S = 1e-6
+
+    def __init__(self):
+        self._log_ratio = math.log(self.BIN_RATIO)
+        self._bins = np.zeros(int(math.log(10.0 / self.LOW_S) / self._log_ratio) + 2, np.int64)
+        self.count = 0
+        self.max_s = 0.0
+
+    def add(self, x_s: float) -> None:
+        if not x_s >= 0:
+            return
+        k = 0 if x_s <= self.LOW_S else int(math.log(x_s / self.LOW_S) / self._log_ratio) + 1
+        self._bins[min(k, len(self._bins) - 1)] += 1
+        self.count += 1
+        if x_s > self.max_s:
+            self.max_s = x_s
+
+    def percentile_s(self, q: float) -> float:
+        """Upper edge of the bin holding the q-th percentile (within 2 %); nan if empty."""
+        if not self.count:
+            return math.nan
+        k = int(np.searchsorted(np.cumsum(self._bins), q / 100.0 * self.count, side="left"))
+        return min(self.LOW_S * self.BIN_RATIO ** k, self.max_s)
+
+
+class LoopStats:
+    """Deadline accounting of a loop with a period (wall clock, seconds).
+
+    tick(now_s) once per iteration; busy(seconds) with the compute time of an iteration;
+    latency(seconds) per answered sample (what the loop's latency means is the loop's to say:
+    state-to-command at the simulator, receive-to-publish in a node). Overrun: a tick more than
+    1.5 periods after the previous one (the loop missed at least one deadline). Percentiles are
+    over the whole run (LogHistogram).
+    """
+
+    def __init__(self, period_s: float):
+        if not (math.isfinite(period_s) and period_s > 0):
+            raise ValueError(f"LoopStats: period_s must be > 0, got {period_s}")
+        self.period_s = period_s
+        self.ticks = 0
+        self.overruns = 0
+        self.longest_gap_s = 0.0
+        self._first_s = self._last_s = math.nan
+        self.latencies = LogHistogram()
+        self.busy_times = LogHistogram()
+
+    def tick(self, now_s: float) -> None:
+        if self.ticks:
+            gap = now_s - self._last_s
+            if gap > 1.5 * self.period_s:
+                self.overruns += 1
+            if gap > self.longest_gap_s:
+                self.longest_gap_s = gap
+        else:
+            self._first_s = now_s
+        self._last_s = now_s
+        self.ticks += 1
+
+    def latency(self, latency_s: float) -> None:
+        self.latencies.add(latency_s)
+
+    def busy(self, busy_s: float) -> None:
+        self.busy_times.add(busy_s)
+
+    def ticks_per_wall_s(self) -> float:
+        if self.ticks < 2 or not self._last_s > self._first_s:
+            return math.nan
+        return (self.ticks - 1) / (self._last_s - self._first_s)
+
+    def values(self) -> dict[str, str]:
+        """The figures as diagnostics key/values (the keys `nabi report` reads: loop_*)."""
+        def ms(x):
+            return "" if not math.isfinite(x) else f"{x * 1e3:.3f}"
+        lat, busy, rate = self.latencies, self.busy_times, self.ticks_per_wall_s()
+        return {"loop_period_ms": ms(self.period_s), "loop_ticks": str(self.ticks),
+                "loop_overruns": str(self.overruns),
+                "loop_overrun_pct": f"{100.0 * self.overruns / max(self.ticks - 1, 1):.3f}",
+                "loop_longest_gap_ms": ms(self.longest_gap_s),
+                "loop_ticks_per_wall_s": "" if math.isnan(rate) else f"{rate:.1f}",
+                "loop_busy_ms_p50": ms(busy.percentile_s(50)), "loop_busy_ms_p99": ms(busy.percentile_s(99)),
+                "loop_busy_ms_max": ms(busy.max_s) if busy.count else "",
+                "loop_latency_count": str(lat.count),
+                "loop_latency_ms_p50": ms(lat.percentile_s(50)),
+                "loop_latency_ms_p99": ms(lat.percentile_s(99)),
+                "loop_latency_ms_max": ms(lat.max_s) if lat.count else ""}
