@@ -55,7 +55,7 @@ def recorded_run(tmp_path_factory):
     # python -m nabi_bringup.start_sim in the workspace environment, keeping this pid)
     nabi = Path(__file__).resolve().parents[1] / "scripts" / "nabi"
     proc = subprocess.Popen([sys.executable, str(nabi), "sim", "--headless", "--duration",
-                             str(DURATION_S), "--record", str(bag), "--namespace", ns],
+                             str(DURATION_S), "--clock", "lockstep", "--scheduling", "normal", "--record", str(bag), "--namespace", ns],
                             env=ros_env(SALT), start_new_session=True, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
     try:

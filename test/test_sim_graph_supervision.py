@@ -65,7 +65,7 @@ def graph(request):
     salt = request.param
     ns = namespace(salt)
     proc = subprocess.Popen([sys.executable, "-m", "nabi_bringup.start_sim", "--headless", "--controller",
-                             "hold_peer", "--namespace", ns, "--damping-grace", "2.0"],
+                             "hold_peer", "--clock", "lockstep", "--scheduling", "normal", "--namespace", ns, "--damping-grace", "2.0"],
                             env=ros_env(salt), start_new_session=True, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
     output = Output(proc)

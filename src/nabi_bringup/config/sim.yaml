@@ -5,16 +5,17 @@
   ros__parameters:
     control_period_s: 0.001        # state published, command latched every 1 ms [s]
     imu_rate_hz: 400.0             # VN-100 as used on NABi-2 (800 Hz / 2) [Hz]
-    # lockstep waits for the gait controller's answer to every state (deterministic for a seed);
-    # paced at 1x real time for interactive use. realtime never waits: on this 2-core machine,
-    # sharing the cores with the simulator, the controller's answers then come 2-13 ms late.
-    clock_mode: lockstep           # realtime (wall-clock paced) or lockstep (waits for answers)
+    # realtime never waits for the controller, as the robot does not (`nabi sim --clock`, default
+    # realtime, sets this); lockstep waits for the answer to every state (deterministic for a
+    # seed; tests and benchmarks), paced at max_real_time_factor x real time.
+    clock_mode: realtime           # realtime (wall-clock paced) or lockstep (waits for answers)
     max_real_time_factor: 1.0      # lockstep: at most this x real time; 0 = as fast as possible
     lockstep_timeout_s: 0.1        # lockstep: wall time to wait for an answer [s]
     keyframe: stand                # initial pose: stand, pronk or rest
     command_timeout_s: 0.05        # a command older than this (sim time) gives damping [s]
     max_torque_nm: 32.0            # BEAR peak torque [N m]
     contacts_rate_hz: 1000.0       # sim/contacts [Hz]
+    clock_rate_hz: 250.0           # /clock [Hz]: each use_sim_time node wakes for every one
     actuator_status_rate_hz: 100.0 # actuator_status [Hz]
     diagnostics_rate_hz: 2.0       # diagnostics [Hz]
     headless: true

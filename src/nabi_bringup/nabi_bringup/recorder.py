@@ -16,9 +16,11 @@ some tens of milliseconds loses some (seen on an overloaded 2-core machine); a d
 history (1000) removes that.
 
 Topics: parameter `topics` (names, relative ones resolve in the node's namespace); unset or
-empty means every topic of the graph, discovered every `discovery_period_s`, so topics that
-appear late are recorded from when they appear. Hidden topics (a name part starting with `_`)
-are skipped unless named.
+empty means every topic of the graph, discovered every `discovery_period_s` at first, so topics
+that appear late are recorded from when they are found. Each search that finds nothing new
+doubles the period up to `discovery_max_period_s` (a search stalled the simulator's 1 kHz loop
+by about 3 ms on two cores); named topics are no longer searched for once all are recorded.
+Hidden topics (a name part starting with `_`) are skipped unless named.
 
 Stopping: SIGINT or SIGTERM (or `duration_s` of wall time) ends the recording cleanly. The
 signal handlers only set a flag; the main loop then stops discovering, serves what DDS already
@@ -101,7 +103,9 @@ class Recorder(Node):
         "output_dir": ("", "bag directory to create; '' = nabi_<date>-<time> in the working directory", None),
         "topics": ([], "topics to record; empty = every topic of the graph (discovered periodically)", None),
         "include_hidden": (False, "also record hidden topics (a name part starting with '_') when recording all", None),
-        "discovery_period_s": (0.5, "how often the graph is searched for new topics [s]", (0.05, 60.0)),
+        "discovery_period_s": (0.5, "how often the graph is searched for new topics at first [s]", (0.05, 60.0)),
+        "discovery_max_period_s": (8.0, "the search period doubles after each search that finds nothing "
+                                        "new, up to this [s]", (0.05, 600.0)),
         "queue_depth": (10000, "depth of each subscription's queue (10 s at 1 kHz) [messages]", (10, 1000000)),
         "chunk_size_bytes": (1 << 20, "uncompressed MCAP chunk size before zstd compression [bytes]", (1024, 1 << 30)),
         "duration_s": (0.0, "stop after this much wall time, 0 = until SIGINT/SIGTERM [s]", (0.0, 1e7)),
@@ -121,6 +125,9 @@ class Recorder(Node):
         self._refused: set[str] = set()  # topics that cannot be recorded; said once
         self.received = 0
         self.wanted = [self.resolve_topic_name(t) for t in self.p["topics"]]
+        self._discovery_period_s = float(self.p["discovery_period_s"])
+        self._next_discovery_s = -math.inf
+        self.discoveries = 0
         # Discovery runs on the steady clock: it must not stall when a simulated clock stops.
         self.create_timer(float(self.p["discovery_period_s"]), self.discover,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -149,6 +156,25 @@ class Recorder(Node):
 
     # --- discovery (a timer, on the executor's thread) ------------------------------------
     def discover(self) -> None:
+        """Search the graph for topics to record. A search costs the whole graph: on a 2-core
+        machine every search stalled the simulator's 1 kHz loop by about 3 ms (docs/BENCHMARKS.md,
+        Real time), so searches back off while they find nothing new and stop once every named
+        topic is recorded."""
+        if self.wanted and all(t in self._recording or t in self._refused for t in self.wanted):
+            return
+        now = time.monotonic()
+        if now < self._next_discovery_s:
+            return
+        self.discoveries += 1
+        before = len(self._recording) + len(self._refused)
+        self._discover()
+        if len(self._recording) + len(self._refused) == before:
+            self._discovery_period_s = min(2.0 * self._discovery_period_s, float(self.p["discovery_max_period_s"]))
+        else:
+            self._discovery_period_s = float(self.p["discovery_period_s"])
+        self._next_discovery_s = now + self._discovery_period_s
+
+    def _discover(self) -> None:
         for topic, types in self.get_topic_names_and_types():
             if topic in self._recording or topic in self._refused:
                 continue

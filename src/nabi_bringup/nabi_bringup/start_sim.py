@@ -35,13 +35,14 @@ CONTROLLERS = ("gait_controller", "hold_peer")
 #   scheduling with a high weight: at SCHED_FIFO beside the simulator the RT tasks of that core
 #   passed the kernel's 95 % real-time budget and the whole core was throttled for 50 ms of every
 #   second (sched_rt_runtime_us), which dropped the robot;
-# - the recorder's middleware threads at SCHED_FIFO 10 so that its transport is drained at once
-#   (a full shared-memory queue makes the publishers re-send), its Python threads normal;
+# - the middleware threads of the estimator and of the recorder at a low SCHED_FIFO priority, so
+#   that their transport is drained at once whatever else runs (a reader starved by CPU hogs is
+#   one the 1 kHz publishers keep re-sending to), their Python threads at normal scheduling;
 # - no locked memory: mlockall(MCL_FUTURE) made the first use of every new mapping fault the
 #   whole of it in, and a controller tick took 50 ms once.
 # Nothing spins: every loop sleeps until its next deadline or input.
 REALTIME = {"sim": "fifo:80 cpus=1", "gait_controller": "fifo:70 cpus=0",
-            "hold_peer": "fifo:70 cpus=0", "estimator": "other nice=-10",
+            "hold_peer": "fifo:70 cpus=0", "estimator": "fifo:20 python=other nice=-10",
             "recorder": "fifo:10 python=other"}
 
 

@@ -19,6 +19,7 @@ from nabi_bringup.analysis.bag import Bag
 from nabi_bringup.analysis.report import ReportOptions, build_report, format_text
 from nabi_bringup.core.msgdefs import MessageDefinitions
 from nabi_model.names import JOINT_NAMES, LEG_NAMES
+from nabi_model.realtime import LoopStats
 
 G = metrics.G_M_S2
 RATE_HZ = 500.0
@@ -107,11 +108,30 @@ def write_run(path: Path, gait=True, truth=True):
                      "current_a": [math.sin(t)] * n, "torque_nm": [0.0] * n, "bus_voltage_v": [30.0] * n,
                      "winding_temperature_c": [30.0] * n, "powerstage_temperature_c": [30.0] * n,
                      "ic_temperature_c": [30.0] * n, "error_bits": [0] * n, "warning_bits": [0] * n}, t)
+            if k % int(RATE_HZ) == 0:  # once a second: a loop's deadline figures so far
+                values = loop_figures(t).values()
+                values.update(unanswered_steps=str(k // 100), realtime="real time: SCHED_FIFO 80, cpus 1")
+                put("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray",
+                    {"header": header(t), "status": [
+                        {"level": 0, "name": "sim: simulation", "message": "running", "hardware_id": "mujoco",
+                         "values": [{"key": key, "value": value} for key, value in values.items()]},
+                        {"level": 0, "name": "other: no loop", "message": "", "hardware_id": "",
+                         "values": [{"key": "x", "value": "1"}]}]}, t)
             if k % 50 == 0:
                 put("/cmd_vel", "geometry_msgs/msg/Twist",
                     {"linear": {"x": COMMAND, "y": 0.0, "z": 0.0}, "angular": {"x": 0.0, "y": 0.0, "z": 0.0}}, t)
         writer.finish()
     return path
+
+
+def loop_figures(until_s: float) -> LoopStats:
+    """A 1 kHz loop that ran until until_s, one tick a second 2 ms late (a 3 ms gap), and
+    latencies of 0.4 ms (0.9 ms every hundredth)."""
+    stats = LoopStats(0.001)
+    for k in range(int(round(until_s * 1000))):
+        stats.tick(k * 0.001 + 0.002 * ((k + 500) // 1000))
+        stats.latency(0.0009 if k % 100 == 0 else 0.0004)
+    return stats
 
 
 @pytest.fixture(scope="module")
@@ -122,6 +142,22 @@ def run_bag(tmp_path_factory):
 @pytest.fixture(scope="module")
 def report(run_bag):
     return build_report(Bag.open(run_bag), ReportOptions(mass_kg=11.0))
+
+
+def test_deadline_figures_are_the_last_a_loop_reported(report):
+    d = report["deadlines"]
+    assert list(d) == ["sim: simulation"], "statuses without loop_* figures are left out"
+    sim, expected = d["sim: simulation"], loop_figures(DURATION_S)
+    assert sim["loop_ticks"] == expected.ticks == 4000
+    assert sim["loop_overruns"] == expected.overruns == 4
+    assert sim["loop_longest_gap_ms"] == pytest.approx(3.0)
+    assert sim["loop_latency_ms_p50"] == pytest.approx(0.4, rel=0.02)
+    assert sim["loop_latency_ms_p99"] == pytest.approx(0.4, rel=0.02)
+    assert sim["loop_latency_ms_max"] == pytest.approx(0.9)
+    assert sim["unanswered_steps"] == 4 * RATE_HZ // 100
+    text = format_text(report)
+    assert "sim: simulation: period 1.000 ms, 4000 ticks" in text and "overruns 4 (0.100 %)" in text
+    assert "real time: SCHED_FIFO 80, cpus 1" in text
 
 
 def test_jump_apexes_are_found_with_their_height(report):

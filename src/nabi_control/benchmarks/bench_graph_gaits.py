@@ -59,6 +59,7 @@ from nabi_bringup.analysis.bag import Bag, gait_series, odom_series
 from nabi_bringup.analysis.report import ReportOptions, build_report
 from nabi_bringup.start_sim import default_config_dir
 from nabi_control.core.gait_controller import GaitController
+from nabi_model import realtime
 from nabi_msgs.msg import GaitState
 from nabi_msgs.srv import ApplyPush, SetGroundTilt
 
@@ -156,8 +157,11 @@ def run_graph(workdir: Path, seed: int, duration_s: float, gait: str | None, max
         cmd += ["--gait", gait]
     env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN_ID), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     context = rclpy.Context()
-    rclpy.init(context=context, domain_id=DOMAIN_ID)
-    node = rclpy.create_node("bench_operator", context=context)
+    # the operator's own work may wait, but its middleware threads drain /clock at once (a
+    # normal-priority reader starved by CPU hogs is one more subscriber the simulator re-sends to)
+    with realtime.threads_started_at(realtime.RealtimeRequest("fifo", 10)):
+        rclpy.init(context=context, domain_id=DOMAIN_ID)
+        node = rclpy.create_node("bench_operator", context=context)
     executor = rclpy.executors.SingleThreadedExecutor(context=context)
     executor.add_node(node)
     op = Operator(node)

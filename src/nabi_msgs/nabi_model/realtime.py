@@ -34,6 +34,7 @@ and a latency histogram (whole-run p50, p99, max without keeping every sample).
 """
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import gc
 import math
@@ -207,6 +208,27 @@ def raise_loop_thread(report: RealtimeReport) -> RealtimeReport:
             report.refused.append(f"{POLICIES[request.policy]} {request.priority}: {exc.strerror or exc}")
     _describe(report)
     return report
+
+
+@contextlib.contextmanager
+def threads_started_at(request: RealtimeRequest):
+    """Threads started inside the block (a middleware's, by rclpy.init and create_node) inherit
+    the request's scheduling class; the calling thread gets its own back afterwards. For a
+    process whose own work may wait but whose transport must be drained at once (a benchmark's
+    operator node). Refusals are ignored: it then runs as before."""
+    policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
+    try:
+        if request.policy != "other":
+            os.sched_setscheduler(0, getattr(os, POLICIES[request.policy]), os.sched_param(request.priority))
+    except OSError:
+        pass
+    try:
+        yield
+    finally:
+        try:
+            os.sched_setscheduler(0, policy, param)
+        except OSError:
+            pass
 
 
 def _describe(report: RealtimeReport) -> None:

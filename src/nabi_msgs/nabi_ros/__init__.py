@@ -19,8 +19,11 @@ from nabi_model.errors import ConfigError, NabiError
 # The QoS of every state topic a robot-side node publishes (joint states, IMU, actuator status,
 # ground truth): reliable with a deep history, so that a subscriber starved of CPU for a moment
 # (a recorder on a loaded computer) gets what it missed re-sent instead of losing it (with depth
-# 10 a starved recorder lost 0.5-2 % of the 1 kHz joint states here).
-STATE_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+# 10 a starved recorder lost 0.5-2 % of the 1 kHz joint states here). 300 (0.3 s at 1 kHz), not
+# more: with 1000 the publishing loop stalled for about 3 ms once a second while the middleware
+# went through the history (17-25 overruns of the simulator's 1 kHz loop in 10 s against 3-4 with
+# 300, interleaved runs; docs/BENCHMARKS.md, Real time).
+STATE_QOS = QoSProfile(depth=300, reliability=ReliabilityPolicy.RELIABLE)
 
 # The QoS of a state a loop acts on (the controller's joint states, IMU and estimate, the
 # simulator's joint commands): the latest value only. A loop that fell behind for a moment acts

@@ -82,6 +82,9 @@ class SimNode(Node):
         "command_timeout_s": (0.05, "a command older than this (sim time) gives damping [s]", (0.001, 1.0)),
         "max_torque_nm": (32.0, "torque clamp applied to every command [N m]", (0.1, 32.0)),
         "contacts_rate_hz": (1000.0, "sim/contacts (true contacts) publish rate [Hz]", (1.0, 2000.0)),
+        "clock_rate_hz": (250.0, "/clock publish rate; every node with use_sim_time takes each one "
+                                 "in Python, so 1 kHz cost each of them 1000 wake-ups a second [Hz]",
+                          (1.0, 2000.0)),
         "actuator_status_rate_hz": (100.0, "actuator_status publish rate [Hz]", (1.0, 1000.0)),
         "diagnostics_rate_hz": (2.0, "diagnostics publish rate [Hz]", (0.1, 100.0)),
         "headless": (True, "no viewer window", None),
@@ -152,6 +155,7 @@ class SimNode(Node):
         self.idle_collector = IdleCollector()
         self.realtime_line = ""
         self._contacts_every = max(1, round(1.0 / (self.p["contacts_rate_hz"] * config.control_period_s)))
+        self._clock_every = max(1, round(1.0 / (self.p["clock_rate_hz"] * config.control_period_s)))
         if not self.lockstep:
             self.publish_state()  # lockstep: once a controller is there (run)
         self.get_logger().info(
@@ -291,7 +295,8 @@ class SimNode(Node):
         published[stamp[0] * 1_000_000_000 + stamp[1]] = time.perf_counter()
         if len(published) > 256:
             del published[next(iter(published))]
-        self.pub_clock.publish(self._clock_cdr.encode(stamp))
+        if self._steps % self._clock_every == 0:
+            self.pub_clock.publish(self._clock_cdr.encode(stamp))
         for sample in sim.take_imu_samples():
             self.pub_imu.publish(self._imu_cdr.encode(
                 split_stamp(sample.stamp_s), sample.orientation_xyzw.tolist(),

@@ -1,0 +1,119 @@
+"""nabi_model.realtime: the NABI_RT grammar, applying it (in a child process, so this test's own
+scheduling is left alone), the deadline accounting and the idle-time garbage collector."""
+import gc
+import json
+import math
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from nabi_model.errors import ConfigError
+from nabi_model.realtime import IdleCollector, LogHistogram, LoopStats, RealtimeRequest
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("", RealtimeRequest()),
+    ("other", RealtimeRequest()),
+    ("fifo:80 cpus=1 mlock", RealtimeRequest("fifo", 80, (1,), True)),
+    ("rr:20 cpus=1,0", RealtimeRequest("rr", 20, (0, 1))),
+    ("fifo", RealtimeRequest("fifo", 50)),
+    ("other nice=-10", RealtimeRequest(nice=-10)),
+    ("fifo:10 python=other", RealtimeRequest("fifo", 10, python_other=True)),
+])
+def test_the_grammar_reads_what_the_start_scripts_write(text, expected):
+    request = RealtimeRequest.parse(text)
+    assert request == expected
+    assert RealtimeRequest.parse(request.text()) == request
+
+
+@pytest.mark.parametrize("text, words", [
+    ("fast:80", "is not fifo:N"), ("fifo:x", "not an integer"), ("fifo:0", "not in 1..99"),
+    ("fifo:100", "not in 1..99"), ("other:5", "takes no priority"), ("cpus=", "no CPU"),
+    ("cpus=a", "integers"), ("nice=-30", "not in -20..19"), ("cpus=-1", "negative"),
+])
+def test_a_wrong_word_is_a_config_error_naming_the_variable(text, words):
+    with pytest.raises(ConfigError) as err:
+        RealtimeRequest.parse(text)
+    assert err.value.key == "NABI_RT" and words in str(err.value)
+
+
+def _apply_in_child(text: str) -> dict:
+    code = ("import json, os; from nabi_model import realtime as r\n"
+            f"rep = r.apply(r.RealtimeRequest.parse({text!r}))\n"
+            "print(json.dumps({'line': rep.line(), 'refused': rep.refused, 'policy': rep.policy,"
+            " 'priority': rep.priority, 'cpus': rep.cpus, 'sched': os.sched_getscheduler(0),"
+            " 'nice': os.getpriority(os.PRIO_PROCESS, 0)}))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True)
+    return json.loads(out.stdout)
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="real-time priority needs root or CAP_SYS_NICE here")
+def test_apply_grants_fifo_and_a_cpu_and_says_so():
+    got = _apply_in_child("fifo:5 cpus=0")
+    assert got["refused"] == [] and got["sched"] == os.SCHED_FIFO and got["priority"] == 5
+    assert got["cpus"] == [0] and got["line"] == "real time: SCHED_FIFO 5, cpus 0"
+
+
+def test_a_refused_request_is_reported_and_the_process_runs_on():
+    got = _apply_in_child("other cpus=4095")  # no such CPU: refused, not raised
+    assert got["refused"] and "cpus (4095,)" in got["refused"][0]
+    assert "REFUSED" in got["line"] and "running on without it" in got["line"]
+    assert got["sched"] == os.SCHED_OTHER
+
+
+def test_nice_is_applied_to_the_thread_that_asks():
+    assert _apply_in_child("other nice=5")["nice"] == 5
+
+
+def test_loop_stats_counts_overruns_and_the_longest_gap():
+    stats = LoopStats(0.001)
+    t = 0.0
+    for gap in [0.001] * 10 + [0.0016, 0.001, 0.004, 0.0014]:
+        t += gap
+        stats.tick(t)
+    assert stats.ticks == 14 and stats.overruns == 2  # 1.6 ms and 4 ms; 1.4 ms is no overrun
+    assert stats.longest_gap_s == pytest.approx(0.004)
+    v = stats.values()
+    assert v["loop_overruns"] == "2" and v["loop_longest_gap_ms"] == "4.000"
+    assert v["loop_overrun_pct"] == f"{100 * 2 / 13:.3f}"
+    assert float(v["loop_ticks_per_wall_s"]) == pytest.approx(13 / (t - 0.001), rel=1e-3)
+
+
+def test_histogram_percentiles_agree_with_numpy_within_a_bin():
+    rng = np.random.default_rng(3)
+    samples = rng.lognormal(math.log(4e-4), 0.6, 20000)
+    hist = LogHistogram()
+    for x in samples:
+        hist.add(float(x))
+    for q in (50, 99):
+        assert hist.percentile_s(q) == pytest.approx(np.percentile(samples, q), rel=0.03)
+    assert hist.max_s == samples.max() and hist.count == len(samples)
+    hist.add(math.nan)  # ignored, like a negative latency
+    hist.add(-1.0)
+    assert hist.count == len(samples)
+    assert math.isnan(LogHistogram().percentile_s(50))
+
+
+def test_idle_collector_freezes_start_up_and_collects_only_with_slack_or_when_overdue():
+    was_enabled = gc.isenabled()
+    collector = IdleCollector(young_every_s=0.01, full_every_s=1000.0, min_slack_s=0.001)
+    try:
+        collector.start()
+        assert not gc.isenabled() and gc.get_freeze_count() > 0
+        import time
+        time.sleep(0.02)
+        assert not collector.maybe_collect(0.0005)  # due, but too little slack
+        assert collector.maybe_collect(0.002)       # due and enough slack
+        assert not collector.maybe_collect(0.002)   # not due again yet
+        time.sleep(0.11)                            # ten periods late: collects anyway
+        assert collector.maybe_collect(0.0)
+        assert collector.collections == 2 and collector.longest_s > 0
+    finally:
+        collector.stop()
+        gc.unfreeze()
+        if was_enabled:
+            gc.enable()
+    assert gc.isenabled() == was_enabled
