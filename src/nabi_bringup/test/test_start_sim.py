@@ -111,3 +111,36 @@ def test_teleop_options_become_ros_parameters():
                                 "--ros-args", "-p", "rate_hz:=10.0"])
     assert ros == ["--ros-args", "-r", "__ns:=/r1", "-p", "max_linear_m_s:=0.3", "-p", "stamped:=true",
                    "-p", "rate_hz:=10.0"]
+
+
+def test_the_clock_is_realtime_unless_lockstep_is_asked_for():
+    assert param(specs([])["sim"], "clock_mode") == "realtime"
+    assert param(specs(["--clock", "lockstep"])["sim"], "clock_mode") == "lockstep"
+    with pytest.raises(SystemExit):
+        start_sim.parse_args(["--clock", "fast"])
+
+
+def test_every_node_gets_its_real_time_treatment_unless_scheduling_is_normal(tmp_path):
+    graph = specs(["--record", str(tmp_path / "bag")])
+    for name in ("sim", "gait_controller", "estimator", "recorder"):
+        assert graph[name].realtime == start_sim.REALTIME[name]
+    assert "fifo" in graph["sim"].realtime and "cpus=1" in graph["sim"].realtime
+    assert "cpus=0" in graph["gait_controller"].realtime, "the 1 kHz path: a core each"
+    held = specs(["--controller", "hold_peer"])
+    assert held["hold_peer"].realtime == start_sim.REALTIME["hold_peer"]
+    normal = specs(["--scheduling", "normal", "--record", str(tmp_path / "bag2")])
+    assert all(spec.realtime == "" for spec in normal.values())
+
+
+def test_the_real_time_table_parses():
+    from nabi_model.realtime import RealtimeRequest
+    from nabi_bringup import start_robot
+    for text in list(start_sim.REALTIME.values()) + list(start_robot.REALTIME.values()):
+        assert RealtimeRequest.parse(text).text() == text
+
+
+def test_the_robot_graph_gets_the_same_treatment(tmp_path):
+    from nabi_bringup import start_robot
+    graph = {s.name: s for s in start_robot.graph(tmp_path / "hw.yaml", "")}
+    assert {name: spec.realtime for name, spec in graph.items()} == start_robot.REALTIME
+    assert all(s.realtime == "" for s in start_robot.graph(tmp_path / "hw.yaml", "", "normal"))

@@ -1,4 +1,5 @@
 """The start scripts' supervisor against real child processes (small Python scripts)."""
+import dataclasses
 import os
 import time
 from pathlib import Path
@@ -149,3 +150,17 @@ def test_nodes_do_not_outlive_a_killed_supervisor(tmp_path):
             proc.wait()
         if "child" in locals() and alive(child):
             os.kill(child, signal.SIGKILL)
+
+
+def test_a_node_gets_its_real_time_request_in_its_environment(prefix, tmp_path):
+    out = tmp_path / "env.txt"
+    body = f"import os\nopen({str(out)!r}, 'w').write(os.environ.get('NABI_RT', '<unset>'))\n"
+    spec = make_exe(prefix, "p", "sim", body)
+    sup = Supervisor(prefix, stop_timeout_s=1.0)
+    sup.start(dataclasses.replace(spec, realtime="fifo:80 cpus=1"))
+    assert sup.wait(finishers=("sim",)).exit_code == 0
+    assert out.read_text() == "fifo:80 cpus=1"
+    sup = Supervisor(prefix, stop_timeout_s=1.0)
+    sup.start(spec, env={k: v for k, v in os.environ.items() if k != "NABI_RT"})  # no request
+    assert sup.wait(finishers=("sim",)).exit_code == 0
+    assert out.read_text() == "<unset>"

@@ -205,6 +205,11 @@ def test_joint_states_flow_and_merge(graph):
         level, message, values, _ = g.wait(lambda chain=chain: g.diag(chain), chain)
         assert "damping until" in message and values["enabled"] == "False"
         assert float(values["cycle_rate_hz"]) >= 0
+    for chain in LEG_NAMES:  # the bus loop's deadline accounting: one tick per published half
+        level, message, values, _ = g.wait(
+            lambda chain=chain: (d := g.diag(chain)) and int(d[2]["loop_ticks"]) > 10 and d, chain)
+        assert values["loop_period_ms"] == "10.000" and int(values["loop_overruns"]) >= 0
+        assert float(values["loop_busy_ms_p50"]) > 0
     # limits and the BEAR watchdog (second line of defence) are programmed
     assert g.config("front", 1, "watchdog_timeout") == 300_000
     assert g.config("back", 5, "limit_position_min") == pytest.approx(-3.05 + 0.2, abs=1e-5)

@@ -28,7 +28,7 @@ def manager_state():
 
 
 def publish(state, sample) -> Imu:
-    return deserialize_message(ImuManager._imu_bytes(state, sample), Imu)
+    return deserialize_message(ImuManager._imu_bytes(state, sample)[0], Imu)
 
 
 def test_a_full_sample_reads_back_in_ros_frames_with_its_covariances():

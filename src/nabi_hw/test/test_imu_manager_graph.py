@@ -61,6 +61,10 @@ def test_imu_manager_publishes_and_recovers(tmp_path):
         assert all(b > a for a, b in zip(stamps, stamps[1:]))  # sensor-time stamps, in order
         level, message, values, _ = wait_for(diag, T, "IMU diagnostics")
         assert int(values["packets"]) > 0 and values["baudrate"] == "921600"
+        # the loop's deadline accounting: a tick per sample, latency from the sensor's stamp
+        level, message, values, _ = wait_for(lambda: (d := diag()) and int(d[2]["loop_ticks"]) > 10 and d,
+                                             T, "IMU loop figures")
+        assert int(values["loop_latency_count"]) > 0 and float(values["loop_latency_ms_p50"]) >= 0
 
         emu.send_signal(signal.SIGUSR1)  # unplug
         wait_for(lambda: diag()[0] == 2 and "not connected" in diag()[1], T,

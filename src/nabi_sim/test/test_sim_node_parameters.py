@@ -24,3 +24,11 @@ def test_bad_parameter_exits_2_naming_it(param, words):
     assert out.returncode == 2, out
     assert f"parameter {name}" in out.stderr and words in out.stderr, out.stderr
     assert "Traceback" not in out.stderr + out.stdout
+
+
+def test_a_malformed_real_time_request_exits_2_naming_it():
+    env = dict(isolated_env(claim_domain("sim_node_parameters")), NABI_RT="fifo:80 cores=1")
+    out = subprocess.run([sys.executable, "-m", "nabi_sim.sim_node"], env=env, capture_output=True,
+                         text=True, timeout=60)
+    assert out.returncode == 2, out
+    assert "NABI_RT: 'cores=1' is not" in out.stderr and "Traceback" not in out.stderr + out.stdout

@@ -71,6 +71,7 @@ from nabi_model.errors import ConfigError
 from nabi_model.names import JOINT_NAMES, LEG_NAMES, leg_joint_names
 from nabi_model.robot_interface import (CommandError, JointCommandArrays, JointMeasurements,
                                         command_from_fields)
+from nabi_model.realtime import IdleCollector, LoopStats
 from nabi_model.safety import fault_kind, make_safe
 from nabi_msgs.msg import ActuatorStatus, JointCommand
 from nabi_ros import (actuator_status_msg, decode_or_deserialize, joint_command_fields,
@@ -155,6 +156,11 @@ class BearManager(HardwareNode):
         self._fault_events_seen = 0
         self._had_faults = False
         self._clamped = 0
+        # deadline accounting (wall clock): a tick per published half (the rate the graph relies
+        # on), busy = one bus cycle, latency = age of the command when it went onto the bus
+        self.loop_stats = LoopStats(1.0 / self.cfg.publish_rate_hz)
+        self.idle_collector = IdleCollector()
+        self.realtime_line = ""
         self._last_diag_key: tuple | None = None
         self._last_diag_s = -math.inf
         self._rate_t0 = time.monotonic()
@@ -323,13 +329,15 @@ class BearManager(HardwareNode):
                     self._take_requests()
                 with self._lock:
                     command, rx_s = self._command, self._command_rx_s
-                now = time.monotonic()
+                now = cycle_start = time.monotonic()
                 if backend.enabled:
                     q, qd = backend.joint_position_velocity()
                     safe = make_safe(command, now - rx_s, q, qd, self.limits, backend.error())
                     self._clamped += safe.clamped
                     applied = backend.apply(safe.command)
                     fault = safe.fault
+                    if command is not None and fault is None:
+                        self.loop_stats.latency(time.monotonic() - rx_s)
                 else:  # disarmed: the backend damps whatever it is given
                     applied = backend.apply(self._idle_command)
                     fault = None
@@ -354,8 +362,10 @@ class BearManager(HardwareNode):
                                        if not backend.enabled else ""))
                     self._had_faults = has_faults
                 now = time.monotonic()
+                self.loop_stats.busy(now - cycle_start)
                 if now >= next_publish and backend.all_fresh:
                     next_publish = max(next_publish + publish_period, now - publish_period)
+                    self.loop_stats.tick(now)
                     self._publish_half()
                 if now >= next_status:
                     next_status = max(next_status + status_period, now - status_period)
@@ -387,6 +397,7 @@ class BearManager(HardwareNode):
                     self._stop.wait(delay)
             elif not backend.connected:
                 self._stop.wait(0.001)
+            self.idle_collector.maybe_collect(0.0)  # the bus paces the loop: only when overdue
 
     # ------------------------------------------------------------------ publishing
 
@@ -458,7 +469,10 @@ class BearManager(HardwareNode):
                   ("warnings", "; ".join(b.warnings())),
                   ("cycle_rate_hz", f"{self.cycle_rate_hz:.0f}"),
                   ("rejected_commands", self.rejected), ("last_rejection", self.last_rejection),
-                  ("clamped_commands", self._clamped)]
+                  ("clamped_commands", self._clamped), ("realtime", self.realtime_line),
+                  ("gc_collections", self.idle_collector.collections),
+                  ("gc_longest_ms", f"{self.idle_collector.longest_s * 1e3:.3f}"),
+                  *self.loop_stats.values().items()]
         values += list(b.statistics().items())
         statuses = [diagnostic_status(level, f"{self.get_name()}: BEAR {self.chain} chain",
                                       self.cfg.port, message, values)]

@@ -29,6 +29,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from sensor_msgs.msg import Imu
 
+from nabi_model.realtime import IdleCollector, LoopStats
 from nabi_ros.cdr import ImuEncoder
 
 from nabi_hw.config import load_hardware_config
@@ -69,6 +70,11 @@ class ImuManager(HardwareNode):
         self._rate_t0 = time.monotonic()
         self._rate_n0 = 0
         self.rate_hz = 0.0
+        # deadline accounting (wall clock): a tick per sample published, latency from the
+        # sensor's time stamp (mapped to the system clock) to the publication
+        self.loop_stats = LoopStats(1.0 / cfg.rate_hz)
+        self.idle_collector = IdleCollector()
+        self.realtime_line = ""
 
     def start(self) -> None:
         """Open the port, negotiate, configure; then start the loop thread."""
@@ -96,8 +102,15 @@ class ImuManager(HardwareNode):
         while not self._stop.is_set() and self.context.ok():
             try:
                 samples = self.imu.read()  # waits up to read_timeout_s for data
+                started = time.monotonic()
                 for sample in samples:
-                    self.pub_imu.publish(self._imu_bytes(sample))
+                    data, stamp_ns = self._imu_bytes(sample)
+                    self.pub_imu.publish(data)
+                    self.loop_stats.tick(time.monotonic())
+                    self.loop_stats.latency(time.time_ns() * 1e-9 - stamp_ns * 1e-9)
+                if samples:
+                    self.loop_stats.busy(time.monotonic() - started)
+                    self.idle_collector.maybe_collect(0.5 * self.loop_stats.period_s)
                 if samples:
                     self._last_sample_s = time.monotonic()
                 elif not self.imu.connected:
@@ -112,10 +125,11 @@ class ImuManager(HardwareNode):
                 logger.error(f"imu loop error {type(exc).__name__}: {exc}")
                 self._stop.wait(0.1)
 
-    def _imu_bytes(self, sample) -> bytes:
+    def _imu_bytes(self, sample) -> tuple[bytes, int]:
         """imu/data for one sample in ENU/FLU, encoded by nabi_ros.cdr (rclpy's conversion was
         most of a publication's cost); a quantity the sensor did not send goes out as zeros
-        with covariance[0] = -1, as sensor_msgs/Imu prescribes for a missing estimate."""
+        with covariance[0] = -1, as sensor_msgs/Imu prescribes for a missing estimate. Returns
+        the bytes and the stamp [ns, system clock]."""
         r = to_enu_flu(sample)
         stamp_ns = r.stamp_ns if r.stamp_ns is not None else time.time_ns()
         stamp = divmod(int(stamp_ns), 1_000_000_000)
@@ -134,7 +148,7 @@ class ImuManager(HardwareNode):
             accel, accel_cov = (0.0, 0.0, 0.0), self._absent_cov
         self.published += 1
         return self._imu_cdr.encode(stamp, orientation, orientation_cov, gyro, gyro_cov, accel,
-                                    accel_cov)
+                                    accel_cov), int(stamp_ns)
 
     def _publish_diagnostics(self, now: float) -> None:
         s = self.imu.statistics()
@@ -164,7 +178,9 @@ class ImuManager(HardwareNode):
                   ("garbage_bytes", s.garbage_bytes), ("device_errors", s.device_errors),
                   ("timeouts", s.timeouts), ("disconnects", s.disconnects),
                   ("reconnects", s.reconnects), ("reconnect_failures", s.reconnect_failures),
-                  ("clock_offset_ns", s.clock_offset_ns)]
+                  ("clock_offset_ns", s.clock_offset_ns), ("realtime", self.realtime_line),
+                  ("gc_collections", self.idle_collector.collections),
+                  *self.loop_stats.values().items()]
         array = DiagnosticArray(status=[diagnostic_status(
             level, f"{self.get_name()}: VN-100", self.cfg.port, message, values)])
         array.header.stamp = self.get_clock().now().to_msg()
