@@ -163,9 +163,13 @@ def test_undecodable_joint_states_are_counted_and_the_controller_runs_on(graph):
                   for kv in s.values if kv.key == "rejected_joint_states"]
         return int(values[-1]) if values else None
 
-    for _ in range(5):
+    # the controller keeps only the latest joint state (a tick acts on the newest), so bad
+    # messages sent in a burst may replace one another before it reads them: send them apart
+    deadline = time.monotonic() + 30
+    while (rejected() or 0) < 5 and time.monotonic() < deadline:
         bad.publish(b"\x00\x01\x00\x00\x07\x00\x00\x00")
-    assert g["spin_until"](lambda: (rejected() or 0) >= 5, 30), rejected()
+        g["spin_until"](lambda: False, 0.05)
+    assert (rejected() or 0) >= 5, rejected()
     t0 = sim_time(got)
     assert g["spin_until"](lambda: sim_time(got) > t0 + 0.5, 60), "lockstep must go on: answers continue"
     assert not got["gait"][-1].fault, got["gait"][-1].fault_reason
