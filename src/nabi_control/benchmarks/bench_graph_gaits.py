@@ -36,11 +36,13 @@ report; --json writes every number.
 from __future__ import annotations
 
 import argparse
+import ctypes
 import json
 import math
 import os
 import re
 import shutil
+import signal
 import struct
 import subprocess
 import sys
@@ -67,6 +69,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "test"))
 from graph_processes import claim_domain, stop_nodes  # noqa: E402
 
 DOMAIN_ID = None  # claimed in main()
+_PRCTL = ctypes.CDLL(None, use_errno=True).prctl
+
+
+def DIE_WITH_PARENT():  # noqa: N802 - run in the child before exec: SIGTERM when we die
+    _PRCTL(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG
 FOOT_RADIUS_M = 0.02
 RECORDED = ["sim/ground_truth", "sim/contacts", "gait/state", "cmd_vel", "odom", "diagnostics"]
 WALK_SPEED_M_S = 0.25
@@ -169,8 +176,10 @@ def run_graph(workdir: Path, seed: int, duration_s: float, gait: str | None, max
     proc = None
     try:
         t0 = time.perf_counter()
+        # the graph dies with this script, however it ends (a graph left behind at real-time
+        # priority, its operator gone, once kept a core busy until killed)
         proc = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT,
-                                start_new_session=True)
+                                start_new_session=True, preexec_fn=DIE_WITH_PARENT)
         while proc.poll() is None:
             executor.spin_once(timeout_sec=0.01)
             script(op, executor)

@@ -61,6 +61,12 @@ from nabi_sim.core.simulation import SimConfig, Simulation, SimulationError
 
 
 
+# realtime clock: at most this many periods behind before the clock slips (simulated time then
+# runs behind the wall clock, counted on diagnostics), and the least idle time after each step
+MAX_CATCH_UP_PERIODS = 5
+MIN_IDLE_FRACTION = 0.1
+
+
 class SimNode(Node):
     PARAMS = {
         # name: (default, description, range or choices)
@@ -152,6 +158,8 @@ class SimNode(Node):
         # state-to-command; unanswered: steps taken before the state they follow was answered
         self.loop_stats = LoopStats(config.control_period_s)
         self._unanswered_steps = 0
+        self._clock_slips = 0
+        self._slipped_s = 0.0
         self.idle_collector = IdleCollector()
         self.realtime_line = ""
         self._contacts_every = max(1, round(1.0 / (self.p["contacts_rate_hz"] * config.control_period_s)))
@@ -327,6 +335,7 @@ class SimNode(Node):
                 ("clock_mode", self.p["clock_mode"]), ("rejected_commands", self._rejected),
                 ("last_rejection", self._last_reject_reason), ("seed", self.sim.seed),
                 ("fault", fault or ""), ("unanswered_steps", self._unanswered_steps),
+                ("clock_slips", self._clock_slips), ("slipped_s", f"{self._slipped_s:.3f}"),
                 ("realtime", self.realtime_line),
                 ("gc_collections", self.idle_collector.collections),
                 ("gc_longest_ms", f"{self.idle_collector.longest_s * 1e3:.3f}"),
@@ -386,11 +395,21 @@ class SimNode(Node):
                 now = time.monotonic()
                 if now >= due:
                     self.advance()
-                    if now - due > 0.5:  # fell far behind (debugger, overload): do not sprint
-                        wall_start = now - (self.sim.time_s - sim_start)
+                    behind_s = time.monotonic() - (due + period)
+                    if behind_s > MAX_CATCH_UP_PERIODS * period:
+                        # fell behind (overload, a debugger): slip the clock instead of sprinting
+                        # to catch up -- at real-time priority a sprint starves the core
+                        wall_start += behind_s
+                        self._clock_slips += 1
+                        self._slipped_s += behind_s
                     # idle time before the next step: the answer is on its way meanwhile
                     self.idle_collector.maybe_collect(due + period - time.monotonic() - 0.0005)
-                executor.spin_once(timeout_sec=max(0.0, due - time.monotonic()))
+                    if time.monotonic() >= due + period:
+                        # never step back to back without sleeping: a loop that cannot keep up
+                        # still leaves MIN_IDLE_FRACTION of each period to the rest of its core
+                        time.sleep(MIN_IDLE_FRACTION * period)
+                executor.spin_once(timeout_sec=max(0.0, due + period - time.monotonic())
+                                   if now >= due else due - now)
         return 0
 
 

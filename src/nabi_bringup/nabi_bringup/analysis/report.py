@@ -153,7 +153,8 @@ LOOP_KEYS = ("loop_period_ms", "loop_ticks", "loop_overruns", "loop_overrun_pct"
              "loop_ticks_per_wall_s", "loop_busy_ms_p50", "loop_busy_ms_p99", "loop_busy_ms_max",
              "loop_latency_count", "loop_latency_ms_p50", "loop_latency_ms_p99",
              "loop_latency_ms_max")
-EXTRA_KEYS = ("unanswered_steps", "clock_mode", "realtime", "gc_collections", "gc_longest_ms")
+EXTRA_KEYS = ("unanswered_steps", "clock_slips", "slipped_s", "clock_mode", "realtime", "gc_collections",
+              "gc_longest_ms")
 
 
 def deadline_figures(diagnostics) -> dict:
@@ -214,6 +215,8 @@ def format_text(report: dict) -> str:
             lines.append(f"    latency p50 {_fmt(d.get('loop_latency_ms_p50'), 'ms')}, p99 {_fmt(d.get('loop_latency_ms_p99'), 'ms')}, "
                          f"max {_fmt(d.get('loop_latency_ms_max'), 'ms')} over {_fmt(d.get('loop_latency_count'), '', 0)}"
                          + (f"; unanswered steps {_fmt(d['unanswered_steps'], '', 0)}" if "unanswered_steps" in d else "")
+                         + (f"; clock slipped {_fmt(d['clock_slips'], '', 0)} times, {_fmt(d.get('slipped_s'), 's')}"
+                            if d.get("clock_slips") else "")
                          + (f"; {d['realtime']}" if d.get("realtime") else ""))
     else:
         lines.append("loop deadlines: not available: no diagnostics with loop_* figures in the bag")
