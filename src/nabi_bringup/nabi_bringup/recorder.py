@@ -18,8 +18,8 @@ history (1000) removes that.
 Topics: parameter `topics` (names, relative ones resolve in the node's namespace); unset or
 empty means every topic of the graph, discovered every `discovery_period_s` at first, so topics
 that appear late are recorded from when they are found. Each search that finds nothing new
-doubles the period up to `discovery_max_period_s` (a search stalled the simulator's 1 kHz loop
-by about 3 ms on two cores); named topics are no longer searched for once all are recorded.
+doubles the period up to `discovery_max_period_s` (a graph that stopped changing is not searched
+twice a second for the whole run); named topics are no longer searched for once all are recorded.
 Hidden topics (a name part starting with `_`) are skipped unless named.
 
 Stopping: SIGINT or SIGTERM (or `duration_s` of wall time) ends the recording cleanly. The
@@ -156,10 +156,8 @@ class Recorder(Node):
 
     # --- discovery (a timer, on the executor's thread) ------------------------------------
     def discover(self) -> None:
-        """Search the graph for topics to record. A search costs the whole graph: on a 2-core
-        machine every search stalled the simulator's 1 kHz loop by about 3 ms (docs/BENCHMARKS.md,
-        Real time), so searches back off while they find nothing new and stop once every named
-        topic is recorded."""
+        """Search the graph for topics to record; searches back off while they find nothing new
+        and stop once every named topic is recorded."""
         if self.wanted and all(t in self._recording or t in self._refused for t in self.wanted):
             return
         now = time.monotonic()

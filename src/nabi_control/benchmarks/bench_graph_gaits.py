@@ -449,7 +449,8 @@ def main(argv=None) -> int:
                         help="N CPU-bound processes at normal priority beside the graph")
     parser.add_argument("--stand-seconds", type=float, default=120.0)
     parser.add_argument("--walk-steps", type=int, default=20)
-    parser.add_argument("--seeds", type=int, default=10, help="pronk: seeds 0..N-1")
+    parser.add_argument("--seeds", type=int, default=10, help="pronk: seeds F..F+N-1")
+    parser.add_argument("--first-seed", type=int, default=0, metavar="F", help="pronk: the first seed")
     parser.add_argument("--pronk-seconds", type=float, default=60.0)
     parser.add_argument("--segment-seconds", type=float, default=8.0, help="jump: each cmd_vel segment")
     parser.add_argument("--max-rtf", type=float, default=0.0, help="sim lockstep pacing (0 = unpaced)")
@@ -470,7 +471,8 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     runs = {"stand": [("stand_0", stand_run, 0, args.stand_seconds)],
             "walk": [("walk_0", walk_run, 0, args.walk_steps)],
-            "pronk": [(f"pronk_{s}", pronk_run, s, args.pronk_seconds) for s in range(args.seeds)],
+            "pronk": [(f"pronk_{s}", pronk_run, s, args.pronk_seconds)
+                      for s in range(args.first_seed, args.first_seed + args.seeds)],
             "jump": [(f"jump_{s}", jump_run, s, args.segment_seconds) for s in (0, 1)],
             "tilt": [(f"tilt_{s}_{i}", tilt_run, s, tilt) for s in (0, 1) for i, tilt in enumerate((0.5, -0.5))],
             "push": [(f"push_{s}_{on}", push_run, s, on) for s in (0, 1, 2) for on in (False, True)]}

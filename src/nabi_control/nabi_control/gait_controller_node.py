@@ -35,8 +35,8 @@ from nabi_model.realtime import IdleCollector, LoopStats
 from nabi_model.robot_interface import ImuSample, JointMeasurements, StateEstimate
 from nabi_msgs.msg import ActuatorStatus, GaitState, JointCommand
 from nabi_msgs.srv import SetGait
-from nabi_ros import (LATEST_QOS, STATE_QOS, declare_parameter, decode_or_deserialize, imu_fields, joint_state_fields,
-                      odometry_fields, run_node, stamp_msg)
+from nabi_ros import (LATEST_QOS, STATE_QOS, declare_parameter, decode_or_deserialize, imu_fields,
+                      joint_state_fields, odometry_fields, run_node, stamp_msg)
 from nabi_ros.cdr import JointCommandEncoder, decode_imu, decode_joint_state, decode_odometry
 
 from nabi_control.core.config import GaitControllerConfig

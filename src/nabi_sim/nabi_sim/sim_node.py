@@ -50,8 +50,8 @@ from nabi_model.robot_interface import CommandError, JointCommandArrays, command
 from nabi_model.safety import SafetyLimits, fault_kind, make_safe
 from nabi_msgs.msg import ActuatorStatus, FootContact, JointCommand
 from nabi_msgs.srv import ApplyPush, ResetSim, SetGroundTilt
-from nabi_ros import (LATEST_QOS, STATE_QOS, actuator_status_msg, declare_parameter, decode_or_deserialize,
-                      joint_command_fields, run_node, stamp_msg)
+from nabi_ros import (LATEST_QOS, STATE_QOS, actuator_status_msg, declare_parameter,
+                      decode_or_deserialize, joint_command_fields, run_node, stamp_msg)
 from nabi_ros.cdr import (ClockEncoder, FootContactEncoder, ImuEncoder, JointStateEncoder,
                           OdometryEncoder, decode_joint_command, split_stamp)
 
