@@ -7,7 +7,9 @@ real-time guidance, the dissertation's per-chain processes; ../shared/reference/
   sleeps until its deadline is woken at once and is not shared out with every other runnable
   job on the machine;
 - CPU affinity, so that the loop is not migrated between cores;
-- locked memory (mlockall), so that no page of it is ever swapped or faulted in late;
+- locked memory (mlockall), so that no page of it is ever swapped or faulted in late (not in
+  the shipped tables: with MCL_FUTURE the first use of a new mapping faulted all of it in at
+  once, and a controller tick once took 50 ms);
 - the garbage collector out of the deadline: everything allocated during start-up frozen
   (gc.freeze), automatic collection off, and a small collection run by the loop itself in its
   idle time (IdleCollector).
@@ -156,8 +158,8 @@ def apply(request: RealtimeRequest, middleware_below: int = 0) -> RealtimeReport
 
     middleware_below > 0: the calling thread gets the priority less that much (at least 1), so
     that the threads the middleware creates next inherit it; raise_loop_thread() then gives the
-    loop thread the full priority. The loop then preempts its own middleware threads (a reliable
-    writer re-sending a backlog to a slow subscriber ran for 40 ms at the loop's priority here)."""
+    loop thread the full priority, and the loop preempts its own middleware threads. Measured
+    at 1 in the sim graph: no better than 0 (docs/BENCHMARKS.md, Real time), so nodes use 0."""
     report = RealtimeReport(request)
     if request.lock_memory:
         try:
