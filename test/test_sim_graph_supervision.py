@@ -65,7 +65,11 @@ def graph(request):
     salt = request.param
     ns = namespace(salt)
     proc = subprocess.Popen([sys.executable, "-m", "nabi_bringup.start_sim", "--headless", "--controller",
-                             "hold_peer", "--clock", "lockstep", "--scheduling", "normal", "--namespace", ns, "--damping-grace", "2.0"],
+                             "hold_peer", "--clock", "lockstep", "--scheduling", "normal", "--namespace", ns,
+                             # with its controller dead the lockstep simulator steps only on its
+                             # 0.1 s timeout, so actuator_status (every 10 steps) comes once a
+                             # second: the grace must hold several of them
+                             "--damping-grace", "5.0"],
                             env=ros_env(salt), start_new_session=True, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
     output = Output(proc)
