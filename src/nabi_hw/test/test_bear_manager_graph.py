@@ -320,10 +320,14 @@ def test_bear_watchdog_is_the_second_line_and_the_view_stays_consistent(graph):
     try:
         g.wait(lambda: g.status("back", 6, "torque_enable") == 3, "BEAR watchdog trips")
         assert g.actuators("back")[6]["error_flags"] & 0x08  # watchdog flag
+        front = g.probe.count("hw/front/joint_states")
+        g.wait(lambda: g.probe.count("hw/front/joint_states") > front + 20, "front half goes on")
+        # what was in flight when the watchdog tripped has arrived by now (a loaded CI machine
+        # delivered 7 more than a fixed allowance of 2): from here the combined view stays still
         merged = g.probe.count("joint_states")
         front = g.probe.count("hw/front/joint_states")
         g.wait(lambda: g.probe.count("hw/front/joint_states") > front + 20, "front half goes on")
-        assert g.probe.count("joint_states") <= merged + 2  # at most what was in flight
+        assert g.probe.count("joint_states") == merged, "fresh and stale joints were combined"
     finally:
         manager.send_signal(signal.SIGCONT)
     g.wait(lambda: g.probe.count("joint_states") > merged + 10, "combined view back")
