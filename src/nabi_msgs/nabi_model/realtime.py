@@ -253,12 +253,13 @@ class IdleCollector:
     """
 
     def __init__(self, young_every_s: float = 0.1, full_every_s: float = 10.0,
-                 min_slack_s: float = 0.0004):
+                 min_slack_s: float = 0.0004, clock=time.monotonic):
         if not (young_every_s > 0 and full_every_s > 0 and min_slack_s >= 0):
             raise ValueError("IdleCollector: periods must be > 0 and min_slack_s >= 0")
         self.young_every_s = young_every_s
         self.full_every_s = full_every_s
         self.min_slack_s = min_slack_s
+        self._clock = clock
         self.active = False
         self.collections = 0
         self.longest_s = 0.0
@@ -268,7 +269,7 @@ class IdleCollector:
         gc.collect()
         gc.freeze()
         gc.disable()
-        now = time.monotonic()
+        now = self._clock()
         self._next_young, self._next_full = now + self.young_every_s, now + self.full_every_s
         self.active = True
 
@@ -282,7 +283,7 @@ class IdleCollector:
         it did. Overdue by a whole period it collects anyway: memory must not grow unbounded."""
         if not self.active:
             return False
-        now = time.monotonic()
+        now = self._clock()
         if now < self._next_young:
             return False
         overdue = now > self._next_young + self.young_every_s * 10
@@ -290,7 +291,7 @@ class IdleCollector:
             return False
         full = now >= self._next_full
         gc.collect(2 if full else 0)
-        done = time.monotonic()
+        done = self._clock()
         self.longest_s = max(self.longest_s, done - now)
         self.collections += 1
         self._next_young = done + self.young_every_s

@@ -99,18 +99,20 @@ def test_histogram_percentiles_agree_with_numpy_within_a_bin():
 
 def test_idle_collector_freezes_start_up_and_collects_only_with_slack_or_when_overdue():
     was_enabled = gc.isenabled()
-    collector = IdleCollector(young_every_s=0.01, full_every_s=1000.0, min_slack_s=0.001)
+    now = [100.0]  # a clock the test moves: no dependence on how busy the machine is
+    collector = IdleCollector(young_every_s=0.01, full_every_s=1000.0, min_slack_s=0.001,
+                              clock=lambda: now[0])
     try:
         collector.start()
         assert not gc.isenabled() and gc.get_freeze_count() > 0
-        import time
-        time.sleep(0.02)
+        assert not collector.maybe_collect(0.002)   # not due yet
+        now[0] += 0.02
         assert not collector.maybe_collect(0.0005)  # due, but too little slack
         assert collector.maybe_collect(0.002)       # due and enough slack
         assert not collector.maybe_collect(0.002)   # not due again yet
-        time.sleep(0.11)                            # ten periods late: collects anyway
+        now[0] += 0.12                              # over ten periods late: collects anyway
         assert collector.maybe_collect(0.0)
-        assert collector.collections == 2 and collector.longest_s > 0
+        assert collector.collections == 2
     finally:
         collector.stop()
         gc.unfreeze()
