@@ -13,7 +13,9 @@ timeouts and retries, statistics, and reconnection:
   ``ValueError``;
 * when the port vanishes, the driver closes it and reopens it by path with exponential back-off
   (one non-blocking open attempt per cycle at most), re-programs the BEAR watchdog and resends
-  the gains, but never re-enables torque on its own.
+  the gains, but never re-enables torque on its own. A write that had to wait for room in the
+  port's output buffer is a late write (counted), not a lost port; a port that takes no byte
+  for :data:`~nabi_hw.drivers.transport.WRITE_STALL_TIMEOUT_S` is lost.
 
 The BEAR's own watchdog (config ``watchdog_timeout``) is a second line of defence behind the
 node's command watchdog; note that the actuator only enforces it in mode 0 with torque enabled.
@@ -96,8 +98,13 @@ class BusStatistics:
     status_byte_errors: int
     retries: int
     disconnects: int
+    """Times the port was lost: it vanished or failed (EIO), or took no byte of a write for
+    :data:`~nabi_hw.drivers.transport.WRITE_STALL_TIMEOUT_S`."""
     reconnects: int
     reconnect_failures: int
+    late_writes: int
+    """Writes the port could not take at once (its output buffer full) and that went out after
+    waiting for room: a slow or stuck line, not a lost port."""
     latency_p50_s: float | None
     latency_p99_s: float | None
     latency_max_s: float | None
@@ -190,6 +197,7 @@ class BearBus:
         self._transport: ByteTransport | None = None
         self._ever_opened = False
         self._counters = _Counters()
+        self._late_writes_before = 0  # of the transports closed since
         m = len(self.actuator_ids)
         nr = len(self.read_register_names)
         self._latency: list[float] = [0.0] * LATENCY_WINDOW
@@ -227,9 +235,7 @@ class BearBus:
             self.set_watchdog(self.watchdog_timeout_s)
 
     def close(self) -> None:
-        tr, self._transport = self._transport, None
-        if tr is not None:
-            tr.close()
+        self._drop_transport()
 
     def __enter__(self) -> "BearBus":
         self.open()
@@ -238,10 +244,14 @@ class BearBus:
     def __exit__(self, *exc) -> None:
         self.close()
 
-    def _lost(self, exc: Exception) -> None:
+    def _drop_transport(self) -> None:
         tr, self._transport = self._transport, None
         if tr is not None:
+            self._late_writes_before += getattr(tr, "late_writes", 0)
             tr.close()
+
+    def _lost(self, exc: Exception) -> None:
+        self._drop_transport()
         self._counters.disconnects += 1
         self._backoff_s = self._reconnect_min_s
         self._next_reconnect_s = self._clock() + self._reconnect_min_s
@@ -481,12 +491,16 @@ class BearBus:
         lat = sorted(self._latency[:min(self._latency_i, LATENCY_WINDOW)])
         p50 = _percentile(lat, 0.5) if lat else None
         p99 = _percentile(lat, 0.99) if lat else None
+        late = self._late_writes_before + getattr(self._transport, "late_writes", 0)
         return BusStatistics(
-            c.cycles, c.complete_cycles, c.timeouts, c.checksum_errors, c.length_errors,
-            c.id_errors, c.truncated, c.garbage_bytes, c.status_byte_errors, c.retries,
-            c.disconnects, c.reconnects, c.reconnect_failures, p50, p99,
-            lat[-1] if lat else None,
-            dict(zip(self.actuator_ids, self._total_misses)))
+            cycles=c.cycles, complete_cycles=c.complete_cycles, timeouts=c.timeouts,
+            checksum_errors=c.checksum_errors, length_errors=c.length_errors,
+            id_errors=c.id_errors, truncated=c.truncated, garbage_bytes=c.garbage_bytes,
+            status_byte_errors=c.status_byte_errors, retries=c.retries,
+            disconnects=c.disconnects, reconnects=c.reconnects,
+            reconnect_failures=c.reconnect_failures, late_writes=late, latency_p50_s=p50,
+            latency_p99_s=p99, latency_max_s=lat[-1] if lat else None,
+            per_actuator_misses=dict(zip(self.actuator_ids, self._total_misses)))
 
     # ---------------------------------------------------------------- requests with a reply
 

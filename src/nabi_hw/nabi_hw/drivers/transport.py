@@ -4,9 +4,22 @@ The drivers never touch pyserial directly; they take a *transport factory*
 ``factory(path, baudrate, timeout_s) -> ByteTransport`` so that tests and benchmarks can hand
 them an in-memory byte source (:class:`ScriptedTransport`) and measure the driver's own
 software time without any device. Every I/O failure surfaces as :class:`TransportError`.
+
+Writes do not go through pyserial's ``write``: with a write timeout it raises
+``SerialTimeoutException`` whenever the deadline has passed by the time it looks at the clock,
+also after ``os.write`` took every byte (it checks the clock before it counts the bytes
+written, and again after the loop) -- so a writing thread descheduled for longer than the
+timeout (garbage collection, the other core busy) saw "Write timeout" for a request that had
+gone out whole, and the driver took the port for lost. Without a timeout it waits for room
+after every write, forever if the other end stops reading. :meth:`SerialTransport.write` hands
+the bytes to the kernel itself and waits only while the kernel's output buffer is full.
 """
 from __future__ import annotations
 
+import math
+import os
+import select
+import time
 from collections.abc import Callable
 from typing import Protocol
 
@@ -26,10 +39,14 @@ class PortUnavailableError(TransportError):
 
 
 class ByteTransport(Protocol):
-    """What a driver needs from a port. All methods raise :class:`TransportError` on failure."""
+    """What a driver needs from a port. All methods raise :class:`TransportError` on failure.
+
+    A transport may count ``late_writes`` (an int attribute): writes the port could not take
+    at once and that went out after waiting for room; drivers report it where present.
+    """
 
     def write(self, data: bytes) -> None:
-        """Send all bytes."""
+        """Send all bytes (hand them to the kernel: when this returns they are on their way)."""
 
     def read(self, size: int) -> bytes:
         """Wait until ``size`` bytes arrived or the timeout passed; return what arrived."""
@@ -50,12 +67,27 @@ TransportFactory = Callable[[str, int, float], ByteTransport]
 """``factory(path, baudrate, timeout_s)``; raises :class:`PortUnavailableError`."""
 
 
+WRITE_STALL_TIMEOUT_S = 1.0
+"""How long the kernel may refuse every byte of a write before the port counts as lost. At
+8 Mbit/s a USB adapter's 4 KiB buffer drains in 5 ms; a port that takes nothing for a second
+is stuck (flow control, a hung adapter), not slow."""
+
+
 class SerialTransport:
     """A pyserial port in raw mode with a fixed read timeout.
 
     The timeout is set once at open: changing a pyserial timeout reconfigures the port, which
     costs a system call per change, too much for a kHz loop.
+
+    :meth:`write` gives the bytes to the kernel with one non-blocking ``os.write``; only if the
+    kernel's output buffer is full does it wait for room, and only a buffer that stays full for
+    ``write_stall_timeout_s`` (no byte taken; judged by a last look after the deadline, so a
+    thread that was not scheduled meanwhile is not mistaken for a stuck port) is a
+    :class:`TransportError`. ``late_writes`` counts the writes that had to wait. A port that
+    vanished fails at once (EIO), as before.
     """
+
+    write_stall_timeout_s = WRITE_STALL_TIMEOUT_S
 
     def __init__(self, path: str, baudrate: int, timeout_s: float):
         import termios
@@ -66,11 +98,16 @@ class SerialTransport:
         # termios.error is not an OSError: a tcflush on a vanished pty raises it
         self._serial_exceptions = (serial.SerialException, OSError, termios.error, ValueError,
                                    TypeError, AttributeError)
+        self.late_writes = 0
         try:
+            # no pyserial write timeout: writes bypass pyserial (see the module docstring)
             self._port = serial.Serial(path, baudrate=baudrate, timeout=timeout_s,
-                                       write_timeout=max(0.05, 10 * timeout_s), exclusive=True)
+                                       write_timeout=None, exclusive=True)
         except (serial.SerialException, OSError, termios.error, ValueError) as exc:
             raise PortUnavailableError(path, f"cannot open: {exc}") from None
+        self._fd = self._port.fileno()  # pyserial opens it O_NONBLOCK
+        self._writable = select.poll()
+        self._writable.register(self._fd, select.POLLOUT)
         try:
             self._port.set_low_latency_mode(True)  # FTDI latency timer 1 ms where supported
         except (AttributeError, OSError, termios.error, ValueError, NotImplementedError,
@@ -79,9 +116,39 @@ class SerialTransport:
 
     def write(self, data: bytes) -> None:
         try:
-            self._port.write(data)
-        except self._serial_exceptions as exc:
+            n = os.write(self._fd, data)
+        except BlockingIOError:
+            n = 0
+        except OSError as exc:
             raise TransportError(self.path, f"write failed: {exc}") from None
+        if n != len(data):
+            self._write_rest(memoryview(data)[n:])
+
+    def _write_rest(self, rest: memoryview) -> None:
+        """The kernel's output buffer is full: wait for room, hand over the rest."""
+        self.late_writes += 1
+        stall_s = self.write_stall_timeout_s
+        deadline = time.monotonic() + stall_s
+        while rest:
+            left_s = deadline - time.monotonic()
+            if left_s > 0:
+                self._room(math.ceil(left_s * 1e3))
+            elif not self._room(0):  # a last look: room that came while we were not running
+                raise TransportError(self.path, f"write failed: the port took no byte for "
+                                                f"{stall_s:g} s ({len(rest)} bytes left)")
+            try:
+                n = os.write(self._fd, rest)
+            except BlockingIOError:
+                continue
+            except OSError as exc:
+                raise TransportError(self.path, f"write failed: {exc}") from None
+            if n:
+                rest = rest[n:]
+                deadline = time.monotonic() + stall_s
+
+    def _room(self, timeout_ms: int) -> bool:
+        """Wait up to ``timeout_ms`` for room in the output buffer."""
+        return any(ev & select.POLLOUT for _, ev in self._writable.poll(timeout_ms))
 
     def read(self, size: int) -> bytes:
         try:
@@ -142,6 +209,7 @@ class ScriptedTransport:
         self.closed = False
         self.baudrate: int | None = None
         self.writes = 0
+        self.late_writes = 0
 
     def _check(self) -> None:
         if self.closed:

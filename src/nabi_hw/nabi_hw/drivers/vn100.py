@@ -56,6 +56,9 @@ class Vn100Statistics:
     disconnects: int
     reconnects: int
     reconnect_failures: int
+    late_writes: int
+    """Commands the port could not take at once (output buffer full) that went out after
+    waiting for room."""
     clock_offset_ns: int | None
     """Current host - sensor clock offset estimate."""
     baudrate: int | None
@@ -117,6 +120,7 @@ class Vn100:
         self._backoff_s = reconnect_min_s
         self._next_reconnect_ns = 0
         self._transport: ByteTransport | None = None
+        self._late_writes_before = 0  # of the transports closed since
         self._ready = False
         self._baudrate: int | None = None
         self._last_known_baud: int | None = None
@@ -177,10 +181,14 @@ class Vn100:
             raise
 
     def close(self) -> None:
-        tr, self._transport = self._transport, None
+        self._drop_transport()
         self._ready = False
+
+    def _drop_transport(self) -> None:
+        tr, self._transport = self._transport, None
         self._baudrate = None
         if tr is not None:
+            self._late_writes_before += getattr(tr, "late_writes", 0)
             tr.close()
 
     def __enter__(self) -> "Vn100":
@@ -191,11 +199,8 @@ class Vn100:
         self.close()
 
     def _lost(self, exc: Exception) -> None:
-        tr, self._transport = self._transport, None
+        self._drop_transport()
         self._ready = False
-        self._baudrate = None
-        if tr is not None:
-            tr.close()
         self._counts["disconnects"] += 1
         self._backoff_s = self._reconnect_min_s
         self._next_reconnect_ns = self._mono_ns() + int(self._reconnect_min_s * 1e9)
@@ -232,10 +237,7 @@ class Vn100:
                 self._fail_reconnect(now, Vn100TimeoutError(
                     f"{self.port}: no VN-100 answered at any baud rate"))
         except TransportError as exc:
-            tr, self._transport = self._transport, None
-            self._baudrate = None
-            if tr is not None:
-                tr.close()
+            self._drop_transport()
             self._fail_reconnect(now, exc)
         except Vn100Error as exc:
             self._fail_reconnect(now, exc)
@@ -428,5 +430,6 @@ class Vn100:
         return [p.popleft() for _ in range(max_samples)]
 
     def statistics(self) -> Vn100Statistics:
-        return Vn100Statistics(**self._counts, clock_offset_ns=self._clock.offset_ns,
-                               baudrate=self._baudrate)
+        late = self._late_writes_before + getattr(self._transport, "late_writes", 0)
+        return Vn100Statistics(**self._counts, late_writes=late,
+                               clock_offset_ns=self._clock.offset_ns, baudrate=self._baudrate)

@@ -1,0 +1,111 @@
+"""Regression tests of driver defects, each failing on the code before its fix: a write that
+waited for room taken for a lost port. Against the pty emulators; every wait is on a
+condition, a duration is only ever asserted as a lower bound."""
+import fcntl
+import os
+import struct
+import termios
+import threading
+import time
+
+import pytest
+
+from nabi_hw.drivers.bear_bus import BearBus
+from nabi_hw.drivers.transport import TransportError
+from nabi_hw.emulators.bear import BearEmulator
+
+pytestmark = pytest.mark.timeout(60)
+IDS = (1, 2, 3)
+ZERO = (0.0, 0.0, 0.0)
+
+
+def wait_until(condition, what, timeout_s=20.0):
+    """Call ``condition`` until it is true; the timeout only catches a hang."""
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        assert time.monotonic() < deadline, f"timed out waiting for {what}"
+
+
+# ------------------------------------------------------------------------- 1. late writes
+
+N_TTY_CAPACITY = 4095
+"""Bytes the reading side's line discipline buffers (Linux N_TTY_BUF_SIZE - 1, raw mode)."""
+
+
+def top_up(fd: int) -> int:
+    """Write zeros until the kernel takes no more; the emulator takes them for line noise."""
+    total = 0
+    chunk = 4096
+    while chunk:  # the kernel's buffers fill in blocks: a smaller write may still fit
+        try:
+            total += os.write(fd, bytes(chunk))
+        except BlockingIOError:
+            chunk //= 2
+    return total
+
+
+def fill_output_buffer(emu) -> None:
+    """Fill the pty of a paused emulator (its lock held) until a writer has to wait. The
+    kernel moves bytes on to the reading side's line discipline in the background, which
+    frees room once; so top up until that buffer is full too."""
+    def reader_side_full() -> bool:
+        top_up(fd)
+        queued = fcntl.ioctl(emu.link.master_fd, termios.FIONREAD, b"\0" * 4)
+        return struct.unpack("i", queued)[0] >= N_TTY_CAPACITY
+
+    fd = os.open(emu.link_path, os.O_WRONLY | os.O_NOCTTY | os.O_NONBLOCK)
+    try:
+        wait_until(reader_side_full, "the emulator's side of the pty to fill")
+        top_up(fd)
+    finally:
+        os.close(fd)
+
+
+def cycle_in_thread(bus):
+    out = {}
+    thread = threading.Thread(target=lambda: out.update(reading=bus.cycle(ZERO, ZERO)))
+    return thread, out
+
+
+def test_write_that_waits_past_the_write_timeout_is_late_not_a_lost_port(link_path):
+    # reply timeout 5 ms: pyserial's write timeout was max(0.05, 10 x 5 ms) = 50 ms
+    with BearEmulator(link_path, IDS) as emu:
+        with BearBus(link_path, IDS, reply_timeout_s=0.005) as bus:
+            wait_until(lambda: bus.cycle(ZERO, ZERO).all_fresh, "a first exchange")
+            thread, out = cycle_in_thread(bus)
+            with emu.lock:  # the emulator reads nothing while this is held
+                fill_output_buffer(emu)
+                t0 = time.monotonic()
+                thread.start()
+                # the line stays full for at least twice the old write timeout
+                while thread.is_alive() and time.monotonic() < t0 + 0.1:
+                    thread.join(0.01)
+            thread.join(20.0)
+            assert not thread.is_alive()
+            s = bus.statistics()
+            assert out["reading"].connected and bus.connected
+            assert s.disconnects == 0 and s.reconnects == 0
+            assert s.late_writes == 1
+            wait_until(lambda: bus.cycle(ZERO, ZERO).all_fresh, "exchanges after the stall")
+            assert bus.statistics().disconnects == 0
+
+
+def test_line_that_never_drains_and_a_dead_port_are_lost_ports(link_path):
+    with BearEmulator(link_path, IDS) as emu:
+        with BearBus(link_path, IDS, reply_timeout_s=0.005, reconnect_min_s=0.01,
+                     reconnect_max_s=0.05) as bus:
+            wait_until(lambda: bus.cycle(ZERO, ZERO).all_fresh, "a first exchange")
+            thread, out = cycle_in_thread(bus)
+            with emu.lock:  # paused until the driver gives the port up: the cycle still ends
+                fill_output_buffer(emu)
+                thread.start()
+                thread.join(20.0)
+            assert not thread.is_alive()
+            assert not out["reading"].connected and bus.statistics().disconnects == 1
+            wait_until(lambda: bus.cycle(ZERO, ZERO).all_fresh, "the reconnection")
+            emu.unplug()  # EIO on the next write
+            with pytest.raises(TransportError):
+                bus.write(1, {"goal_iq": 0.0})
+            assert not bus.connected and bus.statistics().disconnects == 2
+
+
