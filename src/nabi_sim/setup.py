@@ -24,5 +24,6 @@ setup(
     entry_points={"console_scripts": [
         "sim_node = nabi_sim.sim_node:main",
         "hold_peer = nabi_sim.tools.hold_peer:main",
+        "hil_world = nabi_sim.hil_world_node:main",
     ]},
 )

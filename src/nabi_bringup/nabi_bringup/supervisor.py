@@ -136,6 +136,10 @@ class Supervisor:
         proc = self._procs.get(name)
         return None if proc is None else proc.poll()
 
+    @property
+    def stop_requested(self) -> bool:
+        return self._stop_requested
+
     def request_stop(self, *_args) -> None:
         self._stop_requested = True
 

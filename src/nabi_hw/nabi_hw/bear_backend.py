@@ -23,12 +23,13 @@ MODE_IMPEDANCE   3    direct force: goal_position = p q_d + o,
 MODE_DAMPING     --   torque_enable = 3 (the BEAR's hardware damping, the e-stop state)
 ==============  ====  =====================================================================
 
-Unit assumption (the BEAR manual gives none for the force gains): the direct-force law is
-evaluated on the actuator in amperes, ``iq = goal_iq + P (goal_position - q_act) - D qd_act``,
-so P is in A/rad and D in A s/rad, and the joint-space law
-``tau = kp (q_d - q) + kd (qd_d - qd) + tau_ff`` (JointCommand.msg) maps to P = kp / K_T,
-D = kd / K_T, with the goal velocity folded into the feed-forward since mode 3 has no velocity
-goal. The polarity cancels in the gains (p^2 = 1). The emulator implements the same law.
+Force-gain unit (the BEAR manual gives none), configuration key ``force_gain_unit``:
+``a_per_rad`` (default) -- the direct-force law is evaluated on the actuator in amperes,
+``iq = goal_iq + P (goal_position - q_act) - D qd_act``, P in A/rad and D in A s/rad, so the
+joint-space law ``tau = kp (q_d - q) + kd (qd_d - qd) + tau_ff`` (JointCommand.msg) maps to
+P = kp / K_T, D = kd / K_T; ``nm_per_rad`` -- the spring is in output torque, P = kp, D = kd.
+The goal velocity is folded into the feed-forward since mode 3 has no velocity goal; the
+polarity cancels in the gains (p^2 = 1). The emulators implement both.
 
 Limits: torques and gains are clamped by :func:`nabi_model.safety.make_safe` (the node's last
 step); here goal_iq is clamped to ``max_current_a``, which is also programmed as the actuators'
@@ -67,8 +68,8 @@ from nabi_model.robot_interface import (MODE_DAMPING, MODE_IMPEDANCE, MODE_POSIT
 from nabi_model.safety import SafetyLimits
 
 from .config import ChainConfig
-from .core.bear_protocol import FAULT_FLAGS, ErrorFlags
-from .core.bear_registers import Mode, TorqueEnable
+from .core.bear_protocol import FAULT_FLAGS, BearTimeoutError, ErrorFlags
+from .core.bear_registers import Mode, TorqueEnable, force_gain_scale
 from .drivers.bear_bus import BearBus, ChainReading
 from .drivers.transport import TransportError, TransportFactory
 
@@ -78,6 +79,8 @@ WRITE_REGISTERS = ("goal_position", "goal_velocity", "goal_iq")
 CONFIG_REGISTERS = ("mode", "p_gain_force", "d_gain_force")
 """Config registers a command may change; staged to ride along with the next cycles."""
 CONFIG_REPEATS = 3
+PROGRAMMING_ATTEMPTS = 5
+"""Tries (each with the bus's retries) of a read-back while programming the actuators."""
 """Writes get no reply: a changed mode or gain rides along with this many cycles."""
 
 BEAR_MODE = {MODE_TORQUE: int(Mode.TORQUE), MODE_VELOCITY: int(Mode.VELOCITY),
@@ -117,9 +120,13 @@ class ActuatorGoals:
 def command_to_goals(command: JointCommandArrays, polarity: Sequence[float],
                      offset_rad: Sequence[float], torque_constant_nm_per_a: float,
                      max_current_a: float, present_position_act_rad: Sequence[float],
-                     previous_bear_mode: tuple[int, ...]
+                     previous_bear_mode: tuple[int, ...], force_gain_per_nm: float | None = None
                      ) -> tuple[ActuatorGoals, JointCommandArrays]:
     """Convert a (3,) joint command into BEAR register values (table in the module docstring).
+
+    ``force_gain_per_nm``: direct-force register value per N m/rad of stiffness
+    (``core.bear_registers.force_gain_scale``): 1 / K_T when the actuator reads the gains in
+    A/rad (the default, None), 1 when it reads them in N m/rad.
 
     A damped joint keeps its previous BEAR mode (no needless config write) and gets harmless
     goals: zero current and velocity, its present position. Returns the goals and the command
@@ -134,6 +141,7 @@ def command_to_goals(command: JointCommandArrays, polarity: Sequence[float],
     kp = command.kp_nm_per_rad.tolist()
     kd = command.kd_nm_s_per_rad.tolist()
     k_t = torque_constant_nm_per_a
+    g = 1.0 / k_t if force_gain_per_nm is None else force_gain_per_nm
     i_max = max_current_a
     n = len(modes)
     te, bear_mode = [0] * n, [0] * n
@@ -165,8 +173,8 @@ def command_to_goals(command: JointCommandArrays, polarity: Sequence[float],
             iq = min(i_max, max(-i_max, p * (tau[i] + ff) / k_t))
             goal_iq[i] = iq
             sent_tau[i] = p * iq * k_t - ff
-            p_gain[i] = kp[i] / k_t
-            d_gain[i] = kd[i] / k_t
+            p_gain[i] = kp[i] * g
+            d_gain[i] = kd[i] * g
     applied = JointCommandArrays(np.array([MODE_DAMPING if t == _DAMPING else m
                                            for t, m in zip(te, modes)], dtype=np.uint8),
                                  np.array(q_d), np.array(qd_d), np.array(sent_tau),
@@ -227,6 +235,7 @@ class BearChainBackend:
         self._pol_np = np.array(self._polarity)
         self._off_np = np.array(self._offset)
         self._kt = config.torque_constant_nm_per_a
+        self._gain_per_nm = force_gain_scale(config.force_gain_unit, self._kt)
         self._status_period_s = 1.0 / config.status_rate_hz
         # the torque_enable write and its read-back may cross; judge only after this long
         self._te_grace_s = max(0.02, 3.0 * self._status_period_s)
@@ -273,7 +282,13 @@ class BearChainBackend:
             PortUnavailableError: the port does not exist (names it).
             BearError: an actuator does not answer or a setting did not stick (names it).
         """
-        self.bus.open()  # also programs and verifies the BEAR watchdog
+        for attempt in range(PROGRAMMING_ATTEMPTS):
+            try:
+                self.bus.open()  # also programs and verifies the BEAR watchdog
+                break
+            except BearTimeoutError:
+                if attempt == PROGRAMMING_ATTEMPTS - 1:
+                    raise
         self._program_actuators()
         now = self._clock()
         self._last_fresh_s = [now] * self._n
@@ -299,7 +314,7 @@ class BearChainBackend:
                       "limit_position_max": hi, "mode": int(Mode.FORCE),
                       "p_gain_force": 0.0, "d_gain_force": 0.0}
             self.bus.write(joint.actuator_id, values, "config")
-            got = self.bus.read(joint.actuator_id, list(values), "config")
+            got = self._read_patiently(joint.actuator_id, list(values), "config")
             for (name, want), have in zip(values.items(), got):
                 if not math.isclose(float(want), float(have), rel_tol=1e-6, abs_tol=1e-6):
                     raise NabiError(f"{self.config.port}: actuator {joint.actuator_id} "
@@ -311,6 +326,19 @@ class BearChainBackend:
         self._te_sent_at = [now] * self._n
         self._bear_mode = tuple([int(Mode.FORCE)] * self._n)
         self._staged_config = (self._bear_mode, (0.0,) * self._n, (0.0,) * self._n)
+
+    def _read_patiently(self, actuator_id: int, names: list[str], bank: str) -> tuple:
+        """A register read outside the 1 kHz loop (start-up, re-programming after a replug):
+        up to PROGRAMMING_ATTEMPTS tries of the bus's own retries, so that one late reply while
+        every process of the graph is starting does not fail the start (it did in
+        hardware-in-the-loop runs); a port that is gone still fails at once."""
+        for attempt in range(PROGRAMMING_ATTEMPTS):
+            try:
+                return self.bus.read(actuator_id, names, bank)
+            except BearTimeoutError:
+                if attempt == PROGRAMMING_ATTEMPTS - 1:
+                    raise
+        raise AssertionError("unreachable")
 
     # ------------------------------------------------------------------ safety state
 
@@ -426,7 +454,7 @@ class BearChainBackend:
             command = self._damping_command
         goals, applied = command_to_goals(command, self._polarity, self._offset, self._kt,
                                           self.config.max_current_a, self._q_act,
-                                          self._bear_mode)
+                                          self._bear_mode, self._gain_per_nm)
         staged = (goals.bear_mode, goals.p_gain_force_a_per_rad, goals.d_gain_force_a_s_per_rad)
         if staged != self._staged_config:
             self.bus.set_gains({"mode": list(goals.bear_mode),

@@ -56,6 +56,8 @@ class ChainConfig:
     lost_after_cycles: int
     watchdog_timeout_s: float
     torque_constant_nm_per_a: float
+    force_gain_unit: str
+    """How the actuators read the direct-force gains (core.bear_registers.FORCE_GAIN_UNITS)."""
     max_current_a: float
     max_torque_nm: float
     max_kp_nm_per_rad: float
@@ -184,7 +186,7 @@ def parse_hardware_config(data: Any, source: str = "") -> HardwareConfig:
 
 
 _BEAR_KEYS = ("baudrate", "reply_timeout_s", "retries", "lost_after_cycles",
-              "watchdog_timeout_s", "torque_constant_nm_per_a", "max_current_a", "max_torque_nm",
+              "watchdog_timeout_s", "torque_constant_nm_per_a", "force_gain_unit", "max_current_a", "max_torque_nm",
               "max_kp_nm_per_rad", "max_kd_nm_s_per_rad", "max_velocity_rad_s",
               "position_limits_rad", "command_timeout_s", "measurement_timeout_s",
               "max_cycle_rate_hz", "publish_rate_hz", "status_rate_hz", "diagnostics_rate_hz",
@@ -217,7 +219,7 @@ def _chain(leg: str, bear: "_Section", own: "_Section") -> ChainConfig:
                           "must include torque_enable (the damping/e-stop state is read back)")
     if len(registers) > 15:
         raise ConfigError(merged.key("status_registers"), "at most 15 registers (bulk read)")
-    from .core.bear_registers import default_register_table
+    from .core.bear_registers import FORCE_GAIN_UNITS, default_register_table
     table = default_register_table()
     for r in registers:
         try:
@@ -234,6 +236,7 @@ def _chain(leg: str, bear: "_Section", own: "_Section") -> ChainConfig:
         lost_after_cycles=merged.integer("lost_after_cycles", 1, 1000),
         watchdog_timeout_s=merged.number("watchdog_timeout_s", 0.0, 10.0),
         torque_constant_nm_per_a=merged.positive("torque_constant_nm_per_a", maximum=10.0),
+        force_gain_unit=merged.choice("force_gain_unit", FORCE_GAIN_UNITS),
         max_current_a=current,
         max_torque_nm=merged.positive("max_torque_nm", maximum=32.0),
         max_kp_nm_per_rad=merged.positive("max_kp_nm_per_rad", maximum=1e4),

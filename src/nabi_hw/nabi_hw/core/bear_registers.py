@@ -34,6 +34,25 @@ class Mode(enum.IntEnum):
     """Direct force: spring-damper about goal_position plus goal_iq feed-forward."""
 
 
+FORCE_GAIN_UNITS = ("a_per_rad", "nm_per_rad")
+"""How the actuator may read ``p_gain_force`` / ``d_gain_force`` in mode 3 (direct force); the
+BEAR manual gives no unit. ``a_per_rad``: the law is evaluated in amperes,
+``iq = goal_iq + P (goal_position - q) - D qd`` (P in A/rad, D in A s/rad); ``nm_per_rad``: the
+spring is in output torque, ``tau = K_T goal_iq + P (goal_position - q) - D qd`` (P in N m/rad,
+D in N m s/rad). A K_T of 0.53 N m/A makes the two differ by 1.89x in stiffness. Configuration
+key ``bear.force_gain_unit`` (driver) and the emulators' ``force_gain_unit``; settled on the robot
+by the first-power-on procedure in src/nabi_hw/README.md."""
+
+
+def force_gain_scale(unit: str, torque_constant_nm_per_a: float) -> float:
+    """Register value per N m/rad of joint stiffness (and per N m s/rad of damping)."""
+    if unit == "a_per_rad":
+        return 1.0 / torque_constant_nm_per_a
+    if unit == "nm_per_rad":
+        return 1.0
+    raise ValueError(f"force gain unit {unit!r} is not one of {FORCE_GAIN_UNITS}")
+
+
 class TorqueEnable(enum.IntEnum):
     """Values of status register ``torque_enable``."""
 

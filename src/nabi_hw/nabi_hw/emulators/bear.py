@@ -19,7 +19,9 @@ Motor model, per actuator (output side of the 10:1 gearbox)::
 integrated semi-implicitly in steps of at most ``max_step_s``, lazily up to the time of each
 packet. ``i_cmd`` by mode and ``torque_enable`` (protocols.md, "Modes"): mode 0 ``goal_iq``;
 mode 1 ``k_v (goal_velocity - w)``; mode 2 ``k_p (goal_position - theta) - k_d w``; mode 3
-``goal_iq + P_force (goal_position - theta) - D_force w``; damping (torque_enable 3)
+``goal_iq + P_force (goal_position - theta) - D_force w`` (gains in A/rad; with
+``force_gain_unit="nm_per_rad"`` they are N m/rad and the spring's current is divided by K_T);
+damping (torque_enable 3)
 ``-k_damp w``; off 0; all clamped to ``limit_i_max``. The emulator's own k_v, k_p, k_d stand in
 for the BEAR's cascaded PIDs, whose gains are in firmware units we do not model.
 
@@ -41,7 +43,8 @@ from typing import Sequence
 from ..core.bear_protocol import (BROADCAST_ID, ERROR_BYTE_MARKER, BearFrame,
                                   BearProtocolError, BearStreamParser, ErrorFlags, Instruction,
                                   decode_bulk_request, encode_packet)
-from ..core.bear_registers import Mode, RegisterTable, TorqueEnable, default_register_table
+from ..core.bear_registers import (FORCE_GAIN_UNITS, Mode, RegisterTable, TorqueEnable,
+                                   default_register_table, force_gain_scale)
 from .pty_server import FaultConfig, PtyEmulator, add_fault_arguments, faults_from_args, run_cli
 
 FIRMWARE_VERSION = 0x0206
@@ -83,12 +86,26 @@ class MotorParameters:
     heating_c_per_a2: float = 0.01
 
 
+_TE_OFF, _TE_ON, _TE_CRITICAL, _TE_DAMPING = (int(TorqueEnable.OFF), int(TorqueEnable.ON),
+                                              int(TorqueEnable.CRITICAL_ERROR),
+                                              int(TorqueEnable.DAMPING))
+_F_WATCHDOG, _F_COMMUNICATION, _F_OVERHEAT, _F_JOINT_LIMIT = (
+    int(ErrorFlags.WATCHDOG), int(ErrorFlags.COMMUNICATION), int(ErrorFlags.OVERHEAT),
+    int(ErrorFlags.JOINT_LIMIT))
+_M_TORQUE, _M_VELOCITY, _M_POSITION = int(Mode.TORQUE), int(Mode.VELOCITY), int(Mode.POSITION)
+"""Plain ints: IntEnum/IntFlag operators cost microseconds each in the emulators' hot path."""
+
+
 class EmulatedActuator:
     """One BEAR: register banks, error flags, and the motor model."""
 
     def __init__(self, actuator_id: int, table: RegisterTable, params: MotorParameters,
-                 now_s: float, position_rad: float = 0.0):
+                 now_s: float, position_rad: float = 0.0, force_gain_unit: str = "a_per_rad"):
         self.id = actuator_id
+        # amperes of the direct-force spring per unit of p_gain_force (per rad) and d_gain_force
+        self.force_gain_a_per_unit = 1.0 / (force_gain_scale(
+            force_gain_unit, params.torque_constant_nm_per_a) * params.torque_constant_nm_per_a)
+        self.force_gain_unit = force_gain_unit
         self.table = table
         self.params = params
         self.config: dict[int, float | int] = {}
@@ -168,18 +185,18 @@ class EmulatedActuator:
 
     def _set_torque_enable(self, value: int) -> None:
         current = self.status[self._a_te]
-        if value == TorqueEnable.DAMPING:
-            self.status[self._a_te] = int(TorqueEnable.DAMPING)
-            self.flags |= ErrorFlags.WATCHDOG
-        elif value == TorqueEnable.OFF:
-            self.status[self._a_te] = int(TorqueEnable.OFF)
-            self.flags &= ~ErrorFlags.WATCHDOG
-        elif value == TorqueEnable.ON:
-            if current != TorqueEnable.DAMPING and current != TorqueEnable.CRITICAL_ERROR:
-                self.status[self._a_te] = int(TorqueEnable.ON)
+        if value == _TE_DAMPING:
+            self.status[self._a_te] = _TE_DAMPING
+            self.flags |= _F_WATCHDOG
+        elif value == _TE_OFF:
+            self.status[self._a_te] = _TE_OFF
+            self.flags &= ~_F_WATCHDOG
+        elif value == _TE_ON:
+            if current != _TE_DAMPING and current != _TE_CRITICAL:
+                self.status[self._a_te] = _TE_ON
 
     def save(self) -> bool:
-        if self.status[self._a_te] != TorqueEnable.OFF:
+        if self.status[self._a_te] != _TE_OFF:
             return False
         self.flash = dict(self.config)
         self.saves += 1
@@ -188,7 +205,7 @@ class EmulatedActuator:
     def error_byte(self) -> int:
         b = ERROR_BYTE_MARKER | (self.flags & 0x7E)
         if self.comm_warning:
-            b |= ErrorFlags.COMMUNICATION
+            b |= _F_COMMUNICATION
             self.comm_warning = False
         return b
 
@@ -200,12 +217,12 @@ class EmulatedActuator:
         cfg, st = self.config, self.status
         te = st[self._a_te]
         wd_us = cfg[self._a_wd]
-        if (wd_us and te == TorqueEnable.ON and cfg[self._a_mode] == Mode.TORQUE
+        if (wd_us and te == _TE_ON and cfg[self._a_mode] == _M_TORQUE
                 and now_s - self.last_command_s > wd_us * 1e-6):
             trip_s = self.last_command_s + wd_us * 1e-6
             self._integrate(max(self.last_update_s, trip_s))
-            st[self._a_te] = int(TorqueEnable.DAMPING)
-            self.flags |= ErrorFlags.WATCHDOG
+            st[self._a_te] = _TE_DAMPING
+            self.flags |= _F_WATCHDOG
         self._integrate(now_s)
         self._publish()
 
@@ -213,19 +230,19 @@ class EmulatedActuator:
         p = self.params
         cfg, st = self.config, self.status
         te = st[self._a_te]
-        if te == TorqueEnable.ON:
+        if te == _TE_ON:
             mode = cfg[self._a_mode]
-            if mode == Mode.TORQUE:
+            if mode == _M_TORQUE:
                 i = st[self._a_giq]
-            elif mode == Mode.VELOCITY:
+            elif mode == _M_VELOCITY:
                 i = p.velocity_gain_a_s_per_rad * (st[self._a_gvel] - self.omega)
-            elif mode == Mode.POSITION:
+            elif mode == _M_POSITION:
                 i = (p.position_gain_a_per_rad * (st[self._a_gpos] - self.theta)
                      - p.position_damping_a_s_per_rad * self.omega)
             else:
-                i = (st[self._a_giq] + cfg[self._a_pf] * (st[self._a_gpos] - self.theta)
-                     - cfg[self._a_df] * self.omega)
-        elif te == TorqueEnable.DAMPING:
+                i = st[self._a_giq] + self.force_gain_a_per_unit * (
+                    cfg[self._a_pf] * (st[self._a_gpos] - self.theta) - cfg[self._a_df] * self.omega)
+        elif te == _TE_DAMPING:
             i = -p.estop_damping_a_s_per_rad * self.omega
         else:
             i = 0.0
@@ -264,14 +281,14 @@ class EmulatedActuator:
         st[self._a_temps[1]] = p.ambient_temperature_c + 0.5 * heat
         st[self._a_temps[2]] = p.ambient_temperature_c + 5.0
         if t_w > cfg[self._a_tlow]:
-            self.flags |= ErrorFlags.OVERHEAT
+            self.flags |= _F_OVERHEAT
         else:
-            self.flags &= ~ErrorFlags.OVERHEAT
-        if cfg[self._a_mode] in (Mode.VELOCITY, Mode.POSITION) and \
+            self.flags &= ~_F_OVERHEAT
+        if cfg[self._a_mode] in (_M_VELOCITY, _M_POSITION) and \
                 not cfg[self._a_pmin] <= self.theta <= cfg[self._a_pmax]:
-            self.flags |= ErrorFlags.JOINT_LIMIT
+            self.flags |= _F_JOINT_LIMIT
         else:
-            self.flags &= ~ErrorFlags.JOINT_LIMIT
+            self.flags &= ~_F_JOINT_LIMIT
         st[self._a_err] = self.flags & 0x7C
         st[self._a_warn] = self.flags & 0x03
 
@@ -284,12 +301,46 @@ class EmulatedActuator:
                 "writes_received": self.writes_received}
 
 
+class PlantActuator(EmulatedActuator):
+    """A BEAR whose registers and protocol are emulated here but whose motor and load are
+    simulated elsewhere: the hardware-in-the-loop world (nabi_sim.core.hil_world) steps the
+    MuJoCo model with the simulator's actuator law (nabi_sim.core.actuator, one BEAR model for
+    ``sim`` and ``hil``), reads :meth:`registers` to know what to evaluate, and hands the
+    measured state back through ``measure() -> (position_rad, velocity_rad_s, iq_a)`` (actuator
+    frame), which is called whenever the actuator answers."""
+
+    def __init__(self, actuator_id: int, table: RegisterTable, params: MotorParameters,
+                 now_s: float, measure, force_gain_unit: str = "a_per_rad"):
+        self._measure = measure
+        super().__init__(actuator_id, table, params, now_s, 0.0, force_gain_unit)
+        self._a_vgoal = table.status("goal_velocity").address
+
+    def _integrate(self, until_s: float) -> None:
+        self.last_update_s = max(self.last_update_s, until_s)
+        self.theta, self.omega, self.iq = self._measure()
+
+    def registers(self) -> tuple[int, int, float, float, float, float, float, float]:
+        """What the actuator evaluates: (torque_enable, mode, goal_iq [A], goal_velocity
+        [rad/s], goal_position [rad], p_gain_force, d_gain_force (register units), limit_i_max
+        [A]), actuator frame."""
+        st, cfg = self.status, self.config
+        return (int(st[self._a_te]), int(cfg[self._a_mode]), float(st[self._a_giq]),
+                float(st[self._a_vgoal]), float(st[self._a_gpos]), float(cfg[self._a_pf]),
+                float(cfg[self._a_df]), float(cfg[self._a_imax]))
+
+
 class BearBusModel:
-    """The actuators of one chain answering instruction packets (no I/O, explicit time)."""
+    """The actuators of one chain answering instruction packets (no I/O, explicit time).
+
+    ``actuator_factory(actuator_id, table, params, now_s, initial_position_rad)`` makes each
+    actuator (default :class:`EmulatedActuator` with its own motor model). Actuators whose ID is
+    in :attr:`silent_ids` neither hear nor answer (a broken daisy-chain cable; fault injection).
+    """
 
     def __init__(self, actuator_ids: Sequence[int], now_s: float = 0.0,
                  table: RegisterTable | None = None, params: MotorParameters | None = None,
-                 initial_positions_rad: Sequence[float] | None = None):
+                 initial_positions_rad: Sequence[float] | None = None,
+                 force_gain_unit: str = "a_per_rad", actuator_factory=None):
         table = table or default_register_table()
         params = params or MotorParameters()
         if initial_positions_rad is None:
@@ -298,9 +349,15 @@ class BearBusModel:
             raise ValueError("one initial position per actuator")
         if len(set(actuator_ids)) != len(actuator_ids):
             raise ValueError(f"duplicate actuator IDs {actuator_ids}")
+        if force_gain_unit not in FORCE_GAIN_UNITS:
+            raise ValueError(f"force_gain_unit {force_gain_unit!r} not in {FORCE_GAIN_UNITS}")
         self.table = table
-        self.actuators = {i: EmulatedActuator(i, table, params, now_s, q)
+        if actuator_factory is None:
+            def actuator_factory(i, table, params, now_s, q):
+                return EmulatedActuator(i, table, params, now_s, q, force_gain_unit)
+        self.actuators = {i: actuator_factory(i, table, params, now_s, q)
                           for i, q in zip(actuator_ids, initial_positions_rad)}
+        self.silent_ids: set[int] = set()
         self.requests = 0
         self.bulk_requests = 0
         self.corrupt_received = 0
@@ -323,8 +380,8 @@ class BearBusModel:
         if inst == Instruction.BULK_COMM:
             return self._bulk(frame, now_s)
         if frame.id == BROADCAST_ID:
-            targets = list(self.actuators.values())
-        elif frame.id in self.actuators:
+            targets = [a for i, a in self.actuators.items() if i not in self.silent_ids]
+        elif frame.id in self.actuators and frame.id not in self.silent_ids:
             targets = [self.actuators[frame.id]]
         else:
             return []
@@ -370,7 +427,7 @@ class BearBusModel:
         replies = []
         for aid, values in zip(req.ids, req.writes):
             a = self.actuators.get(aid)
-            if a is None:
+            if a is None or aid in self.silent_ids:
                 continue
             a.advance(now_s)
             for addr, raw in zip(req.write_addresses, values):
@@ -386,6 +443,27 @@ class BearBusModel:
                 "corrupt_received": self.corrupt_received}
 
 
+@dataclass(frozen=True)
+class WireModel:
+    """Time on the RS-485 wire: every byte takes 10 bit times (start, 8 data, stop) at
+    ``baudrate``, and an actuator starts its reply ``turnaround_s`` after the request's last
+    byte (the BEAR's processing and the transceiver's direction change). A reply therefore
+    reaches the host ``transmit_s(request) + turnaround_s + transmit_s(replies)`` after the host
+    sent the request: the USB adapter's write returns at once, so that is how long the host's
+    read blocks on the robot. The pty itself moves bytes instantly."""
+
+    baudrate: int = 8_000_000
+    turnaround_s: float = 20e-6
+
+    def __post_init__(self) -> None:
+        if self.baudrate <= 0 or not 0 <= self.turnaround_s < 0.01:
+            raise ValueError(f"wire model: baudrate {self.baudrate} must be > 0 and "
+                             f"turnaround {self.turnaround_s} s in [0, 0.01)")
+
+    def transmit_s(self, n_bytes: int) -> float:
+        return n_bytes * 10.0 / self.baudrate
+
+
 class BearEmulator(PtyEmulator):
     """A BEAR chain on a pty at ``link_path``.
 
@@ -394,25 +472,45 @@ class BearEmulator(PtyEmulator):
         actuator_ids: the emulated actuators.
         faults: fault injection on replies (per status packet) and port vanishing.
         model: an existing :class:`BearBusModel` (default: a fresh one for the IDs).
+        wire: a :class:`WireModel`: replies leave after the wire time of the exchange (default:
+            at once, as before the wire was modelled).
+
+    Scripted faults on top of ``faults`` (set from the loop thread or under :attr:`lock`):
+    :attr:`stray_prefix` is sent before the replies of every request (an RS-485 turnaround
+    glitch); while ``now < corrupt_until_s`` every reply has one bit flipped (checksum errors);
+    ``model.silent_ids`` actuators neither hear nor answer.
     """
 
     tick_s = 0.002
 
     def __init__(self, link_path: str, actuator_ids: Sequence[int] = (1, 2, 3),
                  faults: FaultConfig | None = None, model: BearBusModel | None = None,
-                 state_file: str | None = None, state_period_s: float = 0.1):
+                 state_file: str | None = None, state_period_s: float = 0.1,
+                 wire: WireModel | None = None):
         super().__init__(link_path, faults, state_file, state_period_s)
         self.model = model or BearBusModel(actuator_ids, now_s=time.monotonic())
         self._parser = BearStreamParser()
+        self.wire = wire
+        self.stray_prefix = b""
+        self.corrupt_until_s = -math.inf
+        self.corrupted_scripted = 0
+        self.on_frame = None
+        """Called after every request was handled, ``on_frame(now)`` (the world's hook)."""
 
     def on_plug(self, now: float) -> None:
         self._parser.reset()
 
     def on_bytes(self, data: bytes, now: float) -> None:
         out = []
+        wire = self.wire
         for ev in self._parser.feed(data):
             if isinstance(ev, BearFrame):
                 for reply in self.model.handle(ev, now):
+                    if now < self.corrupt_until_s:
+                        b = bytearray(reply)
+                        b[len(b) // 2] ^= 0x10
+                        reply = bytes(b)
+                        self.corrupted_scripted += 1
                     reply, delay = self.faults.outgoing(reply)
                     if reply is None:
                         continue
@@ -420,10 +518,17 @@ class BearEmulator(PtyEmulator):
                         self.schedule(reply, now + delay)
                     else:
                         out.append(reply)
+                if self.on_frame is not None:
+                    self.on_frame(now)
             elif ev.kind != "garbage":
                 self.model.corrupt_packet()
         if out:  # all replies of one request in one write, as they follow each other on the bus
-            self._write(b"".join(out))
+            payload = self.stray_prefix + b"".join(out)
+            if wire is None:
+                self._write(payload)
+            else:
+                self.schedule(payload, now + wire.transmit_s(len(data)) + wire.turnaround_s
+                              + wire.transmit_s(len(payload)))
 
     def on_tick(self, now: float) -> float | None:
         self.model.tick(now)
@@ -455,10 +560,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     add_fault_arguments(parser)
     parser.add_argument("--ids", type=int, nargs="+", default=[1, 2, 3])
     parser.add_argument("--initial-positions-rad", type=float, nargs="+", default=None)
+    parser.add_argument("--force-gain-unit", choices=FORCE_GAIN_UNITS, default="a_per_rad",
+                        help="how the actuators read p_gain_force/d_gain_force (mode 3)")
     args = parser.parse_args(argv)
     try:
         model = BearBusModel(args.ids, now_s=time.monotonic(),
-                             initial_positions_rad=args.initial_positions_rad)
+                             initial_positions_rad=args.initial_positions_rad,
+                             force_gain_unit=args.force_gain_unit)
         emulator = BearEmulator(args.link, args.ids, faults_from_args(args), model,
                                 args.state_file, args.state_period_s)
     except ValueError as exc:

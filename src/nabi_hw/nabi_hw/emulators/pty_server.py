@@ -202,6 +202,7 @@ class PtyEmulator:
         self.bytes_out = 0
         self.output_dropped = 0
         self.plugged = False
+        self._driven = False
         self.internal_errors: list[str] = []
         """Exceptions the device model raised (the loop survives them; tests assert none)."""
 
@@ -266,6 +267,8 @@ class PtyEmulator:
         return self.link.link_path
 
     def wake(self) -> None:
+        if self._driven:
+            return  # an outer loop drives this emulator and knows its deadlines
         try:
             os.write(self._wake_w, b"x")
         except OSError:
@@ -355,6 +358,38 @@ class PtyEmulator:
         with self.lock:
             self._do_replug()
         self._run()
+
+    # ------------------------------------------------------------------ driven by an outer loop
+
+    def open_driven(self) -> None:
+        """Open the port for an outer loop that drives this emulator with :meth:`service`
+        (several emulators and a physics model in one thread: the hardware-in-the-loop world)
+        instead of a thread of its own."""
+        self._driven = True
+        with self.lock:
+            self._do_replug()
+
+    def service(self, readable, now: float) -> float:
+        """One turn of the loop: take the bytes of the master (if its fd is in ``readable``),
+        send what is due, run :meth:`on_tick`. Returns the monotonic time of the next turn it
+        needs (a reply due, its tick)."""
+        next_tick = self._step(self.link.master_fd, readable, now)
+        due = now + self.tick_s
+        if next_tick is not None and next_tick < due:
+            due = next_tick
+        if self._delayed and self._delayed[0][0] < due:
+            due = self._delayed[0][0]
+        return due
+
+    def close_driven(self) -> None:
+        with self.lock:
+            self._do_unplug()
+        for fd in (self._wake_r, self._wake_w):
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+        self._wake_r = self._wake_w = -1
 
     def request_stop(self) -> None:
         """Ask the loop to end (safe from signal handlers)."""

@@ -24,10 +24,11 @@ import time
 from dataclasses import dataclass
 from typing import Sequence
 
-from ..core.vn100_protocol import (FACTORY_BAUD, IMU_RATE_BASE_HZ, STANDARD_BAUDS,
-                                   AsciiMessage, BinaryFieldTable, BinaryLayout,
+from ..core.vn100_protocol import (FACTORY_BAUD, IMU_RATE_BASE_HZ, Q_ENU_NED, Q_FRD_FLU,
+                                   STANDARD_BAUDS, AsciiMessage, BinaryFieldTable, BinaryLayout,
                                    Vn100ChecksumError, Vn100StreamParser, ascii_checksum,
-                                   required_bps, ypr_deg_to_quaternion_ned_frd)
+                                   quaternion_multiply, required_bps,
+                                   ypr_deg_to_quaternion_ned_frd)
 from .pty_server import FaultConfig, PtyEmulator, add_fault_arguments, faults_from_args, run_cli
 
 GRAVITY_M_PER_S2 = 9.80665
@@ -283,8 +284,52 @@ class Vn100Model:
                 "commands": self.commands, "errors_sent": self.errors_sent}
 
 
+def ros_to_device(orientation_enu_flu_xyzw, gyro_flu_rad_s, accel_flu_m_s2) -> dict:
+    """A sample in ROS frames (orientation of FLU in ENU, body vectors in FLU) as the device
+    reports it: orientation of FRD in NED, body vectors in FRD, yaw/pitch/roll in degrees --
+    the inverse of ``vn100_protocol.to_enu_flu`` (both frame changes are half turns, their own
+    inverses)."""
+    q = quaternion_multiply(quaternion_multiply(Q_ENU_NED, orientation_enu_flu_xyzw), Q_FRD_FLU)
+    q = q / math.sqrt(float(q @ q))
+    if q[3] < 0:
+        q = -q
+    x, y, z, w = (float(v) for v in q)
+    yaw = math.degrees(math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
+    pitch = math.degrees(math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x)))))
+    roll = math.degrees(math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y)))
+    g0, g1, g2 = (float(v) for v in gyro_flu_rad_s)
+    a0, a1, a2 = (float(v) for v in accel_flu_m_s2)
+    gyro, accel = (g0, -g1, -g2), (a0, -a1, -a2)
+    return {"ypr_deg": (yaw, pitch, roll), "quaternion_xyzw": (x, y, z, w),
+            "angular_rate_rad_per_s": gyro, "accel_m_per_s2": accel,
+            "imu_accel_m_per_s2": accel, "imu_gyro_rad_per_s": gyro,
+            "mag_gauss": (0.2, 0.0, 0.45), "temperature_c": 25.0, "pressure_kpa": 101.3}
+
+
+class SampledVn100Model(Vn100Model):
+    """A VN-100 that reports samples given to it (:meth:`set_sample`, ROS frames) instead of
+    its own motion model: the hardware-in-the-loop world feeds it the simulator's IMU model
+    (nabi_sim.core.imu), so the robot's imu_manager decodes the simulated robot's motion byte
+    for byte. Each output packet carries the newest sample at its due time."""
+
+    def __init__(self, now_s: float, baud: int = FACTORY_BAUD, **kwargs):
+        super().__init__(now_s, None, baud, **kwargs)
+        self._device = ros_to_device((0.0, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0), (0.0, 0.0, 9.80665))
+
+    def set_sample(self, orientation_enu_flu_xyzw, gyro_flu_rad_s, accel_flu_m_s2) -> None:
+        self._device = ros_to_device(orientation_enu_flu_xyzw, gyro_flu_rad_s, accel_flu_m_s2)
+
+    def state(self, t_s: float) -> dict[str, object]:
+        out = dict(self._device)
+        out["time_startup_ns"] = int(t_s * 1e9)
+        return out
+
+
 class Vn100Emulator(PtyEmulator):
-    """A VN-100 on a pty at ``link_path``."""
+    """A VN-100 on a pty at ``link_path``.
+
+    Scripted fault: while ``time.monotonic() < corrupt_until_s`` every message sent has one
+    bit flipped (CRC / checksum errors at the host)."""
 
     tick_s = 0.01
 
@@ -295,6 +340,8 @@ class Vn100Emulator(PtyEmulator):
         self.model = model or Vn100Model(time.monotonic())
         self._parser = Vn100StreamParser()
         self.ignored_input_bytes = 0
+        self.corrupt_until_s = -math.inf
+        self.corrupted_scripted = 0
         self._actions: list[tuple[float, str]] = []
 
     def _baud_matches(self) -> bool:
@@ -302,6 +349,11 @@ class Vn100Emulator(PtyEmulator):
         return host is None or host == self.model.baud
 
     def transform_output(self, data: bytes) -> bytes:
+        if data and time.monotonic() < self.corrupt_until_s:
+            b = bytearray(data)
+            b[len(b) // 2] ^= 0x08
+            data = bytes(b)
+            self.corrupted_scripted += 1
         if self._baud_matches():
             return data
         return self.faults.garble(len(data))

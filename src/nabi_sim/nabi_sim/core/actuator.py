@@ -73,6 +73,7 @@ class BearActuatorBank:
         self._inv_dt = 1.0 / physics_dt_s
         self._peak = config.peak_torque_nm
         self._slope = config.peak_torque_nm / config.max_speed_rad_s
+        self._tmax_list = [config.peak_torque_nm] * n_joints  # per-joint torque bound [N m]
         self._last_list = None              # encoder reading [rad]
         self._qd_list = [0.0] * n_joints    # filtered velocity [rad/s]
         self._tau_list = [0.0] * n_joints   # applied torque after limits [N m]
@@ -96,6 +97,7 @@ class BearActuatorBank:
         cfg = self.config
         self.mode = command.mode.copy()
         modes = command.mode.tolist()
+        self._tmax_list = [cfg.peak_torque_nm] * self.n
         if all(m == MODE_IMPEDANCE for m in modes):
             # the gait controller's usual command: the law's five vectors as they come
             self._kp_list = command.kp_nm_per_rad.tolist()
@@ -125,6 +127,24 @@ class BearActuatorBank:
         self._kp_list, self._kd_list, self._qg_list, self._qdg_list, self._ff_list = kp, kd, qg, qdg, ff
         self.torque_enable = np.array(enable, dtype=np.uint8)
 
+    def set_law(self, kp_nm_per_rad, kd_nm_s_per_rad, position_goal_rad, velocity_goal_rad_s,
+                feedforward_nm, torque_limit_nm, torque_enable, mode) -> None:
+        """Latch the linear law each actuator evaluates, as given (joint frame, n floats each):
+        tau = kp (q_goal - q) + kd (qd_goal - qd) + ff, bounded by torque_limit_nm (the current
+        limit times K_T) besides the peak and the torque-speed line. For a caller that holds
+        BEAR registers rather than a JointCommand (the hardware-in-the-loop world, which
+        resolves each actuator's mode and registers into these five numbers); `torque_enable`
+        and `mode` are what `torque_enable` / `mode` then report."""
+        peak = self.config.peak_torque_nm
+        self._kp_list = [float(v) for v in kp_nm_per_rad]
+        self._kd_list = [float(v) for v in kd_nm_s_per_rad]
+        self._qg_list = [float(v) for v in position_goal_rad]
+        self._qdg_list = [float(v) for v in velocity_goal_rad_s]
+        self._ff_list = [float(v) for v in feedforward_nm]
+        self._tmax_list = [min(peak, max(0.0, float(v))) for v in torque_limit_nm]
+        self.torque_enable = np.array(torque_enable, dtype=np.uint8)
+        self.mode = np.array(mode, dtype=np.uint8)
+
     def step(self, q_true_rad) -> list[float]:
         """One physics step of the actuator MCU: encoder read, velocity estimate, then the torque
         each actuator applies this step [N m], a list of n floats.
@@ -138,18 +158,19 @@ class BearActuatorBank:
         alpha, inv_dt = self._alpha, self._inv_dt
         peak, slope = self._peak, self._slope
         qd_list, out = [], []
-        for q, q0, v, kp, kd, qg, qdg, ff in zip(q_meas, last, self._qd_list, self._kp_list,
-                                                 self._kd_list, self._qg_list, self._qdg_list,
-                                                 self._ff_list):
+        for q, q0, v, kp, kd, qg, qdg, ff, tmax in zip(q_meas, last, self._qd_list, self._kp_list,
+                                                       self._kd_list, self._qg_list, self._qdg_list,
+                                                       self._ff_list, self._tmax_list):
             qd = v + alpha * ((q - q0) * inv_dt - v)
             qd_list.append(qd)
             tau = kp * (qg - q) + kd * (qdg - qd) + ff
-            # peak torque, then the torque-speed line when motoring (see `limit`)
-            hi = lo = peak
+            # peak torque (or the current limit), then the torque-speed line when motoring
+            # (see `limit`)
+            hi = lo = tmax
             if qd > 0.0:
-                hi = max(0.0, peak - slope * qd)
+                hi = min(tmax, max(0.0, peak - slope * qd))
             elif qd < 0.0:
-                lo = max(0.0, peak + slope * qd)
+                lo = min(tmax, max(0.0, peak + slope * qd))
             out.append(hi if tau > hi else (-lo if tau < -lo else tau))
         self._last_list, self._qd_list, self._tau_list = q_meas, qd_list, out
         return out

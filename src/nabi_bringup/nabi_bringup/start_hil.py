@@ -1,0 +1,195 @@
+"""`scripts/nabi hil`: the robot's own graph closing its loop through emulated buses.
+
+Starts the hardware-in-the-loop world (nabi_sim's `hil_world`: the MuJoCo robot behind both
+BEAR chains and the VN-100, served byte for byte on pseudo-terminals, on the wall clock), waits
+until its ports exist, and then starts exactly the processes `scripts/nabi robot` starts --
+two bear_manager, imu_manager, estimator, gait controller, with the robot's real-time treatment
+-- unchanged, with the shipped hardware configuration whose ports point at the world. Then it
+arms the robot as an operator does (`<chain>/enable`, `gait/set stand`, then `--gait`), unless
+`--no-arm`. `--record DIR` records everything, the world's `sim/ground_truth` included;
+`--fault KIND[:TARGET]@START[+DURATION]` (repeatable; nabi_sim.core.hil_world.FAULT_KINDS)
+scripts byte-level faults during the run, measured from the actuators' registers and written
+with the world's counters to `--report FILE` (JSON).
+
+The world is the finisher: after `--duration` seconds of wall time it ends and the graph stops
+with status 0. A node that dies is named, the rest stopped, exit non-zero (see `supervisor`).
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import os
+import shutil
+import signal
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from nabi_model.names import GAIT_NAMES
+
+from nabi_bringup import start_robot, start_sim
+from nabi_bringup.start_sim import namespace_arg
+from nabi_bringup.supervisor import STAGE_OBSERVER, NodeSpec, Supervisor
+
+WORLD_REALTIME = "fifo:85"
+"""The world stands for the robot's physics and its actuators' MCUs: highest priority, no core
+of its own (it sleeps between physics steps; pinning it would take a core from the robot's
+processes, which on the robot have both). On this machine it shares the two cores with the
+robot's graph, which the robot's own computer would not."""
+
+PORTS_READY_TIMEOUT_S = 60.0
+
+
+def hil_hardware_config(template: Path, port_dir: Path) -> Path:
+    """The hardware YAML of `template` with every port moved into `port_dir` (where the world
+    makes its ptys appear); nothing else changes. Returns the new file's path."""
+    import yaml
+    from nabi_hw.config import load_hardware_config
+    data = yaml.safe_load(template.read_text())
+    for leg, chain in data["chains"].items():
+        chain["port"] = str(port_dir / f"bear_{leg}")
+    data["imu"]["port"] = str(port_dir / "imu")
+    out = port_dir / "hardware.yaml"
+    out.write_text(f"# {template} with the ports of the hardware-in-the-loop world\n"
+                   + yaml.safe_dump(data, sort_keys=False))
+    load_hardware_config(out)  # validated as the managers will
+    return out
+
+
+def world_spec(args: argparse.Namespace, config_file: Path, report: Path | None) -> NodeSpec:
+    ros_args = ["-r", f"__ns:={args.namespace}"] if args.namespace else []
+    ros_args += ["-p", f"hardware_config:={config_file}", "-p", f"seed:={args.seed}",
+                 "-p", f"force_gain_unit:={args.force_gain_unit}"]
+    if args.duration is not None:
+        ros_args += ["-p", f"duration_s:={args.duration}"]
+    if args.fault:
+        ros_args += ["-p", "faults:=[" + ",".join(f"'{f}'" for f in args.fault) + "]"]
+    if report is not None:
+        ros_args += ["-p", f"report_file:={report}"]
+    return NodeSpec("world", "nabi_sim", "hil_world", tuple(ros_args), "issue 13 (HIL)",
+                    module="nabi_sim.hil_world_node", stage=STAGE_OBSERVER,
+                    realtime=WORLD_REALTIME if args.scheduling == "rt" else "")
+
+
+def recorder_spec(args: argparse.Namespace) -> NodeSpec:
+    ros_args = (["-r", f"__ns:={args.namespace}"] if args.namespace else []) + [
+        "-p", f"output_dir:={args.record}"]
+    return NodeSpec("recorder", "nabi_bringup", "recorder", tuple(ros_args), "issue 7 (recording)",
+                    module="nabi_bringup.recorder", stage=STAGE_OBSERVER, check_exit=True,
+                    realtime=start_sim.REALTIME["recorder"] if args.scheduling == "rt" else "")
+
+
+def parse_args(argv: list[str]) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog="nabi hil", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--duration", type=float, default=None, metavar="SECONDS",
+                        help="wall time to run, then a clean exit with status 0")
+    parser.add_argument("--gait", choices=GAIT_NAMES, default=None,
+                        help="gait the operator enters once the robot balances")
+    parser.add_argument("--seed", type=int, default=0, help="seed of every noise source")
+    parser.add_argument("--record", metavar="DIR", default=None,
+                        help="record every topic into the rosbag2 bag directory DIR (must not exist)")
+    parser.add_argument("--fault", action="append", default=[], metavar="KIND[:TARGET]@START[+DUR]",
+                        help="a byte-level fault at START s of world time for DUR s, e.g. "
+                             "silent:front/2@12+1, stray:back@10+5, corrupt:front@10+0.2, "
+                             "unplug:back@12+2, imu_unplug@10+1, imu_crc@10+0.5 (repeatable)")
+    parser.add_argument("--report", metavar="FILE", default=None,
+                        help="write the world's fault records and counters here (JSON)")
+    parser.add_argument("--config", metavar="YAML", default=None,
+                        help="hardware configuration to run (default: nabi_hw/config/hardware.yaml);"
+                             " its ports are replaced by the world's")
+    parser.add_argument("--force-gain-unit", choices=("a_per_rad", "nm_per_rad"), default="a_per_rad",
+                        help="how the emulated BEARs read the direct-force gains (the robot's "
+                             "truth; the configuration's force_gain_unit may disagree)")
+    parser.add_argument("--scheduling", choices=("rt", "normal"), default="rt",
+                        help="rt: the robot's real-time treatment (start_robot.REALTIME) and the "
+                             "world at SCHED_FIFO; normal: ordinary processes")
+    parser.add_argument("--namespace", type=namespace_arg, default="", help="ROS namespace of the whole graph")
+    parser.add_argument("--no-arm", action="store_true",
+                        help="leave arming (<chain>/enable, gait/set) to the user")
+    args = parser.parse_args(argv)
+    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
+        parser.error("--duration must be a positive number of seconds")
+    if not 0 <= args.seed < 2**31:
+        parser.error("--seed must be in [0, 2^31)")
+    from nabi_model.errors import ConfigError
+    from nabi_sim.core.hil_world import FaultEvent
+    for text in args.fault:
+        try:
+            FaultEvent.parse(text, ("front", "back"))
+        except ConfigError as exc:
+            parser.error(f"--fault: {exc}")
+    if args.record:
+        record = Path(args.record).expanduser().absolute()
+        if record.exists() and (not record.is_dir() or any(record.iterdir())):
+            parser.error(f"--record {args.record}: exists and is not empty (a bag is never appended to)")
+        args.record = str(record)
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(sys.argv[1:] if argv is None else argv)
+    from nabi_hw.config import default_config_path
+    from nabi_model.errors import ConfigError
+    template = Path(args.config).resolve() if args.config else default_config_path()
+    port_dir = Path(tempfile.mkdtemp(prefix="nabi-hil-"))
+    try:
+        try:
+            config_file = hil_hardware_config(template, port_dir)
+        except (ConfigError, OSError, KeyError, TypeError) as exc:
+            print(f"[nabi] hil: bad hardware configuration {template}: {exc}; nothing started",
+                  file=sys.stderr, flush=True)
+            return 2
+        return _run(args, config_file, port_dir)
+    finally:
+        shutil.rmtree(port_dir, ignore_errors=True)
+
+
+def _run(args: argparse.Namespace, config_file: Path, port_dir: Path) -> int:
+    from nabi_hw.config import load_hardware_config
+    install = Path(os.environ.get("NABI_WORKSPACE", ".")) / "install"
+    supervisor = Supervisor(install)
+    report = Path(args.report).absolute() if args.report else None
+    world = world_spec(args, config_file, report)
+    robot = start_robot.graph(config_file, args.namespace, args.scheduling)
+    specs = [world, *robot] + ([recorder_spec(args)] if args.record else [])
+    present, missing = supervisor.available(specs)
+    if missing:
+        names = ", ".join(f"{s.name} ({s.package}/{s.executable})" for s in missing)
+        print(f"[nabi] hil: not built: {names}; run scripts/nabi build. Nothing started.",
+              file=sys.stderr, flush=True)
+        return 1
+    signal.signal(signal.SIGINT, supervisor.request_stop)
+    signal.signal(signal.SIGTERM, supervisor.request_stop)
+    supervisor.start(world)
+    ports = list(load_hardware_config(config_file).ports().values())
+    deadline = time.monotonic() + PORTS_READY_TIMEOUT_S
+    while not all(os.path.exists(p) for p in ports):
+        if supervisor.returncode("world") is not None or time.monotonic() > deadline \
+                or supervisor.stop_requested:
+            supervisor.request_stop()
+            outcome = supervisor.wait(finishers=("world",))
+            print(f"[nabi] hil: the world did not bring up its ports "
+                  f"({', '.join(p for p in ports if not os.path.exists(p))}): {outcome.reason}",
+                  file=sys.stderr, flush=True)
+            return outcome.exit_code or 1
+        time.sleep(0.05)
+    for spec in specs[1:]:
+        supervisor.start(spec)
+    operator = None
+    if not args.no_arm:
+        from nabi_bringup.hil_operator import HilOperator
+        operator = HilOperator(args.namespace, args.gait).start()
+    try:
+        outcome = supervisor.wait(finishers=("world",))
+    finally:
+        if operator is not None:
+            operator.close()
+    stream = sys.stderr if outcome.exit_code else sys.stdout
+    print(f"[nabi] graph stopped: {outcome.reason}", file=stream, flush=True)
+    return outcome.exit_code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

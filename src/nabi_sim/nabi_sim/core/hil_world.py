@@ -1,0 +1,432 @@
+"""The hardware-in-the-loop world: the simulated NABi-2 behind its own buses, at the byte level.
+
+The robot's graph (`scripts/nabi robot`: two bear_manager processes, imu_manager, estimator,
+gait controller) talks to serial ports. This world serves those ports on pseudo-terminals --
+both BEAR chains (nabi_hw.emulators.bear: the real byte protocol and register banks) and the
+VN-100 (nabi_hw.emulators.vn100) -- and behind them steps the one MJCF model on the wall clock
+with the simulator's own actuator law (nabi_sim.core.actuator.BearActuatorBank: one BEAR model
+for `sim` and `hil`) and IMU model (nabi_sim.core.imu):
+
+* every physics step (0.5 ms) each actuator evaluates the law its registers say -- mode,
+  goal_position/velocity/iq, p/d_gain_force in the configured unit, limit_i_max, torque_enable
+  (ON, DAMPING, OFF) -- on its own encoder reading and filtered velocity, exactly as `sim_node`
+  evaluates a JointCommand (:func:`resolve_law`);
+* a bulk request is answered from the actuators' measurements at the instant it arrives, after
+  the wire time of the exchange (nabi_hw.emulators.bear.WireModel: 10 bit times per byte at
+  8 Mbps plus the actuator's turnaround), so that the managers block on the bus as they do on
+  the robot instead of spinning;
+* the VN-100 sends, at the rate the imu_manager configured, the newest sample of the
+  simulator's IMU model, converted to the device's NED/FRD frames.
+
+The world runs on the wall clock: physics steps when the wall clock has advanced by one step;
+when it is more than ``max_behind_s`` behind (the process was descheduled), the world's clock
+slips (counted) rather than racing to catch up. Everything here is plain Python over nabi_hw's
+emulators and nabi_sim's physics, no ROS (the node `nabi_sim.hil_world_node` is a thin layer).
+
+Faults are scripted at the byte level (:class:`FaultEvent`, ``KIND[:TARGET]@START[+DURATION]``)
+and each is measured from the actuators' registers, which are the truth of what the robot did:
+when every actuator of the affected chain was in damping, whether an actuator was driven
+(torque_enable ON) after that before the operator re-armed, and when it was driven again.
+"""
+from __future__ import annotations
+
+import math
+import select
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+from nabi_hw.core.bear_registers import Mode, TorqueEnable, force_gain_scale
+from nabi_hw.emulators.bear import BearBusModel, BearEmulator, MotorParameters, PlantActuator, WireModel
+from nabi_hw.emulators.vn100 import SampledVn100Model, Vn100Emulator
+from nabi_model.errors import ConfigError
+from nabi_model.names import JOINT_NAMES
+from nabi_model.robot_interface import (MODE_DAMPING, MODE_IMPEDANCE, MODE_POSITION, MODE_TORQUE,
+                                        MODE_VELOCITY)
+
+from nabi_sim.core.actuator import TORQUE_DAMPING, TORQUE_OFF, TORQUE_ON, ActuatorConfig
+from nabi_sim.core.simulation import Simulation, SimulationError
+
+_ON, _DAMPING = int(TorqueEnable.ON), int(TorqueEnable.DAMPING)
+_JOINT_MODE = {int(Mode.TORQUE): MODE_TORQUE, int(Mode.VELOCITY): MODE_VELOCITY,
+               int(Mode.POSITION): MODE_POSITION, int(Mode.FORCE): MODE_IMPEDANCE}
+FAULT_KINDS = ("silent", "stray", "corrupt", "unplug", "imu_unplug", "imu_crc")
+"""silent:CHAIN/ID an actuator neither hears nor answers; stray:CHAIN one stray byte before the
+replies of every request; corrupt:CHAIN every reply fails its checksum; unplug:CHAIN the chain's
+USB adapter is pulled (the port vanishes; the actuators stay powered and keep their registers)
+and plugged back after the duration; imu_unplug the VN-100's port vanishes; imu_crc every
+VN-100 message fails its CRC."""
+
+
+@dataclass(frozen=True)
+class ChainWiring:
+    """What the world needs of one limb chain: where its port appears, its actuators, and the
+    joint <-> actuator map the robot is built with (as in hardware.yaml)."""
+
+    name: str
+    link_path: str
+    actuator_ids: tuple[int, ...]
+    joint_names: tuple[str, ...]
+    polarity: tuple[int, ...]
+    offsets_rad: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class FaultEvent:
+    """One scripted fault: ``kind`` (FAULT_KINDS), ``chain`` (and ``actuator_id`` for silent),
+    from ``start_s`` (world time, s after the world started) for ``duration_s`` (0 = for good)."""
+
+    kind: str
+    start_s: float
+    duration_s: float = 0.0
+    chain: str = ""
+    actuator_id: int = 0
+
+    @classmethod
+    def parse(cls, text: str, chains: Sequence[str]) -> "FaultEvent":
+        """``KIND[:TARGET]@START[+DURATION]``, e.g. ``silent:front/2@12+1``, ``unplug:back@20+2``,
+        ``imu_crc@15+0.5``. Raises ConfigError naming the text."""
+        key = "fault"
+        try:
+            what, when = text.split("@", 1)
+            start, _, duration = when.partition("+")
+            start_s, duration_s = float(start), float(duration) if duration else 0.0
+        except ValueError:
+            raise ConfigError(key, f"{text!r} is not KIND[:TARGET]@START[+DURATION]") from None
+        kind, _, target = what.partition(":")
+        if kind not in FAULT_KINDS:
+            raise ConfigError(key, f"{text!r}: kind {kind!r} is not one of {FAULT_KINDS}")
+        if not (math.isfinite(start_s) and start_s >= 0 and math.isfinite(duration_s)
+                and duration_s >= 0):
+            raise ConfigError(key, f"{text!r}: start and duration must be >= 0 s")
+        chain, actuator_id = "", 0
+        if kind.startswith("imu"):
+            if target:
+                raise ConfigError(key, f"{text!r}: {kind} takes no target")
+        else:
+            chain, _, aid = target.partition("/")
+            if chain not in chains:
+                raise ConfigError(key, f"{text!r}: chain {chain!r} is not one of {tuple(chains)}")
+            if kind == "silent":
+                try:
+                    actuator_id = int(aid)
+                except ValueError:
+                    raise ConfigError(key, f"{text!r}: silent needs CHAIN/ID") from None
+            elif aid:
+                raise ConfigError(key, f"{text!r}: {kind} takes a chain, not an actuator")
+        return cls(kind, start_s, duration_s, chain, actuator_id)
+
+    def text(self) -> str:
+        target = (f":{self.chain}" + (f"/{self.actuator_id}" if self.kind == "silent" else "")
+                  if self.chain else "")
+        return f"{self.kind}{target}@{self.start_s:g}" + (f"+{self.duration_s:g}" if self.duration_s else "")
+
+
+@dataclass
+class FaultRecord:
+    """What the actuators' registers said about one fault (world time, s)."""
+
+    event: FaultEvent
+    began_s: float | None = None
+    ended_s: float | None = None
+    all_damped_s: float | None = None
+    """First instant at which every actuator of the affected chain (the reachable ones, for a
+    silent actuator) read torque_enable = DAMPING (or OFF) after the fault began."""
+    driven_after_damping: bool = False
+    """An actuator of the chain was back at torque_enable ON after all_damped_s and before the
+    operator re-armed it (rearm_s): an unsafe re-arm."""
+    rearmed_s: float | None = None
+    """First instant after the fault ended at which the chain was driven again."""
+    unreachable_driven_s: float = 0.0
+    """For faults that cut actuators off (silent, unplug): how long an unreachable actuator
+    went on executing its last command with torque on."""
+
+    def as_dict(self) -> dict:
+        e = self.event
+        delay = None if self.all_damped_s is None or self.began_s is None \
+            else self.all_damped_s - self.began_s
+        return {"fault": e.text(), "began_s": self.began_s, "ended_s": self.ended_s,
+                "damped_after_s": delay, "driven_after_damping": self.driven_after_damping,
+                "rearmed_s": self.rearmed_s, "unreachable_driven_s": self.unreachable_driven_s}
+
+
+def resolve_law(registers: tuple, polarity: int, offset_rad: float, gain_nm_per_unit: float,
+                torque_constant_nm_per_a: float, actuator: ActuatorConfig) -> tuple:
+    """One actuator's registers (PlantActuator.registers(), actuator frame) as the joint-frame
+    law of BearActuatorBank.set_law: (kp, kd, q_goal, qd_goal, ff, torque_limit, torque_enable,
+    mode). The modes of protocols.md: 0 current (tau = K_T goal_iq), 1 velocity, 2 position (the
+    inner loops as the simulator models them, ActuatorConfig), 3 direct force
+    (tau = K_T goal_iq + g P (goal_position - q) - g D qd, g = N m per register unit of the
+    configured force-gain unit); damping (torque_enable 3) the simulator's damping; off (0) or a
+    critical error no torque. The current limit bounds every mode: |tau| <= K_T limit_i_max.
+
+    Joint frame: q = p (q_act - o), so goal_position maps to p (goal - o) and torques,
+    velocities and currents by p; the gains are polarity-free (p^2 = 1)."""
+    te, mode, giq, gvel, gpos, p_gain, d_gain, imax = registers
+    k_t = torque_constant_nm_per_a
+    limit = k_t * imax
+    p = polarity
+    if te == _ON:
+        if mode == Mode.TORQUE:
+            return 0.0, 0.0, 0.0, 0.0, p * k_t * giq, limit, TORQUE_ON, MODE_TORQUE
+        if mode == Mode.VELOCITY:
+            return (0.0, actuator.velocity_kp_nm_s_per_rad, 0.0, p * gvel, 0.0, limit, TORQUE_ON,
+                    MODE_VELOCITY)
+        if mode == Mode.POSITION:
+            return (actuator.position_kp_nm_per_rad, actuator.position_kd_nm_s_per_rad,
+                    p * (gpos - offset_rad), 0.0, 0.0, limit, TORQUE_ON, MODE_POSITION)
+        return (gain_nm_per_unit * p_gain, gain_nm_per_unit * d_gain, p * (gpos - offset_rad), 0.0,
+                p * k_t * giq, limit, TORQUE_ON, MODE_IMPEDANCE)
+    if te == _DAMPING:
+        return 0.0, actuator.damping_nm_s_per_rad, 0.0, 0.0, 0.0, limit, TORQUE_DAMPING, MODE_DAMPING
+    return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, TORQUE_OFF, MODE_DAMPING
+
+
+@dataclass
+class WorldStatistics:
+    physics_steps: int = 0
+    clock_slips: int = 0
+    slipped_s: float = 0.0
+    simulation_resets: int = 0
+    requests: dict = field(default_factory=dict)
+    imu_packets: int = 0
+
+
+class HilWorld:
+    """The simulated robot behind pty serial ports (see the module docstring).
+
+    Args:
+        sim: a Simulation whose control period is one physics step.
+        chains: the limb chains' wiring.
+        imu_link: where the VN-100's port appears.
+        force_gain_unit: how the emulated BEARs read the direct-force gains.
+        wire: the bus's wire-time model.
+        faults: scripted faults.
+        clock: monotonic seconds.
+    """
+
+    def __init__(self, sim: Simulation, chains: Sequence[ChainWiring], imu_link: str, *,
+                 force_gain_unit: str = "a_per_rad", wire: WireModel | None = None,
+                 faults: Sequence[FaultEvent] = (), max_behind_s: float = 0.005,
+                 clock: Callable[[], float] = time.monotonic):
+        if abs(sim.config.control_period_s - sim.physics_dt_s) > 1e-12:
+            raise ConfigError("control_period_s", "the world steps one physics step at a time")
+        self.sim = sim
+        self.clock = clock
+        self.wire = wire or WireModel()
+        self.max_behind_s = max_behind_s
+        self.stats = WorldStatistics()
+        act_cfg = sim.config.actuator
+        self._actuator_config = act_cfg
+        self._k_t = act_cfg.torque_constant_nm_per_a
+        self._gain = 1.0 / force_gain_scale(force_gain_unit, self._k_t)  # N m per register unit
+        index = {name: i for i, name in enumerate(JOINT_NAMES)}
+        now = clock()
+        bank = sim.actuators
+        params = MotorParameters(torque_constant_nm_per_a=self._k_t)
+        self.chains: dict[str, BearEmulator] = {}
+        self._actuators: list[tuple[PlantActuator, int, int, float]] = []  # (a, joint, p, o)
+        self._chain_actuators: dict[str, list[PlantActuator]] = {}
+        for chain in chains:
+            joints = [index[j] for j in chain.joint_names]
+            measure = {}
+            for aid, j, p, o in zip(chain.actuator_ids, joints, chain.polarity, chain.offsets_rad):
+                measure[aid] = self._measurement(bank, j, p, o)
+
+            def factory(aid, table, params, now_s, q0, measure=measure):
+                return PlantActuator(aid, table, params, now_s, measure[aid], force_gain_unit)
+
+            model = BearBusModel(chain.actuator_ids, now_s=now, params=params,
+                                 force_gain_unit=force_gain_unit, actuator_factory=factory)
+            emulator = BearEmulator(chain.link_path, chain.actuator_ids, model=model, wire=self.wire)
+            emulator.on_frame = self._registers_changed
+            self.chains[chain.name] = emulator
+            self._chain_actuators[chain.name] = [model.actuators[aid] for aid in chain.actuator_ids]
+            for aid, j, p, o in zip(chain.actuator_ids, joints, chain.polarity, chain.offsets_rad):
+                self._actuators.append((model.actuators[aid], j, p, o))
+            self.stats.requests[chain.name] = 0
+        if sorted(j for _, j, _, _ in self._actuators) != list(range(len(JOINT_NAMES))):
+            raise ConfigError("chains", f"the chains must drive each of {JOINT_NAMES} once")
+        self.imu_model = SampledVn100Model(now)
+        self.imu = Vn100Emulator(imu_link, model=self.imu_model)
+        self.emulators = [*self.chains.values(), self.imu]
+        self._dirty = True
+        self._records = [FaultRecord(e) for e in sorted(faults, key=lambda e: e.start_s)]
+        self._t0 = now
+        self._steps = 0
+        self._observed_s = 0.0
+        self._started = False
+
+    @staticmethod
+    def _measurement(bank, j: int, p: int, o: float):
+        k_t = bank.config.torque_constant_nm_per_a
+
+        def measure() -> tuple[float, float, float]:
+            q = bank._last_list[j]
+            return p * q + o, p * bank._qd_list[j], p * bank._tau_list[j] / k_t
+        return measure
+
+    # ------------------------------------------------------------------ life cycle
+
+    def open(self) -> None:
+        """Make the ports appear (the world's time starts now)."""
+        for em in self.emulators:
+            em.open_driven()
+        self._t0 = self.clock()
+        self._steps = 0
+        self._started = True
+
+    def close(self) -> None:
+        for em in self.emulators:
+            em.close_driven()
+        self._started = False
+
+    @property
+    def time_s(self) -> float:
+        """World time: the physics' time (s since open, less the slips)."""
+        return self._steps * self.sim.physics_dt_s
+
+    # ------------------------------------------------------------------ the loop
+
+    def _registers_changed(self, now: float) -> None:
+        self._dirty = True
+
+    def _update_laws(self) -> None:
+        cfg, gain, k_t = self._actuator_config, self._gain, self._k_t
+        n = len(JOINT_NAMES)
+        law = [None] * n
+        for a, j, p, o in self._actuators:
+            law[j] = resolve_law(a.registers(), p, o, gain, k_t, cfg)
+        self.sim.actuators.set_law(*(list(column) for column in zip(*law)))
+        self._dirty = False
+
+    def run(self, should_stop: Callable[[], bool], on_step: Callable[["HilWorld"], None] | None = None,
+            on_idle: Callable[[float], None] | None = None) -> None:
+        """Serve the ports and step the physics on the wall clock until ``should_stop()``.
+        ``on_step(world)`` runs after every physics step, ``on_idle(slack_s)`` before each
+        wait (the garbage collector's chance: nabi_model.realtime.IdleCollector)."""
+        if not self._started:
+            self.open()
+        dt = self.sim.physics_dt_s
+        clock = self.clock
+        due = {id(em): 0.0 for em in self.emulators}
+        sim = self.sim
+        while not should_stop():
+            now = clock()
+            wake = self._t0 + (self._steps + 1) * dt
+            for em in self.emulators:
+                t = due[id(em)]
+                if t < wake:
+                    wake = t
+            fds = [em.link.master_fd for em in self.emulators if em.link.master_fd is not None]
+            if on_idle is not None and wake - now > 0:
+                on_idle(wake - now)
+                now = clock()
+            try:  # a zero timeout still polls: input waiting is taken in every turn
+                readable, _, _ = select.select(fds, [], [], max(0.0, wake - now))
+            except (OSError, ValueError):
+                readable = []
+            now = clock()
+            # physics first, so that a request is answered from the state of its instant
+            behind = now - self._t0 - self._steps * dt
+            if behind > self.max_behind_s:
+                slip = behind - dt
+                self._t0 += slip
+                self.stats.clock_slips += 1
+                self.stats.slipped_s += slip
+            while self._t0 + (self._steps + 1) * dt <= now:
+                if self._dirty:
+                    self._update_laws()
+                try:
+                    sim.step()
+                except SimulationError:
+                    self.stats.simulation_resets += 1
+                    sim.reset(sim.keyframe, sim.seed)
+                self._steps += 1
+                self.stats.physics_steps += 1
+                samples = sim.take_imu_samples()
+                if samples:
+                    s = samples[-1]
+                    self.imu_model.set_sample(s.orientation_xyzw, s.angular_velocity_rad_s,
+                                              s.linear_acceleration_m_s2)
+                if on_step is not None:
+                    on_step(self)
+            self._run_faults()
+            for em in self.emulators:
+                master = em.link.master_fd
+                if (master is not None and master in readable) or now >= due[id(em)]:
+                    with em.lock:
+                        due[id(em)] = em.service(readable, now)
+            if self._dirty:
+                self._update_laws()
+            self._observe()
+
+    # ------------------------------------------------------------------ faults
+
+    def _apply(self, event: FaultEvent, on: bool) -> None:
+        if event.kind == "silent":
+            ids = self.chains[event.chain].model.silent_ids
+            (ids.add if on else ids.discard)(event.actuator_id)
+        elif event.kind == "stray":
+            self.chains[event.chain].stray_prefix = b"\x5a" if on else b""
+        elif event.kind == "corrupt":
+            self.chains[event.chain].corrupt_until_s = math.inf if on else -math.inf
+        elif event.kind == "unplug":
+            em = self.chains[event.chain]
+            with em.lock:
+                em._do_unplug() if on else em._do_replug()
+        elif event.kind == "imu_unplug":
+            with self.imu.lock:
+                self.imu._do_unplug() if on else self.imu._do_replug()
+        elif event.kind == "imu_crc":
+            self.imu.corrupt_until_s = math.inf if on else -math.inf
+
+    def _run_faults(self) -> None:
+        t = self.time_s
+        for rec in self._records:
+            e = rec.event
+            if rec.began_s is None and t >= e.start_s:
+                rec.began_s = t
+                self._apply(e, True)
+            elif rec.began_s is not None and rec.ended_s is None and e.duration_s \
+                    and t >= e.start_s + e.duration_s:
+                rec.ended_s = t
+                self._apply(e, False)
+
+    def _reachable(self, rec: FaultRecord, a: PlantActuator) -> bool:
+        e = rec.event
+        cut = rec.ended_s is None
+        if e.kind == "silent":
+            return not (cut and a.id == e.actuator_id)
+        if e.kind == "unplug":
+            return not cut
+        return True
+
+    def _observe(self) -> None:
+        """Judge each fault of a chain from its actuators' torque_enable registers."""
+        t = self.time_s
+        elapsed = t - self._observed_s
+        self._observed_s = t
+        for rec in self._records:
+            e = rec.event
+            if rec.began_s is None or not e.chain:
+                continue
+            actuators = self._chain_actuators[e.chain]
+            enables = [int(a.status[a._a_te]) for a in actuators]
+            reachable = [self._reachable(rec, a) for a in actuators]
+            if rec.ended_s is None and any(not ok and te == _ON
+                                           for te, ok in zip(enables, reachable)):
+                rec.unreachable_driven_s += elapsed
+            considered = [te for te, ok in zip(enables, reachable) if ok]
+            if rec.all_damped_s is None:
+                if considered and all(te != _ON for te in considered):
+                    rec.all_damped_s = t
+                continue
+            if any(te == _ON for te in enables):
+                if rec.ended_s is None:
+                    rec.driven_after_damping = True
+                elif rec.rearmed_s is None:
+                    rec.rearmed_s = t
+
+    def fault_report(self) -> list[dict]:
+        return [rec.as_dict() for rec in self._records]

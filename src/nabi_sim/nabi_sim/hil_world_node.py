@@ -1,0 +1,193 @@
+"""hil_world: the simulated NABi-2 served to the robot's own graph through emulated buses.
+
+The world (nabi_sim.core.hil_world) makes the robot's serial ports appear -- both BEAR limb
+chains and the VN-100, at the byte level on pseudo-terminals, at the paths of the hardware
+configuration given by ``hardware_config`` -- and steps the MuJoCo model on the wall clock
+with the simulator's actuator and IMU models behind them. `scripts/nabi hil` starts it and then
+exactly the processes `scripts/nabi robot` starts.
+
+It publishes what only the world knows, on the system clock (the robot's graph does not use
+sim time): ``sim/ground_truth`` (nav_msgs/Odometry, world -> base_link) and ``sim/contacts``
+(nabi_msgs/FootContact), as `sim_node` does, and ``diagnostics`` (physics steps, clock slips,
+requests served per chain, IMU packets, scripted faults and what the actuators' registers said
+about each). It subscribes to nothing: the robot's graph reaches it only through the ports.
+
+Parameters: ``hardware_config`` (the YAML the managers read; its ports are where the world
+puts its ptys), ``seed``, ``keyframe``, ``duration_s`` (wall time, then exit 0; 0 = never),
+``faults`` (nabi_sim.core.hil_world.FaultEvent texts), ``force_gain_unit`` (how the emulated
+BEARs read the direct-force gains: the robot's truth, which the configuration may get wrong),
+``turnaround_us``, ``ground_truth_rate_hz``, ``report_file`` (JSON written at the end: the
+fault records and the world's counters).
+"""
+from __future__ import annotations
+
+import json
+import os
+import sys
+import threading
+import time
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.node import Node
+
+from nabi_hw.config import load_hardware_config
+from nabi_hw.core.bear_registers import FORCE_GAIN_UNITS
+from nabi_hw.emulators.bear import WireModel
+from nabi_model.errors import ConfigError
+from nabi_model.names import KEYFRAME_NAMES, LEG_NAMES
+from nabi_model.realtime import IdleCollector, LoopStats
+from nabi_msgs.msg import FootContact
+from nabi_ros import STATE_QOS, declare_parameter, run_node
+from nabi_ros.cdr import FootContactEncoder, OdometryEncoder, split_stamp
+
+from nabi_sim.core.hil_world import ChainWiring, FaultEvent, HilWorld
+from nabi_sim.core.simulation import SimConfig, Simulation
+
+
+class HilWorldNode(Node):
+    def __init__(self):
+        super().__init__("hil_world")
+
+        def param(name, default, description):
+            return declare_parameter(self, name, default, ParameterDescriptor(description=description))
+
+        config_file = param("hardware_config", "", "hardware YAML whose ports the world serves")
+        if not config_file:
+            raise ConfigError("hardware_config", "must name the hardware YAML the managers read")
+        self.seed = int(param("seed", 0, "seed of every noise source"))
+        keyframe = param("keyframe", "rest", "initial keyframe of the model (the robot is powered "
+                                             "on lying on the ground)")
+        if keyframe not in KEYFRAME_NAMES:
+            raise ConfigError("keyframe", f"{keyframe!r} is not one of {KEYFRAME_NAMES}")
+        self.duration_s = float(param("duration_s", 0.0, "stop after this much wall time, 0 = never [s]"))
+        faults = [f for f in param("faults", [""], "scripted faults, KIND[:TARGET]@START[+DURATION]") if f]
+        unit = param("force_gain_unit", "a_per_rad", "how the emulated BEARs read p/d_gain_force")
+        if unit not in FORCE_GAIN_UNITS:
+            raise ConfigError("force_gain_unit", f"{unit!r} is not one of {FORCE_GAIN_UNITS}")
+        turnaround_us = float(param("turnaround_us", 20.0, "BEAR reply turnaround [us]"))
+        truth_rate_hz = float(param("ground_truth_rate_hz", 500.0, "sim/ground_truth rate [Hz]"))
+        self.report_file = param("report_file", "", "JSON report written at the end ('' = none)")
+        if not 0 < truth_rate_hz <= 2000:
+            raise ConfigError("ground_truth_rate_hz", f"must be in (0, 2000], got {truth_rate_hz}")
+
+        hw = load_hardware_config(config_file)
+        chains = [ChainWiring(leg, c.port, c.actuator_ids, c.joint_names,
+                              tuple(j.polarity for j in c.joints),
+                              tuple(j.offset_rad for j in c.joints))
+                  for leg, c in hw.chains.items()]
+        events = [FaultEvent.parse(f, list(hw.chains)) for f in faults]
+        sim = Simulation(SimConfig(control_period_s=0.0005, keyframe=keyframe, seed=self.seed))
+        baud = next(iter(hw.chains.values())).baudrate
+        self.world = HilWorld(sim, chains, hw.imu.port, force_gain_unit=unit,
+                              wire=WireModel(baud, turnaround_us * 1e-6), faults=events)
+        self._truth_every = max(1, round(1.0 / (truth_rate_hz * sim.physics_dt_s)))
+        self._truth_cdr = OdometryEncoder("world", "base_link")
+        self._contacts_cdr = FootContactEncoder(LEG_NAMES, "ground_truth", "world")
+        self.pub_truth = self.create_publisher(Odometry, "sim/ground_truth", STATE_QOS)
+        self.pub_contacts = self.create_publisher(FootContact, "sim/contacts", STATE_QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", 10)
+        # deadline accounting of the world's loop: a tick per ground-truth sample
+        self.loop_stats = LoopStats(self._truth_every * sim.physics_dt_s)
+        self.idle_collector = IdleCollector()
+        self._stop = threading.Event()
+        self._error: str | None = None
+        self._next_diag = 0.0
+        self.get_logger().info(
+            f"world: BEAR chains {', '.join(f'{c.name} on {c.link_path}' for c in chains)}, "
+            f"VN-100 on {hw.imu.port}; force gains read as {unit}; faults: "
+            f"{', '.join(e.text() for e in events) or 'none'}")
+
+    def _on_step(self, world: HilWorld) -> None:
+        steps = world.stats.physics_steps
+        if steps % self._truth_every:
+            return
+        now = time.monotonic()
+        self.loop_stats.tick(now)
+        sim = world.sim
+        stamp = split_stamp(time.time())
+        gt = sim.ground_truth()
+        self.pub_truth.publish(self._truth_cdr.encode(
+            stamp, gt.position_world_m.tolist(), gt.orientation_world_xyzw.tolist(),
+            gt.linear_velocity_base_m_s.tolist(), gt.angular_velocity_base_rad_s.tolist()))
+        contacts = sim.foot_contacts()
+        in_contact = contacts.in_contact.tolist()
+        self.pub_contacts.publish(self._contacts_cdr.encode(
+            stamp, in_contact, [float(c) for c in in_contact], contacts.normal_force_n.tolist()))
+        if now >= self._next_diag:
+            self._next_diag = now + 0.5
+            self.publish_diagnostics()
+        self.loop_stats.busy(time.monotonic() - now)
+
+    def _loop(self) -> None:
+        start = time.monotonic()
+        try:
+            self.world.run(lambda: self._stop.is_set() or (
+                self.duration_s > 0 and time.monotonic() - start >= self.duration_s), self._on_step,
+                self.idle_collector.maybe_collect)
+        except Exception as exc:  # noqa: BLE001 - say why the world ended, then end the node
+            self._error = f"{type(exc).__name__}: {exc}"
+        self._stop.set()
+
+    def run(self, executor) -> int:
+        self.world.open()
+        thread = threading.Thread(target=self._loop, name="hil_world_loop", daemon=True)
+        thread.start()
+        try:
+            while rclpy.ok() and not self._stop.is_set():
+                executor.spin_once(timeout_sec=0.1)
+        finally:
+            self._stop.set()
+            thread.join(timeout=5.0)
+            self.publish_diagnostics()
+            self._write_report()
+            self.world.close()
+        if self._error:
+            self.get_logger().error(f"world loop failed: {self._error}")
+            return 1
+        return 0
+
+    def statistics(self) -> dict:
+        w = self.world
+        s = w.stats
+        out = {"world_time_s": f"{w.time_s:.3f}", "physics_steps": s.physics_steps,
+               "clock_slips": s.clock_slips, "slipped_s": f"{s.slipped_s:.3f}",
+               "simulation_resets": s.simulation_resets, "seed": self.seed,
+               "imu_packets_corrupted": w.imu.corrupted_scripted, "realtime": self.realtime_line,
+               **self.loop_stats.values()}
+        for name, em in w.chains.items():
+            out[f"{name}_requests"] = em.model.requests
+            out[f"{name}_bytes_in"] = em.bytes_in
+            out[f"{name}_bytes_out"] = em.bytes_out
+        out["imu_bytes_out"] = w.imu.bytes_out
+        return out
+
+    def publish_diagnostics(self) -> None:
+        values = [KeyValue(key=k, value=str(v)) for k, v in self.statistics().items()]
+        for k, rec in enumerate(self.world.fault_report()):
+            values.append(KeyValue(key=f"fault_{k}", value=json.dumps(rec)))
+        status = DiagnosticStatus(level=DiagnosticStatus.OK, name=f"{self.get_name()}: world",
+                                  hardware_id="mujoco+pty", message="serving the robot's ports",
+                                  values=values)
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self.pub_diag.publish(array)
+
+    def _write_report(self) -> None:
+        if not self.report_file:
+            return
+        report = {"statistics": self.statistics(), "faults": self.world.fault_report()}
+        tmp = f"{self.report_file}.tmp"
+        with open(tmp, "w") as f:
+            json.dump(report, f, indent=1)
+        os.replace(tmp, self.report_file)
+
+
+def main(args=None) -> int:
+    return run_node(HilWorldNode, "hil_world", args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
