@@ -1,6 +1,8 @@
 """Regression tests of driver defects, each failing on the code before its fix: a write that
-waited for room taken for a lost port. Against the pty emulators; every wait is on a
-condition, a duration is only ever asserted as a lower bound."""
+waited for room taken for a lost port; replies pushed out of the read by a stray byte.
+Byte-exact scenarios use the ScriptedTransport answered by the emulator's model, the rest the
+pty emulators; every wait is on a condition, a duration is only ever asserted as a lower
+bound."""
 import fcntl
 import os
 import struct
@@ -10,9 +12,10 @@ import time
 
 import pytest
 
+from nabi_hw.core import bear_protocol as bp
 from nabi_hw.drivers.bear_bus import BearBus
-from nabi_hw.drivers.transport import TransportError
-from nabi_hw.emulators.bear import BearEmulator
+from nabi_hw.drivers.transport import ScriptedTransport, TransportError
+from nabi_hw.emulators.bear import BearBusModel, BearEmulator
 
 pytestmark = pytest.mark.timeout(60)
 IDS = (1, 2, 3)
@@ -24,6 +27,33 @@ def wait_until(condition, what, timeout_s=20.0):
     deadline = time.monotonic() + timeout_s
     while not condition():
         assert time.monotonic() < deadline, f"timed out waiting for {what}"
+
+
+class Responder:
+    """Answers requests with the emulator model's replies, passed through ``mangle(replies)``
+    (one bytes object per status packet, in bus order) to make a byte-exact fault."""
+
+    def __init__(self, ids=IDS):
+        self.model = BearBusModel(ids, now_s=0.0)
+        self.parser = bp.BearStreamParser()
+        self.mangle = None
+
+    def __call__(self, request: bytes) -> bytes:
+        replies = []
+        for ev in self.parser.feed(request):
+            if isinstance(ev, bp.BearFrame):
+                replies += self.model.handle(ev, 0.0)
+        if replies and self.mangle is not None:
+            return self.mangle(replies)
+        return b"".join(replies)
+
+
+def scripted_bus(**kw):
+    resp = Responder()
+    bus = BearBus("/dev/scripted", IDS, transport_factory=lambda path, baud, timeout_s:
+                  ScriptedTransport(resp, path), **kw)
+    bus.open()
+    return bus, resp
 
 
 # ------------------------------------------------------------------------- 1. late writes
@@ -107,5 +137,21 @@ def test_line_that_never_drains_and_a_dead_port_are_lost_ports(link_path):
             with pytest.raises(TransportError):
                 bus.write(1, {"goal_iq": 0.0})
             assert not bus.connected and bus.statistics().disconnects == 2
+
+
+# ------------------------------------------------------------------------- 2. stray bytes
+
+@pytest.mark.parametrize("stray", [b"\x00", b"\xff"])
+def test_stray_byte_before_the_replies_leaves_every_actuator_fresh(stray):
+    bus, resp = scripted_bus(retries=1)
+    resp.mangle = lambda replies: stray + b"".join(replies)
+    readings = [bus.cycle(ZERO, ZERO) for _ in range(500)]
+    assert sum(r.all_fresh for r in readings) == 500
+    s = bus.statistics()
+    assert s.complete_cycles == 500 and s.garbage_bytes == 500
+    assert s.timeouts == 0 and s.truncated == 0 and s.retries == 0
+    polled = bus.poll(["torque_enable", "input_voltage"])
+    assert all(v is not None for v in polled.values())
+    assert bus.statistics().garbage_bytes == 501
 
 

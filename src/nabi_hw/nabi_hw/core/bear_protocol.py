@@ -391,12 +391,15 @@ class BulkParseResult:
         error_bytes: ``{id: error byte}`` for the same actuators.
         errors: typed errors for everything else, in stream order.
         missing_ids: asked actuators without a valid reply, in request order.
+        pending_bytes: parsed with ``complete=False``: bytes held back as the start of a packet
+            whose rest has not arrived yet (0 with ``complete=True``).
     """
 
     values: dict[int, tuple]
     error_bytes: dict[int, int]
     errors: list[BearProtocolError]
     missing_ids: tuple[int, ...]
+    pending_bytes: int = 0
 
 
 class BulkExchange:
@@ -543,6 +546,7 @@ class BulkExchange:
         events = parser.feed(data)
         if complete:
             events.extend(parser.flush())
+        pending = parser.pending
         values: dict[int, tuple] = {}
         errbytes: dict[int, int] = {}
         errors: list[BearProtocolError] = []
@@ -571,7 +575,7 @@ class BulkExchange:
                 values[ev.id] = self._values_one.unpack(ev.data)
                 errbytes[ev.id] = ev.code
         missing = tuple(i for i in self.actuator_ids if i not in values)
-        return BulkParseResult(values, errbytes, errors, missing)
+        return BulkParseResult(values, errbytes, errors, missing, pending)
 
     def encode_reply(self, actuator_id: int, values: Sequence[float],
                      error_byte: int = ERROR_BYTE_MARKER) -> bytes:

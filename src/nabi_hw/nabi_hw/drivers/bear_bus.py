@@ -353,7 +353,8 @@ class BearBus:
                             decoded[0], self._all_true, decoded[1], None, True)
 
     def _slow_cycle(self, request: bytes, data: bytes, t0: float) -> ChainReading:
-        """Something was off: salvage, count, retry (unless an actuator is lost)."""
+        """Something was off: read on if a reply is unfinished, salvage, count, retry (unless
+        an actuator is lost)."""
         bulk = self._bulk
         c = self._counters
         perf = self._perf
@@ -383,6 +384,10 @@ class BearBus:
                     errs = list(decoded[1])
                     fresh = [True] * m
                     break
+            received = bytearray(data)
+            lost = self._read_on(bulk, received, t0 + self.reply_timeout_s)
+            fault = fault or lost
+            data = bytes(received)
             result = bulk.parse(data)
             fault = fault or self._count(result.errors, result.missing_ids, data)
             index = bulk._index
@@ -395,9 +400,44 @@ class BearBus:
             if all(fresh):
                 self._record_latency(perf() - t0)
                 break
+            if lost is not None:
+                break
         self._cols = tuple(tuple(col) for col in cols)
         self._errs = tuple(errs)
         return self._finish(tuple(fresh), fault)
+
+    def _read_on(self, layout: BulkExchange, received: bytearray,
+                 deadline: float) -> TransportError | None:
+        """The replies of one try did not decode: read on while they are visibly unfinished --
+        a packet begun and not ended, or fewer reply bytes than expected besides the bytes
+        that belong to no packet (a stray byte before the replies pushes the end of the last
+        one out of a read of the exact reply length) -- until every actuator's reply is whole
+        or nothing more comes: waiting for it until the try's reply timeout has passed, after
+        that taking only what has already arrived (what came while this thread was not
+        running). Replies that are whole but damaged (a checksum) end it at once, for the
+        retry; so does a read that waited out the timeout (a missing actuator costs no second
+        timeout). A reply whose header was hit reads as noise with the packet still to come,
+        which costs the wait. Appends to ``received``; returns the port's failure (after
+        counting the port lost) or None."""
+        tr = self._transport
+        while True:
+            result = layout.parse(bytes(received), complete=False)
+            if not result.missing_ids:
+                return None
+            stray = sum(len(e.data) for e in result.errors if isinstance(e, BearGarbageError))
+            if not result.pending_bytes and len(received) - stray >= layout.reply_length:
+                return None
+            try:
+                if self._perf() < deadline:
+                    chunk = tr.read_available(layout.reply_length)
+                else:
+                    chunk = tr.read_buffered(layout.reply_length)
+            except TransportError as exc:
+                self._lost(exc)
+                return exc
+            if not chunk:
+                return None
+            received += chunk
 
     def _finish(self, fresh: tuple[bool, ...] | None, fault: Exception | None) -> ChainReading:
         if fresh is None:  # the port failed before anything arrived
@@ -451,8 +491,9 @@ class BearBus:
     def poll(self, names: Sequence[str]) -> dict[int, tuple | None]:
         """One bulk read, no writes, of other status registers on every actuator -- e.g.
         torque_enable, input_voltage, temperatures, error_status -- for a slower status loop
-        beside :meth:`cycle`. One try; None for an actuator that did not answer. Never raises
-        for bus faults (they are counted).
+        beside :meth:`cycle`. One try (read on while a reply is unfinished, as in
+        :meth:`cycle`); None for an actuator that did not answer. Never raises for bus faults
+        (they are counted).
 
         Raises:
             KeyError: unknown register. ValueError: more than 15 registers.
@@ -466,6 +507,7 @@ class BearBus:
         tr = self._transport
         if tr is None and not self._ensure_connected():
             return out
+        t0 = self._perf()
         try:
             tr = self._transport
             tr.discard_input()
@@ -479,6 +521,9 @@ class BearBus:
             for i, aid in enumerate(self.actuator_ids):
                 out[aid] = tuple(col[i] for col in decoded[0])
             return out
+        received = bytearray(data)
+        self._read_on(layout, received, t0 + self.reply_timeout_s)
+        data = bytes(received)
         result = layout.parse(data)
         self._count(result.errors, result.missing_ids, data)
         out.update(result.values)

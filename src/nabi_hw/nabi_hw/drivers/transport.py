@@ -55,6 +55,9 @@ class ByteTransport(Protocol):
         """Return what is buffered (up to ``max_size``); if nothing, wait up to the timeout
         for the first byte."""
 
+    def read_buffered(self, max_size: int) -> bytes:
+        """Return what is buffered (up to ``max_size``), possibly nothing; never waits."""
+
     def discard_input(self) -> None:
         """Drop everything received and not yet read."""
 
@@ -171,6 +174,13 @@ class SerialTransport:
         except self._serial_exceptions as exc:
             raise TransportError(self.path, f"read failed: {exc}") from None
 
+    def read_buffered(self, max_size: int) -> bytes:
+        try:
+            waiting = self._port.in_waiting
+            return self._port.read(min(waiting, max_size)) if waiting else b""
+        except self._serial_exceptions as exc:
+            raise TransportError(self.path, f"read failed: {exc}") from None
+
     def discard_input(self) -> None:
         try:
             self._port.reset_input_buffer()
@@ -235,6 +245,8 @@ class ScriptedTransport:
 
     def read_available(self, max_size: int) -> bytes:
         return self.read(min(max_size, len(self._rx)))
+
+    read_buffered = read_available  # nothing here ever waits
 
     def feed(self, data: bytes) -> None:
         """Inject unsolicited bytes (e.g. a streaming sensor)."""
