@@ -1,8 +1,8 @@
 """Regression tests of driver defects, each failing on the code before its fix: a write that
-waited for room taken for a lost port; replies pushed out of the read by a stray byte.
-Byte-exact scenarios use the ScriptedTransport answered by the emulator's model, the rest the
-pty emulators; every wait is on a condition, a duration is only ever asserted as a lower
-bound."""
+waited for room taken for a lost port; replies pushed out of the read by a stray byte; the
+error byte of single reads dropped. Byte-exact scenarios use the ScriptedTransport answered by
+the emulator's model, the rest the pty emulators; every wait is on a condition, a duration is
+only ever asserted as a lower bound."""
 import fcntl
 import os
 import struct
@@ -153,5 +153,28 @@ def test_stray_byte_before_the_replies_leaves_every_actuator_fresh(stray):
     polled = bus.poll(["torque_enable", "input_voltage"])
     assert all(v is not None for v in polled.values())
     assert bus.statistics().garbage_bytes == 501
+
+
+# ------------------------------------------------------------------------- 3. error byte
+
+def test_single_register_read_surfaces_the_error_byte():
+    bus, resp = scripted_bus()
+    resp.model.actuators[2].flags |= bp.ErrorFlags.HARDWARE
+    reply = bus.read_with_error(2, ["torque_enable"])
+    assert reply.values == (0,)
+    assert reply.error_byte == 0x80 | bp.ErrorFlags.HARDWARE
+    assert reply.error_flags == bp.ErrorFlags.HARDWARE
+    assert bus.read(2, ["torque_enable"]) == (0,)  # read() still returns the values alone
+    # the bus remembers it as the actuator's last error byte, also for readings without a reply
+    assert bus.last_error_byte(2) == 0x80 | bp.ErrorFlags.HARDWARE
+    assert bus.last_error_byte(1) == 0  # nothing received from it yet
+    assert bus.ping([1])[1] is not None and bus.last_error_byte(1) == 0x80
+    resp.mangle = lambda replies: replies[0] + replies[2]  # actuator 2 silent
+    r = bus.cycle(ZERO, ZERO)
+    assert r.fresh == (True, False, True) and r.error_flags(1) == bp.ErrorFlags.HARDWARE
+    resp.mangle = None
+    resp.model.actuators[3].flags |= bp.ErrorFlags.HARDWARE
+    assert bus.poll(["torque_enable"])[3] == (0,)  # a status poll's replies count too
+    assert bus.last_error_byte(3) == 0x80 | bp.ErrorFlags.HARDWARE
 
 

@@ -25,14 +25,15 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
-from ..core.bear_protocol import (BROADCAST_ID, BearChecksumError, BearError, BearFrame,
-                                  BearGarbageError, BearIdError, BearLengthError,
-                                  BearProtocolError, BearStatusByteError, BearStreamParser,
-                                  BearTimeoutError, BearTruncatedError, BulkExchange,
-                                  ErrorFlags, PingReply, WriteLayout, decode_ping_reply,
-                                  decode_read_reply, encode_ping, encode_read,
-                                  encode_save_config, encode_write)
+from ..core.bear_protocol import (BROADCAST_ID, ERROR_BYTE_MARKER, BearChecksumError,
+                                  BearError, BearFrame, BearGarbageError, BearIdError,
+                                  BearLengthError, BearProtocolError, BearStatusByteError,
+                                  BearStreamParser, BearTimeoutError, BearTruncatedError,
+                                  BulkExchange, ErrorFlags, PingReply, WriteLayout,
+                                  decode_ping_reply, decode_read_reply, encode_ping,
+                                  encode_read, encode_save_config, encode_write)
 from ..core.bear_registers import Mode, RegisterTable, TorqueEnable, default_register_table
 from .transport import ByteTransport, TransportError, TransportFactory, open_serial
 
@@ -53,7 +54,9 @@ class ChainReading:
         values: ``values[k][i]`` = register k of actuator i (SI units: rad, rad/s, A); the
             last good value where this cycle's reply was missing.
         fresh: per actuator, True if its reply arrived valid this cycle.
-        error_bytes: per actuator, the last error byte received (0x80 = no error; 0 = never).
+        error_bytes: per actuator, the last error byte received from it by any exchange --
+            this cycle's reply, else the latest of an earlier cycle, poll, read or ping
+            (0x80 = no error; 0 = none yet).
         fault: the first thing that went wrong this cycle (typed), or None; set even when a
             retry then recovered every reply (``fresh`` tells).
         connected: whether the port was open at the end of the cycle.
@@ -79,6 +82,19 @@ class ChainReading:
     def error_flags(self, index: int) -> ErrorFlags:
         """Named flags of actuator ``index`` (position in ``actuator_ids``)."""
         return ErrorFlags(self.error_bytes[index] & 0x7F)
+
+
+class RegisterReply(NamedTuple):
+    """What one actuator answered to a read: the values and its reply's error byte."""
+
+    values: tuple
+    """In the order the registers were asked, in the registers' units."""
+    error_byte: int
+    """0x80 = no error; the low seven bits are :class:`ErrorFlags`."""
+
+    @property
+    def error_flags(self) -> ErrorFlags:
+        return ErrorFlags(self.error_byte & 0x7F)
 
 
 @dataclass(frozen=True)
@@ -520,6 +536,7 @@ class BearBus:
         if decoded is not None:
             for i, aid in enumerate(self.actuator_ids):
                 out[aid] = tuple(col[i] for col in decoded[0])
+            self._errs = decoded[1]
             return out
         received = bytearray(data)
         self._read_on(layout, received, t0 + self.reply_timeout_s)
@@ -527,7 +544,25 @@ class BearBus:
         result = layout.parse(data)
         self._count(result.errors, result.missing_ids, data)
         out.update(result.values)
+        for aid, code in result.error_bytes.items():
+            self._note_error_byte(aid, code)
         return out
+
+    def last_error_byte(self, actuator_id: int) -> int:
+        """The last error byte received from an actuator of this chain by any exchange (bulk
+        cycle, poll, read, ping): 0x80 = no error, 0 = none received yet.
+
+        Raises:
+            KeyError: not an actuator of this chain.
+        """
+        return self._errs[self._bulk._index[actuator_id]]
+
+    def _note_error_byte(self, actuator_id: int, code: int) -> None:
+        i = self._bulk._index.get(actuator_id)
+        if i is not None and code & ERROR_BYTE_MARKER:
+            errs = list(self._errs)
+            errs[i] = code
+            self._errs = tuple(errs)
 
     # ---------------------------------------------------------------- statistics
 
@@ -576,6 +611,7 @@ class BearBus:
                     received += chunk
                     for ev in parser.feed(chunk):
                         if isinstance(ev, BearFrame) and ev.id == expected_id:
+                            self._note_error_byte(ev.id, ev.code)
                             return ev
                         if isinstance(ev, BearProtocolError):
                             self._count([ev], (), b"")
@@ -608,14 +644,25 @@ class BearBus:
         return out
 
     def read(self, actuator_id: int, names: Sequence[str], bank: str = "status") -> tuple:
-        """Read registers of one actuator (values in the registers' units).
+        """Read registers of one actuator (values in the registers' units); the reply's error
+        byte is in :meth:`last_error_byte`, or use :meth:`read_with_error`.
+
+        Raises:
+            BearTimeoutError, BearProtocolError, TransportError.
+        """
+        return self.read_with_error(actuator_id, names, bank).values
+
+    def read_with_error(self, actuator_id: int, names: Sequence[str],
+                        bank: str = "status") -> RegisterReply:
+        """Read registers of one actuator: the values and the error byte of its reply (an
+        actuator reports its faults in every reply, not only in the bulk exchange).
 
         Raises:
             BearTimeoutError, BearProtocolError, TransportError.
         """
         regs = [self._register(bank, n) for n in names]
         frame = self._request(encode_read(actuator_id, regs), actuator_id)
-        return decode_read_reply(frame, actuator_id, regs)
+        return RegisterReply(decode_read_reply(frame, actuator_id, regs), frame.code)
 
     def write(self, actuator_id: int, values: Mapping[str, float], bank: str = "status") -> None:
         """Write registers of one actuator (or 0xFE: all); no reply comes.
