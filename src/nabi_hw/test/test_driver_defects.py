@@ -1,8 +1,8 @@
 """Regression tests of driver defects, each failing on the code before its fix: a write that
 waited for room taken for a lost port; replies pushed out of the read by a stray byte; the
-error byte of single reads dropped. Byte-exact scenarios use the ScriptedTransport answered by
-the emulator's model, the rest the pty emulators; every wait is on a condition, a duration is
-only ever asserted as a lower bound."""
+error byte of single reads dropped; timeouts counted for replies that did arrive. Byte-exact
+scenarios use the ScriptedTransport answered by the emulator's model, the rest the pty
+emulators; every wait is on a condition, a duration is only ever asserted as a lower bound."""
 import fcntl
 import os
 import struct
@@ -16,6 +16,7 @@ from nabi_hw.core import bear_protocol as bp
 from nabi_hw.drivers.bear_bus import BearBus
 from nabi_hw.drivers.transport import ScriptedTransport, TransportError
 from nabi_hw.emulators.bear import BearBusModel, BearEmulator
+from nabi_hw.emulators.pty_server import FaultConfig
 
 pytestmark = pytest.mark.timeout(60)
 IDS = (1, 2, 3)
@@ -178,3 +179,94 @@ def test_single_register_read_surfaces_the_error_byte():
     assert bus.last_error_byte(3) == 0x80 | bp.ErrorFlags.HARDWARE
 
 
+# ------------------------------------------------------------------------- 4. timeouts
+
+def flip(packet: bytes, index: int, mask: int = 0x01) -> bytes:
+    b = bytearray(packet)
+    b[index] ^= mask
+    return bytes(b)
+
+
+def with_id(packet: bytes, new_id: int) -> bytes:
+    frame = bp.decode_packet(packet)
+    return bp.encode_packet(new_id, frame.code, frame.data)
+
+
+SCENARIOS = {
+    # name: (mangle, counters it must move by exactly one or the byte count, else nothing)
+    "checksum": (lambda r: r[0] + flip(r[1], 7) + r[2], {"checksum_errors": 1}),
+    "cut short": (lambda r: r[0] + r[1] + r[2][:-5], {"truncated": 1}),
+    "wrong id": (lambda r: r[0] + with_id(r[1], 9) + r[2], {"id_errors": 1}),
+    "length": (lambda r: r[0] + r[1] + flip(r[2], 3, 0x40), {"length_errors": 1}),
+    "status byte": (lambda r: r[0] + bp.encode_packet(2, 0x00, bp.decode_packet(r[1]).data)
+                    + r[2], {"status_byte_errors": 1}),
+    "header destroyed": (lambda r: flip(r[0], 0, 0x80) + r[1] + r[2],
+                         {"garbage_bytes": 18}),
+    "dropped": (lambda r: r[0] + r[1], {"timeouts": 1}),
+    "stray byte and dropped": (lambda r: b"\x00" + r[0] + r[1], {"timeouts": 1,
+                                                                 "garbage_bytes": 1}),
+}
+DAMAGE = ("checksum_errors", "length_errors", "id_errors", "truncated", "status_byte_errors")
+COUNTERS = ("timeouts", "garbage_bytes") + DAMAGE
+
+
+@pytest.mark.parametrize("name", list(SCENARIOS))
+def test_each_fault_is_counted_only_in_its_own_counter(name):
+    mangle, expected = SCENARIOS[name]
+    bus, resp = scripted_bus(retries=0)
+    assert bus.cycle(ZERO, ZERO).all_fresh
+    resp.mangle = mangle
+    r = bus.cycle(ZERO, ZERO)
+    assert not r.all_fresh
+    s = bus.statistics()
+    assert {k: getattr(s, k) for k in COUNTERS} == {k: expected.get(k, 0) for k in COUNTERS}
+
+
+def test_damage_in_a_retry_is_counted_too():
+    bus, resp = scripted_bus(retries=1)
+    assert bus.cycle(ZERO, ZERO).all_fresh
+    victims = [0, 1]  # actuator 1's reply corrupt in the first try, actuator 2's in the retry
+
+    def corrupt_one(replies):
+        k = victims.pop(0) if victims else None
+        return b"".join(flip(p, 7) if i == k else p for i, p in enumerate(replies))
+
+    resp.mangle = corrupt_one
+    assert bus.cycle(ZERO, ZERO).all_fresh  # each reply arrived valid in one of the tries
+    s = bus.statistics()
+    assert s.checksum_errors == 2 and s.retries == 1 and s.timeouts == 0
+
+
+def test_single_read_with_a_corrupt_reply_is_not_a_timeout():
+    bus, resp = scripted_bus(retries=1)
+    resp.mangle = lambda r: flip(r[0], 6)
+    with pytest.raises(bp.BearTimeoutError, match="no valid reply.*checksum"):
+        bus.read(2, ["torque_enable"])
+    s = bus.statistics()
+    assert s.checksum_errors == 2 and s.timeouts == 0  # two tries, both answered corrupt
+    resp.mangle = lambda r: b""
+    with pytest.raises(bp.BearTimeoutError, match="no reply"):
+        bus.read(2, ["torque_enable"])
+    assert bus.statistics().timeouts == 2
+
+
+def test_corrupted_replies_on_a_pty_are_not_timeouts(link_path):
+    faults = FaultConfig(corrupt_probability=0.05, seed=11)
+    # no drops, no late replies, and a reply timeout no loaded machine reaches: whatever is
+    # wrong arrived corrupt, nothing failed to arrive
+    with BearEmulator(link_path, IDS, faults=faults) as emu:
+        with BearBus(link_path, IDS, reply_timeout_s=1.0, retries=1) as bus:
+            for _ in range(300):
+                corrupted = emu.fault_counts()["corrupted"]
+                before = bus.statistics()
+                assert bus.cycle(ZERO, ZERO).connected
+                corrupted = emu.fault_counts()["corrupted"] - corrupted
+                s = bus.statistics()
+                damaged = sum(getattr(s, k) - getattr(before, k) for k in DAMAGE)
+                noise = s.garbage_bytes - before.garbage_bytes
+                # each corrupted reply shows up once: as a damaged packet or, its header hit,
+                # as a reply's worth of noise (a shortened LEN leaves a few bytes of noise)
+                assert damaged <= corrupted <= damaged + noise // 18
+                assert s.timeouts == 0
+        assert emu.internal_errors == []
+        assert emu.fault_counts()["corrupted"] > 0 and s.checksum_errors > 0

@@ -105,14 +105,24 @@ class BusStatistics:
     complete_cycles: int
     """Cycles in which every actuator's reply arrived valid."""
     timeouts: int
-    """Actuator replies that did not arrive in time (per actuator, per try)."""
+    """Expected replies of which nothing arrived within the reply timeout, per actuator, per
+    try. A reply that arrived damaged is counted only in its own counter below, never here
+    (in a bulk exchange also one so mangled that only bytes outside any packet are left of
+    it: a whole reply's worth of garbage stands for one reply)."""
     checksum_errors: int
+    """Replies whose checksum did not match."""
     length_errors: int
+    """Replies with a LEN out of range or the wrong number of data bytes."""
     id_errors: int
+    """Valid replies from an actuator not asked, or a second reply from one."""
     truncated: int
+    """Replies cut short (by the timeout, or by the next header)."""
     garbage_bytes: int
+    """Bytes outside any packet (line noise, stray bytes)."""
     status_byte_errors: int
+    """Replies whose error byte lacks bit 7."""
     retries: int
+    """Extra tries of a bulk exchange."""
     disconnects: int
     """Times the port was lost: it vanished or failed (EIO), or took no byte of a write for
     :data:`~nabi_hw.drivers.transport.WRITE_STALL_TIMEOUT_S`."""
@@ -405,7 +415,8 @@ class BearBus:
             fault = fault or lost
             data = bytes(received)
             result = bulk.parse(data)
-            fault = fault or self._count(result.errors, result.missing_ids, data)
+            first = self._count(result.errors, result.missing_ids, data, bulk.frame_length)
+            fault = fault or first  # (not "fault or self._count(...)": a retry's faults count)
             index = bulk._index
             for aid, values in result.values.items():
                 i = index[aid]
@@ -478,26 +489,42 @@ class BearBus:
         self._latency_i += 1
 
     def _count(self, errors: Sequence[BearProtocolError], missing: Sequence[int],
-               data: bytes) -> Exception | None:
+               data: bytes, frame_length: int | None = None) -> Exception | None:
+        """Count what went wrong in one try of an exchange; returns the first fault.
+
+        Each error goes to its own counter. ``timeouts`` gets only the missing replies of
+        which nothing arrived: each damaged reply (checksum, length, cut short, status byte,
+        from an ID not asked) stands for one missing actuator, and so does each
+        ``frame_length`` of bytes outside any packet (a reply whose header was hit leaves
+        nothing else); a second reply of an actuator that did answer stands for none.
+        """
         c = self._counters
         first: Exception | None = None
+        damaged = 0
+        noise = 0
         for e in errors:
-            if isinstance(e, BearChecksumError):
-                c.checksum_errors += 1
-            elif isinstance(e, BearLengthError):
-                c.length_errors += 1
-            elif isinstance(e, BearIdError):
-                c.id_errors += 1
-            elif isinstance(e, BearTruncatedError):
-                c.truncated += 1
-            elif isinstance(e, BearGarbageError):
+            if isinstance(e, BearGarbageError):
                 c.garbage_bytes += len(e.data)
-            elif isinstance(e, BearStatusByteError):
-                c.status_byte_errors += 1
+                noise += len(e.data)
+            else:
+                if isinstance(e, BearChecksumError):
+                    c.checksum_errors += 1
+                elif isinstance(e, BearLengthError):
+                    c.length_errors += 1
+                elif isinstance(e, BearIdError):
+                    c.id_errors += 1
+                elif isinstance(e, BearTruncatedError):
+                    c.truncated += 1
+                elif isinstance(e, BearStatusByteError):
+                    c.status_byte_errors += 1
+                if not (isinstance(e, BearIdError) and e.received_id in self._bulk._index):
+                    damaged += 1
             if first is None:
                 first = e
         if missing:
-            c.timeouts += len(missing)
+            arrived = damaged + (noise // frame_length if frame_length else 0)
+            if len(missing) > arrived:
+                c.timeouts += len(missing) - arrived
             if first is None:
                 first = BearTimeoutError(
                     f"{self.port}: no reply from actuator(s) {', '.join(map(str, missing))} "
@@ -542,7 +569,7 @@ class BearBus:
         self._read_on(layout, received, t0 + self.reply_timeout_s)
         data = bytes(received)
         result = layout.parse(data)
-        self._count(result.errors, result.missing_ids, data)
+        self._count(result.errors, result.missing_ids, data, layout.frame_length)
         out.update(result.values)
         for aid, code in result.error_bytes.items():
             self._note_error_byte(aid, code)
@@ -592,8 +619,13 @@ class BearBus:
     def _request(self, packet: bytes, expected_id: int, tries: int | None = None) -> BearFrame:
         """Send one packet and wait for the status packet of ``expected_id``.
 
+        A try in which a reply arrived damaged (corrupt, cut short) or from another ID counts
+        that in its own counter, not in ``timeouts``; only a try in which nothing but noise
+        arrived is a timeout there.
+
         Raises:
-            BearTimeoutError: no valid reply after all tries.
+            BearTimeoutError: no valid reply after all tries (callers retry on it); the message
+                names the damaged reply if one arrived in the last try.
             TransportError: the port failed (the bus then reconnects on later calls).
         """
         tries = 1 + self.retries if tries is None else tries
@@ -602,6 +634,7 @@ class BearBus:
             tr = self._require_transport()
             parser = BearStreamParser()
             received = bytearray()
+            answered: BearProtocolError | None = None
             try:
                 tr.discard_input()
                 tr.write(packet)
@@ -610,12 +643,15 @@ class BearBus:
                     chunk = tr.read_available(256)
                     received += chunk
                     for ev in parser.feed(chunk):
-                        if isinstance(ev, BearFrame) and ev.id == expected_id:
-                            self._note_error_byte(ev.id, ev.code)
-                            return ev
-                        if isinstance(ev, BearProtocolError):
-                            self._count([ev], (), b"")
-                            last = ev
+                        if isinstance(ev, BearFrame):
+                            if ev.id == expected_id:
+                                self._note_error_byte(ev.id, ev.code)
+                                return ev
+                            ev = BearIdError(f"reply from ID {ev.id}, expected {expected_id}",
+                                             ev.to_bytes(), ev.id)
+                        self._count([ev], (), b"")
+                        if not isinstance(ev, BearGarbageError):
+                            answered = ev
                     if not chunk and self._perf() >= deadline:
                         break
                     if self._perf() >= deadline + self.reply_timeout_s:
@@ -623,8 +659,16 @@ class BearBus:
             except TransportError as exc:
                 self._lost(exc)
                 raise
-            self._counters.timeouts += 1
-            last = BearTimeoutError(f"{self.port}: no reply from actuator {expected_id} within "
+            for ev in parser.flush():  # a reply still incomplete at the timeout: cut short
+                self._count([ev], (), b"")
+                if not isinstance(ev, BearGarbageError):
+                    answered = ev
+            if answered is None:
+                self._counters.timeouts += 1
+                what = "no reply"
+            else:
+                what = f"no valid reply ({answered})"
+            last = BearTimeoutError(f"{self.port}: {what} from actuator {expected_id} within "
                                     f"{self.reply_timeout_s * 1e3:.1f} ms", bytes(received),
                                     (expected_id,))
         raise last
