@@ -1,8 +1,9 @@
 """Regression tests of driver defects, each failing on the code before its fix: a write that
 waited for room taken for a lost port; replies pushed out of the read by a stray byte; the
-error byte of single reads dropped; timeouts counted for replies that did arrive. Byte-exact
-scenarios use the ScriptedTransport answered by the emulator's model, the rest the pty
-emulators; every wait is on a condition, a duration is only ever asserted as a lower bound."""
+error byte of single reads dropped; timeouts counted for replies that did arrive; a read of a
+disconnected IMU that did not wait. Byte-exact scenarios use the ScriptedTransport answered by
+the emulator's model, the rest the pty emulators; every wait is on a condition, a duration is
+only ever asserted as a lower bound."""
 import fcntl
 import os
 import struct
@@ -15,8 +16,10 @@ import pytest
 from nabi_hw.core import bear_protocol as bp
 from nabi_hw.drivers.bear_bus import BearBus
 from nabi_hw.drivers.transport import ScriptedTransport, TransportError
+from nabi_hw.drivers.vn100 import Vn100
 from nabi_hw.emulators.bear import BearBusModel, BearEmulator
 from nabi_hw.emulators.pty_server import FaultConfig
+from nabi_hw.emulators.vn100 import Vn100Emulator
 
 pytestmark = pytest.mark.timeout(60)
 IDS = (1, 2, 3)
@@ -270,3 +273,29 @@ def test_corrupted_replies_on_a_pty_are_not_timeouts(link_path):
                 assert s.timeouts == 0
         assert emu.internal_errors == []
         assert emu.fault_counts()["corrupted"] > 0 and s.checksum_errors > 0
+
+
+# ------------------------------------------------------------------------- 5. IMU waits
+
+def test_disconnected_imu_read_waits_and_still_reconnects(link_path):
+    read_timeout_s = 0.05
+    with Vn100Emulator(link_path) as emu:
+        imu = Vn100(link_path, baudrate=921600, read_timeout_s=read_timeout_s,
+                    reconnect_min_s=0.01, reconnect_max_s=0.02)
+        imu.open()
+        try:
+            wait_until(lambda: imu.read(), "samples")
+            emu.unplug()
+            wait_until(lambda: imu.read() == [] and not imu.connected,
+                       "the driver to notice the unplug")
+            for _ in range(5):  # through several back-off periods
+                t0 = time.monotonic()
+                assert imu.read() == []
+                assert time.monotonic() - t0 >= read_timeout_s
+            s = imu.statistics()
+            assert s.reconnect_failures >= 1  # it kept trying while it waited
+            emu.replug()
+            wait_until(lambda: imu.read(), "samples after the replug")
+            assert imu.statistics().reconnects == 1
+        finally:
+            imu.close()

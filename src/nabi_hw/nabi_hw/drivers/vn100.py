@@ -16,7 +16,9 @@ Sequence at :meth:`Vn100.open` (protocols.md, "VectorNav VN-100"):
 Samples are stamped on the host clock from the sensor's TimeStartup through a
 :class:`~nabi_hw.core.clock_sync.ClockOffsetEstimator`, which removes USB burstiness. When the
 port fails, :meth:`Vn100.read` returns no samples, and later calls try to reopen it with
-back-off; each try probes one candidate baud rate, so no call blocks for more than about one
+back-off; each try probes one candidate baud rate. Meanwhile a call waits, as a read of a
+silent port would: up to ``read_timeout_s``, sleeping until the next try is due, so that a
+caller's loop does not spin; no call blocks for more than about ``read_timeout_s`` plus one
 ``probe_timeout_s`` plus the configuration round trips.
 """
 from __future__ import annotations
@@ -396,13 +398,11 @@ class Vn100:
         """Samples received since the last call (waits up to ``read_timeout_s`` if none).
 
         Never raises for device or port trouble: a failed port is closed, counted, and
-        reopened by later calls with back-off; meanwhile this returns ``[]``.
+        reopened by later calls with back-off; meanwhile this waits up to ``read_timeout_s``
+        (trying to reopen whenever the back-off allows) and returns ``[]``.
         """
         if not self._ready:
-            if not self._ever_opened:
-                return []
-            self._try_reconnect()
-            if not self._ready:
+            if self._pending or not self._wait_for_link():
                 return self._drain(max_samples)
         if not self._pending:
             try:
@@ -420,6 +420,23 @@ class Vn100:
                 self._lost(Vn100TimeoutError(f"{self.port}: no valid packet for "
                                              f"{self.stale_after_s:.2f} s"))
         return self._drain(max_samples)
+
+    def _wait_for_link(self) -> bool:
+        """:meth:`read` while the link is down: reopen when the back-off allows, sleep in
+        between, up to ``read_timeout_s`` in all (a port never opened is never retried). True
+        once the sensor is configured again."""
+        deadline_ns = self._mono_ns() + int(self.read_timeout_s * 1e9)
+        while True:
+            if self._ever_opened:
+                self._try_reconnect()
+                if self._ready:
+                    return True
+            now = self._mono_ns()
+            if now >= deadline_ns:
+                return False
+            wake_ns = min(deadline_ns, self._next_reconnect_ns) if self._ever_opened \
+                else deadline_ns
+            time.sleep(max(0, wake_ns - now) * 1e-9)
 
     def _drain(self, max_samples: int | None) -> list[Vn100Sample]:
         p = self._pending
