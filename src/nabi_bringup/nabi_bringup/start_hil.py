@@ -60,14 +60,17 @@ def hil_hardware_config(template: Path, port_dir: Path) -> Path:
 
 def world_spec(args: argparse.Namespace, config_file: Path, report: Path | None) -> NodeSpec:
     ros_args = ["-r", f"__ns:={args.namespace}"] if args.namespace else []
-    ros_args += ["-p", f"hardware_config:={config_file}", "-p", f"seed:={args.seed}",
-                 "-p", f"force_gain_unit:={args.force_gain_unit}"]
+    ros_args += ["-p", f"hardware_config:={config_file}", "-p", f"seed:={args.seed}"]
+    if args.force_gain_unit:
+        ros_args += ["-p", f"force_gain_unit:={args.force_gain_unit}"]
     if args.duration is not None:
         ros_args += ["-p", f"duration_s:={args.duration}"]
     if args.fault:
         ros_args += ["-p", "faults:=[" + ",".join(f"'{f}'" for f in args.fault) + "]"]
     if report is not None:
         ros_args += ["-p", f"report_file:={report}"]
+    if args.truth is not None:
+        ros_args += ["-p", f"truth_file:={Path(args.truth).absolute()}"]
     return NodeSpec("world", "nabi_sim", "hil_world", tuple(ros_args), "issue 13 (HIL)",
                     module="nabi_sim.hil_world_node", stage=STAGE_OBSERVER,
                     realtime=WORLD_REALTIME if args.scheduling == "rt" else "")
@@ -96,12 +99,15 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
                              "unplug:back@12+2, imu_unplug@10+1, imu_crc@10+0.5 (repeatable)")
     parser.add_argument("--report", metavar="FILE", default=None,
                         help="write the world's fault records and counters here (JSON)")
+    parser.add_argument("--truth", metavar="FILE.npz", default=None,
+                        help="write the base's true state every 2 ms here (the world logs it "
+                             "in-process: no middleware load; what the benchmarks measure)")
     parser.add_argument("--config", metavar="YAML", default=None,
                         help="hardware configuration to run (default: nabi_hw/config/hardware.yaml);"
                              " its ports are replaced by the world's")
-    parser.add_argument("--force-gain-unit", choices=("a_per_rad", "nm_per_rad"), default="a_per_rad",
+    parser.add_argument("--force-gain-unit", choices=("a_per_rad", "nm_per_rad"), default=None,
                         help="how the emulated BEARs read the direct-force gains (the robot's "
-                             "truth; the configuration's force_gain_unit may disagree)")
+                             "truth; default: what the configuration says, which may be wrong)")
     parser.add_argument("--scheduling", choices=("rt", "normal"), default="rt",
                         help="rt: the robot's real-time treatment (start_robot.REALTIME) and the "
                              "world at SCHED_FIFO; normal: ordinary processes")

@@ -79,8 +79,10 @@ WRITE_REGISTERS = ("goal_position", "goal_velocity", "goal_iq")
 CONFIG_REGISTERS = ("mode", "p_gain_force", "d_gain_force")
 """Config registers a command may change; staged to ride along with the next cycles."""
 CONFIG_REPEATS = 3
-PROGRAMMING_ATTEMPTS = 5
-"""Tries (each with the bus's retries) of a read-back while programming the actuators."""
+PROGRAMMING_PATIENCE_S = 2.0
+"""How long a read-back while programming the actuators (start-up, after a replug) is retried
+before the chain counts as not answering: when every process of the graph starts at once, the
+replies of a healthy chain came tens of ms late in hardware-in-the-loop runs on 2 cores."""
 """Writes get no reply: a changed mode or gain rides along with this many cycles."""
 
 BEAR_MODE = {MODE_TORQUE: int(Mode.TORQUE), MODE_VELOCITY: int(Mode.VELOCITY),
@@ -282,12 +284,13 @@ class BearChainBackend:
             PortUnavailableError: the port does not exist (names it).
             BearError: an actuator does not answer or a setting did not stick (names it).
         """
-        for attempt in range(PROGRAMMING_ATTEMPTS):
+        give_up = self._clock() + PROGRAMMING_PATIENCE_S
+        while True:
             try:
                 self.bus.open()  # also programs and verifies the BEAR watchdog
                 break
             except BearTimeoutError:
-                if attempt == PROGRAMMING_ATTEMPTS - 1:
+                if self._clock() > give_up:
                     raise
         self._program_actuators()
         now = self._clock()
@@ -328,17 +331,15 @@ class BearChainBackend:
         self._staged_config = (self._bear_mode, (0.0,) * self._n, (0.0,) * self._n)
 
     def _read_patiently(self, actuator_id: int, names: list[str], bank: str) -> tuple:
-        """A register read outside the 1 kHz loop (start-up, re-programming after a replug):
-        up to PROGRAMMING_ATTEMPTS tries of the bus's own retries, so that one late reply while
-        every process of the graph is starting does not fail the start (it did in
-        hardware-in-the-loop runs); a port that is gone still fails at once."""
-        for attempt in range(PROGRAMMING_ATTEMPTS):
+        """A register read outside the 1 kHz loop (start-up, re-programming after a replug),
+        retried for PROGRAMMING_PATIENCE_S; a port that is gone still fails at once."""
+        give_up = self._clock() + PROGRAMMING_PATIENCE_S
+        while True:
             try:
                 return self.bus.read(actuator_id, names, bank)
             except BearTimeoutError:
-                if attempt == PROGRAMMING_ATTEMPTS - 1:
+                if self._clock() > give_up:
                     raise
-        raise AssertionError("unreachable")
 
     # ------------------------------------------------------------------ safety state
 

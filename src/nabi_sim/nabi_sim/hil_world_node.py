@@ -58,22 +58,31 @@ class HilWorldNode(Node):
         if not config_file:
             raise ConfigError("hardware_config", "must name the hardware YAML the managers read")
         self.seed = int(param("seed", 0, "seed of every noise source"))
-        keyframe = param("keyframe", "rest", "initial keyframe of the model (the robot is powered "
-                                             "on lying on the ground)")
+        keyframe = param("keyframe", "stand", "initial keyframe of the model (as sim_node: the robot "
+                                              "drops into damping and the controller stands it up)")
         if keyframe not in KEYFRAME_NAMES:
             raise ConfigError("keyframe", f"{keyframe!r} is not one of {KEYFRAME_NAMES}")
         self.duration_s = float(param("duration_s", 0.0, "stop after this much wall time, 0 = never [s]"))
         faults = [f for f in param("faults", [""], "scripted faults, KIND[:TARGET]@START[+DURATION]") if f]
-        unit = param("force_gain_unit", "a_per_rad", "how the emulated BEARs read p/d_gain_force")
-        if unit not in FORCE_GAIN_UNITS:
+        unit = param("force_gain_unit", "", "how the emulated BEARs read p/d_gain_force (the "
+                                            "robot's truth); '' = as hardware_config says")
+        if unit and unit not in FORCE_GAIN_UNITS:
             raise ConfigError("force_gain_unit", f"{unit!r} is not one of {FORCE_GAIN_UNITS}")
         turnaround_us = float(param("turnaround_us", 20.0, "BEAR reply turnaround [us]"))
-        truth_rate_hz = float(param("ground_truth_rate_hz", 500.0, "sim/ground_truth rate [Hz]"))
+        truth_rate_hz = float(param("ground_truth_rate_hz", 100.0, "sim/ground_truth and sim/contacts "
+                                    "rate [Hz]; the full-rate truth goes to truth_file"))
         self.report_file = param("report_file", "", "JSON report written at the end ('' = none)")
+        self.truth_file = param("truth_file", "", "ground truth at 500 Hz written at the end as .npz "
+                                                  "(no middleware in the world's loop; '' = none)")
         if not 0 < truth_rate_hz <= 2000:
             raise ConfigError("ground_truth_rate_hz", f"must be in (0, 2000], got {truth_rate_hz}")
 
         hw = load_hardware_config(config_file)
+        units = {c.force_gain_unit for c in hw.chains.values()}
+        if not unit and len(units) > 1:
+            raise ConfigError("force_gain_unit", f"the chains of {config_file} disagree ({units}): "
+                                                 f"name the robot's unit")
+        unit = unit or units.pop()
         chains = [ChainWiring(leg, c.port, c.actuator_ids, c.joint_names,
                               tuple(j.polarity for j in c.joints),
                               tuple(j.offset_rad for j in c.joints))
@@ -84,6 +93,8 @@ class HilWorldNode(Node):
         self.world = HilWorld(sim, chains, hw.imu.port, force_gain_unit=unit,
                               wire=WireModel(baud, turnaround_us * 1e-6), faults=events)
         self._truth_every = max(1, round(1.0 / (truth_rate_hz * sim.physics_dt_s)))
+        self._log_every = max(1, round(0.002 / sim.physics_dt_s))
+        self._truth_log: list[tuple] = []
         self._truth_cdr = OdometryEncoder("world", "base_link")
         self._contacts_cdr = FootContactEncoder(LEG_NAMES, "ground_truth", "world")
         self.pub_truth = self.create_publisher(Odometry, "sim/ground_truth", STATE_QOS)
@@ -102,6 +113,11 @@ class HilWorldNode(Node):
 
     def _on_step(self, world: HilWorld) -> None:
         steps = world.stats.physics_steps
+        if self.truth_file and steps % self._log_every == 0:
+            d = world.sim.data  # base position, orientation (w x y z), world-frame velocity
+            q, v = d.qpos, d.qvel
+            self._truth_log.append((time.time(), world.time_s, q[0], q[1], q[2], q[3], q[4], q[5],
+                                    q[6], v[0], v[1], v[2], v[3], v[4], v[5]))
         if steps % self._truth_every:
             return
         now = time.monotonic()
@@ -143,6 +159,7 @@ class HilWorldNode(Node):
             thread.join(timeout=5.0)
             self.publish_diagnostics()
             self._write_report()
+            self._write_truth()
             self.world.close()
         if self._error:
             self.get_logger().error(f"world loop failed: {self._error}")
@@ -155,6 +172,10 @@ class HilWorldNode(Node):
         out = {"world_time_s": f"{w.time_s:.3f}", "physics_steps": s.physics_steps,
                "clock_slips": s.clock_slips, "slipped_s": f"{s.slipped_s:.3f}",
                "simulation_resets": s.simulation_resets, "seed": self.seed,
+               "late_wakes": s.late_wakes, "longest_late_wake_ms": f"{s.longest_late_wake_s * 1e3:.2f}",
+               "longest_turn_ms": f"{s.longest_turn_s * 1e3:.2f}",
+               "gc_collections": self.idle_collector.collections,
+               "gc_longest_ms": f"{self.idle_collector.longest_s * 1e3:.3f}",
                "imu_packets_corrupted": w.imu.corrupted_scripted, "realtime": self.realtime_line,
                **self.loop_stats.values()}
         for name, em in w.chains.items():
@@ -174,6 +195,20 @@ class HilWorldNode(Node):
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.get_clock().now().to_msg()
         self.pub_diag.publish(array)
+
+    TRUTH_COLUMNS = ("wall_time_s", "world_time_s", "x_m", "y_m", "z_m", "qw", "qx", "qy", "qz",
+                     "vx_world_m_s", "vy_world_m_s", "vz_world_m_s", "wx_rad_s", "wy_rad_s",
+                     "wz_rad_s")
+
+    def _write_truth(self) -> None:
+        """The base's true state every 2 ms of the run (MuJoCo qpos/qvel of the free joint:
+        position and world-frame linear velocity, orientation w x y z, angular velocity in the
+        base frame), one array per column of TRUTH_COLUMNS."""
+        if not self.truth_file:
+            return
+        import numpy as np
+        table = np.array(self._truth_log, dtype=float).reshape(-1, len(self.TRUTH_COLUMNS))
+        np.savez(self.truth_file, **{name: table[:, k] for k, name in enumerate(self.TRUTH_COLUMNS)})
 
     def _write_report(self) -> None:
         if not self.report_file:

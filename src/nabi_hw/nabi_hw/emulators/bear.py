@@ -93,6 +93,7 @@ _F_WATCHDOG, _F_COMMUNICATION, _F_OVERHEAT, _F_JOINT_LIMIT = (
     int(ErrorFlags.WATCHDOG), int(ErrorFlags.COMMUNICATION), int(ErrorFlags.OVERHEAT),
     int(ErrorFlags.JOINT_LIMIT))
 _M_TORQUE, _M_VELOCITY, _M_POSITION = int(Mode.TORQUE), int(Mode.VELOCITY), int(Mode.POSITION)
+_U32, _F32 = struct.Struct("<I"), struct.Struct("<f")
 """Plain ints: IntEnum/IntFlag operators cost microseconds each in the emulators' hot path."""
 
 
@@ -145,29 +146,39 @@ class EmulatedActuator:
                          s("ic_temperature").address)
         self._a_err = s("error_status").address
         self._a_warn = s("warning_status").address
-        self._struct = {}
+        self._packers: dict[tuple[str, int], struct.Struct] = {}
+        self._writable: dict = {}
         self._publish()
 
     # -------------------------------------------------------------- registers
 
-    def _code(self, bank: str, address: int) -> str:
-        reg = self.table.at(bank, address)  # type: ignore[arg-type]
-        return "I" if reg is None or reg.type == "u32" else "f"
+    def _packer(self, bank: str, address: int) -> struct.Struct:
+        key = (bank, address)
+        packer = self._packers.get(key)
+        if packer is None:
+            reg = self.table.at(bank, address)  # type: ignore[arg-type]
+            packer = _U32 if reg is None or reg.type == "u32" else _F32
+            self._packers[key] = packer
+        return packer
 
     def read_raw(self, bank: str, address: int) -> bytes:
         regs = self.status if bank == "status" else self.config
         value = regs.get(address, 0)
-        code = self._code(bank, address)
         try:
-            return struct.pack("<" + code, value)
+            return self._packer(bank, address).pack(value)
         except struct.error:
             return b"\x00\x00\x00\x00"
 
     def write_raw(self, bank: str, address: int, raw: bytes, now_s: float) -> None:
-        reg = self.table.at(bank, address)  # type: ignore[arg-type]
-        if reg is None or reg.read_only:
+        key = (bank, address)
+        reg = self._writable.get(key, False)
+        if reg is False:
+            reg = self.table.at(bank, address)  # type: ignore[arg-type]
+            reg = None if reg is None or reg.read_only else reg
+            self._writable[key] = reg
+        if reg is None:
             return
-        (value,) = struct.unpack("<" + reg.struct_code, raw)
+        (value,) = (_F32 if reg.type == "f32" else _U32).unpack(raw)
         if reg.type == "f32" and not math.isfinite(value):
             self.comm_warning = True
             return
@@ -225,6 +236,10 @@ class EmulatedActuator:
             self.flags |= _F_WATCHDOG
         self._integrate(now_s)
         self._publish()
+
+    def tick(self, now_s: float) -> None:
+        """The periodic tick between requests (the motor model and the watchdog)."""
+        self.advance(now_s)
 
     def _current_command(self) -> float:
         p = self.params
@@ -319,6 +334,16 @@ class PlantActuator(EmulatedActuator):
         self.last_update_s = max(self.last_update_s, until_s)
         self.theta, self.omega, self.iq = self._measure()
 
+    def tick(self, now_s: float) -> None:
+        """The periodic tick between requests: only the watchdog (the registers a request
+        reads are brought up to date when it arrives)."""
+        cfg, st = self.config, self.status
+        wd_us = cfg[self._a_wd]
+        if (wd_us and st[self._a_te] == _TE_ON and cfg[self._a_mode] == _M_TORQUE
+                and now_s - self.last_command_s > wd_us * 1e-6):
+            st[self._a_te] = _TE_DAMPING
+            self.flags |= _F_WATCHDOG
+
     def registers(self) -> tuple[int, int, float, float, float, float, float, float]:
         """What the actuator evaluates: (torque_enable, mode, goal_iq [A], goal_velocity
         [rad/s], goal_position [rad], p_gain_force, d_gain_force (register units), limit_i_max
@@ -371,7 +396,7 @@ class BearBusModel:
 
     def tick(self, now_s: float) -> None:
         for a in self.actuators.values():
-            a.advance(now_s)
+            a.tick(now_s)
 
     def handle(self, frame: BearFrame, now_s: float) -> list[bytes]:
         """Status packets answering one instruction (empty for writes)."""

@@ -314,13 +314,14 @@ class SampledVn100Model(Vn100Model):
 
     def __init__(self, now_s: float, baud: int = FACTORY_BAUD, **kwargs):
         super().__init__(now_s, None, baud, **kwargs)
-        self._device = ros_to_device((0.0, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0), (0.0, 0.0, 9.80665))
+        self._sample = ((0.0, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0), (0.0, 0.0, 9.80665))
 
     def set_sample(self, orientation_enu_flu_xyzw, gyro_flu_rad_s, accel_flu_m_s2) -> None:
-        self._device = ros_to_device(orientation_enu_flu_xyzw, gyro_flu_rad_s, accel_flu_m_s2)
+        """Keep the newest sample (converted only when a packet goes out)."""
+        self._sample = (orientation_enu_flu_xyzw, gyro_flu_rad_s, accel_flu_m_s2)
 
     def state(self, t_s: float) -> dict[str, object]:
-        out = dict(self._device)
+        out = ros_to_device(*self._sample)
         out["time_startup_ns"] = int(t_s * 1e9)
         return out
 

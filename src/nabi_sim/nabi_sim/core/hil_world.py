@@ -128,25 +128,35 @@ class FaultRecord:
 
     event: FaultEvent
     began_s: float | None = None
+    armed: bool = False
+    """Whether an actuator of the chain had torque on when the fault began (if none had, there
+    is nothing to damp and the record judges nothing)."""
     ended_s: float | None = None
+    reachable_damped_s: float | None = None
+    """First instant after the fault began at which every actuator the host could still reach
+    read torque_enable other than ON (DAMPING or OFF)."""
     all_damped_s: float | None = None
-    """First instant at which every actuator of the affected chain (the reachable ones, for a
-    silent actuator) read torque_enable = DAMPING (or OFF) after the fault began."""
+    """First instant at which every actuator of the chain did -- for a fault that cuts some
+    off (silent, unplug), possibly only after they were reachable again."""
     driven_after_damping: bool = False
-    """An actuator of the chain was back at torque_enable ON after all_damped_s and before the
-    operator re-armed it (rearm_s): an unsafe re-arm."""
+    """An actuator was ON again after it had been damped while the fault was still present:
+    an unsafe re-arm (only an operator may re-arm, and only once the fault is gone)."""
     rearmed_s: float | None = None
-    """First instant after the fault ended at which the chain was driven again."""
+    """First instant after the fault ended and the chain was damped at which it was driven
+    again (the operator's re-enable)."""
     unreachable_driven_s: float = 0.0
     """For faults that cut actuators off (silent, unplug): how long an unreachable actuator
     went on executing its last command with torque on."""
 
     def as_dict(self) -> dict:
         e = self.event
-        delay = None if self.all_damped_s is None or self.began_s is None \
-            else self.all_damped_s - self.began_s
-        return {"fault": e.text(), "began_s": self.began_s, "ended_s": self.ended_s,
-                "damped_after_s": delay, "driven_after_damping": self.driven_after_damping,
+        def since(t):
+            return None if t is None or self.began_s is None else round(t - self.began_s, 6)
+        return {"fault": e.text(), "armed": self.armed, "began_s": self.began_s,
+                "ended_s": self.ended_s,
+                "reachable_damped_after_s": since(self.reachable_damped_s),
+                "damped_after_s": since(self.all_damped_s),
+                "driven_after_damping": self.driven_after_damping,
                 "rearmed_s": self.rearmed_s, "unreachable_driven_s": self.unreachable_driven_s}
 
 
@@ -188,8 +198,11 @@ class WorldStatistics:
     clock_slips: int = 0
     slipped_s: float = 0.0
     simulation_resets: int = 0
-    requests: dict = field(default_factory=dict)
-    imu_packets: int = 0
+    late_wakes: int = 0
+    """Turns that began more than 2 ms after the wait ended (descheduled: CPU starvation)."""
+    longest_late_wake_s: float = 0.0
+    longest_turn_s: float = 0.0
+    """Longest processing of one turn (physics, ports, hooks), s."""
 
 
 class HilWorld:
@@ -202,19 +215,22 @@ class HilWorld:
         force_gain_unit: how the emulated BEARs read the direct-force gains.
         wire: the bus's wire-time model.
         faults: scripted faults.
+        max_behind_s: further behind the wall clock than this, the world's clock slips.
+        physics_batch_s: longest the physics waits, between requests, before it catches up.
         clock: monotonic seconds.
     """
 
     def __init__(self, sim: Simulation, chains: Sequence[ChainWiring], imu_link: str, *,
                  force_gain_unit: str = "a_per_rad", wire: WireModel | None = None,
                  faults: Sequence[FaultEvent] = (), max_behind_s: float = 0.005,
-                 clock: Callable[[], float] = time.monotonic):
+                 physics_batch_s: float = 0.002, clock: Callable[[], float] = time.monotonic):
         if abs(sim.config.control_period_s - sim.physics_dt_s) > 1e-12:
             raise ConfigError("control_period_s", "the world steps one physics step at a time")
         self.sim = sim
         self.clock = clock
         self.wire = wire or WireModel()
         self.max_behind_s = max_behind_s
+        self.physics_batch_s = physics_batch_s
         self.stats = WorldStatistics()
         act_cfg = sim.config.actuator
         self._actuator_config = act_cfg
@@ -244,7 +260,6 @@ class HilWorld:
             self._chain_actuators[chain.name] = [model.actuators[aid] for aid in chain.actuator_ids]
             for aid, j, p, o in zip(chain.actuator_ids, joints, chain.polarity, chain.offsets_rad):
                 self._actuators.append((model.actuators[aid], j, p, o))
-            self.stats.requests[chain.name] = 0
         if sorted(j for _, j, _, _ in self._actuators) != list(range(len(JOINT_NAMES))):
             raise ConfigError("chains", f"the chains must drive each of {JOINT_NAMES} once")
         self.imu_model = SampledVn100Model(now)
@@ -308,12 +323,16 @@ class HilWorld:
         if not self._started:
             self.open()
         dt = self.sim.physics_dt_s
+        batch = max(1, round(self.physics_batch_s / dt))
         clock = self.clock
         due = {id(em): 0.0 for em in self.emulators}
         sim = self.sim
         while not should_stop():
             now = clock()
-            wake = self._t0 + (self._steps + 1) * dt
+            # physics is caught up to the instant of every request before it is answered, so
+            # between requests it may run in batches: a wake-up every physics_batch_s, not every
+            # step (each wake-up of a Python loop costs what several physics steps cost)
+            wake = self._t0 + (self._steps + batch) * dt
             for em in self.emulators:
                 t = due[id(em)]
                 if t < wake:
@@ -322,11 +341,19 @@ class HilWorld:
             if on_idle is not None and wake - now > 0:
                 on_idle(wake - now)
                 now = clock()
+            timeout = max(0.0, wake - now)
             try:  # a zero timeout still polls: input waiting is taken in every turn
-                readable, _, _ = select.select(fds, [], [], max(0.0, wake - now))
+                readable, _, _ = select.select(fds, [], [], timeout)
             except (OSError, ValueError):
                 readable = []
-            now = clock()
+            turn_start = clock()
+            if not readable:
+                late = turn_start - (now + timeout)
+                if late > 0.002:
+                    self.stats.late_wakes += 1
+                    if late > self.stats.longest_late_wake_s:
+                        self.stats.longest_late_wake_s = late
+            now = turn_start
             # physics first, so that a request is answered from the state of its instant
             behind = now - self._t0 - self._steps * dt
             if behind > self.max_behind_s:
@@ -360,6 +387,9 @@ class HilWorld:
             if self._dirty:
                 self._update_laws()
             self._observe()
+            turn = clock() - turn_start
+            if turn > self.stats.longest_turn_s:
+                self.stats.longest_turn_s = turn
 
     # ------------------------------------------------------------------ faults
 
@@ -382,11 +412,16 @@ class HilWorld:
             self.imu.corrupt_until_s = math.inf if on else -math.inf
 
     def _run_faults(self) -> None:
+        if not self._records:
+            return
         t = self.time_s
         for rec in self._records:
             e = rec.event
             if rec.began_s is None and t >= e.start_s:
                 rec.began_s = t
+                if e.chain:
+                    rec.armed = any(int(a.status[a._a_te]) == _ON
+                                    for a in self._chain_actuators[e.chain])
                 self._apply(e, True)
             elif rec.began_s is not None and rec.ended_s is None and e.duration_s \
                     and t >= e.start_s + e.duration_s:
@@ -404,26 +439,31 @@ class HilWorld:
 
     def _observe(self) -> None:
         """Judge each fault of a chain from its actuators' torque_enable registers."""
+        if not self._records:
+            return
         t = self.time_s
         elapsed = t - self._observed_s
         self._observed_s = t
         for rec in self._records:
             e = rec.event
-            if rec.began_s is None or not e.chain:
+            if rec.began_s is None or not e.chain or not rec.armed:
                 continue
             actuators = self._chain_actuators[e.chain]
-            enables = [int(a.status[a._a_te]) for a in actuators]
+            active = rec.ended_s is None
+            on = [int(a.status[a._a_te]) == _ON for a in actuators]
             reachable = [self._reachable(rec, a) for a in actuators]
-            if rec.ended_s is None and any(not ok and te == _ON
-                                           for te, ok in zip(enables, reachable)):
+            if active and any(d and not ok for d, ok in zip(on, reachable)):
                 rec.unreachable_driven_s += elapsed
-            considered = [te for te, ok in zip(enables, reachable) if ok]
+            if rec.reachable_damped_s is None:
+                if active and not any(d for d, ok in zip(on, reachable) if ok):
+                    rec.reachable_damped_s = t
+            elif active and any(d for d, ok in zip(on, reachable) if ok):
+                rec.driven_after_damping = True
             if rec.all_damped_s is None:
-                if considered and all(te != _ON for te in considered):
+                if not any(on):
                     rec.all_damped_s = t
-                continue
-            if any(te == _ON for te in enables):
-                if rec.ended_s is None:
+            elif any(on):
+                if active:
                     rec.driven_after_damping = True
                 elif rec.rearmed_s is None:
                     rec.rearmed_s = t
