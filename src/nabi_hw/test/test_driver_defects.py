@@ -159,6 +159,18 @@ def test_stray_byte_before_the_replies_leaves_every_actuator_fresh(stray):
     assert bus.statistics().garbage_bytes == 501
 
 
+def test_stray_byte_before_the_replies_over_a_pty(link_path):
+    with BearEmulator(link_path, IDS) as emu:
+        with emu.lock:
+            emu.stray_prefix = b"\x00"
+        # a reply timeout no loaded machine reaches: nothing may come late
+        with BearBus(link_path, IDS, reply_timeout_s=1.0) as bus:
+            readings = [bus.cycle(ZERO, ZERO) for _ in range(300)]
+            s = bus.statistics()
+    assert sum(r.all_fresh for r in readings) == 300
+    assert s.garbage_bytes == 300 and s.timeouts == 0 and s.truncated == 0 and s.retries == 0
+
+
 # ------------------------------------------------------------------------- 3. error byte
 
 def test_single_register_read_surfaces_the_error_byte():
