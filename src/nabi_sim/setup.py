@@ -25,5 +25,6 @@ setup(
         "sim_node = nabi_sim.sim_node:main",
         "hold_peer = nabi_sim.tools.hold_peer:main",
         "hil_world = nabi_sim.hil_world_node:main",
+        "hil_world_plain = nabi_sim.core.hil_world:main",
     ]},
 )

@@ -34,10 +34,13 @@ class HilOperator:
         self._node = rclpy.create_node("nabi_hil_operator", namespace=namespace or None,
                                        context=self._context)
         self._state: GaitState | None = None
-        self._node.create_subscription(GaitState, "gait/state", self._on_state, 10)
+        self._state_sub = self._node.create_subscription(GaitState, "gait/state", self._on_state, 10)
         self._seen: dict[str, float] = {}
-        for topic, kind in (("joint_states", JointState), ("odom", Odometry)):
-            self._node.create_subscription(kind, topic, lambda _m, t=topic: self._saw(t), 10)
+        # raw: only arrival matters (no decoding of 1 kHz joint states); dropped once the graph
+        # is up, so that the operator costs the graph nothing afterwards
+        self._watch = [self._node.create_subscription(kind, topic, lambda _m, t=topic: self._saw(t),
+                                                      1, raw=True)
+                       for topic, kind in (("joint_states", JointState), ("odom", Odometry))]
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="hil_operator", daemon=True)
         self.failed: str | None = None
@@ -90,6 +93,9 @@ class HilOperator:
             if not self._spin_until(self._graph_up, self.timeout_s):
                 raise TimeoutError(f"joint_states, odom and gait/state not all flowing after "
                                    f"{self.timeout_s:.0f} s")
+            for sub in self._watch:
+                self._node.destroy_subscription(sub)
+            self._watch = []
             self._say("graph up: joint_states, odom and gait/state flowing")
             for leg in LEG_NAMES:
                 client = self._node.create_client(SetBool, f"{leg}/enable")
@@ -116,6 +122,7 @@ class HilOperator:
                     raise TimeoutError(f"not balancing {self.timeout_s:.0f} s after stand")
                 reply = self._call(gait_set, SetGait.Request(gait=self.gait), f"entering {self.gait}")
                 self._say(f"{self.gait}: {reply.message}")
+            self._node.destroy_subscription(self._state_sub)  # done: cost the graph nothing
         except Exception as exc:  # noqa: BLE001 - an operator who gives up says why
             if not self._stop.is_set():
                 self.failed = f"{type(exc).__name__}: {exc}"

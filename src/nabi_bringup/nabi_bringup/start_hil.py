@@ -11,8 +11,8 @@ arms the robot as an operator does (`<chain>/enable`, `gait/set stand`, then `--
 scripts byte-level faults during the run, measured from the actuators' registers and written
 with the world's counters to `--report FILE` (JSON).
 
-The world is the finisher: after `--duration` seconds of wall time it ends and the graph stops
-with status 0. A node that dies is named, the rest stopped, exit non-zero (see `supervisor`).
+After `--duration` seconds of wall time the graph stops in stages with status 0 (the world
+last). A node that dies is named, the rest stopped, exit non-zero (see `supervisor`).
 """
 from __future__ import annotations
 
@@ -24,6 +24,7 @@ import shutil
 import signal
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -59,21 +60,34 @@ def hil_hardware_config(template: Path, port_dir: Path) -> Path:
 
 
 def world_spec(args: argparse.Namespace, config_file: Path, report: Path | None) -> NodeSpec:
+    """The world: `--world plain` (default) is nabi_sim.core.hil_world's own process, with no
+    middleware at all (the ground truth goes to --truth); `--world ros` is the hil_world node,
+    which also publishes sim/ground_truth, sim/contacts and diagnostics."""
+    realtime = WORLD_REALTIME if args.world_scheduling == "rt" else ""
+    truth = str(Path(args.truth).absolute()) if args.truth else ""
+    if args.world == "plain":
+        plain = ["--hardware-config", str(config_file), "--seed", str(args.seed)]
+        plain += ["--force-gain-unit", args.force_gain_unit] if args.force_gain_unit else []
+        for f in args.fault:
+            plain += ["--fault", f]
+        plain += ["--truth", truth] if truth else []
+        plain += ["--report", str(report)] if report is not None else []
+        return NodeSpec("world", "nabi_sim", "hil_world_plain", (), "issue 13 (HIL)",
+                        module="nabi_sim.core.hil_world", stage=STAGE_OBSERVER, realtime=realtime,
+                        args=tuple(plain), check_exit=True)
     ros_args = ["-r", f"__ns:={args.namespace}"] if args.namespace else []
     ros_args += ["-p", f"hardware_config:={config_file}", "-p", f"seed:={args.seed}"]
     if args.force_gain_unit:
         ros_args += ["-p", f"force_gain_unit:={args.force_gain_unit}"]
-    if args.duration is not None:
-        ros_args += ["-p", f"duration_s:={args.duration}"]
     if args.fault:
         ros_args += ["-p", "faults:=[" + ",".join(f"'{f}'" for f in args.fault) + "]"]
     if report is not None:
         ros_args += ["-p", f"report_file:={report}"]
-    if args.truth is not None:
-        ros_args += ["-p", f"truth_file:={Path(args.truth).absolute()}"]
+    if truth:
+        ros_args += ["-p", f"truth_file:={truth}"]
     return NodeSpec("world", "nabi_sim", "hil_world", tuple(ros_args), "issue 13 (HIL)",
-                    module="nabi_sim.hil_world_node", stage=STAGE_OBSERVER,
-                    realtime=WORLD_REALTIME if args.scheduling == "rt" else "")
+                    module="nabi_sim.hil_world_node", stage=STAGE_OBSERVER, realtime=realtime,
+                    check_exit=True)
 
 
 def recorder_spec(args: argparse.Namespace) -> NodeSpec:
@@ -111,6 +125,13 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument("--scheduling", choices=("rt", "normal"), default="rt",
                         help="rt: the robot's real-time treatment (start_robot.REALTIME) and the "
                              "world at SCHED_FIFO; normal: ordinary processes")
+    parser.add_argument("--world", choices=("plain", "ros"), default="plain",
+                        help="plain: the world process has no middleware (default; measured "
+                             "steadier); ros: it also publishes sim/ground_truth, sim/contacts "
+                             "and diagnostics")
+    parser.add_argument("--world-scheduling", choices=("rt", "normal"), default="rt",
+                        help="the world's own treatment (default rt: SCHED_FIFO 85, whatever "
+                             "--scheduling gives the robot's processes)")
     parser.add_argument("--namespace", type=namespace_arg, default="", help="ROS namespace of the whole graph")
     parser.add_argument("--no-arm", action="store_true",
                         help="leave arming (<chain>/enable, gait/set) to the user")
@@ -169,6 +190,14 @@ def _run(args: argparse.Namespace, config_file: Path, port_dir: Path) -> int:
     signal.signal(signal.SIGINT, supervisor.request_stop)
     signal.signal(signal.SIGTERM, supervisor.request_stop)
     supervisor.start(world)
+    # --duration ends the run from here, not in the world: the graph then stops in stages --
+    # controller and estimator, the managers (damping their chains), and the world last, so
+    # that no manager sees its bus vanish under it
+    timer = None
+    if args.duration is not None:
+        timer = threading.Timer(args.duration, supervisor.request_stop)
+        timer.daemon = True
+        timer.start()
     ports = list(load_hardware_config(config_file).ports().values())
     deadline = time.monotonic() + PORTS_READY_TIMEOUT_S
     while not all(os.path.exists(p) for p in ports):
@@ -188,8 +217,10 @@ def _run(args: argparse.Namespace, config_file: Path, port_dir: Path) -> int:
         from nabi_bringup.hil_operator import HilOperator
         operator = HilOperator(args.namespace, args.gait).start()
     try:
-        outcome = supervisor.wait(finishers=("world",))
+        outcome = supervisor.wait()
     finally:
+        if timer is not None:
+            timer.cancel()
         if operator is not None:
             operator.close()
     stream = sys.stderr if outcome.exit_code else sys.stdout

@@ -51,6 +51,7 @@ class NodeSpec:
     stage: int = STAGE_COMMAND
     check_exit: bool = False
     realtime: str = ""  # NABI_RT for this node (nabi_model.realtime), '' = the environment's
+    args: tuple[str, ...] = ()  # plain arguments before --ros-args (a process without ROS)
 
     def path(self, install_prefix: Path) -> Path:
         return install_prefix / "lib" / self.package / self.executable
@@ -64,7 +65,7 @@ class NodeSpec:
             cmd = [sys.executable, "-m", self.module]
         else:
             return None
-        return cmd + (["--ros-args", *self.ros_args] if self.ros_args else [])
+        return cmd + list(self.args) + (["--ros-args", *self.ros_args] if self.ros_args else [])
 
 
 def _importable(module: str) -> bool:

@@ -10,7 +10,8 @@
 
 bear:
   baudrate: 8000000              # bus rate [bit/s]: 8 Mbps, the BEAR standard
-  reply_timeout_s: 0.002         # longest wait for the replies of one bus exchange
+  reply_timeout_s: 0.005         # longest wait for the replies of one bus exchange (derivation:
+                                 # src/nabi_hw/README.md, "Timeouts")
   retries: 1                     # extra tries of a failed exchange
   lost_after_cycles: 3           # an actuator silent this many cycles in a row gets no retries
   watchdog_timeout_s: 0.05       # the BEAR's own watchdog, programmed into every actuator; the
@@ -37,8 +38,8 @@ bear:
     hip_pitch: [-3.05, 3.05]
     knee: null
   command_timeout_s: 0.05        # no fresh joint command for this long -> damping
-  measurement_timeout_s: 0.02    # an actuator silent this long is a fault -> damping, disabled
-  max_cycle_rate_hz: 0.0         # bus cycles per second at most; 0 = as fast as the bus answers
+  measurement_timeout_s: 0.05    # an actuator silent this long is a fault -> damping, disabled
+  max_cycle_rate_hz: 1000.0         # bus cycles per second at most; 0 = as fast as the bus answers
   publish_rate_hz: 1000.0        # hw/<chain>/joint_states (and the merged joint_states)
   status_rate_hz: 100.0          # slow poll of status_registers, and actuator_status
   diagnostics_rate_hz: 2.0

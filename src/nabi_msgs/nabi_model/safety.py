@@ -1,8 +1,15 @@
 """The last step before any actuator: a pure function that makes a command safe (STYLE.md rule 3).
 
 Both the simulator node and the hardware managers pass every command through `make_safe`:
-a stale command, a non-finite value, a joint outside its position limits or a backend fault turns
-the whole command into damping, with the reason; torques and gains are clamped to the limits.
+a stale command, a non-finite value, a command that drives a joint further outside its position
+limits or a backend fault turns the whole command into damping, with the reason; torques and
+gains are clamped to the limits.
+
+A joint found outside its limits (a robot that collapsed onto a hard stop, a joint limit hit in a
+fall) may still be commanded back in: only a command whose torque on that joint, evaluated at
+the present state, points further out is refused. Damping a joint as long as it lies outside
+would leave a collapsed robot unable to stand up -- found in hardware-in-the-loop runs, where
+after a collapse both hip pitches lay 0.01-0.03 rad beyond the +-3.05 rad limits.
 """
 from __future__ import annotations
 
@@ -12,7 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from nabi_model.errors import ConfigError
-from nabi_model.robot_interface import MODES, JointCommandArrays
+from nabi_model.robot_interface import (MODE_IMPEDANCE, MODE_TORQUE, MODE_VELOCITY, MODES,
+                                        JointCommandArrays)
 
 MAX_MODE = max(MODES)
 assert tuple(MODES) == tuple(range(MAX_MODE + 1)), "modes must be 0..N for the fast range check"
@@ -64,6 +72,26 @@ class SafeCommand:
     clamped: bool           # some torque or gain was clamped
 
 
+def _drives_outward(command: JointCommandArrays, i: int, q: float, qd: float, lo: float,
+                    hi: float) -> bool:
+    """Whether the command on joint i (outside [lo, hi]) pushes it further out: the sign of its
+    torque at the present state (impedance with its goal clamped into the range; torque mode;
+    velocity mode by its goal velocity). Position mode (goal clamped) and damping never do."""
+    m = int(command.mode[i])
+    inward = 1.0 if q < lo else -1.0
+    if m == MODE_IMPEDANCE:
+        goal = min(hi, max(lo, float(command.position_rad[i])))
+        tau = (float(command.kp_nm_per_rad[i]) * (goal - q)
+               + float(command.kd_nm_s_per_rad[i]) * (float(command.velocity_rad_s[i]) - qd)
+               + float(command.effort_nm[i]))
+        return inward * tau < 0.0
+    if m == MODE_TORQUE:
+        return inward * float(command.effort_nm[i]) < 0.0
+    if m == MODE_VELOCITY:
+        return inward * float(command.velocity_rad_s[i]) < 0.0
+    return False
+
+
 def make_safe(command: JointCommandArrays | None, command_age_s: float, position_rad: np.ndarray,
               velocity_rad_s: np.ndarray, limits: SafetyLimits,
               backend_fault: str | None = None) -> SafeCommand:
@@ -98,7 +126,10 @@ def make_safe(command: JointCommandArrays | None, command_age_s: float, position
         lo, hi = limits.position_bounds_lists(n)
         outside = [i for i in range(n) if not lo[i] <= q[i] <= hi[i]]
         if outside:
-            return damp(f"joint position limit violated at joint indices {outside}")
+            outward = [i for i in outside if _drives_outward(command, i, q[i], qd[i], lo[i], hi[i])]
+            if outward:
+                return damp(f"joint position limit violated at joint indices {outside} and the "
+                            f"command drives {outward} further out")
     v_trip = 1.5 * limits.max_velocity_rad_s
     overspeed = [i for i in range(n) if abs(qd[i]) > v_trip]
     if overspeed:

@@ -66,7 +66,17 @@ def test_position_limit_and_backend_fault_and_bad_measurement_give_damping():
     limits = SafetyLimits(position_min_rad=np.full(6, -1.0), position_max_rad=np.full(6, 1.0))
     q = Q.copy()
     q[4] = 1.2
-    assert "limit" in make_safe(impedance(), 0.0, q, QD, limits).fault
+    # outside its limit, a command that pushes the joint further out damps everything ...
+    assert "limit" in make_safe(impedance(effort=100.0), 0.0, q, QD, limits).fault
+    torque = impedance(kp=0.0, kd=0.0, effort=0.5)
+    torque.mode[:] = MODE_TORQUE
+    assert "drives [4] further out" in make_safe(torque, 0.0, q, QD, limits).fault
+    # ... and one that brings it back in passes, its goals clamped into the range (a robot
+    # collapsed onto a hard stop must be able to stand up)
+    back = make_safe(impedance(), 0.0, q, QD, limits)  # spring to 0 from 1.2: inward
+    assert back.fault is None and back.command.mode[4] == MODE_IMPEDANCE
+    torque.effort_nm[:] = -0.5
+    assert make_safe(torque, 0.0, q, QD, limits).fault is None
     assert "backend fault: bus" in make_safe(impedance(), 0.0, Q, QD, limits, "bus").fault
     q[4] = math.nan
     assert "measurement" in make_safe(impedance(), 0.0, q, QD, limits).fault

@@ -33,9 +33,6 @@ from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
-from nabi_hw.config import load_hardware_config
-from nabi_hw.core.bear_registers import FORCE_GAIN_UNITS
-from nabi_hw.emulators.bear import WireModel
 from nabi_model.errors import ConfigError
 from nabi_model.names import KEYFRAME_NAMES, LEG_NAMES
 from nabi_model.realtime import IdleCollector, LoopStats
@@ -43,8 +40,7 @@ from nabi_msgs.msg import FootContact
 from nabi_ros import STATE_QOS, declare_parameter, run_node
 from nabi_ros.cdr import FootContactEncoder, OdometryEncoder, split_stamp
 
-from nabi_sim.core.hil_world import ChainWiring, FaultEvent, HilWorld
-from nabi_sim.core.simulation import SimConfig, Simulation
+from nabi_sim.core.hil_world import HilWorld, TruthLog, statistics, world_from_hardware
 
 
 class HilWorldNode(Node):
@@ -66,8 +62,6 @@ class HilWorldNode(Node):
         faults = [f for f in param("faults", [""], "scripted faults, KIND[:TARGET]@START[+DURATION]") if f]
         unit = param("force_gain_unit", "", "how the emulated BEARs read p/d_gain_force (the "
                                             "robot's truth); '' = as hardware_config says")
-        if unit and unit not in FORCE_GAIN_UNITS:
-            raise ConfigError("force_gain_unit", f"{unit!r} is not one of {FORCE_GAIN_UNITS}")
         turnaround_us = float(param("turnaround_us", 20.0, "BEAR reply turnaround [us]"))
         truth_rate_hz = float(param("ground_truth_rate_hz", 100.0, "sim/ground_truth and sim/contacts "
                                     "rate [Hz]; the full-rate truth goes to truth_file"))
@@ -77,24 +71,14 @@ class HilWorldNode(Node):
         if not 0 < truth_rate_hz <= 2000:
             raise ConfigError("ground_truth_rate_hz", f"must be in (0, 2000], got {truth_rate_hz}")
 
-        hw = load_hardware_config(config_file)
-        units = {c.force_gain_unit for c in hw.chains.values()}
-        if not unit and len(units) > 1:
-            raise ConfigError("force_gain_unit", f"the chains of {config_file} disagree ({units}): "
-                                                 f"name the robot's unit")
-        unit = unit or units.pop()
-        chains = [ChainWiring(leg, c.port, c.actuator_ids, c.joint_names,
-                              tuple(j.polarity for j in c.joints),
-                              tuple(j.offset_rad for j in c.joints))
-                  for leg, c in hw.chains.items()]
-        events = [FaultEvent.parse(f, list(hw.chains)) for f in faults]
-        sim = Simulation(SimConfig(control_period_s=0.0005, keyframe=keyframe, seed=self.seed))
-        baud = next(iter(hw.chains.values())).baudrate
-        self.world = HilWorld(sim, chains, hw.imu.port, force_gain_unit=unit,
-                              wire=WireModel(baud, turnaround_us * 1e-6), faults=events)
+        self.world, hw = world_from_hardware(config_file, seed=self.seed, keyframe=keyframe,
+                                             force_gain_unit=unit, turnaround_us=turnaround_us,
+                                             faults=faults)
+        sim = self.world.sim
+        events = [rec.event for rec in self.world._records]
+        unit = self.world.force_gain_unit
         self._truth_every = max(1, round(1.0 / (truth_rate_hz * sim.physics_dt_s)))
-        self._log_every = max(1, round(0.002 / sim.physics_dt_s))
-        self._truth_log: list[tuple] = []
+        self.truth_log = TruthLog(sim.physics_dt_s) if self.truth_file else None
         self._truth_cdr = OdometryEncoder("world", "base_link")
         self._contacts_cdr = FootContactEncoder(LEG_NAMES, "ground_truth", "world")
         self.pub_truth = self.create_publisher(Odometry, "sim/ground_truth", STATE_QOS)
@@ -107,17 +91,14 @@ class HilWorldNode(Node):
         self._error: str | None = None
         self._next_diag = 0.0
         self.get_logger().info(
-            f"world: BEAR chains {', '.join(f'{c.name} on {c.link_path}' for c in chains)}, "
+            f"world: BEAR chains {', '.join(f'{n} on {e.link_path}' for n, e in self.world.chains.items())}, "
             f"VN-100 on {hw.imu.port}; force gains read as {unit}; faults: "
             f"{', '.join(e.text() for e in events) or 'none'}")
 
     def _on_step(self, world: HilWorld) -> None:
         steps = world.stats.physics_steps
-        if self.truth_file and steps % self._log_every == 0:
-            d = world.sim.data  # base position, orientation (w x y z), world-frame velocity
-            q, v = d.qpos, d.qvel
-            self._truth_log.append((time.time(), world.time_s, q[0], q[1], q[2], q[3], q[4], q[5],
-                                    q[6], v[0], v[1], v[2], v[3], v[4], v[5]))
+        if self.truth_log is not None:
+            self.truth_log.on_step(world)
         if steps % self._truth_every:
             return
         now = time.monotonic()
@@ -152,8 +133,10 @@ class HilWorldNode(Node):
         thread = threading.Thread(target=self._loop, name="hil_world_loop", daemon=True)
         thread.start()
         try:
-            while rclpy.ok() and not self._stop.is_set():
-                executor.spin_once(timeout_sec=0.1)
+            # the world serves no topic or service: nothing to spin, and an executor in this
+            # thread would compete for the interpreter lock with the world's loop
+            while rclpy.ok() and not self._stop.wait(0.1):
+                pass
         finally:
             self._stop.set()
             thread.join(timeout=5.0)
@@ -167,23 +150,10 @@ class HilWorldNode(Node):
         return 0
 
     def statistics(self) -> dict:
-        w = self.world
-        s = w.stats
-        out = {"world_time_s": f"{w.time_s:.3f}", "physics_steps": s.physics_steps,
-               "clock_slips": s.clock_slips, "slipped_s": f"{s.slipped_s:.3f}",
-               "simulation_resets": s.simulation_resets, "seed": self.seed,
-               "late_wakes": s.late_wakes, "longest_late_wake_ms": f"{s.longest_late_wake_s * 1e3:.2f}",
-               "longest_turn_ms": f"{s.longest_turn_s * 1e3:.2f}",
-               "gc_collections": self.idle_collector.collections,
-               "gc_longest_ms": f"{self.idle_collector.longest_s * 1e3:.3f}",
-               "imu_packets_corrupted": w.imu.corrupted_scripted, "realtime": self.realtime_line,
-               **self.loop_stats.values()}
-        for name, em in w.chains.items():
-            out[f"{name}_requests"] = em.model.requests
-            out[f"{name}_bytes_in"] = em.bytes_in
-            out[f"{name}_bytes_out"] = em.bytes_out
-        out["imu_bytes_out"] = w.imu.bytes_out
-        return out
+        return {**statistics(self.world), "seed": self.seed, "realtime": self.realtime_line,
+                "gc_collections": self.idle_collector.collections,
+                "gc_longest_ms": f"{self.idle_collector.longest_s * 1e3:.3f}",
+                **self.loop_stats.values()}
 
     def publish_diagnostics(self) -> None:
         values = [KeyValue(key=k, value=str(v)) for k, v in self.statistics().items()]
@@ -196,19 +166,9 @@ class HilWorldNode(Node):
         array.header.stamp = self.get_clock().now().to_msg()
         self.pub_diag.publish(array)
 
-    TRUTH_COLUMNS = ("wall_time_s", "world_time_s", "x_m", "y_m", "z_m", "qw", "qx", "qy", "qz",
-                     "vx_world_m_s", "vy_world_m_s", "vz_world_m_s", "wx_rad_s", "wy_rad_s",
-                     "wz_rad_s")
-
     def _write_truth(self) -> None:
-        """The base's true state every 2 ms of the run (MuJoCo qpos/qvel of the free joint:
-        position and world-frame linear velocity, orientation w x y z, angular velocity in the
-        base frame), one array per column of TRUTH_COLUMNS."""
-        if not self.truth_file:
-            return
-        import numpy as np
-        table = np.array(self._truth_log, dtype=float).reshape(-1, len(self.TRUTH_COLUMNS))
-        np.savez(self.truth_file, **{name: table[:, k] for k, name in enumerate(self.TRUTH_COLUMNS)})
+        if self.truth_log is not None:
+            self.truth_log.write(self.truth_file)
 
     def _write_report(self) -> None:
         if not self.report_file:

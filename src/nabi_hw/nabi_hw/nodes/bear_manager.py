@@ -71,7 +71,7 @@ from nabi_model.errors import ConfigError
 from nabi_model.names import JOINT_NAMES, LEG_NAMES, leg_joint_names
 from nabi_model.robot_interface import (CommandError, JointCommandArrays, JointMeasurements,
                                         command_from_fields)
-from nabi_model.realtime import IdleCollector, LoopStats
+from nabi_model.realtime import IdleCollector, LogHistogram, LoopStats
 from nabi_model.safety import fault_kind, make_safe
 from nabi_msgs.msg import ActuatorStatus, JointCommand
 from nabi_ros import (actuator_status_msg, decode_or_deserialize, joint_command_fields,
@@ -159,6 +159,9 @@ class BearManager(HardwareNode):
         # deadline accounting (wall clock): a tick per published half (the rate the graph relies
         # on), busy = one bus cycle, latency = age of the command when it went onto the bus
         self.loop_stats = LoopStats(1.0 / self.cfg.publish_rate_hz)
+        # state-to-command latency: a command's arrival less the stamp of the state it answers
+        # (the older half of joint_states; the system clock, which every process here shares)
+        self.state_to_command = LogHistogram()
         self.idle_collector = IdleCollector()
         self.realtime_line = ""
         self._last_diag_key: tuple | None = None
@@ -201,6 +204,9 @@ class BearManager(HardwareNode):
         if fields is None:
             self._reject(CommandError(f"undecodable joint command ({len(data)} bytes)"))
             return
+        sec, nanosec = fields[0]
+        if sec or nanosec:  # the controller stamps a command with the state it answers
+            self.state_to_command.add(max(1e-6, time.time() - (sec + nanosec * 1e-9)))
         self._on_command(*fields[1:])
 
     def _on_command(self, name, mode, position_rad, velocity_rad_s, effort_nm, kp_nm_per_rad,
@@ -472,7 +478,11 @@ class BearManager(HardwareNode):
                   ("clamped_commands", self._clamped), ("realtime", self.realtime_line),
                   ("gc_collections", self.idle_collector.collections),
                   ("gc_longest_ms", f"{self.idle_collector.longest_s * 1e3:.3f}"),
-                  *self.loop_stats.values().items()]
+                  *self.loop_stats.values().items(),
+                  ("state_to_command_count", self.state_to_command.count),
+                  ("state_to_command_ms_p50", f"{self.state_to_command.percentile_s(50) * 1e3:.3f}"),
+                  ("state_to_command_ms_p99", f"{self.state_to_command.percentile_s(99) * 1e3:.3f}"),
+                  ("state_to_command_ms_max", f"{self.state_to_command.max_s * 1e3:.3f}")]
         values += list(b.statistics().items())
         statuses = [diagnostic_status(level, f"{self.get_name()}: BEAR {self.chain} chain",
                                       self.cfg.port, message, values)]

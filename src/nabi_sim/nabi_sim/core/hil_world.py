@@ -199,7 +199,8 @@ class WorldStatistics:
     slipped_s: float = 0.0
     simulation_resets: int = 0
     late_wakes: int = 0
-    """Turns that began more than 2 ms after the wait ended (descheduled: CPU starvation)."""
+    """Turns that began more than 2 ms after the wait's end (the thread was held up: CPU
+    starvation, the kernel's real-time throttling or the interpreter lock)."""
     longest_late_wake_s: float = 0.0
     longest_turn_s: float = 0.0
     """Longest processing of one turn (physics, ports, hooks), s."""
@@ -347,12 +348,11 @@ class HilWorld:
             except (OSError, ValueError):
                 readable = []
             turn_start = clock()
-            if not readable:
-                late = turn_start - (now + timeout)
-                if late > 0.002:
-                    self.stats.late_wakes += 1
-                    if late > self.stats.longest_late_wake_s:
-                        self.stats.longest_late_wake_s = late
+            late = turn_start - (now + timeout)  # beyond the whole wait: the thread was held up
+            if late > 0.002:
+                self.stats.late_wakes += 1
+                if late > self.stats.longest_late_wake_s:
+                    self.stats.longest_late_wake_s = late
             now = turn_start
             # physics first, so that a request is answered from the state of its instant
             behind = now - self._t0 - self._steps * dt
@@ -470,3 +470,155 @@ class HilWorld:
 
     def fault_report(self) -> list[dict]:
         return [rec.as_dict() for rec in self._records]
+
+
+# ------------------------------------------------------------------------------ the process
+
+def world_from_hardware(config_file: str, *, seed: int = 0, keyframe: str = "stand",
+                        force_gain_unit: str = "", turnaround_us: float = 20.0,
+                        faults: Sequence[str] = ()) -> tuple[HilWorld, object]:
+    """The world that serves the ports of a hardware YAML (nabi_hw.config), and that config.
+    ``force_gain_unit`` '' = what the configuration says (the robot's truth may differ: name it).
+    Raises ConfigError naming what is wrong."""
+    from nabi_hw.config import load_hardware_config
+    from nabi_hw.core.bear_registers import FORCE_GAIN_UNITS
+
+    from nabi_sim.core.simulation import SimConfig
+    hw = load_hardware_config(config_file)
+    units = {c.force_gain_unit for c in hw.chains.values()}
+    if force_gain_unit and force_gain_unit not in FORCE_GAIN_UNITS:
+        raise ConfigError("force_gain_unit", f"{force_gain_unit!r} is not one of {FORCE_GAIN_UNITS}")
+    if not force_gain_unit and len(units) > 1:
+        raise ConfigError("force_gain_unit", f"the chains of {config_file} disagree ({units}): "
+                                             f"name the robot's unit")
+    unit = force_gain_unit or units.pop()
+    chains = [ChainWiring(leg, c.port, c.actuator_ids, c.joint_names,
+                          tuple(j.polarity for j in c.joints), tuple(j.offset_rad for j in c.joints))
+              for leg, c in hw.chains.items()]
+    events = [FaultEvent.parse(f, list(hw.chains)) for f in faults]
+    sim = Simulation(SimConfig(control_period_s=0.0005, keyframe=keyframe, seed=seed))
+    baud = next(iter(hw.chains.values())).baudrate
+    if not 0 <= turnaround_us < 10_000:
+        raise ConfigError("turnaround_us", f"must be in [0, 10000) us, got {turnaround_us}")
+    world = HilWorld(sim, chains, hw.imu.port, force_gain_unit=unit,
+                     wire=WireModel(baud, turnaround_us * 1e-6), faults=events)
+    world.force_gain_unit = unit
+    return world, hw
+
+
+class TruthLog:
+    """The base's true state every ``every_s`` of world time, kept in memory by the world's own
+    loop (no middleware in it) and written as .npz at the end: MuJoCo's free joint -- position
+    and world-frame linear velocity, orientation w x y z, angular velocity in the base frame --
+    and the feet's true contacts (1/0, LEG_NAMES order), with the wall and world clocks."""
+
+    COLUMNS = ("wall_time_s", "world_time_s", "x_m", "y_m", "z_m", "qw", "qx", "qy", "qz",
+               "vx_world_m_s", "vy_world_m_s", "vz_world_m_s", "wx_rad_s", "wy_rad_s",
+               "wz_rad_s", "front_contact", "back_contact")
+
+    def __init__(self, physics_dt_s: float, every_s: float = 0.002):
+        self._every = max(1, round(every_s / physics_dt_s))
+        self.rows: list[tuple] = []
+
+    def on_step(self, world: HilWorld) -> None:
+        if world.stats.physics_steps % self._every:
+            return
+        d = world.sim.data
+        q, v = d.qpos, d.qvel
+        front, back = world.sim.foot_contacts().in_contact.tolist()
+        self.rows.append((time.time(), world.time_s, q[0], q[1], q[2], q[3], q[4], q[5], q[6],
+                          v[0], v[1], v[2], v[3], v[4], v[5], front, back))
+
+    def write(self, path: str) -> None:
+        import numpy as np
+        table = np.array(self.rows, dtype=float).reshape(-1, len(self.COLUMNS))
+        np.savez(path, **{name: table[:, k] for k, name in enumerate(self.COLUMNS)})
+
+
+def statistics(world: HilWorld) -> dict:
+    s = world.stats
+    out = {"world_time_s": f"{world.time_s:.3f}", "physics_steps": s.physics_steps,
+           "clock_slips": s.clock_slips, "slipped_s": f"{s.slipped_s:.3f}",
+           "simulation_resets": s.simulation_resets, "late_wakes": s.late_wakes,
+           "longest_late_wake_ms": f"{s.longest_late_wake_s * 1e3:.2f}",
+           "longest_turn_ms": f"{s.longest_turn_s * 1e3:.2f}",
+           "imu_packets_corrupted": world.imu.corrupted_scripted,
+           "imu_bytes_out": world.imu.bytes_out}
+    for name, em in world.chains.items():
+        out[f"{name}_requests"] = em.model.requests
+        out[f"{name}_bytes_in"] = em.bytes_in
+        out[f"{name}_bytes_out"] = em.bytes_out
+    return out
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """The world as a plain process (no middleware at all): ``python -m
+    nabi_sim.core.hil_world --hardware-config YAML [--duration S] [--fault F ...] [--truth
+    F.npz] [--report F.json]``. Real-time treatment from NABI_RT (nabi_model.realtime); SIGINT
+    or SIGTERM end it cleanly (truth and report written). Exit 2 on a bad argument or
+    configuration, naming it."""
+    import argparse
+    import json
+    import os
+    import signal
+    import sys
+    import threading
+
+    from nabi_model import realtime
+    parser = argparse.ArgumentParser(prog="python -m nabi_sim.core.hil_world",
+                                     description="the hardware-in-the-loop world, no middleware")
+    parser.add_argument("--hardware-config", required=True)
+    parser.add_argument("--duration", type=float, default=0.0, help="wall seconds, 0 = until signalled")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--keyframe", default="stand")
+    parser.add_argument("--force-gain-unit", default="")
+    parser.add_argument("--turnaround-us", type=float, default=20.0)
+    parser.add_argument("--fault", action="append", default=[])
+    parser.add_argument("--truth", default="")
+    parser.add_argument("--report", default="")
+    args = parser.parse_args(argv)
+    try:
+        request = realtime.RealtimeRequest.from_environment()
+        report = realtime.apply(request, 0)
+        report = realtime.raise_loop_thread(report)
+        world, _ = world_from_hardware(args.hardware_config, seed=args.seed, keyframe=args.keyframe,
+                                       force_gain_unit=args.force_gain_unit,
+                                       turnaround_us=args.turnaround_us, faults=args.fault)
+    except (ConfigError, ValueError, OSError) as exc:
+        print(f"hil_world: {exc}", file=sys.stderr)
+        return 2
+    print(f"hil_world: {report.line()}", file=sys.stderr, flush=True)
+    stop = threading.Event()
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    truth = TruthLog(world.sim.physics_dt_s) if args.truth else None
+    collector = realtime.IdleCollector()
+    collector.start()
+    start = time.monotonic()
+    world.open()
+    print(f"hil_world: serving {', '.join(f'{n} on {e.link_path}' for n, e in world.chains.items())}"
+          f", VN-100 on {world.imu.link_path}; force gains read as {world.force_gain_unit}",
+          file=sys.stderr, flush=True)
+    try:
+        world.run(lambda: stop.is_set() or (args.duration > 0
+                                            and time.monotonic() - start >= args.duration),
+                  truth.on_step if truth is not None else None, collector.maybe_collect)
+    finally:
+        collector.stop()
+        world.close()
+        if truth is not None:
+            truth.write(args.truth)
+        if args.report:
+            out = {"statistics": {**statistics(world), "realtime": report.line(),
+                                  "gc_collections": collector.collections,
+                                  "gc_longest_ms": f"{collector.longest_s * 1e3:.3f}"},
+                   "faults": world.fault_report()}
+            with open(f"{args.report}.tmp", "w") as f:
+                json.dump(out, f, indent=1)
+            os.replace(f"{args.report}.tmp", args.report)
+    return 0
+
+
+if __name__ == "__main__":
+    import sys
+    sys.exit(main())
