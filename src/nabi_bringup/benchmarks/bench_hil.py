@@ -50,6 +50,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "test"))
 from graph_processes import claim_domain  # noqa: E402
 
 FOOT_RADIUS_M = 0.02
+BUS_RATE = {"hz": None}  # --bus-rate-hz, set in main()
 KEYS = ("cycle_rate_hz", "timeouts", "retries", "latency_p50_us", "latency_p99_us",
         "state_to_command_ms_p50", "state_to_command_ms_p99", "loop_ticks_per_wall_s",
         "loop_overrun_pct", "loop_longest_gap_ms", "loop_latency_ms_p50", "loop_latency_ms_p99",
@@ -114,6 +115,7 @@ def run_hil(workdir: Path, name: str, seconds: float, gait: str, seed: int, conf
     cmd = [sys.executable, "-m", "nabi_bringup.start_hil", "--duration", str(seconds),
            "--gait", gait, "--seed", str(seed), "--truth", str(truth), "--report", str(report)]
     cmd += ["--config", config] if config else []
+    cmd += ["--bus-rate-hz", str(BUS_RATE["hz"])] if BUS_RATE["hz"] else []
     for f in faults:
         cmd += ["--fault", f]
     log = open(workdir / f"{name}.log", "w")
@@ -137,7 +139,12 @@ def run_hil(workdir: Path, name: str, seconds: float, gait: str, seed: int, conf
     if not truth.exists():
         raise RuntimeError(f"{name}: no truth written; see {workdir / (name + '.log')}")
     data = np.load(truth)
-    out["truth"] = {k: data[k] for k in data.files}
+    # up to the stop: then the graph stops in stages and the robot, its controller gone, is
+    # let down into damping (not a fall of the gait)
+    wall = data["wall_time_s"]
+    during = wall <= (wall[0] if len(wall) else 0.0) + seconds - 1.0  # --duration counts from
+    # the world's start (the world's own time lags the wall clock by its slips)
+    out["truth"] = {k: data[k][during] for k in data.files}
     out["world"] = json.loads(report.read_text())
     out["log"] = (workdir / f"{name}.log").read_text()
     return out
@@ -255,11 +262,23 @@ def fault_scenario(workdir, fault, config, duration_s=1.0):
     run = run_hil(workdir, f"fault_{name}", start_s + duration_s + 12.0, "stand", 0, config,
                   faults=[text], script=script)
     record = run["world"]["faults"][0] if run["world"]["faults"] else {}
-    lines = [line for line in run["log"].splitlines()
-             if "FAULT" in line or "damping:" in line or "fall" in line or "reset" in line]
-    falls, fallen = falls_after(run, run["start_wall_s"] + start_s)
+    t = run["truth"]
+    t_fault = float(np.interp(start_s, t["world_time_s"], t["wall_time_s"]))
+
+    def stamp(line: str) -> float:  # rclpy's "[LEVEL] [seconds.nanoseconds] [node]: ..."
+        try:
+            return float(line.split("] [", 1)[1].split("]", 1)[0])
+        except (IndexError, ValueError):
+            return math.nan
+
+    lines = [f"{stamp(line) - t_fault:+.3f} s {line.split(']: ', 1)[-1]}"
+             for line in run["log"].splitlines()
+             if ("FAULT" in line or "damping" in line or "fall" in line or "reset" in line
+                 or "fault" in line or "disconnected" in line)
+             and -0.5 <= stamp(line) - t_fault <= duration_s + 6.0]
+    falls, fallen = falls_after(run, t_fault)
     return {"fault": text, "record": record, "rearm": rearmed, "falls": falls,
-            "ends_fallen": fallen, "first_messages": lines[:6], "nodes": node_figures(run)}
+            "ends_fallen": fallen, "messages": lines[:12], "nodes": node_figures(run)}
 
 
 def markdown(results: dict) -> str:
@@ -306,14 +325,18 @@ def main(argv=None) -> int:
     parser.add_argument("--segment-seconds", type=float, default=8.0)
     parser.add_argument("--faults", default=",".join(FAULTS))
     parser.add_argument("--config", default=None, help="hardware YAML (default: the shipped one)")
+    parser.add_argument("--bus-rate-hz", default=None,
+                        help="passed to scripts/nabi hil (default: its own, auto)")
     parser.add_argument("--json", default=None)
     parser.add_argument("--keep", default=None, help="keep logs, truth and reports in this directory")
     args = parser.parse_args(argv)
+    BUS_RATE["hz"] = args.bus_rate_hz
     os.environ["ROS_DOMAIN_ID"] = str(claim_domain("bench_hil"))
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     workdir = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="bench_hil_"))
     workdir.mkdir(parents=True, exist_ok=True)
-    results: dict = {"machine": os.uname().nodename, "cpus": os.cpu_count(), "config": args.config}
+    results: dict = {"machine": os.uname().nodename, "cpus": os.cpu_count(), "config": args.config,
+                     "bus_rate_hz": args.bus_rate_hz or "auto"}
     scenarios = args.scenarios.split(",")
     if "stand" in scenarios:
         results["stand"] = stand_scenario(workdir, args.seconds, args.config)

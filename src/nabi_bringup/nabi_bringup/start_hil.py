@@ -43,15 +43,38 @@ robot's graph, which the robot's own computer would not."""
 PORTS_READY_TIMEOUT_S = 60.0
 
 
-def hil_hardware_config(template: Path, port_dir: Path) -> Path:
+TWO_CORE_BUS_RATE_HZ = 500.0
+"""--bus-rate-hz auto on a machine of two cores or fewer: there the world itself takes about a
+third of a core that the robot's computer would give to its graph, and with the bus, joint
+states and the controller at 1 kHz the estimator (the one node at normal priority) was starved,
+lagged seconds and lost IMU samples (docs/BENCHMARKS.md, Hardware in the loop)."""
+
+
+def bus_rate_hz(option: str | None) -> float | None:
+    """The bus and joint-state rate to run at: None = the configuration's."""
+    if option in (None, "config"):
+        return None
+    if option == "auto":
+        return TWO_CORE_BUS_RATE_HZ if (os.cpu_count() or 1) <= 2 else None
+    return float(option)
+
+
+def hil_hardware_config(template: Path, port_dir: Path, rate_hz: float | None = None) -> Path:
     """The hardware YAML of `template` with every port moved into `port_dir` (where the world
-    makes its ptys appear); nothing else changes. Returns the new file's path."""
+    makes its ptys appear) and, with `rate_hz`, the bus cycle cap and the joint-state rate set
+    to it; nothing else changes. Returns the new file's path."""
     import yaml
     from nabi_hw.config import load_hardware_config
     data = yaml.safe_load(template.read_text())
     for leg, chain in data["chains"].items():
         chain["port"] = str(port_dir / f"bear_{leg}")
     data["imu"]["port"] = str(port_dir / "imu")
+    if rate_hz is not None:
+        data["bear"]["max_cycle_rate_hz"] = float(rate_hz)
+        data["bear"]["publish_rate_hz"] = float(rate_hz)
+        for chain in data["chains"].values():
+            chain.pop("max_cycle_rate_hz", None)
+            chain.pop("publish_rate_hz", None)
     out = port_dir / "hardware.yaml"
     out.write_text(f"# {template} with the ports of the hardware-in-the-loop world\n"
                    + yaml.safe_dump(data, sort_keys=False))
@@ -119,6 +142,11 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument("--config", metavar="YAML", default=None,
                         help="hardware configuration to run (default: nabi_hw/config/hardware.yaml);"
                              " its ports are replaced by the world's")
+    parser.add_argument("--bus-rate-hz", default="auto", metavar="HZ|auto|config",
+                        help="bus cycles and joint states per second; auto (default): "
+                             f"{TWO_CORE_BUS_RATE_HZ:.0f} on a machine of two cores or fewer "
+                             "(where the world takes a third of a core the robot would have), "
+                             "else the configuration's")
     parser.add_argument("--force-gain-unit", choices=("a_per_rad", "nm_per_rad"), default=None,
                         help="how the emulated BEARs read the direct-force gains (the robot's "
                              "truth; default: what the configuration says, which may be wrong)")
@@ -140,6 +168,13 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         parser.error("--duration must be a positive number of seconds")
     if not 0 <= args.seed < 2**31:
         parser.error("--seed must be in [0, 2^31)")
+    try:
+        rate = bus_rate_hz(args.bus_rate_hz)
+    except ValueError:
+        parser.error(f"--bus-rate-hz {args.bus_rate_hz!r}: a number of Hz, auto or config")
+    if rate is not None and not (math.isfinite(rate) and 10.0 <= rate <= 10_000.0):
+        parser.error("--bus-rate-hz must be in [10, 10000] Hz")
+    args.bus_rate = rate
     from nabi_model.errors import ConfigError
     from nabi_sim.core.hil_world import FaultEvent
     for text in args.fault:
@@ -163,11 +198,14 @@ def main(argv: list[str] | None = None) -> int:
     port_dir = Path(tempfile.mkdtemp(prefix="nabi-hil-"))
     try:
         try:
-            config_file = hil_hardware_config(template, port_dir)
+            config_file = hil_hardware_config(template, port_dir, args.bus_rate)
         except (ConfigError, OSError, KeyError, TypeError) as exc:
             print(f"[nabi] hil: bad hardware configuration {template}: {exc}; nothing started",
                   file=sys.stderr, flush=True)
             return 2
+        if args.bus_rate is not None:
+            print(f"[nabi] hil: bus and joint states at {args.bus_rate:.0f} Hz "
+                  f"(--bus-rate-hz {args.bus_rate_hz}; {os.cpu_count()} CPUs)", flush=True)
         return _run(args, config_file, port_dir)
     finally:
         shutil.rmtree(port_dir, ignore_errors=True)

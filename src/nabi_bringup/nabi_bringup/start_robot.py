@@ -50,7 +50,7 @@ def check_ports(ports: dict[str, str]) -> list[str]:
 # answers); whether that leaves enough idle time on the robot's wire is for the
 # hardware-in-the-loop issue to measure (set max_cycle_rate_hz if it does not).
 REALTIME = {"bear_front": "fifo:80 cpus=0", "bear_back": "fifo:80 cpus=1", "imu": "fifo:75 cpus=1",
-            "gait_controller": "fifo:70 cpus=0", "estimator": "other nice=-10"}
+            "gait_controller": "fifo:70 cpus=0", "estimator": "fifo:20 python=other nice=-10"}
 
 
 def graph(config_file: Path, namespace: str, scheduling: str = "rt") -> list[NodeSpec]:

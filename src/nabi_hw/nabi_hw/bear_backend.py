@@ -609,7 +609,7 @@ class BearChainBackend:
             "id_errors": s.id_errors, "truncated": s.truncated,
             "garbage_bytes": s.garbage_bytes, "status_byte_errors": s.status_byte_errors,
             "retries": s.retries, "disconnects": s.disconnects, "reconnects": s.reconnects,
-            "reconnect_failures": s.reconnect_failures,
+            "reconnect_failures": s.reconnect_failures, "late_writes": s.late_writes,
             "latency_p50_us": None if s.latency_p50_s is None else round(s.latency_p50_s * 1e6),
             "latency_p99_us": None if s.latency_p99_s is None else round(s.latency_p99_s * 1e6),
             "polls": self.polls, "torque_enable_resends": self._te_resends,

@@ -33,8 +33,10 @@ from nabi_model.realtime import IdleCollector, LoopStats
 from nabi_ros.cdr import ImuEncoder
 
 from nabi_hw.config import load_hardware_config
-from nabi_hw.core.vn100_protocol import BinaryOutputConfig, to_enu_flu
+from nabi_hw.core.vn100_protocol import BinaryOutputConfig, Vn100TimeoutError, to_enu_flu
 from nabi_hw.drivers.vn100 import Vn100
+
+OPEN_PATIENCE_S = 2.0
 from nabi_hw.nodes.common import (STATE_QOS, HardwareNode, declare_string, diagnostic_status,
                                   require_system_clock, run_node)
 
@@ -77,8 +79,18 @@ class ImuManager(HardwareNode):
         self.realtime_line = ""
 
     def start(self) -> None:
-        """Open the port, negotiate, configure; then start the loop thread."""
-        self.imu.open()
+        """Open the port, negotiate, configure; then start the loop thread. A sensor that does
+        not answer is tried again for OPEN_PATIENCE_S: when every process of the graph starts
+        at once its replies came later than the 60 ms probe in hardware-in-the-loop runs (the
+        node exited 2); a missing port still fails at once."""
+        give_up = time.monotonic() + OPEN_PATIENCE_S
+        while True:
+            try:
+                self.imu.open()
+                break
+            except Vn100TimeoutError:
+                if time.monotonic() > give_up:
+                    raise
         self.get_logger().info(f"VN-100 ({self.imu.model or 'model unknown'}) on {self.cfg.port} "
                                f"at {self.imu.baudrate} baud, {self.cfg.rate_hz:.0f} Hz")
         self._last_sample_s = time.monotonic()
