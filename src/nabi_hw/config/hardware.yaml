@@ -20,8 +20,8 @@ bear:
   torque_constant_nm_per_a: 0.53 # joint torque per q-axis current, output side (32 N m / 60 A)
   # How the BEAR reads p_gain_force / d_gain_force in mode 3 (direct force); the manual gives no
   # unit. a_per_rad: the law is in amperes (gain = kp / K_T); nm_per_rad: in output torque
-  # (gain = kp). They differ by 1/K_T = 1.89x. a_per_rad (the firmware's loops work in amperes)
-  # until the first-power-on procedure in src/nabi_hw/README.md settles it on the robot; if the
+  # (gain = kp). They differ by 1/K_T = 1.89x. a_per_rad (the law sits on the current loop; an
+  # assumption) until the first-power-on procedure in src/nabi_hw/README.md settles it: if the
   # robot reads N m/rad instead, every impedance is 1.89x STIFFER than commanded, so run that
   # procedure, with the robot hanging, before any gait.
   force_gain_unit: a_per_rad
