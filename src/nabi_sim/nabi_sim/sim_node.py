@@ -1,7 +1,8 @@
 """sim_node: the MuJoCo simulation standing in for the NABi-2 hardware managers.
 
 Publishes what the hardware managers publish (joint_states, imu/data, actuator_status,
-diagnostics), takes the same joint_commands, and adds sim/ground_truth, sim/contacts, /clock and
+hw/<chain>/applied_command at the actuator status rate, diagnostics), takes the same
+joint_commands, and adds sim/ground_truth, sim/contacts, /clock and
 the experiment services sim/reset, sim/push, sim/ground_tilt. The physics core is
 nabi_sim.core.simulation; this node only converts messages, paces the clock and keeps safe.
 
@@ -44,7 +45,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 
 from nabi_model.errors import NabiError
-from nabi_model.names import JOINT_NAMES, KEYFRAME_NAMES, LEG_NAMES
+from nabi_model.names import JOINT_NAMES, KEYFRAME_NAMES, LEG_NAMES, leg_joint_names
 from nabi_model.realtime import IdleCollector, LoopStats
 from nabi_model.robot_interface import CommandError, JointCommandArrays, command_from_fields
 from nabi_model.safety import SafetyLimits, fault_kind, make_safe
@@ -52,8 +53,8 @@ from nabi_msgs.msg import ActuatorStatus, FootContact, JointCommand
 from nabi_msgs.srv import ApplyPush, ResetSim, SetGroundTilt
 from nabi_ros import (LATEST_QOS, STATE_QOS, actuator_status_msg, declare_parameter,
                       decode_or_deserialize, joint_command_fields, run_node, stamp_msg)
-from nabi_ros.cdr import (ClockEncoder, FootContactEncoder, ImuEncoder, JointStateEncoder,
-                          OdometryEncoder, decode_joint_command, split_stamp)
+from nabi_ros.cdr import (ClockEncoder, FootContactEncoder, ImuEncoder, JointCommandEncoder,
+                          JointStateEncoder, OdometryEncoder, decode_joint_command, split_stamp)
 
 from nabi_sim.core.actuator import ActuatorConfig
 from nabi_sim.core.imu import ImuConfig
@@ -120,6 +121,8 @@ class SimNode(Node):
         self.pub_contacts = self.create_publisher(FootContact, "sim/contacts", STATE_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", 10)
         self.pub_clock = self.create_publisher(Clock, "/clock", STATE_QOS)
+        self.pub_applied = {leg: self.create_publisher(JointCommand, f"hw/{leg}/applied_command",
+                                                       STATE_QOS) for leg in LEG_NAMES}
         # raw: the command's bytes are decoded here (nabi_ros.cdr), not by rclpy's conversion.
         # realtime: the latest command only (an actuator latches the newest); lockstep keeps a
         # queue, so that no answer is lost to a command from another node arriving just after it
@@ -152,6 +155,11 @@ class SimNode(Node):
         self._imu_cdr = ImuEncoder("base_link")
         self._truth_cdr = OdometryEncoder("world", "base_link")
         self._contacts_cdr = FootContactEncoder(LEG_NAMES, "ground_truth", "world")
+        # what the actuators execute, per limb chain, as the hardware managers publish it
+        self._applied_cdr = {leg: JointCommandEncoder(leg_joint_names(leg)) for leg in LEG_NAMES}
+        self._applied_index = {leg: [JOINT_NAMES.index(j) for j in leg_joint_names(leg)]
+                               for leg in LEG_NAMES}
+        self._applied = JointCommandArrays.damping()
         # sensor-to-command latency: wall time each state went out, matched by the answer's stamp
         self._published_wall: dict[int, float] = {}
         # deadline accounting of the stepping loop (wall clock): ticks are steps, latency is
@@ -276,6 +284,7 @@ class SimNode(Node):
                 self.get_logger().warning(f"damping: {safe.fault}")
             self.publish_diagnostics()
         self._applied_fault = safe.fault
+        self._applied = safe.command
         self.sim.set_command(safe.command)
         try:
             self.sim.step()
@@ -323,6 +332,12 @@ class SimNode(Node):
         if self._steps % self._status_every == 0:
             self.pub_status.publish(actuator_status_msg(JOINT_NAMES, sim.joint_measurements(),
                                                         stamp_msg(sim.time_s)))
+            a = self._applied
+            for leg, idx in self._applied_index.items():
+                self.pub_applied[leg].publish(self._applied_cdr[leg].encode(
+                    stamp, a.mode[idx].astype(np.uint8).tolist(), a.position_rad[idx].tolist(),
+                    a.velocity_rad_s[idx].tolist(), a.effort_nm[idx].tolist(),
+                    a.kp_nm_per_rad[idx].tolist(), a.kd_nm_s_per_rad[idx].tolist()))
 
     def publish_diagnostics(self) -> None:
         fault = self._applied_fault
