@@ -58,6 +58,7 @@ from nabi_ros.cdr import (ClockEncoder, FootContactEncoder, ImuEncoder, JointCom
 
 from nabi_sim.core.actuator import ActuatorConfig
 from nabi_sim.core.imu import ImuConfig
+from nabi_sim.core.driver import SimulatedRobot
 from nabi_sim.core.simulation import SimConfig, Simulation, SimulationError
 
 
@@ -139,7 +140,8 @@ class SimNode(Node):
         self._answered_stamp_s = -math.inf
         self._rejected = 0
         self._last_reject_reason = ""
-        self._fault: str | None = None
+        # the physics behind the shared driver interface (as bear_backend is for a chain)
+        self.driver = SimulatedRobot(self.sim)
         self._applied_fault: str | None = None
         self._steps = 0
         self._status_every = max(1, round(1.0 / (self.p["actuator_status_rate_hz"] * config.control_period_s)))
@@ -234,11 +236,11 @@ class SimNode(Node):
 
     def _on_reset(self, request, response):
         try:
-            self.sim.reset(request.keyframe or None, None if request.seed < 0 else request.seed)
+            self.driver.reset(request.keyframe or None, None if request.seed < 0 else request.seed)
         except (NabiError, ValueError) as exc:
             response.success, response.message = False, str(exc)
             return response
-        self._command, self._command_rx_sim_s, self._fault = None, -math.inf, None
+        self._command, self._command_rx_sim_s = None, -math.inf
         self._answered_stamp_s = -math.inf
         self.publish_state()
         response.success = True
@@ -277,21 +279,18 @@ class SimNode(Node):
             self._unanswered_steps += 1
         meas = self.sim.actuators
         safe = make_safe(self._command, self.sim.time_s - self._command_rx_sim_s,
-                         meas.position_rad, meas.velocity_rad_s, self.limits, self._fault)
+                         meas.position_rad, meas.velocity_rad_s, self.limits, self.driver.error())
         if fault_kind(safe.fault) != fault_kind(self._applied_fault):  # once per kind, not per step
             self._applied_fault = safe.fault
             if safe.fault:
                 self.get_logger().warning(f"damping: {safe.fault}")
             self.publish_diagnostics()
         self._applied_fault = safe.fault
-        self._applied = safe.command
-        self.sim.set_command(safe.command)
+        self._applied = self.driver.apply(safe.command)
         try:
-            self.sim.step()
-        except SimulationError as exc:
-            self._fault = str(exc)
-            self.get_logger().error(f"{exc}; resetting to '{self.sim.keyframe}' in damping")
-            self.sim.reset(self.sim.keyframe, self.sim.seed)
+            self.driver.step()
+        except SimulationError as exc:  # the driver reset the physics and holds the fault
+            self.get_logger().error(f"{exc}; reset to '{self.sim.keyframe}' in damping")
         self._steps += 1
         self.publish_state()
         if self._steps % self._diag_every == 0:
