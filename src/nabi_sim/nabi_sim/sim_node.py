@@ -137,7 +137,9 @@ class SimNode(Node):
         # latest valid command and when (sim time) it arrived; callbacks only store
         self._command: JointCommandArrays | None = None
         self._command_rx_sim_s = -math.inf
-        self._answered_stamp_s = -math.inf
+        self._state_stamp_ns = -1  # stamp of the state last published [ns]
+        self._answered = False  # whether a command named that stamp
+        self._pacing_reset = False
         self._rejected = 0
         self._last_reject_reason = ""
         # the physics behind the shared driver interface (as bear_backend is for a chain)
@@ -226,7 +228,10 @@ class SimNode(Node):
         sent = self._published_wall.get(sec * 1_000_000_000 + nanosec)
         if sent is not None:
             self.loop_stats.latency(time.perf_counter() - sent)
-        self._answered_stamp_s = max(self._answered_stamp_s, sec + nanosec * 1e-9)
+        # a command answers the state it names, nothing else: a stale one (in flight across a
+        # reset) or one from the future (a node stamping with the wall clock) answers none
+        if sec * 1_000_000_000 + nanosec == self._state_stamp_ns:
+            self._answered = True
 
     def _reject(self, reason: str) -> None:
         self._rejected += 1
@@ -241,7 +246,8 @@ class SimNode(Node):
             response.success, response.message = False, str(exc)
             return response
         self._command, self._command_rx_sim_s = None, -math.inf
-        self._answered_stamp_s = -math.inf
+        self._published_wall.clear()
+        self._pacing_reset = True  # the loop re-anchors its clock: no sprint to the old time
         self.publish_state()
         response.success = True
         response.message = f"reset to '{self.sim.keyframe}' with seed {self.sim.seed}; actuators in damping"
@@ -269,7 +275,7 @@ class SimNode(Node):
 
     # --- the loop ---------------------------------------------------------------------------
     def answered(self) -> bool:
-        return self._answered_stamp_s >= self.sim.time_s - 1e-9
+        return self._answered
 
     def advance(self) -> None:
         """One control period: make the command safe, step the physics, publish."""
@@ -306,6 +312,8 @@ class SimNode(Node):
         controller answers, and the other messages go out while it computes."""
         sim = self.sim
         stamp = split_stamp(sim.time_s)
+        self._state_stamp_ns = stamp[0] * 1_000_000_000 + stamp[1]
+        self._answered = False
         self.pub_joint.publish(self._joint_cdr.encode(stamp, *sim.joint_state()))
         published = self._published_wall
         published[stamp[0] * 1_000_000_000 + stamp[1]] = time.perf_counter()
@@ -388,6 +396,10 @@ class SimNode(Node):
         sim_start = self.sim.time_s
         waited_since = time.monotonic()
         while rclpy.ok():
+            if self._pacing_reset:  # sim/reset: simulated time restarted
+                self._pacing_reset = False
+                wall_start = waited_since = time.monotonic()
+                sim_start = self.sim.time_s
             if duration > 0 and self.sim.time_s >= duration - 1e-9:
                 self.get_logger().info(f"reached duration_s = {duration} s of simulated time")
                 return 0

@@ -287,3 +287,14 @@ def test_a_diverged_state_raises_instead_of_running_on_silently(field, tmp_path,
         sim.step()
     sim.reset("stand")  # a reset clears it
     sim.step()
+
+
+def test_a_refused_reset_leaves_the_simulation_untouched():
+    from nabi_model.errors import NabiError
+    sim = Simulation(SimConfig())
+    for _ in range(50):
+        sim.step()
+    qpos, t = sim.data.qpos.copy(), sim.time_s
+    with pytest.raises(NabiError, match="handstand"):
+        sim.reset("handstand")
+    assert sim.time_s == t and np.array_equal(sim.data.qpos, qpos)

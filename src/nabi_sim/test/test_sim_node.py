@@ -200,3 +200,48 @@ def test_experiment_services(graph):
         (m.header.stamp.sec, m.header.stamp.nanosec, round(m.pose.pose.position.z, 4))
         for m in peer.received["truth"][before:before + 5]]
     peer.answer = True
+
+
+def states_within(peer, seconds):
+    """joint_states received during `seconds` of wall time from now."""
+    before = len(peer.received["joint_states"])
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        peer.executor.spin_once(timeout_sec=0.01)
+    return len(peer.received["joint_states"]) - before
+
+
+def test_a_future_stamped_command_answers_nothing(graph):
+    """One command stamped in the future (a node stamping with the wall clock) used to count as
+    the answer to every later state: the lockstep clock then ran free and the robot dropped.
+    A command answers the state it names; with answers withheld the clock steps only on its
+    0.02 s timeout (at most 50 steps a second; a loaded machine only makes it fewer)."""
+    peer, _ = graph
+    peer.answer = True
+    assert peer.spin_until(lambda: len(peer.received["joint_states"]) > 10, 30)
+    future = JointCommand(name=list(JOINT_NAMES), mode=[JointCommand.MODE_DAMPING] * 6,
+                          position_rad=[0.0] * 6, velocity_rad_s=[0.0] * 6, effort_nm=[0.0] * 6,
+                          kp_nm_per_rad=[0.0] * 6, kd_nm_s_per_rad=[0.0] * 6)
+    future.header.stamp.sec = 100_000
+    peer.answer = False
+    peer.pub.publish(future)
+    states_within(peer, 0.3)  # the future command has arrived
+    assert states_within(peer, 1.0) < 100
+    peer.answer = True
+
+
+def test_answers_in_flight_across_a_reset_answer_nothing(graph):
+    """Answers stamped before a reset used to answer the states after it until the clock caught
+    up with them (3-5 s of sim time ignoring the controller). After the reset, with answers
+    withheld, the clock steps only on its timeout."""
+    peer, _ = graph
+    peer.answer = True
+    assert peer.spin_until(lambda: (peer.received["joint_states"][-1].header.stamp.sec >= 1), 120)
+    peer.answer = False  # the answers already sent are still in flight or queued
+    reset = peer.call(ResetSim, "sim/reset", ResetSim.Request(keyframe="stand", seed=3))
+    assert reset.success
+    assert states_within(peer, 1.0) < 100
+    peer.answer = True
+    # and the clock runs on with answers again (no sprint, no stall)
+    assert peer.spin_until(lambda: peer.received["joint_states"][-1].header.stamp.nanosec > 200_000_000
+                           or peer.received["joint_states"][-1].header.stamp.sec >= 1, 60)

@@ -139,10 +139,12 @@ class Simulation:
     def reset(self, keyframe: str | None = None, seed: int | None = None) -> None:
         """Back to a keyframe, flat ground, no push, damping command, every noise source re-seeded."""
         keyframe = keyframe or self.config.keyframe
-        self.seed = self.config.seed if seed is None else int(seed)
         m, d = self.model, self.data
+        # validate first, then reset: a refused reset leaves the running simulation untouched
+        qpos = nabi_model.keyframe_qpos(m, keyframe)  # raises ModelError on an unknown name
+        self.seed = self.config.seed if seed is None else int(seed)
         mujoco.mj_resetData(m, d)
-        d.qpos[:] = nabi_model.keyframe_qpos(m, keyframe)  # raises ModelError on an unknown name
+        d.qpos[:] = qpos
         self.keyframe = keyframe
         self._tilt_from = self._tilt_to = np.zeros(2)
         self._tilt_t0 = 0.0
