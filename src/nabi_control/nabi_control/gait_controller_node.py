@@ -259,7 +259,9 @@ class GaitControllerNode(Node):
     def _publish_state(self, t_s: float) -> None:
         s = self.controller.state()
         key = (s.gait, s.phase, s.last_event, s.event_count, s.fault)
-        if key == self._last_reported and t_s - self._last_state_pub_s < 1.0 / self.state_rate_hz:
+        # (a clock that went back, as after sim/reset, publishes at once rather than waiting
+        # for the old time to come round again)
+        if key == self._last_reported and 0.0 <= t_s - self._last_state_pub_s < 1.0 / self.state_rate_hz:
             return
         if s.fault and (self._last_reported is None or not self._last_reported[4]):
             self.get_logger().warning(f"damping: {s.fault_reason}")

@@ -176,3 +176,25 @@ def test_undecodable_joint_states_are_counted_and_the_controller_runs_on(graph):
     # the estimator reads joint_states through rclpy: it must survive the same bytes
     assert all(proc.poll() is None for proc in g["procs"].values()), \
         {name: proc.poll() for name, proc in g["procs"].items()}
+
+
+def test_gait_state_goes_on_after_a_sim_reset(graph):
+    """After sim/reset simulated time starts again at 0; gait/state used to stay silent until
+    the new time had caught up with the old (it waited for its rate limit in the old time)."""
+    from nabi_msgs.srv import ResetSim
+    g = graph
+    got = g["got"]
+    assert g["spin_until"](lambda: got["gait"] and got["truth"], 60)
+    before = got["gait"][-1].header.stamp
+    before_s = before.sec + before.nanosec * 1e-9
+    assert before_s > 2.0, "the module's earlier runs give a clock well past 2 s"
+    client = g["node"].create_client(ResetSim, "sim/reset")
+    assert client.wait_for_service(timeout_sec=30)
+    future = client.call_async(ResetSim.Request(keyframe="stand", seed=4))
+    assert g["spin_until"](future.done, 30) and future.result().success
+    n = len(got["gait"])
+
+    def after_reset():
+        return any(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 < 1.0 for m in got["gait"][n:])
+
+    assert g["spin_until"](after_reset, 30), "no gait/state after the reset"
