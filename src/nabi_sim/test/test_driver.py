@@ -35,7 +35,8 @@ def test_apply_returns_what_the_actuators_execute():
     assert robot.read().position_rad.shape == (6,) and robot.error() is None
 
 
-def test_a_divergence_is_the_drivers_fault_until_reset():
+def test_a_divergence_is_the_drivers_fault_until_reset(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # MuJoCo writes its warning to MUJOCO_LOG.TXT in the cwd
     sim = Simulation(SimConfig())
     robot = SimulatedRobot(sim)
     sim.data.qvel[:] = 1e12  # MuJoCo resets on a huge velocity and counts a warning
