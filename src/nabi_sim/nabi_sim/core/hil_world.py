@@ -18,10 +18,13 @@ for `sim` and `hil`) and IMU model (nabi_sim.core.imu):
 * the VN-100 sends, at the rate the imu_manager configured, the newest sample of the
   simulator's IMU model, converted to the device's NED/FRD frames.
 
-The world runs on the wall clock: physics steps when the wall clock has advanced by one step;
-when it is more than ``max_behind_s`` behind (the process was descheduled), the world's clock
-slips (counted) rather than racing to catch up. Everything here is plain Python over nabi_hw's
-emulators and nabi_sim's physics, no ROS (the node `nabi_sim.hil_world_node` is a thin layer).
+The world runs on the wall clock: the physics is caught up to the wall clock (0.5 ms steps)
+before every request is answered, and at least every ``physics_batch_s`` (2 ms) between
+requests; when it is more than ``max_behind_s`` behind (the process was held up), the world's
+clock slips (counted) rather than racing to catch up. Everything here is plain Python over
+nabi_hw's emulators and nabi_sim's physics, no ROS: :func:`main` runs it as a process of its own
+(`scripts/nabi hil`'s default), the node `nabi_sim.hil_world_node` is a thin layer over the same
+world that also publishes the ground truth.
 
 Faults are scripted at the byte level (:class:`FaultEvent`, ``KIND[:TARGET]@START[+DURATION]``)
 and each is measured from the actuators' registers, which are the truth of what the robot did:
