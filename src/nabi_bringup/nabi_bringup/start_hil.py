@@ -17,7 +17,6 @@ last). A node that dies is named, the rest stopped, exit non-zero (see `supervis
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import math
 import os
 import shutil
@@ -184,10 +183,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         except ConfigError as exc:
             parser.error(f"--fault: {exc}")
     if args.record:
-        record = Path(args.record).expanduser().absolute()
-        if record.exists() and (not record.is_dir() or any(record.iterdir())):
-            parser.error(f"--record {args.record}: exists and is not empty (a bag is never appended to)")
-        args.record = str(record)
+        args.record = start_sim.record_dir(parser, args.record)
     return args
 
 

@@ -112,6 +112,15 @@ def namespace_arg(text: str) -> str:
     return "/" + stripped
 
 
+def record_dir(parser: argparse.ArgumentParser, text: str) -> str:
+    """--record DIR as an absolute path; a directory that exists and is not empty is refused
+    (parser.error: exit 2)."""
+    record = Path(text).expanduser().absolute()
+    if record.exists() and (not record.is_dir() or any(record.iterdir())):
+        parser.error(f"--record {text}: exists and is not empty (a bag is never appended to)")
+    return str(record)
+
+
 def parse_args(argv: list[str]) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="nabi sim", description=__doc__.split("\n\n")[0])
     view = parser.add_mutually_exclusive_group()
@@ -149,10 +158,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     if not (math.isfinite(args.damping_grace) and 0 <= args.damping_grace <= 60):
         parser.error("--damping-grace must be in [0, 60] seconds")
     if args.record:
-        record = Path(args.record).expanduser().absolute()
-        if record.exists() and (not record.is_dir() or any(record.iterdir())):
-            parser.error(f"--record {args.record}: exists and is not empty (a bag is never appended to)")
-        args.record = str(record)
+        args.record = record_dir(parser, args.record)
     return args
 
 

@@ -75,7 +75,7 @@ class HilWorldNode(Node):
                                              force_gain_unit=unit, turnaround_us=turnaround_us,
                                              faults=faults)
         sim = self.world.sim
-        events = [rec.event for rec in self.world._records]
+        events = self.world.fault_events
         unit = self.world.force_gain_unit
         self._truth_every = max(1, round(1.0 / (truth_rate_hz * sim.physics_dt_s)))
         self.truth_log = TruthLog(sim.physics_dt_s) if self.truth_file else None

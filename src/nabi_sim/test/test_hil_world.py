@@ -22,7 +22,7 @@ from nabi_hw.drivers.vn100 import BinaryOutputConfig, Vn100
 from nabi_hw.emulators.bear import WireModel
 from nabi_model.errors import ConfigError
 from nabi_model.names import JOINT_NAMES
-from nabi_model.robot_interface import (MODE_DAMPING, MODE_IMPEDANCE, MODE_POSITION, MODE_TORQUE,
+from nabi_model.robot_interface import (MODE_DAMPING, MODE_IMPEDANCE, MODE_TORQUE,
                                         JointCommandArrays)
 
 from nabi_sim.core.actuator import TORQUE_DAMPING, TORQUE_OFF, TORQUE_ON, ActuatorConfig

@@ -335,12 +335,7 @@ class PtyEmulator:
             self._thread = None
         with self.lock:
             self._do_unplug()
-        for fd in (self._wake_r, self._wake_w):
-            try:
-                os.close(fd)
-            except OSError:
-                pass
-        self._wake_r = self._wake_w = -1
+        self._close_wake_pipe()
         if self._state_file:
             try:
                 os.unlink(self._state_file)
@@ -384,6 +379,9 @@ class PtyEmulator:
     def close_driven(self) -> None:
         with self.lock:
             self._do_unplug()
+        self._close_wake_pipe()
+
+    def _close_wake_pipe(self) -> None:
         for fd in (self._wake_r, self._wake_w):
             try:
                 os.close(fd)

@@ -7,8 +7,6 @@ No ROS here.
 """
 from __future__ import annotations
 
-import numpy as np
-
 from nabi_model.robot_interface import MODE_DAMPING, JointCommandArrays, JointMeasurements
 
 from nabi_sim.core.simulation import Simulation, SimulationError
@@ -27,7 +25,6 @@ class SimulatedRobot:
     def __init__(self, sim: Simulation):
         self.sim = sim
         self._fault: str | None = None
-        self._applied = JointCommandArrays.damping()
 
     def start(self) -> None:
         self.damp()
@@ -47,13 +44,7 @@ class SimulatedRobot:
                 column[damped] = 0.0
         else:
             applied = command
-        self._applied = applied
         return applied
-
-    @property
-    def applied(self) -> JointCommandArrays:
-        """What apply() last returned (read-only for callers)."""
-        return self._applied
 
     def step(self) -> None:
         """One control period of physics; a divergence is reset to the keyframe in damping and
@@ -81,7 +72,3 @@ class SimulatedRobot:
     def stop(self) -> None:
         self.damp()
 
-
-def _check_protocol() -> None:  # the shared interface, checked statically by type checkers
-    from nabi_model.robot_interface import RobotDriver
-    _driver: RobotDriver = SimulatedRobot.__new__(SimulatedRobot)  # noqa: F841

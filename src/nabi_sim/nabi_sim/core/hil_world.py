@@ -36,7 +36,7 @@ from __future__ import annotations
 import math
 import select
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Callable, Sequence
 
 from nabi_hw.core.bear_registers import Mode, TorqueEnable, force_gain_scale
@@ -231,6 +231,7 @@ class HilWorld:
         if abs(sim.config.control_period_s - sim.physics_dt_s) > 1e-12:
             raise ConfigError("control_period_s", "the world steps one physics step at a time")
         self.sim = sim
+        self.force_gain_unit = force_gain_unit
         self.clock = clock
         self.wire = wire or WireModel()
         self.max_behind_s = max_behind_s
@@ -471,6 +472,11 @@ class HilWorld:
                 elif rec.rearmed_s is None:
                     rec.rearmed_s = t
 
+    @property
+    def fault_events(self) -> list[FaultEvent]:
+        """The scripted faults, in the order they begin."""
+        return [rec.event for rec in self._records]
+
     def fault_report(self) -> list[dict]:
         return [rec.as_dict() for rec in self._records]
 
@@ -505,7 +511,6 @@ def world_from_hardware(config_file: str, *, seed: int = 0, keyframe: str = "sta
         raise ConfigError("turnaround_us", f"must be in [0, 10000) us, got {turnaround_us}")
     world = HilWorld(sim, chains, hw.imu.port, force_gain_unit=unit,
                      wire=WireModel(baud, turnaround_us * 1e-6), faults=events)
-    world.force_gain_unit = unit
     return world, hw
 
 
