@@ -106,15 +106,19 @@ def test_corrupted_dropped_late_traffic_is_counted_and_survived(link_path):
 
 
 def test_missing_actuator_never_hangs(link_path):
+    # a reply timeout generous enough that the three present actuators' replies arrive within
+    # it however loaded the machine (the emulator is a thread of this test process): with 5 ms,
+    # one run beside CPU hogs missed a present actuator's reply
+    timeout_s = 0.05
     with BearEmulator(link_path, IDS):
-        with BearBus(link_path, IDS + (4,), reply_timeout_s=0.005, retries=2,
+        with BearBus(link_path, IDS + (4,), reply_timeout_s=timeout_s, retries=2,
                      lost_after_cycles=2) as bus:
             t0 = time.monotonic()
             readings = run_cycles(bus, 30, (0.0,) * 4, (0.0,) * 4)
             elapsed = time.monotonic() - t0
     assert all(r.fresh == (True, True, True, False) for r in readings)
     # 2 cycles with retries (3 tries), then 1 try per cycle: bounded by the timeouts
-    assert elapsed < 30 * 0.005 * 3 + 1.0
+    assert elapsed < 30 * timeout_s * 3 + 1.0
 
 
 def test_open_missing_port_fails_fast(link_dir):
