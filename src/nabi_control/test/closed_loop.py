@@ -4,11 +4,20 @@ Used by the closed-loop tests here and by ``benchmarks/bench_control.py``. Each 
 the simulator's joint measurements and newest IMU sample go to the controller together with a
 StateEstimate built from the simulator's truth (`estimate_from_ground_truth`, the stand-in for
 the EKF); the returned command is latched and the physics advances one period.
+
+The robot does not answer at once: on NABi-2 a state reaches the actuators as a command only
+after the bus exchange, the middleware and the controller (state-to-command latency of
+milliseconds, docs/BENCHMARKS.md). ``latency_periods`` delays every command by that many of the
+simulator's control periods (the actuators keep the previous one meanwhile, as the BEAR keeps its
+last goal), and ``control_every`` lets the controller see a new state only every that many
+periods (a slower bus: 2 = the 500 Hz of `scripts/nabi hil` on two cores). Both default to the
+ideal 0 and 1.
 """
 from __future__ import annotations
 
 import math
 import time
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -45,8 +54,16 @@ class Trace:
 
 class ClosedLoop:
     def __init__(self, keyframe: str = "stand", seed: int = 0,
-                 config: GaitControllerConfig | None = None, controller=None):
+                 config: GaitControllerConfig | None = None, controller=None,
+                 latency_periods: int = 0, control_every: int = 1):
+        if latency_periods < 0 or control_every < 1:
+            raise ValueError(f"latency_periods >= 0 and control_every >= 1, got "
+                             f"{latency_periods}, {control_every}")
         self.sim = Simulation(SimConfig(keyframe=keyframe, seed=seed))
+        self.latency_periods = latency_periods
+        self.control_every = control_every
+        self._in_flight = deque()
+        self._period = 0
         self.ctrl = controller if controller is not None else GaitController(config)
         self.imu = None
         self.trace = Trace()
@@ -57,13 +74,18 @@ class ClosedLoop:
         samples = sim.take_imu_samples()
         if samples:
             self.imu = samples[-1]
-        meas = sim.joint_measurements()
         gt = sim.ground_truth()
-        est = estimate_from_ground_truth(gt, self.imu)
-        t0 = time.perf_counter()
-        cmd = ctrl.tick(meas, self.imu if samples else None, est, self.cmd_vel, meas.stamp_s)
-        dt = time.perf_counter() - t0
-        sim.set_command(cmd)
+        dt = 0.0
+        if self._period % self.control_every == 0:
+            meas = sim.joint_measurements()
+            est = estimate_from_ground_truth(gt, self.imu)
+            t0 = time.perf_counter()
+            cmd = ctrl.tick(meas, self.imu if samples else None, est, self.cmd_vel, meas.stamp_s)
+            dt = time.perf_counter() - t0
+            self._in_flight.append((self._period + self.latency_periods, cmd))
+        while self._in_flight and self._in_flight[0][0] <= self._period:
+            sim.set_command(self._in_flight.popleft()[1])
+        self._period += 1
         sim.step()
         if record:
             tr = self.trace

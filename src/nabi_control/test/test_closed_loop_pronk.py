@@ -68,6 +68,25 @@ def test_in_place_pronking_does_not_roll_over():
     assert np.max(np.abs(cl.trace.roll[n0:])) < 0.06
 
 
+def test_in_place_pronking_survives_the_robots_command_latency():
+    """Every command reaching the actuators 6 ms after the state it answers (the robot's bus,
+    middleware and controller: HIL measured 2-3 ms median and 4-7 ms p99 on two cores). With the
+    lateral spring in the host (robot.lateral_spring_at_actuator false) seeds 0-2 rolled over
+    within 3-5 s (roll 0.6 rad); with it on the hip yaw actuators, 10 s of hops with the roll
+    within 0.011 rad. The hops are lower than without latency (median 0.145 m here, 0.23 m at
+    4 ms): the jump height is not what this test is about."""
+    cl = ClosedLoop("stand", seed=0, latency_periods=6)
+    cl.stand_up()
+    ok, msg = cl.ctrl.request_gait("pronk")
+    assert ok, msg
+    n0 = len(cl.trace.t)
+    cl.run(10.0, until=lambda c: c.ctrl.gait == "passive")
+    assert cl.ctrl.gait == "pronk", cl.ctrl.state().fault_reason
+    heights = heights_of(cl, n0)
+    assert len(heights) >= 10 and heights.min() >= 0.10, heights
+    assert np.max(np.abs(cl.trace.roll[n0:])) < 0.05
+
+
 def test_events_cycle_and_match_the_true_contacts(pronk_run):
     """Fig 3.9: liftoff -> touchdown -> nadir -> liftoff, detected from joint angle, rate and
     torque only; cross-checked against the simulator's contacts, which the controller never

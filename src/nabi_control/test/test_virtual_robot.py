@@ -144,6 +144,62 @@ def test_end_effector_pd_eq_3_4(kin):
     assert np.allclose(f, [100 * 0.01 + 0.5, 0.0, 300 * -0.02 + 3 * -0.1])
 
 
+def joint_torque_now(cmd, q, dq):
+    """The torque each actuator puts out at the command's instant: feed-forward plus its own
+    spring-damper (impedance joints) on the measurement."""
+    imp = cmd.mode == MODE_IMPEDANCE
+    spring = cmd.kp_nm_per_rad * (cmd.position_rad - q) + cmd.kd_nm_s_per_rad * (cmd.velocity_rad_s - dq)
+    return cmd.effort_nm + np.where(imp, spring, 0.0)
+
+
+def test_lateral_spring_at_the_actuator_gives_the_same_hip_yaw_torque_and_runs_on_the_actuator(kin):
+    """robot.lateral_spring_at_actuator: the lateral axis of the end-effector PD becomes a hip
+    yaw joint spring-damper run by the actuator. At the command's instant the hip yaw torque is
+    the foot-force one (J^T f_y); afterwards the actuator's own measurement moves it: a hip yaw
+    that swings further out gets a stiffer restoring torque without a new command."""
+    q = np.array([0.03, -0.5, 0.7, -0.02, 0.5, -0.7])
+    dq = np.array([0.2, 0.1, -0.3, -0.1, 0.0, 0.2])
+    host = VirtualRobot(kin, RobotConfig(lateral_spring_at_actuator=False))
+    act = VirtualRobot(kin, RobotConfig(lateral_spring_at_actuator=True))
+    cmds = []
+    for robot in (host, act):
+        robot.update(measurements(q, dq), imu(0.02, -0.05, omega=(0.1, 0.0, 0.0)), None)
+        for i in range(2):
+            p_d = (robot.p_H[i][0], 0.004 * (1 - 2 * i), robot.p_H[i][2])
+            robot.ee_pd(i, p_d, (800.0, 3000.0, 1500.0), (60.0, 150.0, 60.0))
+        cmds.append(robot.finish())
+    tau_host, tau_act = (joint_torque_now(c, q, dq) for c in cmds)
+    yaw = [0, 3]
+    assert np.all(cmds[1].mode[yaw] == MODE_IMPEDANCE)
+    assert np.all(cmds[1].kp_nm_per_rad[yaw] > 0.0) and np.all(cmds[1].kd_nm_s_per_rad[yaw] > 0.0)
+    assert np.all(cmds[0].kp_nm_per_rad[yaw] == 0.0)
+    # the same hip yaw torque now; the other joints lose only the y force's small share
+    assert np.allclose(tau_act[yaw], tau_host[yaw], rtol=1e-6, atol=1e-9)
+    assert np.allclose(tau_act, tau_host, rtol=1e-6, atol=1e-9)
+    # the spring is the lateral one seen through the lever: kp_y j^2
+    j = [act.J_B[i][1, 0] for i in range(2)]
+    assert np.allclose(cmds[1].kp_nm_per_rad[yaw], [3000.0 * x * x for x in j], rtol=1e-9)
+    # the actuator restores on its own: 0.01 rad further out, 0.01 * kp_y j^2 more torque back
+    q_later = q.copy()
+    q_later[0] += 0.01
+    extra = joint_torque_now(cmds[1], q_later, dq)[0] - tau_act[0]
+    assert extra == pytest.approx(-0.01 * 3000.0 * j[0] ** 2, rel=1e-9)
+
+
+def test_lateral_spring_gains_are_held_until_the_lever_changes_by_a_quarter(kin):
+    """So that a gain write to the BEAR comes with a change of phase, not every tick."""
+    act = VirtualRobot(kin, RobotConfig(lateral_spring_at_actuator=True))
+    sent = []
+    for knee in (0.700, 0.701, 0.702, 1.2):
+        q = np.array([0.0, -0.5, knee, 0.0, 0.5, -knee])
+        act.update(measurements(q), imu(0.0, 0.0), None)
+        act.ee_pd(0, tuple(act.p_H[0]), (800.0, 3000.0, 1500.0), (60.0, 150.0, 60.0))
+        sent.append((act.finish().kp_nm_per_rad[0], 3000.0 * act.J_B[0][1, 0] ** 2))
+    assert sent[0][0] == sent[1][0] == sent[2][0]  # lever changed by a few per cent: held
+    assert sent[1][1] != sent[0][1]
+    assert sent[3][0] == pytest.approx(sent[3][1])  # changed by more: the new gain
+
+
 def test_impedance_damping_and_passive_commands(kin):
     robot = VirtualRobot(kin)
     q = np.array([0.0, -0.5, 0.7, 0.0, 0.5, -0.7])

@@ -36,6 +36,9 @@ class RobotConfig(Validated):
     ``|tau| <= peak (1 - |qd| / max_speed)`` when motoring and ``|tau| <= peak`` when braking,
     which keeps the direction of the foot force (a per-joint clip would turn it).
     mass_kg: None takes the total mass from the model (eq 3.2's m, massless legs).
+    lateral_spring_at_actuator: the lateral axis of every end-effector PD (the foot's offset from
+    its leg plane, held by the hip yaw joint) runs as a hip yaw joint impedance on the actuator
+    instead of a foot force from the host (VirtualRobot._lateral_at_hip_yaw): latency-free.
     """
     _prefix = "robot"
     peak_torque_nm: float = 32.0
@@ -43,6 +46,7 @@ class RobotConfig(Validated):
     torque_margin: float = 0.97
     mass_kg: float | None = None
     gravity_m_s2: float = 9.81
+    lateral_spring_at_actuator: bool = True
 
     def _validate(self, p):
         check_number(p, "peak_torque_nm", self.peak_torque_nm, 0.0, 100.0, lo_open=True)

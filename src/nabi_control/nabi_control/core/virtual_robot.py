@@ -63,6 +63,19 @@ def roll_pitch_yaw_from_xyzw(q) -> tuple[float, float, float]:
     return roll, pitch, yaw
 
 
+LATERAL_GAIN_TOLERANCE = 0.25
+"""The actuator-side lateral spring keeps its joint gains while the exact ones stay within this
+fraction of them (see VirtualRobot._lateral_at_hip_yaw)."""
+
+
+def _held_gain(held: float, exact: float) -> float:
+    """The gain to send: the one held, unless ``exact`` departs from it by more than
+    LATERAL_GAIN_TOLERANCE (or either is 0)."""
+    if held > 0.0 and exact > 0.0 and abs(exact - held) <= LATERAL_GAIN_TOLERANCE * held:
+        return held
+    return exact
+
+
 class VirtualRobot:
     """Latest measurements, per-leg kinematics cached per tick, and the command being built.
 
@@ -120,6 +133,9 @@ class VirtualRobot:
         self.v_H = [np.zeros(3) for _ in LEG_NAMES]
         self.J_H = [np.zeros((3, 3)) for _ in LEG_NAMES]
         self.hip_H = [h.copy() for h in self.hip_B]
+        # the hip yaw gains of the actuator-side lateral spring last sent, per leg
+        self._lateral_kp = [0.0] * N_LEGS
+        self._lateral_kd = [0.0] * N_LEGS
         self.p_H_list = [[0.0, 0.0, 0.0] for _ in LEG_NAMES]
         self.p_B_list = [[0.0, 0.0, 0.0] for _ in LEG_NAMES]
         self.v_B_list = [[0.0, 0.0, 0.0] for _ in LEG_NAMES]
@@ -268,11 +284,72 @@ class VirtualRobot:
         f[0] += kp[0] * (p_d[0] - p[0]) + kd[0] * (v_d[0] - v[0])
         f[2] += kp[2] * (p_d[2] - p[2]) + kd[2] * (v_d[2] - v[2])
         if kp[1] != 0.0 or kd[1] != 0.0:
+            if self.config.lateral_spring_at_actuator and self._lateral_at_hip_yaw(i, p_d[1], v_d[1],
+                                                                               kp[1], kd[1]):
+                return
             fy = kp[1] * (p_d[1] - self.p_B_list[i][1]) + kd[1] * (v_d[1] - self.v_B_list[i][1])
             ry = self.R_HB_y  # B's y axis in H
             f[0] += ry[0] * fy
             f[1] += ry[1] * fy
             f[2] += ry[2] * fy
+
+    def _lateral_at_hip_yaw(self, i: int, y_d: float, vy_d: float, kp_y: float, kd_y: float
+                            ) -> bool:
+        """The lateral (B y) axis of `ee_pd` as a hip yaw joint impedance the actuator runs.
+
+        The foot's offset from its leg plane is set by the hip yaw joint alone (the leg's other
+        joints turn in that plane): ``y_B ~ j q_yaw + ...`` with ``j = dy_B/dq_yaw``, the foot's
+        lever about the hip yaw axis. The lateral spring ``f_y = kp_y (y_d - y) + kd_y (vy_d - vy)``
+        is then, at the hip yaw joint, ``tau = j f_y``: a joint spring of ``kp_y j^2`` and damper
+        of ``kd_y j^2`` about the goal ``q + (y_d - y) / j``. Run by the BEAR (impedance mode) it
+        acts on the actuator's own, current measurement: the stiffest loop of the hopping gaits
+        (3000 N/m) does not wait for the host, whose state-to-command latency on the robot is
+        milliseconds (bus cycle, middleware, controller) -- with the spring in the host the
+        pronking rocked over in roll from 3 ms of latency on (benchmarks/bench_control.py).
+
+        The leg's other joints carry the share ``J_B[1, 1:] f_y`` of the lateral force (zero with
+        the hip yaw at zero), which stays a feed-forward from the host: at the tick the command is
+        made, every joint's torque is the foot force's. The joint gains are held while the exact
+        ones stay within ``LATERAL_GAIN_TOLERANCE`` of them (the goal then makes this tick's
+        torque exact with the gain sent), so that a gain write to the actuator (a configuration
+        register, see nabi_hw) comes with a change of phase, not with every tick's change of
+        lever. The foot velocity the other joints cause goes into the goal velocity. Returns
+        False (the caller falls back to the foot force) when the lever is too short to steer the
+        foot sideways (|j| < 5 cm).
+        """
+        j_yaw = float(self.J_B[i][1, 0])
+        if abs(j_yaw) < 0.05:
+            return False
+        jj = j_yaw * j_yaw
+        yaw = self._leg_slices[i].start
+        k_q = self._lateral_kp[i] = _held_gain(self._lateral_kp[i], kp_y * jj)
+        d_q = self._lateral_kd[i] = _held_gain(self._lateral_kd[i], kd_y * jj)
+        y = self.p_B_list[i][1]
+        f_spring = kp_y * (y_d - y)
+        q_goal = self.q[yaw] + (j_yaw * f_spring / k_q if k_q > 0.0 else 0.0)
+        vy = self.v_B_list[i][1]
+        vy_other = vy - j_yaw * float(self.dq[yaw])
+        qd_goal = (vy_d - vy_other) / j_yaw
+        self._add_joint_impedance(yaw, q_goal, qd_goal, k_q, d_q)
+        # the share of the lateral force the leg's other joints carry (J_B[1, 1:] f_y, zero with
+        # the hip yaw at 0) stays a feed-forward from the host
+        f_y = f_spring + kd_y * (vy_d - vy)
+        row = self.J_B[i][1]
+        self._tau_ff[yaw + 1] += float(row[1]) * f_y
+        self._tau_ff[yaw + 2] += float(row[2]) * f_y
+        return True
+
+    def _add_joint_impedance(self, j: int, q_goal: float, qd_goal: float, kp: float,
+                             kd: float) -> None:
+        """Add a joint spring-damper to joint j: two springs on one joint are one spring of the
+        summed stiffness about the stiffness-weighted goal (the same for the dampers)."""
+        kp0, kd0 = self._kp[j], self._kd[j]
+        kp1, kd1 = kp0 + kp, kd0 + kd
+        if kp1 > 0.0:
+            self._q_goal[j] = (kp0 * self._q_goal[j] + kp * q_goal) / kp1
+        if kd1 > 0.0:
+            self._qd_goal[j] = (kd0 * self._qd_goal[j] + kd * qd_goal) / kd1
+        self._kp[j], self._kd[j] = kp1, kd1
 
     def joint_impedance(self, i: int, q_goal, kp: float, kd: float, qd_goal=(0.0, 0.0, 0.0),
                         tau_ff=(0.0, 0.0, 0.0)) -> None:
