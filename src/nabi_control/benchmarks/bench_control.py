@@ -8,6 +8,10 @@
     state of each segment (last half), tracking error;
   * balance: sudden +/-0.5 rad ground tilt (pitch settling to 0.05 rad), and the largest lateral
     push (0.1 s, and sustained for 1 s) survived with and without the roll controller.
+  * --latency (alone): in-place pronking with every command reaching the actuators a fixed time
+    after the state it answers (the robot's bus, middleware and controller) and the controller
+    seeing a state every 1 or 2 ms (a 1 kHz or 500 Hz bus), with the lateral spring in the host
+    and on the hip yaw actuators (robot.lateral_spring_at_actuator): falls, hops, roll.
 
 Run from the repository root:
 
@@ -15,7 +19,8 @@ Run from the repository root:
         .venv/bin/python src/nabi_control/benchmarks/bench_control.py [--quick] [--json out.json]
 
 Prints a Markdown report; --json writes every number. --quick: 2 seeds x 20 s of pronking,
-shorter directional segments, coarser push search (about a minute here).
+shorter directional segments, coarser push search (about a minute here). --latency
+[--latency-seeds 3 --latency-seconds 20]: only the latency table, runs spread over the CPUs.
 """
 from __future__ import annotations
 
@@ -162,11 +167,66 @@ def push_limit(roll_controller, lo=8.0, hi=30.0, tol=0.5, duration_s=0.1):
     return lo
 
 
+LATENCY_CASES = ((1, 0), (1, 2), (1, 4), (1, 6), (1, 8), (1, 12), (2, 0), (2, 2), (2, 4), (2, 6))
+"""(controller period in ms, command latency in ms) of the latency table."""
+
+
+def latency_run(case):
+    """One in-place pronking run with latency; case = (lateral_at_actuator, every_ms, latency_ms,
+    seed, seconds)."""
+    at_actuator, every, latency, seed, seconds = case
+    cfg = GaitControllerConfig.from_dict({"robot": {"lateral_spring_at_actuator": at_actuator}})
+    cl = ClosedLoop("stand", seed=seed, config=cfg, latency_periods=latency, control_every=every)
+    cl.stand_up()
+    cl.ctrl.request_gait("pronk")
+    n0 = len(cl.trace.t)
+    cl.run(seconds, until=lambda c: c.ctrl.gait == "passive")
+    fell = cl.ctrl.gait != "pronk"
+    h = jump_heights(cl.trace, n0, -cl.ctrl.stances.pronk[1] + FOOT_RADIUS_M)
+    return {"lateral_at_actuator": at_actuator, "period_ms": every, "latency_ms": latency,
+            "seed": seed, "fell": fell, "t_fall_s": (cl.trace.t[-1] - cl.trace.t[n0]) if fell else None,
+            "hops": int(len(h)), "height_median_m": float(np.median(h)) if len(h) else 0.0,
+            "max_abs_roll_rad": float(np.max(np.abs(cl.trace.roll[n0:])))}
+
+
+def latency_table(seeds, seconds):
+    import multiprocessing
+    cases = [(a, e, lat, s, seconds) for e, lat in LATENCY_CASES for a in (False, True)
+             for s in range(seeds)]
+    with multiprocessing.get_context("fork").Pool() as pool:
+        rows = pool.map(latency_run, cases)
+    print(f"## In-place pronking with command latency ({seconds:.0f} s x {seeds} seeds, lockstep,"
+          f" truth estimate)\n")
+    print("| controller period | latency | lateral spring in the host: falls, median hop, max roll "
+          "| on the hip yaw actuators: falls, median hop, max roll |\n|---|---|---|---|")
+    for e, lat in LATENCY_CASES:
+        cells = []
+        for a in (False, True):
+            rs = [r for r in rows if r["lateral_at_actuator"] == a and r["period_ms"] == e
+                  and r["latency_ms"] == lat]
+            falls = [r for r in rs if r["fell"]]
+            after = ", ".join(f"{r['t_fall_s']:.0f}" for r in falls)
+            when = f" (after {after} s)" if falls else ""
+            cells.append(f"{len(falls)} of {len(rs)}{when}, "
+                         f"{np.median([r['height_median_m'] for r in rs]):.3f} m, "
+                         f"{max(r['max_abs_roll_rad'] for r in rs):.2f} rad")
+        print(f"| {e} ms | {lat} ms | {cells[0]} | {cells[1]} |")
+    return rows
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--json", type=Path)
+    ap.add_argument("--latency", action="store_true")
+    ap.add_argument("--latency-seeds", type=int, default=3)
+    ap.add_argument("--latency-seconds", type=float, default=20.0)
     args = ap.parse_args(argv)
+    if args.latency:
+        rows = latency_table(args.latency_seeds, args.latency_seconds)
+        if args.json:
+            args.json.write_text(json.dumps(rows, indent=1))
+        return
     seeds = [0, 1] if args.quick else list(range(10))
     pronk_s = 20.0 if args.quick else 60.0
     segment_s = 6.0 if args.quick else 10.0

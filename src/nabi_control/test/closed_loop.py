@@ -64,6 +64,7 @@ class ClosedLoop:
         self.control_every = control_every
         self._in_flight = deque()
         self._period = 0
+        self._imu_new = False
         self.ctrl = controller if controller is not None else GaitController(config)
         self.imu = None
         self.trace = Trace()
@@ -74,14 +75,18 @@ class ClosedLoop:
         samples = sim.take_imu_samples()
         if samples:
             self.imu = samples[-1]
+            self._imu_new = True
         gt = sim.ground_truth()
         dt = 0.0
         if self._period % self.control_every == 0:
             meas = sim.joint_measurements()
             est = estimate_from_ground_truth(gt, self.imu)
             t0 = time.perf_counter()
-            cmd = ctrl.tick(meas, self.imu if samples else None, est, self.cmd_vel, meas.stamp_s)
+            # a sample that arrived since the last tick is new to the controller
+            cmd = ctrl.tick(meas, self.imu if self._imu_new else None, est, self.cmd_vel,
+                            meas.stamp_s)
             dt = time.perf_counter() - t0
+            self._imu_new = False
             self._in_flight.append((self._period + self.latency_periods, cmd))
         while self._in_flight and self._in_flight[0][0] <= self._period:
             sim.set_command(self._in_flight.popleft()[1])
