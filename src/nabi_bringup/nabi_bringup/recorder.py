@@ -274,7 +274,7 @@ def main(args=None) -> int:
     # Our own handlers: rclpy's would shut the context down at once, before the bag is finished.
     signal.signal(signal.SIGINT, stop)
     signal.signal(signal.SIGTERM, stop)
-    from nabi_ros import apply_realtime_from_environment, raise_loop_thread
+    from nabi_ros import apply_realtime_from_environment, raise_loop_thread, reject_undeclared_overrides
     try:
         realtime = apply_realtime_from_environment("recorder")  # NABI_RT, before the middleware's threads
     except NabiError as exc:
@@ -285,6 +285,7 @@ def main(args=None) -> int:
     code = 0
     try:
         node = Recorder()
+        reject_undeclared_overrides(node)
         raise_loop_thread("recorder", realtime)
         from rclpy.experimental import EventsExecutor
         executor = EventsExecutor()

@@ -23,7 +23,8 @@ from pathlib import Path
 
 from nabi_model.names import GAIT_NAMES
 
-from nabi_bringup.supervisor import STAGE_COMMAND, STAGE_OBSERVER, STAGE_ROBOT, NodeSpec, Supervisor
+from nabi_bringup.supervisor import (EXIT_CONFIGURATION, STAGE_COMMAND, STAGE_OBSERVER, STAGE_ROBOT,
+                                     NodeSpec, Supervisor)
 
 CONTROLLERS = ("gait_controller", "hold_peer")
 
@@ -58,6 +59,41 @@ def default_config_dir() -> Path:
         return Path(os.environ.get("NABI_WORKSPACE", ".")) / "install" / "share" / "nabi_bringup" / "config"
 
 
+def config_problems(config_dir: Path, nodes: list[str], shipped_dir: Path | None = None) -> list[str]:
+    """What is wrong with the per-node YAML files, before anything starts (one line each):
+    config_dir not a directory; a node's ``<node>.yaml`` missing where the shipped directory
+    has one (the node would run on its built-in defaults, which differ from the shipped ones:
+    no silent fallback); a file that is not YAML or not laid out as ``<node or /**>:
+    ros__parameters: {...}``. Unknown keys are refused by each node itself when it starts
+    (nabi_ros.reject_undeclared_overrides, exit 2 before it acts)."""
+    import yaml
+    if not config_dir.is_dir():
+        return [f"--config-dir {config_dir}: not a directory"]
+    shipped = shipped_dir if shipped_dir is not None else default_config_dir()
+    problems = []
+    for name in nodes:
+        path = config_dir / f"{name}.yaml"
+        if not path.exists():
+            if (shipped / f"{name}.yaml").exists():
+                problems.append(f"{path}: missing (the shipped {shipped / f'{name}.yaml'} has the "
+                                f"{name} parameters; copy it)")
+            continue
+        try:
+            doc = yaml.safe_load(path.read_text())
+        except (OSError, yaml.YAMLError) as exc:
+            first = str(exc).strip().splitlines()
+            problems.append(f"{path}: not readable YAML: {' '.join(x.strip() for x in first[:3])}")
+            continue
+        if not isinstance(doc, dict) or not doc:
+            problems.append(f"{path}: must map a node name (or /**) to ros__parameters")
+            continue
+        for key, value in doc.items():
+            params = value.get("ros__parameters") if isinstance(value, dict) else None
+            if not isinstance(params, dict):
+                problems.append(f"{path}: {key}: must hold a ros__parameters mapping")
+    return problems
+
+
 def graph(args: argparse.Namespace, config_dir: Path) -> list[NodeSpec]:
     common = []
     if args.namespace:
@@ -65,6 +101,7 @@ def graph(args: argparse.Namespace, config_dir: Path) -> list[NodeSpec]:
     common += ["-p", "use_sim_time:=true"]
 
     def params(name: str) -> list[str]:
+        # a node without a file here has none shipped either (config_problems checks that)
         path = config_dir / f"{name}.yaml"
         return ["--params-file", str(path)] if path.exists() else []
 
@@ -172,6 +209,12 @@ def main(argv: list[str] | None = None) -> int:
         if alarm is not None:
             alarm.node_died(dead_node, grace_s, supervisor.returncode(dead_node))
 
+    problems = config_problems(config_dir, [spec.name for spec in graph(args, config_dir)])
+    if problems:
+        for problem in problems:
+            print(f"[nabi] sim: {problem}", file=sys.stderr, flush=True)
+        print("[nabi] sim: configuration refused; nothing started", file=sys.stderr, flush=True)
+        return EXIT_CONFIGURATION
     supervisor = Supervisor(install, damping_grace_s=args.damping_grace, on_failure=on_failure)
     present, missing = supervisor.available(graph(args, config_dir))
     for spec in missing:

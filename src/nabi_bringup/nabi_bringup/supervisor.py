@@ -87,6 +87,11 @@ def _death_signal_setter() -> Callable[[], None] | None:
     return lambda: prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM))
 
 
+EXIT_CONFIGURATION = 2
+"""The exit status of a node (nabi_ros.run_node) and of a start script that refused its
+configuration: a bad, unknown or missing parameter or file."""
+
+
 @dataclass
 class Outcome:
     exit_code: int
@@ -153,6 +158,12 @@ class Supervisor:
                 name, code = next(iter(ended.items()))
                 if name in finishers and code == 0:
                     outcome = Outcome(0, f"{name} finished")
+                elif code == EXIT_CONFIGURATION:
+                    # the node said why in one line (nabi_ros.run_node); the graph exits as it did
+                    outcome = Outcome(EXIT_CONFIGURATION, f"node {name} refused its configuration "
+                                      f"(exit status {code})", dead_node=name)
+                    print(f"[nabi] node {name} refused its configuration: stopping the graph, "
+                          "robot to damping", file=sys.stderr, flush=True)
                 else:
                     outcome = Outcome(1, f"node {name} died with exit status {code}", dead_node=name)
                     print(f"[nabi] node {name} died with exit status {code}: stopping the graph, "

@@ -195,6 +195,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         tty.setraw(fd, termios.TCSANOW)
         node = TeleopNode(fd, Screen(out_fd))
+        from nabi_ros import reject_undeclared_overrides
+        reject_undeclared_overrides(node)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         while not node.done and not stop:

@@ -149,6 +149,31 @@ def raise_loop_thread(label: str, report):
     return report
 
 
+IGNORED_OVERRIDE_PREFIXES = ("qos_overrides.",)
+"""Parameter names rclpy itself may be given without the node declaring them."""
+
+
+def undeclared_overrides(node) -> list[str]:
+    """The parameters given to ``node`` (a params file, ``-p name:=value``) that it never
+    declared, sorted. rclpy ignores them silently, so a misspelt key (``clock_mdoe``) would run
+    the node on the default of the key it meant. rclpy keeps the overrides in
+    ``Node._parameter_overrides`` (Foxy to Jazzy); without it nothing can be checked: []."""
+    overrides = getattr(node, "_parameter_overrides", None) or {}
+    return sorted(name for name in overrides
+                  if not name.startswith(IGNORED_OVERRIDE_PREFIXES) and not node.has_parameter(name))
+
+
+def reject_undeclared_overrides(node) -> None:
+    """Raise ConfigError naming every parameter given to the node that it does not have, with
+    the names it does have (call once the node has declared all of its parameters)."""
+    unknown = undeclared_overrides(node)
+    if unknown:
+        known = sorted(node.list_parameters([], 0).names)
+        raise ConfigError(", ".join(unknown),
+                          f"not a parameter of {node.get_name()} (a misspelt key would leave the "
+                          f"node on its default); its parameters are {', '.join(known)}")
+
+
 def run_node(node_factory, label: str, args=None) -> int:
     """The main of a NABi-2 node: real-time treatment, init, build the node, run its loop on
     the events executor.
@@ -161,7 +186,9 @@ def run_node(node_factory, label: str, args=None) -> int:
     node_factory() builds the node; node.run(executor) is its loop (callbacks store, the loop
     computes) and returns the exit status; node.close(), if present, runs before the node is
     destroyed. Ctrl-C or an external shutdown exit 0; a NabiError or ValueError from the node
-    (bad parameters, bad configuration) is printed in one line and exits 2.
+    (bad parameters, bad configuration) is printed in one line and exits 2, and so is a
+    parameter the node was given but does not declare (reject_undeclared_overrides), before
+    the node's loop runs.
     """
     try:
         report = apply_realtime_from_environment(label)
@@ -173,6 +200,7 @@ def run_node(node_factory, label: str, args=None) -> int:
     code = 1
     try:
         node = node_factory()
+        reject_undeclared_overrides(node)
         node.realtime_line = raise_loop_thread(label, report).line()
         collector = getattr(node, "idle_collector", None)
         if collector is not None:

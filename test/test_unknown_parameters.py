@@ -1,0 +1,92 @@
+"""A parameter a node does not declare -- a misspelt key in a YAML file or on the command line --
+stops the node at start with one line naming it and exit status 2 (issue 19 item 4: rclpy ignores
+it silently, and with `clock_mdoe` the simulated robot ran on the default clock and fell); and
+`scripts/nabi sim` refuses a wrong configuration directory, a missing or malformed YAML file and
+such a key, with exit status 2, starting nothing that could move the robot."""
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from graph_processes import claim_domain, isolated_env  # noqa: E402
+
+pytest.importorskip("rclpy")
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIG = ROOT / "src" / "nabi_bringup" / "config"
+
+
+@pytest.mark.parametrize("module, key", [
+    ("nabi_sim.sim_node", "clock_mdoe"),
+    ("nabi_control.gait_controller_node", "auto_stnad"),
+    ("nabi_estimation.estimator_node", "drian_s"),
+])
+def test_a_parameter_the_node_does_not_declare_exits_2_naming_it(module, key, tmp_path):
+    env = isolated_env(claim_domain("unknown_parameters"))
+    params = tmp_path / "params.yaml"
+    params.write_text(f"/**:\n  ros__parameters:\n    {key}: true\n")
+    out = subprocess.run([sys.executable, "-m", module, "--ros-args", "--params-file", str(params)],
+                         env=env, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2, out
+    lines = [line for line in out.stderr.splitlines() if key in line]
+    assert len(lines) == 1 and "not a parameter of" in lines[0], out.stderr
+    assert "Traceback" not in out.stderr + out.stdout
+
+
+def test_the_shipped_configuration_has_no_problems():
+    from nabi_bringup import start_sim
+    args = start_sim.parse_args(["--record", "/tmp/nabi-never-created-bag"])
+    names = [spec.name for spec in start_sim.graph(args, CONFIG)]
+    assert {"sim", "estimator", "gait_controller", "recorder"} <= set(names)
+    assert start_sim.config_problems(CONFIG, names, CONFIG) == []
+
+
+def test_config_problems_name_each_file(tmp_path):
+    from nabi_bringup import start_sim
+    names = ["sim", "estimator", "gait_controller"]
+    assert "not a directory" in start_sim.config_problems(tmp_path / "nope", names, CONFIG)[0]
+    (tmp_path / "sim.yaml").write_text("/**:\n  ros__parameters:\n    seed: [1, 2\n")
+    (tmp_path / "estimator.yaml").write_text("/**:\n  seed: 1\n")
+    problems = start_sim.config_problems(tmp_path, names, CONFIG)
+    assert len(problems) == 3, problems
+    assert "sim.yaml: not readable YAML" in problems[0]
+    assert "estimator.yaml: /**: must hold a ros__parameters mapping" in problems[1]
+    assert "gait_controller.yaml: missing" in problems[2]
+
+
+@pytest.mark.parametrize("case", ["no_dir", "missing", "malformed"])
+def test_scripts_nabi_sim_refuses_a_bad_configuration_with_exit_2_starting_nothing(case, tmp_path):
+    config = tmp_path / "config"
+    if case != "no_dir":
+        config.mkdir()
+        for f in CONFIG.glob("*.yaml"):
+            (config / f.name).write_text(f.read_text())
+    if case == "missing":
+        (config / "gait_controller.yaml").unlink()
+    if case == "malformed":
+        (config / "sim.yaml").write_text("/**:\n  ros__parameters: [\n")
+    env = isolated_env(claim_domain("unknown_parameters"))
+    out = subprocess.run([sys.executable, "-m", "nabi_bringup.start_sim", "--headless", "--duration", "1",
+                          "--config-dir", str(config)], env=env, capture_output=True, text=True,
+                         timeout=60)
+    assert out.returncode == 2, out
+    assert "nothing started" in out.stderr and "[nabi] started" not in out.stdout, out
+    assert "Traceback" not in out.stderr + out.stdout
+
+
+def test_scripts_nabi_sim_with_a_misspelt_key_exits_2(tmp_path):
+    """The key reaches the node, which refuses it before it acts; the graph stops and says so."""
+    config = tmp_path / "config"
+    config.mkdir()
+    for f in CONFIG.glob("*.yaml"):
+        (config / f.name).write_text(f.read_text())
+    sim = config / "sim.yaml"
+    sim.write_text(sim.read_text().replace("clock_mode:", "clock_mdoe:"))
+    env = isolated_env(claim_domain("unknown_parameters"))
+    out = subprocess.run([sys.executable, "-m", "nabi_bringup.start_sim", "--headless", "--duration", "5",
+                          "--config-dir", str(config)], env=env, capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 2, out
+    assert "clock_mdoe" in out.stderr and "refused its configuration" in out.stderr, out.stderr
