@@ -12,8 +12,9 @@
     max_real_time_factor: 1.0      # lockstep: at most this x real time; 0 = as fast as possible
     lockstep_timeout_s: 0.1        # lockstep: wall time to wait for an answer [s]
     keyframe: stand                # initial pose: stand, pronk or rest
-    command_timeout_s: 0.05        # a command older than this (sim time) gives damping [s]
-    max_torque_nm: 32.0            # BEAR peak torque [N m]
+    # the command limits (torque, gains, velocity, joint positions, command timeout) are the
+    # robot's: hardware_config names its hardware YAML ('' = nabi_hw's shipped one)
+    hardware_config: ""
     contacts_rate_hz: 1000.0       # sim/contacts [Hz]
     clock_rate_hz: 250.0           # /clock [Hz]: each use_sim_time node wakes for every one
     actuator_status_rate_hz: 100.0 # actuator_status [Hz]

@@ -25,8 +25,13 @@ bear:
   # robot reads N m/rad instead, every impedance is 1.89x STIFFER than commanded, so run that
   # procedure, with the robot hanging, before any gait.
   force_gain_unit: a_per_rad
-  max_current_a: 40.0            # programmed as limit_i_max (all modes) and clamps goal_iq
-  max_torque_nm: 20.0            # clamp of torque and feed-forward commands (BEAR peak 32 N m)
+  # The BEAR's rating (Table 3.2: 60 A, 32 N m peak), which the gaits are designed for: the gait
+  # controller saturates every foot force at 32 N m (robot.peak_torque_nm) keeping its direction.
+  # A lower clamp here cuts each joint on its own and turns the foot force: with 40 A / 20 N m the
+  # hardware-in-the-loop robot hopped 0.16 m instead of 0.20 m and directional pronking did not
+  # move (docs/BENCHMARKS.md). The simulator applies these same limits (sim_node hardware_config).
+  max_current_a: 60.0            # programmed as limit_i_max (all modes) and clamps goal_iq
+  max_torque_nm: 32.0            # clamp of torque and feed-forward commands
   max_kp_nm_per_rad: 500.0
   max_kd_nm_s_per_rad: 20.0
   max_velocity_rad_s: 31.4       # BEAR no-load speed; 1.5 x this measured is a fault

@@ -208,6 +208,37 @@ def safety_limits(config: ChainConfig) -> SafetyLimits:
                         command_timeout_s=config.command_timeout_s)
 
 
+def robot_safety_limits(hardware) -> SafetyLimits:
+    """The make_safe limits of the whole robot (both chains, JOINT_NAMES order), as the hardware
+    managers apply them: what the simulator applies too, so that a command the robot would
+    refuse or clamp is refused or clamped in simulation the same way. hardware: a
+    nabi_hw.config.HardwareConfig. The scalar limits must agree between the chains (they do in
+    the shipped file; a ValueError names the one that does not)."""
+    from nabi_model.names import JOINT_NAMES
+    chains = list(hardware.chains.values())
+    per_chain = [safety_limits(c) for c in chains]
+    for key in ("max_torque_nm", "max_kp_nm_per_rad", "max_kd_nm_s_per_rad",
+                "max_velocity_rad_s", "command_timeout_s"):
+        values = {getattr(limits, key) for limits in per_chain}
+        if len(values) != 1:
+            raise ValueError(f"{key} differs between the chains ({sorted(values)}); the "
+                             "simulator needs one value")
+    lo, hi = {}, {}
+    for chain in chains:
+        for j in chain.joints:
+            lo[j.name], hi[j.name] = j.position_min_rad, j.position_max_rad
+    missing = [n for n in JOINT_NAMES if n not in lo]
+    if missing:
+        raise ValueError(f"joints {missing} are on no chain")
+    first = per_chain[0]
+    return SafetyLimits(max_torque_nm=first.max_torque_nm, max_kp_nm_per_rad=first.max_kp_nm_per_rad,
+                        max_kd_nm_s_per_rad=first.max_kd_nm_s_per_rad,
+                        max_velocity_rad_s=first.max_velocity_rad_s,
+                        position_min_rad=np.array([lo[n] for n in JOINT_NAMES]),
+                        position_max_rad=np.array([hi[n] for n in JOINT_NAMES]),
+                        command_timeout_s=first.command_timeout_s)
+
+
 class BearChainBackend:
     """One limb chain of BEAR actuators (see the module docstring).
 

@@ -121,7 +121,7 @@ def test_starts_passive_with_limits_and_watchdog_programmed(rig):
     emu, backend = rig
     assert all(status(emu, i, "torque_enable") == 3 for i in IDS)
     assert emu.config(1, "watchdog_timeout") == 250_000
-    assert emu.config(2, "limit_i_max") == pytest.approx(40.0)
+    assert emu.config(2, "limit_i_max") == pytest.approx(60.0)  # the shipped max_current_a (BEAR rating)
     assert emu.config(2, "limit_position_min") == pytest.approx(-3.05 + 0.2)
     assert emu.config(3, "limit_position_max") == pytest.approx(8 * math.pi)  # continuous knee
     m = backend.read()

@@ -214,7 +214,7 @@ def test_joint_states_flow_and_merge(graph):
     assert g.config("front", 1, "watchdog_timeout") == 300_000
     assert g.config("back", 5, "limit_position_min") == pytest.approx(-3.05 + 0.2, abs=1e-5)
     assert g.config("back", 6, "limit_position_max") == pytest.approx(8 * math.pi, abs=1e-4)
-    assert g.config("front", 2, "limit_i_max") == pytest.approx(40.0)
+    assert g.config("front", 2, "limit_i_max") == pytest.approx(60.0)  # the shipped max_current_a (BEAR rating)
     merger = g.probe.diagnostics("joint_states merger")
     assert merger is not None and int(merger[2]["combined"]) > 0
 

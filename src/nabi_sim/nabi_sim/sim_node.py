@@ -69,6 +69,19 @@ MAX_CATCH_UP_PERIODS = 5
 MIN_IDLE_FRACTION = 0.1
 
 
+def robot_limits(hardware_config: str) -> SafetyLimits:
+    """The command limits of the robot's hardware managers (nabi_hw.bear_backend.
+    robot_safety_limits) from its hardware configuration ('' = the shipped one): the simulator
+    clamps, and damps on, exactly what the robot would (issue 19: joint position limits were
+    infinite here). A configuration that cannot be read is a NabiError naming it (exit 2)."""
+    from nabi_hw.bear_backend import robot_safety_limits
+    from nabi_hw.config import load_hardware_config
+    try:
+        return robot_safety_limits(load_hardware_config(hardware_config or None))
+    except (OSError, ValueError) as exc:
+        raise NabiError(f"parameter hardware_config: {exc}") from None
+
+
 class SimNode(Node):
     PARAMS = {
         # name: (default, description, range or choices)
@@ -87,8 +100,10 @@ class SimNode(Node):
         "seed": (0, "seed of every noise source", (0, 2**31 - 1)),
         "keyframe": ("stand", "initial keyframe of the model", KEYFRAME_NAMES),
         "duration_s": (0.0, "stop after this much simulated time, 0 = never [s]", (0.0, 1e7)),
-        "command_timeout_s": (0.05, "a command older than this (sim time) gives damping [s]", (0.001, 1.0)),
-        "max_torque_nm": (32.0, "torque clamp applied to every command [N m]", (0.1, 32.0)),
+        "hardware_config": ("", "the robot's hardware configuration whose command limits (torque, "
+                                "gains, velocity, joint positions, command timeout in sim time) the "
+                                "simulator applies as the hardware managers do; '' = nabi_hw's "
+                                "shipped config/hardware.yaml", None),
         "contacts_rate_hz": (1000.0, "sim/contacts (true contacts) publish rate [Hz]", (1.0, 2000.0)),
         "clock_rate_hz": (250.0, "/clock publish rate; every node with use_sim_time takes each one "
                                  "in Python, so 1 kHz cost each of them 1000 wake-ups a second [Hz]",
@@ -111,8 +126,7 @@ class SimNode(Node):
                            keyframe=self.p["keyframe"], seed=int(self.p["seed"]),
                            actuator=ActuatorConfig(), imu=ImuConfig(rate_hz=float(self.p["imu_rate_hz"])))
         self.sim = Simulation(config)
-        self.limits = SafetyLimits(max_torque_nm=float(self.p["max_torque_nm"]),
-                                   command_timeout_s=float(self.p["command_timeout_s"]))
+        self.limits = robot_limits(self.p["hardware_config"])
         self.lockstep = self.p["clock_mode"] == "lockstep"
 
         self.pub_joint = self.create_publisher(JointState, "joint_states", STATE_QOS)

@@ -170,6 +170,26 @@ def test_withheld_commands_go_stale_and_the_actuators_damp(graph):
     assert peer.spin_until(lambda: list(peer.received["status"][-1].torque_enable) == [1] * 6, 60)
 
 
+def test_joint_position_limits_are_the_robots(graph):
+    """Issue 19 item 8: the simulator applies the hardware managers' limits, joint positions
+    included (hip yaw +-0.5 rad in the shipped hardware.yaml): a command that drives the front
+    hip yaw out past its limit damps, as on the robot, and says why; one that brings it back in
+    is applied again."""
+    peer, _ = graph
+    q_stand = list(peer.cmd.position_rad)
+    out = JointCommand(name=peer.cmd.name, mode=peer.cmd.mode, position_rad=[0.9] + q_stand[1:],
+                       velocity_rad_s=peer.cmd.velocity_rad_s, effort_nm=peer.cmd.effort_nm,
+                       kp_nm_per_rad=peer.cmd.kp_nm_per_rad, kd_nm_s_per_rad=peer.cmd.kd_nm_s_per_rad)
+    peer.corrupt = lambda cmd: out
+    assert peer.spin_until(lambda: "limit" in (peer.diagnostics_value("fault") or ""), 60), \
+        peer.diagnostics_value("fault")
+    assert peer.spin_until(lambda: list(peer.received["status"][-1].torque_enable)[0] == 3, 30)
+    i = peer.received["joint_states"][-1].name.index(JOINT_NAMES[0])
+    assert max(m.position[i] for m in peer.received["joint_states"][-200:]) > 0.5
+    peer.corrupt = None
+    assert peer.spin_until(lambda: list(peer.received["status"][-1].torque_enable) == [1] * 6, 60)
+
+
 def test_experiment_services(graph):
     peer, _ = graph
     # a bad push is refused with a reason
