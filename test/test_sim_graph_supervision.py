@@ -41,13 +41,16 @@ class Watcher:
         self.executor.add_node(self.node)
         self.status: list[tuple[float, list[int]]] = []
         self.errors: list[DiagnosticStatus] = []
+        self.error_stamps: list[float] = []
         self.node.create_subscription(ActuatorStatus, "actuator_status",
                                       lambda m: self.status.append((time.monotonic(), list(m.torque_enable))),
                                       STATE_QOS)
         self.node.create_subscription(DiagnosticArray, "diagnostics", self._on_diagnostics, 10)
 
     def _on_diagnostics(self, msg):
-        self.errors += [s for s in msg.status if s.level == DiagnosticStatus.ERROR]
+        errors = [s for s in msg.status if s.level == DiagnosticStatus.ERROR]
+        self.errors += errors
+        self.error_stamps += [msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9] * len(errors)
 
     def spin_until(self, condition, timeout_s):
         deadline = time.monotonic() + timeout_s
@@ -96,6 +99,9 @@ def test_a_dead_controller_is_named_the_graph_told_and_the_robot_damps(graph):
         f"no damping after the controller died; last status {watcher.status[-1:]}; output:\n{output.text()[-3000:]}"
     assert watcher.spin_until(lambda: any("hold_peer" in e.message for e in watcher.errors), 30), \
         "the graph was not told on diagnostics"
+    # stamped with the simulated time, like the rest of the graph (it was the wall clock: 1.8e9 s)
+    stamp = next(t for e, t in zip(watcher.errors, watcher.error_stamps) if "hold_peer" in e.message)
+    assert 0.0 <= stamp < 3600.0, stamp  # zero when the alarm had not yet heard /clock
     assert proc.wait(timeout=60) != 0
     text = output.join()
     assert "node hold_peer died" in text

@@ -27,7 +27,12 @@ COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 
 
 class GraphAlarm:
-    def __init__(self, namespace: str = "", rate_hz: float = 50.0):
+    def __init__(self, namespace: str = "", rate_hz: float = 50.0, sim_time: bool = False):
+        """sim_time: the graph runs on the simulator's /clock (scripts/nabi sim): the ERROR is
+        stamped with the newest simulated time, like every other message of the graph (it was
+        stamped with the wall clock, so a report of the bag spanned 0 to 1.8e9 s); zero if this
+        node has not heard /clock yet (its discovery of the simulator can take a few seconds),
+        never the wall clock."""
         if not 1.0 <= rate_hz <= 1000.0:
             raise ValueError(f"rate_hz must be in [1, 1000], got {rate_hz}")
         self._period_s = 1.0 / rate_hz
@@ -36,6 +41,16 @@ class GraphAlarm:
         self._node = rclpy.create_node("nabi_supervisor", namespace=namespace or None,
                                        context=self._context)
         self._diag = self._node.create_publisher(DiagnosticArray, "diagnostics", 10)
+        self._sim_time = sim_time
+        self._last_clock = None
+        self._executor = None
+        if sim_time:
+            from rclpy.executors import SingleThreadedExecutor
+            from rosgraph_msgs.msg import Clock
+            self._node.create_subscription(Clock, "/clock", self._on_clock,
+                                           QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
+            self._executor = SingleThreadedExecutor(context=self._context)
+            self._executor.add_node(self._node)
         self._cmd = self._node.create_publisher(JointCommand, "joint_commands", COMMAND_QOS)
         n = len(JOINT_NAMES)
         self._damping = JointCommand(name=list(JOINT_NAMES), mode=[JointCommand.MODE_DAMPING] * n,
@@ -51,12 +66,32 @@ class GraphAlarm:
             values=[KeyValue(key="dead_node", value=name),
                     KeyValue(key="exit_status", value=str(exit_status))])
         array = DiagnosticArray(status=[status])
-        array.header.stamp = self._node.get_clock().now().to_msg()
+        array.header.stamp = self._stamp()
         self._diag.publish(array)
         pause = threading.Event()
         for _ in range(max(1, round(grace_s / self._period_s))):
             self._cmd.publish(self._damping)
             pause.wait(self._period_s)
+
+    def _on_clock(self, msg) -> None:
+        self._last_clock = msg.clock
+
+    def _stamp(self):
+        """Wall time, or in a sim-time graph the newest /clock (taken for up to 0.1 s now; the
+        last one seen, or zero, if the simulator is the node that died)."""
+        if not self._sim_time:
+            return self._node.get_clock().now().to_msg()
+        import time
+        deadline = time.monotonic() + 0.1
+        seen = self._last_clock
+        while time.monotonic() < deadline:
+            self._executor.spin_once(timeout_sec=0.01)
+            if self._last_clock is not None and self._last_clock is not seen:
+                break
+        if self._last_clock is None:
+            from builtin_interfaces.msg import Time
+            return Time()
+        return self._last_clock
 
     def close(self) -> None:
         self._node.destroy_node()

@@ -231,7 +231,7 @@ def main(argv: list[str] | None = None) -> int:
         supervisor.start(spec)
     try:
         from nabi_bringup.graph_alarm import GraphAlarm
-        alarm = GraphAlarm(args.namespace)
+        alarm = GraphAlarm(args.namespace, sim_time=True)
     except Exception as exc:  # noqa: BLE001 - the graph runs without it; say so once
         print(f"[nabi] cannot tell the graph about node deaths (no supervisor node): {exc}",
               file=sys.stderr, flush=True)

@@ -40,7 +40,7 @@ from nabi_ros import (LATEST_QOS, STATE_QOS, declare_parameter, decode_or_deseri
 from nabi_ros.cdr import JointCommandEncoder, decode_imu, decode_joint_state, decode_odometry
 
 from nabi_control.core.config import GaitControllerConfig
-from nabi_control.core.gait_controller import GaitController
+from nabi_control.core.gait_controller import GaitController, shown
 
 N = len(JOINT_NAMES)
 
@@ -194,7 +194,7 @@ class GaitControllerNode(Node):
 
     def _on_set_gait(self, request, response):
         response.success, response.message = self.controller.request_gait(request.gait)
-        self.get_logger().info(f"gait/set {request.gait!r}: {response.message}")
+        self.get_logger().info(f"gait/set {shown(request.gait)}: {response.message}")
         return response
 
     # --- conversions ---------------------------------------------------------------------------

@@ -68,6 +68,8 @@ def test_requests_from_passive(controller):
     assert not ok and "stand first" in msg
     ok, msg = controller.request_gait("moonwalk")
     assert not ok and "unknown gait" in msg
+    ok, msg = controller.request_gait("x" * 100_000)  # was echoed whole into the reply and log
+    assert not ok and len(msg) < 200 and "100000 characters" in msg
     ok, msg = controller.request_gait("walk")
     assert not ok and "stand first" in msg
     ok, msg = controller.request_gait("passive")

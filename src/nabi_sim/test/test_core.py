@@ -213,6 +213,8 @@ def test_push_moves_the_base_and_ends():
         sim.push(np.array([np.nan, 0.0, 0.0]), 0.1)
     with pytest.raises(ValueError):
         sim.push(np.array([1.0, 0.0, 0.0]), -1.0)
+    with pytest.raises(ValueError, match="at most 500 N"):  # 1e6 N was accepted (issue 19)
+        sim.push(np.array([0.0, 1e6, 0.0]), 0.1)
 
 
 def test_ground_tilt_reaches_its_target_after_the_ramp():

@@ -80,6 +80,14 @@ def _stances(pin_model, kinematics, config: GaitControllerConfig) -> Stances:
     return Stances(stand=stand, pronk=pronk, jump=jump, rest=rest, rest_q_rad=rest_q)
 
 
+def shown(name: str, limit: int = 40) -> str:
+    """A requested name as it goes into a reply or a log line: quoted, and cut to ``limit``
+    characters with its length said (a 100 kB name was echoed whole into the reply and the log)."""
+    if len(name) <= limit:
+        return repr(name)
+    return f"{name[:limit]!r}... ({len(name)} characters)"
+
+
 def shortest_path(start: str, goal: str) -> list[str] | None:
     """Gaits to go through from start to goal (goal included, start not) along TRANSITIONS."""
     if start == goal:
@@ -132,7 +140,7 @@ class GaitController:
     def request_gait(self, name: str) -> tuple[bool, str]:
         """Ask for a gait (the gait/set service). Returns (accepted, message)."""
         if name not in GAIT_NAMES:
-            return False, f"unknown gait {name!r}; gaits are {', '.join(GAIT_NAMES)}"
+            return False, f"unknown gait {shown(name)}; gaits are {', '.join(GAIT_NAMES)}"
         current = self._state.gait
         if name == "passive":
             self._path = []

@@ -62,6 +62,11 @@ class FootContacts:
     normal_force_n: np.ndarray
 
 
+MAX_PUSH_N = 500.0
+"""Largest push sim/push accepts: about 5x the robot's weight (11 kg); the pushes of the
+balance experiments are 4-30 N."""
+
+
 class SimulationError(NabiError):
     """The physics became invalid (MuJoCo warning such as a bad qacc or NaN state)."""
 
@@ -163,10 +168,15 @@ class Simulation:
         self._sample_imu()
 
     def push(self, force_world_n: np.ndarray, duration_s: float) -> None:
-        """Apply a force at the base centre of mass for duration_s (Fig 3.7b's lateral kick)."""
+        """Apply a force at the base centre of mass for duration_s (Fig 3.7b's lateral kick).
+        At most MAX_PUSH_N (an experiment, not a crash test: 1e6 N was accepted and blew the
+        physics up)."""
         force = np.asarray(force_world_n, dtype=float)
         if force.shape != (3,) or not np.all(np.isfinite(force)):
             raise ValueError(f"push force must be 3 finite numbers, got {force_world_n!r}")
+        if np.linalg.norm(force) > MAX_PUSH_N:
+            raise ValueError(f"push force must be at most {MAX_PUSH_N:.0f} N, got "
+                             f"{np.linalg.norm(force):.3g} N")
         if not (np.isfinite(duration_s) and 0.0 < duration_s <= 5.0):
             raise ValueError(f"push duration must be in (0, 5] s, got {duration_s!r}")
         self._force6[:3] = force
@@ -208,6 +218,7 @@ class Simulation:
         """Advance one control period (config.control_period_s)."""
         m, d, act = self.model, self.data, self.actuators
         qpos_joints, ctrl, opt = self._qpos_joints, self._ctrl, m.opt
+        t_start = d.time  # MuJoCo's own reset on divergence sets d.time back to 0
         for _ in range(self.substeps):
             ctrl[:] = act.step(qpos_joints)
             if self._push_until_s >= 0.0:
@@ -236,8 +247,9 @@ class Simulation:
         # acceleration and counts a warning: the counters (live views) tell that it happened
         q_bad, v_bad, a_bad = self._divergence_warnings
         if q_bad.number or v_bad.number or a_bad.number:
-            raise SimulationError(f"physics diverged at t = {d.time:.4f} s (NaN, infinite or huge "
-                                  f"position, velocity or acceleration; MuJoCo reset the state)")
+            raise SimulationError(f"physics diverged in the control period from t = {t_start:.4f} s "
+                                  f"(NaN, infinite or huge position, velocity or acceleration; "
+                                  f"MuJoCo reset the state)")
 
     def _sample_imu(self) -> None:
         sd = self.data.sensordata
