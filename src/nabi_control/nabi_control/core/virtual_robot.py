@@ -305,7 +305,8 @@ class VirtualRobot:
         acts on the actuator's own, current measurement: the stiffest loop of the hopping gaits
         (3000 N/m) does not wait for the host, whose state-to-command latency on the robot is
         milliseconds (bus cycle, middleware, controller) -- with the spring in the host the
-        pronking rocked over in roll from 3 ms of latency on (benchmarks/bench_control.py).
+        pronking rocked over in roll from 2 ms of latency on, every seed at 6 ms
+        (benchmarks/bench_control.py --latency; docs/BENCHMARKS.md, Real time).
 
         The leg's other joints carry the share ``J_B[1, 1:] f_y`` of the lateral force (zero with
         the hip yaw at zero), which stays a feed-forward from the host: at the tick the command is
