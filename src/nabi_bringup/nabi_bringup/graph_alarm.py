@@ -13,8 +13,10 @@ and SIGTERM), and is created after the nodes are started (no threads while forki
 from __future__ import annotations
 
 import threading
+import time
 
 import rclpy
+from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
@@ -81,7 +83,6 @@ class GraphAlarm:
         last one seen, or zero, if the simulator is the node that died)."""
         if not self._sim_time:
             return self._node.get_clock().now().to_msg()
-        import time
         deadline = time.monotonic() + 0.1
         seen = self._last_clock
         while time.monotonic() < deadline:
@@ -89,7 +90,6 @@ class GraphAlarm:
             if self._last_clock is not None and self._last_clock is not seen:
                 break
         if self._last_clock is None:
-            from builtin_interfaces.msg import Time
             return Time()
         return self._last_clock
 
