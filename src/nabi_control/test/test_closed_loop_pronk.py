@@ -87,6 +87,23 @@ def test_in_place_pronking_survives_the_robots_command_latency():
     assert np.max(np.abs(cl.trace.roll[n0:])) < 0.05
 
 
+def test_in_place_pronking_damps_the_rocking_of_a_rolled_landing_at_500_hz():
+    """The controller at 500 Hz with every command 2 ms late (HIL on two cores: a 500 Hz bus,
+    2-3 ms median latency). A rolled landing rocks the capsule feet at 0.1-0.25 rad/s; without
+    the stance's roll damping (pronk.kd_roll_n_s_per_rad 0, as before session 8) that rocking
+    carried seed 0 over the capsule ends 16 s in (roll 0.6 rad); damped, 17 s of hops with the
+    roll within 0.02 rad."""
+    cl = ClosedLoop("stand", seed=0, latency_periods=2, control_every=2)
+    cl.stand_up()
+    ok, msg = cl.ctrl.request_gait("pronk")
+    assert ok, msg
+    n0 = len(cl.trace.t)
+    cl.run(17.0, until=lambda c: c.ctrl.gait == "passive")
+    assert cl.ctrl.gait == "pronk", cl.ctrl.state().fault_reason
+    assert len(heights_of(cl, n0)) >= 20
+    assert np.max(np.abs(cl.trace.roll[n0:])) < 0.05
+
+
 def test_events_cycle_and_match_the_true_contacts(pronk_run):
     """Fig 3.9: liftoff -> touchdown -> nadir -> liftoff, detected from joint angle, rate and
     torque only; cross-checked against the simulator's contacts, which the controller never

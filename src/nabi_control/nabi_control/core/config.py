@@ -188,8 +188,10 @@ class HopConfig(Validated):
     kp/kd_flight: eqs 3.4-3.5 in flight (only they act, Fig 3.8); kp/kd_stance: the soft leg
     spring of stance that lets the body sink to the nadir; kp/kd_thrust: the thrust spring
     (x, y, z gains; y holds the hip yaw posture, see VirtualRobot.ee_pd).
-    kp/kd_pitch: eq 3.6 in stance and thrust; kp/kd_roll: eq 3.7 in stance and thrust (off by
-    default: on the ground a sideways push tips the hopping robot, it does not right it).
+    kp/kd_pitch: eq 3.6 in stance and thrust; kp/kd_roll: eq 3.7 in stance and thrust, beyond
+    roll_threshold_rad (the roll term is off by default: on the ground a sideways push tips the
+    hopping robot, it does not right it; in-place pronking damps the roll rate, see
+    _default_pronk).
     Flight attitude, through the legs' reaction (the legs are 20 % of the mass):
       k/kd_roll_flight: both feet swing sideways (hip yaw) by k (roll - roll_ref) + kd roll
         rate, at most max_dy_m, which turns the body back toward level about x before the
@@ -229,6 +231,7 @@ class HopConfig(Validated):
     kd_pitch_n_s_per_rad: float = 100.0
     kp_roll_n_per_rad: float = 0.0
     kd_roll_n_s_per_rad: float = 0.0
+    roll_threshold_rad: float = math.radians(2.0)
     k_roll_flight_m_per_rad: float = 0.2
     kd_roll_flight_m_s_per_rad: float = 0.1
     max_dy_m: float = 0.035
@@ -275,6 +278,7 @@ class HopConfig(Validated):
         check_number(p, "k_roll_flight_m_per_rad", self.k_roll_flight_m_per_rad, -2.0, 2.0)
         check_number(p, "kd_roll_flight_m_s_per_rad", self.kd_roll_flight_m_s_per_rad, -1.0, 1.0)
         check_number(p, "max_dy_m", self.max_dy_m, 0.0, 0.05)
+        check_number(p, "roll_threshold_rad", self.roll_threshold_rad, 0.0, 0.5)
         check_number(p, "roll_reference_time_constant_s", self.roll_reference_time_constant_s,
                      0.001, 100.0)
         check_number(p, "lateral_recenter_s", self.lateral_recenter_s, 0.01, 100.0)
@@ -337,9 +341,15 @@ def _default_pronk() -> HopConfig:
     # into rolled landings, each one rocking the capsules and launching the next flight with a
     # roll rate of the opposite sign (a period-2 divergence over the hops). Thrust waits until
     # that rocking has died down to 0.1 rad/s. Measured: benchmarks/bench_control.py.
+    # On the ground, the roll is damped (eq 3.7's rate term alone, no dead band, kd 30 N s/rad):
+    # a rolled landing rocks the capsules with a roll rate of 0.1-0.25 rad/s, and undamped, with
+    # the state a few ms old, that rocking carried the body over the capsule ends (session 8:
+    # 500 Hz controller, 2-4 ms latency, 6 of 12 runs fell in 20 s before, 0 of 12 after; a
+    # stiffer roll term or kd >= 80 fell more).
     return HopConfig(nominal_stance=(0.34, -0.60), thrust_extension_m=0.12,
                      kp_pitch_flight_m_per_rad=0.1, kd_pitch_flight_m_s_per_rad=0.03,
-                     k_roll_flight_m_per_rad=0.05, thrust_max_roll_rate_rad_s=0.1)
+                     k_roll_flight_m_per_rad=0.05, thrust_max_roll_rate_rad_s=0.1,
+                     kd_roll_n_s_per_rad=30.0, roll_threshold_rad=0.0)
 
 
 def _default_jump() -> HopConfig:

@@ -706,6 +706,6 @@ class HopState(State):
             kp_pitch=hop.kp_pitch_n_per_rad, kd_pitch=hop.kd_pitch_n_s_per_rad,
             kp_roll=hop.kp_roll_n_per_rad if bal.roll_controller else 0.0,
             kd_roll=hop.kd_roll_n_s_per_rad if bal.roll_controller else 0.0,
-            roll_threshold_rad=bal.roll_threshold_rad,
+            roll_threshold_rad=hop.roll_threshold_rad,
             pivot=True, x_d=x_d, vx_d=vx_d, dz=dz, y_d=y_d, max_reach_m=hop.max_leg_reach_m)
         robot.joint_damping(hop.joint_damping_nm_s_per_rad)
