@@ -169,6 +169,25 @@ def test_jump_apexes_are_found_with_their_height(report):
         assert apex["t_s"] == pytest.approx(0.5 * (t0 + t1), abs=2.5e-3)
 
 
+def test_a_flight_the_record_cuts_is_not_a_hop():
+    """A record that stops (or starts) while the robot is in the air has seen only part of that
+    flight: its highest sample is not the apex, and was read as a low hop (a 60 s pronking run
+    on the wall clock reported a 0.13 m hop among 0.19-0.20 m ones). Only whole flights count."""
+    t = np.arange(0.0, 1.0, 0.001)
+    contact = np.ones((len(t), 2), dtype=bool)
+    airborne = ((t >= 0.2) & (t < 0.5)) | (t >= 0.8) | (t < 0.05)
+    contact[airborne] = False
+    flights = metrics.flight_intervals(t, contact)
+    assert flights == [pytest.approx((0.2, 0.5))]
+    z = 0.6 + np.where((t >= 0.2) & (t < 0.5), (t - 0.2) * (0.5 - t) * 4.9, 0.0)
+    z[t >= 0.8] = 0.6 + (t[t >= 0.8] - 0.8) * 1.0  # rising when the record ends
+    p = np.column_stack([np.zeros_like(t), np.zeros_like(t), z])
+    apexes = metrics.jump_apexes(t, p, flights)
+    assert len(apexes) == 1 and apexes[0].t_s == pytest.approx(0.35, abs=1e-3)
+    # a height record that ends inside a flight the contacts saw whole leaves that flight out
+    assert metrics.jump_apexes(t[t < 0.4], p[t < 0.4], flights) == []
+
+
 def test_velocity_tracking_error_is_speed_minus_command(report):
     tracking = report["tracking"]
     assert tracking["command_source"].startswith("gait/state")

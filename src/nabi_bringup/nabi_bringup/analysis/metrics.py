@@ -73,12 +73,16 @@ class Apex:
 
 
 def flight_intervals(t_s: np.ndarray, in_contact: np.ndarray, min_flight_s: float = 0.02) -> list[tuple[float, float]]:
-    """Intervals where no foot touches the ground, lasting at least min_flight_s."""
+    """Intervals where no foot touches the ground, lasting at least min_flight_s, that began and
+    ended inside the record: a flight the record starts or stops in is left out (its apex may
+    lie outside the record, and a hop cut on its way up would read as a low one)."""
     airborne = ~np.asarray(in_contact, dtype=bool).any(axis=1)
     out = []
     edges = np.flatnonzero(np.diff(np.concatenate(([0], airborne.astype(int), [0]))))
     for start, stop in zip(edges[::2], edges[1::2]):
-        t0, t1 = t_s[start], t_s[min(stop, len(t_s) - 1)]
+        if start == 0 or stop >= len(t_s):
+            continue
+        t0, t1 = t_s[start], t_s[stop]
         if t1 - t0 >= min_flight_s:
             out.append((float(t0), float(t1)))
     return out
@@ -86,14 +90,15 @@ def flight_intervals(t_s: np.ndarray, in_contact: np.ndarray, min_flight_s: floa
 
 def jump_apexes(t_s: np.ndarray, p_m: np.ndarray, flights: list[tuple[float, float]] | None,
                 min_rise_m: float = 0.02) -> list[Apex]:
-    """Apexes of the base height p_m[:, 2] over t_s; one per flight phase when flights are known."""
+    """Apexes of the base height p_m[:, 2] over t_s; one per flight phase when flights are known
+    (a flight the height record does not cover whole is left out)."""
     z = p_m[:, 2]
     apexes = []
     if flights is not None:
         for t0, t1 in flights:
             inside = np.flatnonzero((t_s >= t0) & (t_s <= t1))
-            if inside.size == 0:
-                continue
+            if inside.size == 0 or t_s[0] > t0 or t_s[-1] < t1:
+                continue  # the height record does not cover the whole flight
             k = inside[np.argmax(z[inside])]
             z_liftoff = z[max(inside[0] - 1, 0)]  # the last sample on the ground
             if z[k] - z_liftoff >= min_rise_m:  # a body lying on the ground has its feet up too
