@@ -6,7 +6,7 @@ The controller's command depends on the state it answers (the stand pose in impe
 torque against each joint's measured velocity), and the robot drops from the stand keyframe in
 damping first, so the half second is dynamic: a step taken without its answer, or an answer
 applied a period late, changes the ground truth. The IMU (seeded noise) checks the seed. The
-simulator holds its first state until the controller is matched (lockstep_start_timeout_s).
+simulator holds its first state until the controller is matched (start_timeout_s).
 """
 import subprocess
 import sys
@@ -71,7 +71,7 @@ def run_graph(salt: int, seed: int) -> tuple[dict, dict]:
     try:
         sim = subprocess.Popen(
             [sys.executable, "-m", "nabi_sim.sim_node", "--ros-args", "-p", "clock_mode:=lockstep",
-             "-p", "lockstep_timeout_s:=5.0", "-p", "lockstep_start_timeout_s:=30.0",
+             "-p", "lockstep_timeout_s:=5.0", "-p", "start_timeout_s:=30.0",
              "-p", f"seed:={seed}", "-p", f"duration_s:={SIM_SECONDS}"],
             env=env, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         procs.append(sim)

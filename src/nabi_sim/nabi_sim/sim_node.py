@@ -14,13 +14,16 @@ Clocks (parameter clock_mode):
   header.stamp is t_k or later arrives (the controller echoes the stamp of the state it
   answered), then steps; if none comes within lockstep_timeout_s of wall time it steps anyway on
   the last command (which ages in simulated time, so the safety layer turns it into damping).
-  The first state goes out once a controller is matched (a joint_commands publisher and a
-  joint_states subscriber), or after lockstep_start_timeout_s. Given a deterministic
+  Given a deterministic
   controller, a seed gives the same run bit for bit, as fast as the graph allows. While
   waiting it polls for lockstep_poll_s before it sleeps: the answer usually comes within a few
   hundred microseconds, and waking a sleeping executor costs tens.
   With max_real_time_factor > 0 lockstep is also paced: never faster than that multiple of the
   wall clock (1.0 for interactive use: deterministic, and as fast as a person watches).
+Both hold the world at its first state until a controller is matched (a joint_commands publisher
+and a joint_states subscriber), or for at most start_timeout_s: as someone holds the robot until
+its controller runs. On the wall clock the robot otherwise dropped while the graph was still
+starting (a 0.25 m collapse before the stand-up, counted as a fall in 1 of 5 pronking runs).
 Both publish /clock; every other node runs with use_sim_time. Deadline accounting of the stepping
 loop (nabi_model.realtime.LoopStats: overruns, longest gap, state-to-command latency) goes out
 on diagnostics; real-time scheduling comes from NABI_RT (nabi_ros.run_node).
@@ -89,9 +92,9 @@ class SimNode(Node):
         "imu_rate_hz": (400.0, "IMU output rate (VN-100: 800 Hz / divisor) [Hz]", (400.0, 800.0)),
         "clock_mode": ("realtime", "realtime (wall-clock paced) or lockstep", ("realtime", "lockstep")),
         "lockstep_timeout_s": (0.1, "lockstep: wall time to wait for an answer [s]", (0.001, 10.0)),
-        "lockstep_start_timeout_s": (10.0, "lockstep: wait this long for a controller (a joint_commands "
-                                           "publisher and a joint_states subscriber, both matched) "
-                                           "before the first state goes out [s]", (0.0, 600.0)),
+        "start_timeout_s": (10.0, "both clocks: hold the world at its first state until a controller "
+                                  "is matched (a joint_commands publisher and a joint_states "
+                                  "subscriber), at most this long [s]", (0.0, 600.0)),
         "lockstep_poll_s": (0.0005, "lockstep: poll for the answer this long before sleeping, 0 = "
                                     "always sleep (waking a sleeping executor adds tens of us) [s]",
                             (0.0, 0.01)),
@@ -386,15 +389,16 @@ class SimNode(Node):
             print(f"sim_node: wrote {self.renderer.close()}", file=sys.stderr)
 
     def _wait_for_controller(self, executor, timeout_s: float) -> None:
-        """Lockstep: hold the first state until a controller is matched both ways, so that the
-        first answer is not lost to discovery and a seed gives the same run every time."""
+        """Hold the first state until a controller is matched both ways: in lockstep so that the
+        first answer is not lost to discovery and a seed gives the same run every time; on the
+        wall clock so that the robot does not fall while the graph starts."""
         deadline = time.monotonic() + timeout_s
         while rclpy.ok() and time.monotonic() < deadline:
             if self._command_sub.get_publisher_count() > 0 and self.pub_joint.get_subscription_count() > 0:
                 return
             executor.spin_once(timeout_sec=0.01)
-        self.get_logger().warning(f"no controller matched within {timeout_s:.1f} s; stepping on the "
-                                  f"lockstep timeout")
+        self.get_logger().warning(f"no controller matched within {timeout_s:.1f} s; the world starts "
+                                  f"without one")
 
     def run(self, executor) -> int:
         """The loop: callbacks are served while waiting; the physics advances on our clock."""
@@ -403,8 +407,8 @@ class SimNode(Node):
         timeout = float(self.p["lockstep_timeout_s"])
         poll_s = float(self.p["lockstep_poll_s"])
         max_rtf = float(self.p["max_real_time_factor"])
+        self._wait_for_controller(executor, float(self.p["start_timeout_s"]))
         if self.lockstep:
-            self._wait_for_controller(executor, float(self.p["lockstep_start_timeout_s"]))
             self.publish_state()
         wall_start = time.monotonic()  # after the wait: pacing must not sprint to make it up
         sim_start = self.sim.time_s
