@@ -20,7 +20,10 @@ Run from the repository root:
 
 Prints a Markdown report; --json writes every number. --quick: 2 seeds x 20 s of pronking,
 shorter directional segments, coarser push search (about a minute here). --latency
-[--latency-seeds 3 --latency-seconds 20]: only the latency table, runs spread over the CPUs.
+[--latency-seeds 3 --latency-seconds 20]: only the latency table, runs spread over the CPUs;
+--latency-cases 2:2,2:4,1:6 (controller period:latency in ms), --latency-override JSON (a
+config mapping for every run, e.g. the stance roll damping off) and --latency-actuator-only
+(the shipped column alone) for comparisons with more seeds.
 """
 from __future__ import annotations
 
@@ -40,6 +43,7 @@ sys.path.insert(0, str(HERE.parents[1] / "test"))
 from closed_loop import ClosedLoop, jump_heights  # noqa: E402
 
 from nabi_control.core.config import GaitControllerConfig  # noqa: E402
+from nabi_model.errors import ConfigError  # noqa: E402
 
 FOOT_RADIUS_M = 0.02
 
@@ -173,9 +177,11 @@ LATENCY_CASES = ((1, 0), (1, 2), (1, 4), (1, 6), (1, 8), (1, 12), (2, 0), (2, 2)
 
 def latency_run(case):
     """One in-place pronking run with latency; case = (lateral_at_actuator, every_ms, latency_ms,
-    seed, seconds)."""
-    at_actuator, every, latency, seed, seconds = case
-    cfg = GaitControllerConfig.from_dict({"robot": {"lateral_spring_at_actuator": at_actuator}})
+    seed, seconds[, override]); override: a GaitControllerConfig.from_dict mapping on top."""
+    at_actuator, every, latency, seed, seconds = case[:5]
+    values = json.loads(json.dumps(case[5])) if len(case) > 5 and case[5] else {}
+    values.setdefault("robot", {})["lateral_spring_at_actuator"] = at_actuator
+    cfg = GaitControllerConfig.from_dict(values)
     cl = ClosedLoop("stand", seed=seed, config=cfg, latency_periods=latency, control_every=every)
     cl.stand_up()
     cl.ctrl.request_gait("pronk")
@@ -189,19 +195,23 @@ def latency_run(case):
             "max_abs_roll_rad": float(np.max(np.abs(cl.trace.roll[n0:])))}
 
 
-def latency_table(seeds, seconds):
+def latency_table(seeds, seconds, cases_ms=LATENCY_CASES, override=None, columns=(False, True)):
+    """The latency table; cases_ms: (period, latency) pairs in ms; override: a config mapping
+    applied to every run; columns: the lateral_spring_at_actuator values compared."""
     import multiprocessing
-    cases = [(a, e, lat, s, seconds) for e, lat in LATENCY_CASES for a in (False, True)
+    cases = [(a, e, lat, s, seconds, override) for e, lat in cases_ms for a in columns
              for s in range(seeds)]
     with multiprocessing.get_context("fork").Pool() as pool:
         rows = pool.map(latency_run, cases)
     print(f"## In-place pronking with command latency ({seconds:.0f} s x {seeds} seeds, lockstep,"
-          f" truth estimate)\n")
-    print("| controller period | latency | lateral spring in the host: falls, median hop, max roll "
-          "| on the hip yaw actuators: falls, median hop, max roll |\n|---|---|---|---|")
-    for e, lat in LATENCY_CASES:
+          f" truth estimate{', override ' + json.dumps(override) if override else ''})\n")
+    names = {False: "lateral spring in the host", True: "on the hip yaw actuators"}
+    print("| controller period | latency | " + " | ".join(f"{names[a]}: falls, median hop, max roll"
+                                                     for a in columns)
+          + " |\n|---|---|" + "---|" * len(columns))
+    for e, lat in cases_ms:
         cells = []
-        for a in (False, True):
+        for a in columns:
             rs = [r for r in rows if r["lateral_at_actuator"] == a and r["period_ms"] == e
                   and r["latency_ms"] == lat]
             falls = [r for r in rs if r["fell"]]
@@ -210,7 +220,7 @@ def latency_table(seeds, seconds):
             cells.append(f"{len(falls)} of {len(rs)}{when}, "
                          f"{np.median([r['height_median_m'] for r in rs]):.3f} m, "
                          f"{max(r['max_abs_roll_rad'] for r in rs):.2f} rad")
-        print(f"| {e} ms | {lat} ms | {cells[0]} | {cells[1]} |")
+        print(f"| {e} ms | {lat} ms | " + " | ".join(cells) + " |")
     return rows
 
 
@@ -221,9 +231,25 @@ def main(argv=None):
     ap.add_argument("--latency", action="store_true")
     ap.add_argument("--latency-seeds", type=int, default=3)
     ap.add_argument("--latency-seconds", type=float, default=20.0)
+    ap.add_argument("--latency-cases", default=None, metavar="P:L,...",
+                    help="controller period:latency pairs in ms (default: the table's ten)")
+    ap.add_argument("--latency-override", default=None, metavar="JSON",
+                    help="a config mapping applied to every latency run, e.g. "
+                         "'{\"pronk\": {\"kd_roll_n_s_per_rad\": 0.0}}'")
+    ap.add_argument("--latency-actuator-only", action="store_true",
+                    help="only the shipped column (lateral spring on the actuators)")
     args = ap.parse_args(argv)
     if args.latency:
-        rows = latency_table(args.latency_seeds, args.latency_seconds)
+        cases = LATENCY_CASES if not args.latency_cases else tuple(
+            tuple(int(v) for v in pair.split(":")) for pair in args.latency_cases.split(","))
+        try:
+            override = json.loads(args.latency_override) if args.latency_override else None
+            if override is not None:
+                GaitControllerConfig.from_dict(override)  # a typo fails here, before any run
+        except (ValueError, ConfigError) as err:
+            ap.error(f"--latency-override: {err}")
+        rows = latency_table(args.latency_seeds, args.latency_seconds, cases, override,
+                             (True,) if args.latency_actuator_only else (False, True))
         if args.json:
             args.json.write_text(json.dumps(rows, indent=1))
         return
