@@ -225,6 +225,9 @@ def nominal_pronk_base_z_m() -> float:
 
 def first_time(gait_s, name: str) -> float:
     """When gait/state first said this gait; a run that never got there is an error."""
+    if gait_s is None:
+        raise RuntimeError(f"the bag has no gait/state, so the controller's gait is unknown "
+                           f"(looking for {name!r})")
     k = next((i for i, g in enumerate(gait_s.gait) if g == name), None)
     if k is None:
         raise RuntimeError(f"the controller never entered {name!r} (gaits seen: "
@@ -478,15 +481,19 @@ def main(argv=None) -> int:
             "push": [(f"push_{s}_{on}", push_run, s, on) for s in (0, 1, 2) for on in (False, True)]}
     hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"], start_new_session=True)
             for _ in range(args.load)]
+    failed = True
     try:
         for scenario in scenarios:
             results[scenario] = []
             for name, run, seed, arg in runs[scenario]:
                 results[scenario].append(run(root / name, seed, arg, args.max_rtf))
                 print(json.dumps({"run": name, **results[scenario][-1]}), flush=True)
+        failed = False
     finally:
         stop_nodes(hogs)
-        if not args.keep:
+        if failed:  # the evidence stays: the graph's log and bag of the run that failed
+            print(f"a run failed; its graph.log and bag are kept under {root}", file=sys.stderr)
+        elif not args.keep:
             shutil.rmtree(root, ignore_errors=True)
     results["wall_s"] = time.perf_counter() - t0
     print(markdown(results))
