@@ -23,7 +23,7 @@ Clocks (parameter clock_mode):
 Both hold the world at its first state until a controller is matched (a joint_commands publisher
 and a joint_states subscriber), or for at most start_timeout_s: as someone holds the robot until
 its controller runs. On the wall clock the robot otherwise dropped while the graph was still
-starting (a 0.25 m collapse before the stand-up, counted as a fall in 1 of 5 pronking runs).
+starting (the base down to 0.10 m before the stand-up, counted as a fall in 1 of 5 pronking runs).
 Both publish /clock; every other node runs with use_sim_time. Deadline accounting of the stepping
 loop (nabi_model.realtime.LoopStats: overruns, longest gap, state-to-command latency) goes out
 on diagnostics; real-time scheduling comes from NABI_RT (nabi_ros.run_node).

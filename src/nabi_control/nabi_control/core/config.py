@@ -344,7 +344,7 @@ def _default_pronk() -> HopConfig:
     # On the ground, the roll is damped (eq 3.7's rate term alone, no dead band, kd 30 N s/rad):
     # a rolled landing rocks the capsules with a roll rate of 0.1-0.25 rad/s, and undamped, with
     # the state a few ms old, that rocking carried the body over the capsule ends (session 8:
-    # 500 Hz controller, 2-4 ms latency, 6 of 12 runs fell in 20 s before, 0 of 12 after; a
+    # 500 Hz controller, 2-4 ms latency, 5 of 12 runs fell in 20 s before, 0 of 12 after; a
     # stiffer roll term or kd >= 80 fell more).
     return HopConfig(nominal_stance=(0.34, -0.60), thrust_extension_m=0.12,
                      kp_pitch_flight_m_per_rad=0.1, kd_pitch_flight_m_s_per_rad=0.03,
