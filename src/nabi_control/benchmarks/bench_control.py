@@ -28,6 +28,7 @@ config mapping for every run, e.g. the stance roll damping off) and --latency-ac
 from __future__ import annotations
 
 import argparse
+import copy
 import dataclasses
 import json
 import sys
@@ -179,7 +180,7 @@ def latency_run(case):
     """One in-place pronking run with latency; case = (lateral_at_actuator, every_ms, latency_ms,
     seed, seconds[, override]); override: a GaitControllerConfig.from_dict mapping on top."""
     at_actuator, every, latency, seed, seconds = case[:5]
-    values = json.loads(json.dumps(case[5])) if len(case) > 5 and case[5] else {}
+    values = copy.deepcopy(case[5]) if len(case) > 5 and case[5] else {}
     values.setdefault("robot", {})["lateral_spring_at_actuator"] = at_actuator
     cfg = GaitControllerConfig.from_dict(values)
     cl = ClosedLoop("stand", seed=seed, config=cfg, latency_periods=latency, control_every=every)

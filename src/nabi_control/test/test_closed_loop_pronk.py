@@ -68,6 +68,20 @@ def test_in_place_pronking_does_not_roll_over():
     assert np.max(np.abs(cl.trace.roll[n0:])) < 0.06
 
 
+def pronk_with_latency(seconds, **delay):
+    """Seed 0 stood up, then in-place pronking for seconds with ClosedLoop's latency_periods /
+    control_every; asserts it is still pronking at the end. Returns the loop and the trace
+    index where the pronking began."""
+    cl = ClosedLoop("stand", seed=0, **delay)
+    cl.stand_up()
+    ok, msg = cl.ctrl.request_gait("pronk")
+    assert ok, msg
+    n0 = len(cl.trace.t)
+    cl.run(seconds, until=lambda c: c.ctrl.gait == "passive")
+    assert cl.ctrl.gait == "pronk", cl.ctrl.state().fault_reason
+    return cl, n0
+
+
 def test_in_place_pronking_survives_the_robots_command_latency():
     """Every command reaching the actuators 6 ms after the state it answers (the robot's bus,
     middleware and controller: HIL measured 2-3 ms median and 4-7 ms p99 on two cores). With the
@@ -75,13 +89,7 @@ def test_in_place_pronking_survives_the_robots_command_latency():
     within 3-5 s (roll 0.6 rad); with it on the hip yaw actuators, 10 s of hops with the roll
     within 0.011 rad. The hops are lower than without latency (median 0.145 m here, 0.23 m at
     4 ms): the jump height is not what this test is about."""
-    cl = ClosedLoop("stand", seed=0, latency_periods=6)
-    cl.stand_up()
-    ok, msg = cl.ctrl.request_gait("pronk")
-    assert ok, msg
-    n0 = len(cl.trace.t)
-    cl.run(10.0, until=lambda c: c.ctrl.gait == "passive")
-    assert cl.ctrl.gait == "pronk", cl.ctrl.state().fault_reason
+    cl, n0 = pronk_with_latency(10.0, latency_periods=6)
     heights = heights_of(cl, n0)
     assert len(heights) >= 10 and heights.min() >= 0.10, heights
     assert np.max(np.abs(cl.trace.roll[n0:])) < 0.05
@@ -93,13 +101,7 @@ def test_in_place_pronking_damps_the_rocking_of_a_rolled_landing_at_500_hz():
     the stance's roll damping (pronk.kd_roll_n_s_per_rad 0, as before session 8) that rocking
     carried seed 0 over the capsule ends 16 s in (roll 0.6 rad); damped, 17 s of hops with the
     roll within 0.02 rad."""
-    cl = ClosedLoop("stand", seed=0, latency_periods=2, control_every=2)
-    cl.stand_up()
-    ok, msg = cl.ctrl.request_gait("pronk")
-    assert ok, msg
-    n0 = len(cl.trace.t)
-    cl.run(17.0, until=lambda c: c.ctrl.gait == "passive")
-    assert cl.ctrl.gait == "pronk", cl.ctrl.state().fault_reason
+    cl, n0 = pronk_with_latency(17.0, latency_periods=2, control_every=2)
     assert len(heights_of(cl, n0)) >= 20
     assert np.max(np.abs(cl.trace.roll[n0:])) < 0.05
 
