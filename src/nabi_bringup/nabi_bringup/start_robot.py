@@ -64,7 +64,13 @@ def graph(config_file: Path, namespace: str, scheduling: str = "rt") -> list[Nod
     specs.append(NodeSpec("estimator", "nabi_estimation", "estimator_node", tuple(common),
                           "issue 4 (state estimation)", module="nabi_estimation.estimator_node",
                           stage=STAGE_COMMAND))
-    specs.append(NodeSpec("gait_controller", "nabi_control", "gait_controller", tuple(common),
+    # the controller ticks on each combined joint state: told their rate, its deadline
+    # accounting counts a missed state, not a 1 kHz tick the bus never offered
+    from nabi_hw.config import load_hardware_config
+    hw = load_hardware_config(config_file)
+    state_rate_hz = hw.chains[hw.joint_states.merged_by].publish_rate_hz
+    controller_args = common + ["-p", f"joint_state_rate_hz:={state_rate_hz}"]
+    specs.append(NodeSpec("gait_controller", "nabi_control", "gait_controller", tuple(controller_args),
                           "issue 5 (gait state machine)", module="nabi_control.gait_controller_node",
                           stage=STAGE_COMMAND))
     if scheduling == "rt":

@@ -32,6 +32,14 @@ def test_bus_rate_sets_the_cycle_cap_and_the_joint_state_rate(tmp_path):
     assert start_hil.bus_rate_hz("config") is None and start_hil.bus_rate_hz("250") == 250.0
 
 
+@pytest.mark.parametrize("rate_hz", [None, 500.0])
+def test_the_controller_is_told_the_joint_state_rate_of_the_configuration(tmp_path, rate_hz):
+    config = start_hil.hil_hardware_config(default_config_path(), tmp_path, rate_hz)
+    controller = {s.name: s for s in start_robot.graph(config, "", "rt")}["gait_controller"]
+    expected = rate_hz or load_hardware_config(default_config_path()).chains["front"].publish_rate_hz
+    assert f"joint_state_rate_hz:={expected}" in controller.ros_args
+
+
 def test_the_robot_processes_are_those_of_scripts_nabi_robot(tmp_path):
     args = start_hil.parse_args(["--duration", "5", "--fault", "unplug:back@3+1",
                                  "--fault", "imu_crc@2", "--truth", str(tmp_path / "t.npz")])

@@ -74,6 +74,10 @@ class GaitControllerNode(Node):
             return declare_parameter(self, name, default, d)
 
         self.rate_hz = param("control_rate_hz", 1000.0, "most ticks per second [Hz]", 50.0, 2000.0)
+        state_rate_hz = param("joint_state_rate_hz", 0.0, "joint states per second the robot "
+                              "delivers (its bus rate; the loop ticks at the lower of this and "
+                              "control_rate_hz, the period of its deadline accounting) [Hz]; "
+                              "0: control_rate_hz", 0.0, 10000.0)
         self.cmd_timeout_s = param("cmd_vel_timeout_s", 0.5, "older cmd_vel counts as zero [s]", 0.01, 10.0)
         self.estimate_timeout_s = param("estimate_timeout_s", 0.1, "older estimates are ignored [s]", 0.001, 5.0)
         self.state_rate_hz = param("state_rate_hz", 200.0, "gait/state rate between events [Hz]", 1.0, 2000.0)
@@ -122,7 +126,8 @@ class GaitControllerNode(Node):
         self._last_reported = None
         self._tick_us = deque(maxlen=2000)
         # deadline accounting (wall clock): ticks, overruns, receive-to-publish latency
-        self.loop_stats = LoopStats(1.0 / self.rate_hz)
+        self.tick_period_s = 1.0 / min(self.rate_hz, state_rate_hz or self.rate_hz)
+        self.loop_stats = LoopStats(self.tick_period_s)
         self.idle_collector = IdleCollector()
         self.realtime_line = ""
         self._last_diag_wall = time.monotonic()
@@ -308,7 +313,7 @@ class GaitControllerNode(Node):
                     self.tick()
                     # idle time until the next state is due: the garbage collector's turn
                     self.idle_collector.maybe_collect(
-                        min_period - (time.perf_counter() - self._joints_rx_wall) - 0.0002)
+                        self.tick_period_s - (time.perf_counter() - self._joints_rx_wall) - 0.0002)
                 else:
                     self._joints_new = False
             if time.monotonic() - self._last_diag_wall > 1.0:

@@ -8,6 +8,13 @@ present and their stamps lie within ``max_skew_s`` of each other. The combined s
 *oldest* half's stamp: the message is never claimed to be newer than any of its data. When a
 chain stops publishing (its bus faulted, its process died) the skew grows past the bound and
 the combined topic stops: a consumer never receives six joints of which three are stale.
+
+Two ways to take the view: :meth:`HalfMerger.combine` gives the newest halves whenever asked
+(the slow actuator_status view); :meth:`HalfMerger.take_new` gives each half once, as soon as the
+last of a new set has arrived, whichever chain delivered it -- the joint_states view. Combining on
+one chain's schedule instead repeats the other half whenever the two free-running loops drift
+past each other: measured in HIL (two chains at 500 Hz), 19 % of the combined messages carried
+the previous one's stamp and the controller, which ticks on new states, took about 390 of 480.
 """
 from __future__ import annotations
 
@@ -36,6 +43,7 @@ class HalfMerger:
         self.max_skew_s = max_skew_s
         self._latest: dict[str, tuple[float, Any]] = {}
         self._lock = threading.Lock()
+        self._taken: dict[str, float] = {}
         self.combined = 0
         self.skipped_missing = 0
         self.skipped_skew = 0
@@ -66,3 +74,27 @@ class HalfMerger:
             return None
         self.combined += 1
         return min(stamps), tuple(latest[p][1] for p in self.parts)
+
+    def take_new(self) -> tuple[float, tuple[Any, ...]] | None:
+        """As :meth:`combine`, but only when every part has a newer payload than the one it had in
+        the last view taken: a half goes out in one view at most. Atomic: when two threads call
+        it for the same set (one after offering its own half, one after receiving the other's),
+        exactly one gets the view. A set whose stamps spread more than ``max_skew_s`` is
+        counted (``skipped_skew``) and used up, so the next view waits for new halves."""
+        with self._lock:
+            latest = self._latest
+            if len(latest) < len(self.parts):
+                self.skipped_missing += 1
+                return None
+            stamps = [latest[p][0] for p in self.parts]
+            taken = self._taken
+            if taken and any(s <= taken[p] for p, s in zip(self.parts, stamps)):
+                return None  # a half not renewed since the last view: wait for it
+            self._taken = dict(zip(self.parts, stamps))
+            skew = max(stamps) - min(stamps)
+            self.last_skew_s = skew
+            if skew > self.max_skew_s:
+                self.skipped_skew += 1
+                return None
+            self.combined += 1
+            return min(stamps), tuple(latest[p][1] for p in self.parts)

@@ -15,7 +15,8 @@ from nabi_ros.cdr import JointStateEncoder  # noqa: E402
 
 def manager_state():
     """The attributes _on_half_bytes uses, as BearManager.__init__ sets them."""
-    return SimpleNamespace(foreign_halves=0, joint_merger=HalfMerger(LEG_NAMES, 0.005))
+    return SimpleNamespace(foreign_halves=0, joint_merger=HalfMerger(LEG_NAMES, 0.005),
+                           _publish_merged=lambda: None)
 
 
 def half_bytes(names, position, velocity, effort, stamp=(10, 500_000_000)):

@@ -35,10 +35,11 @@ Topics and services (names relative; ``<chain>`` is front or back):
   forwards the request to every other chain's ``<chain>/estop``.
 
 One joint_states view. The two chains are measured by two processes. Each publishes its half;
-the merging manager combines, in its own loop right after publishing its own half, its half
-with the newest half received from the other chain -- only when their stamps lie within
+the merging manager combines a new half of every chain -- only when their stamps lie within
 ``joint_states.max_skew_s`` -- into ``joint_states`` with all six joints in JOINT_NAMES order,
-stamped with the older of the two stamps (nabi_hw.merge). If a chain stops (bus fault, process
+stamped with the older of the two stamps (nabi_hw.merge), as soon as the last half of the set is
+there: in its loop right after publishing its own half, or in the callback that receives the
+other chain's. Each half goes into one combined message at most, so every message is new. If a chain stops (bus fault, process
 gone) the combined topic stops rather than mixing fresh and stale joints. Why not one process
 for both buses: the dissertation's per-chain processes each keep a core's worth of bus rate;
 why not a separate merger process: a third interpreter on a two-core computer costs more than
@@ -173,6 +174,7 @@ class BearManager(HardwareNode):
         self._applied_cdr = JointCommandEncoder(self.cfg.joint_names)
         self._idle_command = JointCommandArrays.damping(len(self.cfg.joints))
         self._joint_cdr = JointStateEncoder(JOINT_NAMES)
+        self._merged_lock = threading.Lock()
 
     # ------------------------------------------------------------------ start / stop
 
@@ -291,6 +293,7 @@ class BearManager(HardwareNode):
             self.foreign_halves += 1
             return
         self.joint_merger.offer(leg, sec + nanosec * 1e-9, (position, velocity, effort))
+        self._publish_merged()
 
     def _on_half_status(self, leg: str, msg: ActuatorStatus) -> None:
         if tuple(msg.name) != leg_joint_names(leg):
@@ -415,12 +418,19 @@ class BearManager(HardwareNode):
         self.pub_half.publish(self._half_cdr.encode(split_stamp(t), *half))
         if self.merging:
             self.joint_merger.offer(self.chain, t, half)
-            merged = self.joint_merger.combine()
-            if merged is not None:
-                stamp, halves = merged
-                self.pub_joint.publish(self._joint_cdr.encode(
-                    split_stamp(stamp), [x for h in halves for x in h[0]],
-                    [x for h in halves for x in h[1]], [x for h in halves for x in h[2]]))
+            self._publish_merged()
+
+    def _publish_merged(self) -> None:
+        """joint_states, when every chain has a new half (the loop thread after our half, the
+        executor's after the other chain's: the merger hands a set to one of them only)."""
+        merged = self.joint_merger.take_new()
+        if merged is None:
+            return
+        stamp, halves = merged
+        with self._merged_lock:  # one encoder buffer, two threads
+            self.pub_joint.publish(self._joint_cdr.encode(
+                split_stamp(stamp), [x for h in halves for x in h[0]],
+                [x for h in halves for x in h[1]], [x for h in halves for x in h[2]]))
 
     def _publish_status(self, m: JointMeasurements, applied: JointCommandArrays) -> None:
         t = time.time()
