@@ -40,7 +40,8 @@ from nabi_ros.cdr import (FootContactEncoder, OdometryEncoder, decode_imu, decod
                           split_stamp)
 
 from nabi_estimation.core.contact import ContactDetector
-from nabi_estimation.core.ekf import ERR_PHI, ERR_R, ERR_V, EkfConfig, LegImuEkf
+from nabi_estimation.core.ekf import EkfConfig, LegImuEkf
+from nabi_estimation.core.foot_kinematics import FootKinematics
 from nabi_estimation.core.kinematic_estimator import KinematicEstimator
 from nabi_estimation.core.so3 import quat_xyzw_to_matrix
 
@@ -75,8 +76,12 @@ class EstimatorNode(Node):
             raise NabiError(f"parameter contact_source: {self.contact_source!r} is not "
                             "proprioception or ground_truth")
         kinematics = LegKinematics(load_pinocchio())
-        self.filter = LegImuEkf(kinematics, EkfConfig()) if self.kind == "ekf" else KinematicEstimator(kinematics)
-        self.detector = ContactDetector(kinematics)
+        # one pinocchio pass per sample, shared by the contact detector and the filter (both
+        # evaluate the feet at the same joint angles)
+        feet = FootKinematics(kinematics)
+        self.filter = (LegImuEkf(kinematics, EkfConfig(), foot_kinematics=feet) if self.kind == "ekf"
+                       else KinematicEstimator(kinematics, foot_kinematics=feet))
+        self.detector = ContactDetector(kinematics, foot_kinematics=feet)
 
         self.pub_odom = self.create_publisher(Odometry, "odom", STATE_QOS)
         self.pub_contacts = self.create_publisher(FootContact, "contacts", STATE_QOS)
@@ -97,6 +102,8 @@ class EstimatorNode(Node):
         self._tau = None
         self._joint_stamp_s = -math.inf
         self._index = None
+        self._names = None
+        self._joints_used = None
         self._true_contact = None
         self._initialized = False
         self._resets_reported = 0
@@ -109,6 +116,8 @@ class EstimatorNode(Node):
         self.realtime_line = ""
         self._imu_rx_wall = deque(maxlen=800)
         self._odom_cdr = OdometryEncoder("odom", "base_link")
+        self._twist_cov = np.zeros((6, 6))
+        self._twist_cov[3:, 3:] = np.diag([1e-4] * 3)  # the gyro's rate (not estimated)
         self._contacts_cdr = FootContactEncoder(LEG_NAMES, self.contact_source)
         self.get_logger().info(f"{self.kind} estimator, contacts from {self.contact_source}")
 
@@ -129,10 +138,12 @@ class EstimatorNode(Node):
         if sample is None:
             return
         (sec, nanosec), names, position, velocity, effort = sample
-        try:
-            idx = [names.index(j) for j in JOINT_NAMES]
-        except ValueError:
-            return
+        if names != self._names:  # (the same names in every message: looked up once)
+            try:
+                self._index = [names.index(j) for j in JOINT_NAMES]
+            except ValueError:
+                return
+            self._names = names
         if len(position) != len(names) or len(velocity) != len(names):
             return
         stamp_s = sec + nanosec * 1e-9
@@ -141,8 +152,9 @@ class EstimatorNode(Node):
             history.clear()  # time went back: a simulator reset
         elif history and stamp_s == history[-1][0]:
             history.pop()  # the same instant again: the newer message wins
-        tau = np.array(effort)[idx] if len(effort) == len(names) else np.zeros(len(idx))
-        history.append((stamp_s, np.array(position)[idx], np.array(velocity)[idx], tau))
+        # kept as received; only the state an IMU sample uses becomes arrays (_use_joints_at)
+        history.append((stamp_s, self._index, position, velocity,
+                        effort if len(effort) == len(names) else None))
 
     def _use_joints_at(self, t_s: float) -> None:
         """The joint state for an IMU sample stamped t_s: the newest at or before it, else
@@ -153,7 +165,14 @@ class EstimatorNode(Node):
             if sample[0] <= t_s + 1e-9:
                 chosen = sample
                 break
-        self._joint_stamp_s, self._q, self._qd, self._tau = chosen
+        if chosen is self._joints_used:
+            return
+        self._joints_used = chosen
+        stamp_s, idx, position, velocity, effort = chosen
+        self._joint_stamp_s = stamp_s
+        self._q = np.array(position)[idx]
+        self._qd = np.array(velocity)[idx]
+        self._tau = np.array(effort)[idx] if effort is not None else np.zeros(len(idx))
 
     def _on_true_contacts(self, msg: FootContact) -> None:
         self._true_contact = np.array(msg.in_contact, dtype=bool)
@@ -217,15 +236,9 @@ class EstimatorNode(Node):
         v_B = R.T @ estimate.linear_velocity_odom_m_s  # nav_msgs/Odometry: twist in the child frame
         pose_cov = twist_cov = None
         if self.kind == "ekf":
-            P = self.filter.covariance
-            pose = np.zeros((6, 6))
-            pose[:3, :3] = P[ERR_R, ERR_R]
-            pose[3:, 3:] = P[ERR_PHI, ERR_PHI]
-            pose[:3, 3:] = P[ERR_R, ERR_PHI]
-            pose[3:, :3] = P[ERR_PHI, ERR_R]
-            twist = np.zeros((6, 6))
-            twist[:3, :3] = R.T @ P[ERR_V, ERR_V] @ R
-            twist[3:, 3:] = np.diag([1e-4] * 3)
+            pose, P_vv = self.filter.pose_velocity_covariance()
+            twist = self._twist_cov
+            twist[:3, :3] = R.T @ P_vv @ R  # the twist is in the child frame, as v_B
             pose_cov, twist_cov = pose.ravel().tolist(), twist.ravel().tolist()
         self.pub_odom.publish(self._odom_cdr.encode(
             stamp, estimate.position_odom_m.tolist(), estimate.orientation_odom_xyzw.tolist(),

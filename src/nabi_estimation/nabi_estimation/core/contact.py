@@ -113,6 +113,7 @@ class ContactDetector:
         self.config = config
         self._feet = foot_kinematics or FootKinematics(kinematics)
         self._lambda2 = config.jacobian_damping_m ** 2
+        self._damping = self._lambda2 * np.eye(3)
         self.reset(initial_contact)
 
     def reset(self, initial_contact=(True,) * N_LEGS, stamp_s: float = -math.inf) -> None:
@@ -136,7 +137,7 @@ class ContactDetector:
 
     def _forces(self, J: np.ndarray, tau: np.ndarray) -> np.ndarray:
         tau_legs = tau.reshape(N_LEGS, 3, 1)   # JOINT_NAMES is leg-major
-        A = J @ J.transpose(0, 2, 1) + self._lambda2 * np.eye(3)
+        A = J @ J.transpose(0, 2, 1) + self._damping
         return -np.linalg.solve(A, J @ tau_legs)[..., 0]
 
     def update(self, stamp_s: float, q_joints_rad, dq_joints_rad_s, tau_joints_nm, *,

@@ -76,6 +76,7 @@ ERR_PHI = slice(6, 9)
 ERR_FOOT = tuple(slice(9 + 3 * i, 12 + 3 * i) for i in range(N_LEGS))
 ERR_BF = slice(9 + 3 * N_LEGS, 12 + 3 * N_LEGS)
 ERR_BW = slice(12 + 3 * N_LEGS, 15 + 3 * N_LEGS)
+_POSE_IDX = np.ix_([0, 1, 2, 6, 7, 8], [0, 1, 2, 6, 7, 8])   # (ERR_R, ERR_PHI) x (ERR_R, ERR_PHI)
 ERROR_STATE_SLICES = {"r": ERR_R, "v": ERR_V, "phi": ERR_PHI,
                       **{f"p_{leg}": ERR_FOOT[i] for i, leg in enumerate(LEG_NAMES)},
                       "b_f": ERR_BF, "b_w": ERR_BW}
@@ -877,6 +878,12 @@ class LegImuEkf:
     def covariance(self) -> np.ndarray:
         """A copy of P (21, 21), error-state order ERROR_STATE_SLICES."""
         return self._P.copy()
+
+    def pose_velocity_covariance(self) -> tuple[np.ndarray, np.ndarray]:
+        """The blocks a nav_msgs/Odometry carries, without copying P whole: the pose's (6, 6)
+        in the order (r, phi) -- m^2, m rad, rad^2 -- and the velocity's (3, 3) in W, m^2/s^2."""
+        P = self._P
+        return P[_POSE_IDX], P[ERR_V, ERR_V]
 
     @property
     def contact(self) -> np.ndarray:

@@ -103,10 +103,13 @@ def quat_xyzw_to_matrix(q) -> np.ndarray:
         ValueError: the quaternion is not 4 finite numbers of non-zero norm.
     """
     q = np.asarray(q, dtype=float)
-    n = float(np.linalg.norm(q)) if q.shape == (4,) else 0.0
+    if q.shape != (4,):
+        raise ValueError(f"quaternion must be 4 finite numbers of non-zero norm, got {q!r}")
+    x, y, z, w = q.tolist()  # plain floats: at the IMU rate, numpy's per-call cost dominated
+    n = math.sqrt(x * x + y * y + z * z + w * w)
     if not (math.isfinite(n) and n > 1e-9):
         raise ValueError(f"quaternion must be 4 finite numbers of non-zero norm, got {q!r}")
-    x, y, z, w = q / n
+    x, y, z, w = x / n, y / n, z / n, w / n
     return np.array([
         [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
         [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
