@@ -49,7 +49,10 @@ class GraphAlarm:
         if sim_time:
             from rclpy.executors import SingleThreadedExecutor
             from rosgraph_msgs.msg import Clock
-            self._node.create_subscription(Clock, "/clock", self._on_clock,
+            # the graph's own clock (start_sim.clock_topic; not imported: that pulls in the
+            # start script)
+            clock = f"{namespace.rstrip('/')}/clock" if namespace and namespace != "/" else "/clock"
+            self._node.create_subscription(Clock, clock, self._on_clock,
                                            QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
             self._executor = SingleThreadedExecutor(context=self._context)
             self._executor.add_node(self._node)

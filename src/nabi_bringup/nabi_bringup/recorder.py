@@ -16,7 +16,8 @@ some tens of milliseconds loses some (seen on an overloaded 2-core machine); a d
 history (1000) removes that.
 
 Topics: parameter `topics` (names, relative ones resolve in the node's namespace); unset or
-empty means every topic of the graph, discovered every `discovery_period_s` at first, so topics
+empty means every topic of the graph (in a namespace: every topic under it and /rosout, so that
+two graphs on one domain are not recorded into each other's bags), discovered every `discovery_period_s` at first, so topics
 that appear late are recorded from when they are found. Each search that finds nothing new
 doubles the period up to `discovery_max_period_s` (a graph that stopped changing is not searched
 twice a second for the whole run); named topics are no longer searched for once all are recorded.
@@ -173,11 +174,15 @@ class Recorder(Node):
         self._next_discovery_s = now + self._discovery_period_s
 
     def _discover(self) -> None:
+        namespace = self.get_namespace().rstrip("/")
         for topic, types in self.get_topic_names_and_types():
             if topic in self._recording or topic in self._refused:
                 continue
             if self.wanted and topic not in self.wanted:
                 continue
+            if (not self.wanted and namespace and not topic.startswith(namespace + "/")
+                    and topic != "/rosout"):  # (every node's log; each entry names its node)
+                continue  # a namespaced graph's recorder records that graph, not its neighbours
             if not self.wanted and is_hidden(topic) and not self.p["include_hidden"]:
                 continue
             self._subscribe(topic, types)

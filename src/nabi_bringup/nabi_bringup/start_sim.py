@@ -94,10 +94,23 @@ def config_problems(config_dir: Path, nodes: list[str], shipped_dir: Path | None
     return problems
 
 
+def clock_topic(namespace: str) -> str:
+    """The simulated clock of the graph in `namespace`: `/clock` for the default namespace,
+    `<namespace>/clock` otherwise -- two namespaced graphs on one domain sharing `/clock` flipped
+    each other's time (issue 19 item 5)."""
+    return f"{namespace}/clock" if namespace else "/clock"
+
+
+def clock_remap(namespace: str) -> list[str]:
+    """ROS arguments that move a node's `/clock` (the simulator's publisher, every node's time
+    source) to the namespace's own clock topic."""
+    return ["-r", f"/clock:={clock_topic(namespace)}"] if namespace else []
+
+
 def graph(args: argparse.Namespace, config_dir: Path) -> list[NodeSpec]:
     common = []
     if args.namespace:
-        common += ["-r", f"__ns:={args.namespace}"]
+        common += ["-r", f"__ns:={args.namespace}", *clock_remap(args.namespace)]
     common += ["-p", "use_sim_time:=true"]
 
     def params(name: str) -> list[str]:

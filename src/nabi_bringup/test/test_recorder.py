@@ -102,6 +102,9 @@ def test_a_recording_stopped_by_a_signal_is_a_valid_bag(processes, tmp_path, sig
     recorder, ns = start_recorder(processes, salt, bag, everything)
     log = Output(recorder)
     start_publisher(processes, salt, ns, 600)  # still publishing when the recorder stops
+    # a second graph on the same domain, in a namespace of its own: not this recorder's
+    # (issue 19 item 5: a namespaced recording took in both graphs)
+    start_publisher(processes, salt, f"{ns}_neighbour", 600)
     subscribed = [f"recording {ns}/{t} " for t in ("joint_states", "joint_commands", "imu/data")]
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and not all(s in log.text() for s in subscribed):
@@ -113,6 +116,7 @@ def test_a_recording_stopped_by_a_signal_is_a_valid_bag(processes, tmp_path, sig
     assert (bag / "metadata.yaml").exists()
     recorded = read_bag(bag)
     assert set(recorded) == {f"{ns}/joint_states", f"{ns}/joint_commands", f"{ns}/imu/data"}
+    assert f"recording {ns}_neighbour/" not in log.text()
     for topic, (numbers, _, meta_count) in recorded.items():
         assert len(numbers) == meta_count > 100, topic
         assert numbers == list(range(len(numbers))), f"{topic}: not every message from the first on"

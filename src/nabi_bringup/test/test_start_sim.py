@@ -35,6 +35,9 @@ def test_options_reach_the_nodes_after_their_yaml_files(tmp_path):
     assert param(graph["recorder"], "output_dir") == str(bag.absolute())
     for spec in graph.values():
         assert spec.ros_args[:2] == ("-r", "__ns:=/robot1") and param(spec, "use_sim_time") == "true"
+        # the graph's own clock: two namespaced graphs on one domain shared /clock (issue 19.5)
+        assert spec.ros_args[2:4] == ("-r", "/clock:=/robot1/clock")
+    assert all("/clock:=" not in a for spec in specs(["--headless"]).values() for a in spec.ros_args)
     assert (sim.stage, graph["gait_controller"].stage, graph["recorder"].stage) == \
         (STAGE_ROBOT, STAGE_COMMAND, STAGE_OBSERVER)
     assert graph["recorder"].check_exit
@@ -141,6 +144,7 @@ def test_the_real_time_table_parses():
 
 def test_the_robot_graph_gets_the_same_treatment(tmp_path):
     from nabi_bringup import start_robot
-    graph = {s.name: s for s in start_robot.graph(tmp_path / "hw.yaml", "")}
+    from nabi_hw.config import default_config_path
+    graph = {s.name: s for s in start_robot.graph(default_config_path(), "")}
     assert {name: spec.realtime for name, spec in graph.items()} == start_robot.REALTIME
-    assert all(s.realtime == "" for s in start_robot.graph(tmp_path / "hw.yaml", "", "normal"))
+    assert all(s.realtime == "" for s in start_robot.graph(default_config_path(), "", "normal"))

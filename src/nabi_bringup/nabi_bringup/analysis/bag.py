@@ -140,7 +140,7 @@ class Bag:
 
     def clock_map(self):
         """A function mapping receive times [ns] to header-stamp time [s], or None."""
-        for relative in ("/clock", "joint_states", "sim/ground_truth", "imu/data"):
+        for relative in ("clock", "joint_states", "sim/ground_truth", "imu/data"):
             name = self.topic(relative)
             times = self.times.get(name) if name else None
             if times is not None and times.stamp_s is not None and len(times.log_ns) >= 2:
