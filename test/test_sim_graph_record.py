@@ -1,4 +1,5 @@
-"""Graph test: `scripts/nabi sim --headless --duration 10 --record DIR`, then the bag read back with rosbags, a reader independent of the writer:
+"""Graph test: `scripts/nabi sim --headless --duration 10 --record DIR --namespace NS` beside another
+clock on /clock, then the bag read back with rosbags, a reader independent of the writer:
 every expected topic is there, at its expected rate of simulated (header-stamp) time.
 
 The expectations follow the nodes the start script says it started: the simulator's topics
@@ -23,6 +24,18 @@ from bringup_graph_helpers import alive, namespace, ros_env, started_pids, stop_
 
 SALT = 21
 DURATION_S = 10.0
+ROGUE_TIME_S = 1_000_000
+ROGUE_CLOCK = f"""
+import rclpy
+from rosgraph_msgs.msg import Clock
+rclpy.init()
+node = rclpy.create_node("rogue_clock")
+pub = node.create_publisher(Clock, "/clock", 10)
+msg = Clock()
+msg.clock.sec = {ROGUE_TIME_S}
+node.create_timer(0.01, lambda: pub.publish(msg))
+rclpy.spin(node)
+"""
 # topic (relative) -> stamp rate [Hz] of simulated time (None: present, rate not fixed here)
 SIM_TOPICS = {"joint_states": 1000.0, "sim/ground_truth": 1000.0, "sim/contacts": 1000.0,
               "imu/data": 400.0, "actuator_status": 100.0, "hw/front/applied_command": 100.0,
@@ -55,6 +68,11 @@ def recorded_run(tmp_path_factory):
     # the real entry point: scripts/nabi sim (setup is a no-op on a built tree, then it execs
     # python -m nabi_bringup.start_sim in the workspace environment, keeping this pid)
     nabi = Path(__file__).resolve().parents[1] / "scripts" / "nabi"
+    # another graph's clock on the same domain, far from this graph's time: a namespaced graph
+    # keeps its own (issue 19 item 5: two namespaced graphs flipped each other's sim time)
+    rogue = subprocess.Popen([sys.executable, "-c", ROGUE_CLOCK], env=ros_env(SALT),
+                             start_new_session=True, stdout=subprocess.DEVNULL,
+                             stderr=subprocess.DEVNULL)
     proc = subprocess.Popen([sys.executable, str(nabi), "sim", "--headless", "--duration",
                              str(DURATION_S), "--clock", "lockstep", "--scheduling", "normal", "--record", str(bag), "--namespace", ns],
                             env=ros_env(SALT), start_new_session=True, stdout=subprocess.PIPE,
@@ -63,6 +81,7 @@ def recorded_run(tmp_path_factory):
         out, _ = proc.communicate(timeout=300)
     finally:
         stop_process(proc)
+        stop_process(rogue)
     return proc.returncode, out, bag, ns
 
 
@@ -109,3 +128,17 @@ def test_every_expected_topic_is_in_the_bag_at_its_rate(recorded_run):
         assert lost <= 0.1 * len(t), f"{topic}: {lost} of {len(t) + lost} messages missing"
     diagnostics = stamps[f"{ns}/diagnostics"]
     assert len(diagnostics) >= 0.5 * DURATION_S * 2.0, "the simulator alone says how it is at 2 Hz"
+
+
+def test_the_graph_keeps_its_own_clock_beside_another_on_the_domain(recorded_run):
+    """Every stamp in the bag is this graph's simulated time -- the diagnostics, stamped with each
+    node's clock, included -- though /clock carried another time all along; and the namespaced
+    recording holds this graph's topics only (the other clock is not in it)."""
+    code, out, bag, ns = recorded_run
+    assert code == 0, out[-4000:]
+    stamps = header_stamps(bag)
+    assert "/clock" not in stamps and f"{ns}/clock" in stamps
+    for topic, t in stamps.items():
+        if topic == "/rosout":
+            continue  # (stamped by each node's logger on the wall clock)
+        assert np.all(t < 0.5 * ROGUE_TIME_S), f"{topic}: a stamp from the other clock: {t.max()}"
