@@ -17,8 +17,8 @@ history (1000) removes that.
 
 Topics: parameter `topics` (names, relative ones resolve in the node's namespace); unset or
 empty means every topic of the graph (in a namespace: every topic under it and /rosout, so that
-two graphs on one domain are not recorded into each other's bags), discovered every `discovery_period_s` at first, so topics
-that appear late are recorded from when they are found. Each search that finds nothing new
+two graphs on one domain are not recorded into each other's bags), discovered every
+`discovery_period_s` at first, so topics that appear late are recorded from when they are found. Each search that finds nothing new
 doubles the period up to `discovery_max_period_s` (a graph that stopped changing is not searched
 twice a second for the whole run); named topics are no longer searched for once all are recorded.
 Hidden topics (a name part starting with `_`) are skipped unless named.

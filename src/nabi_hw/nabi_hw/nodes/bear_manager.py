@@ -39,8 +39,9 @@ the merging manager combines a new half of every chain -- only when their stamps
 ``joint_states.max_skew_s`` -- into ``joint_states`` with all six joints in JOINT_NAMES order,
 stamped with the older of the two stamps (nabi_hw.merge), as soon as the last half of the set is
 there: in its loop right after publishing its own half, or in the callback that receives the
-other chain's. Each half goes into one combined message at most, so every message is new. If a chain stops (bus fault, process
-gone) the combined topic stops rather than mixing fresh and stale joints. Why not one process
+other chain's. Each half goes into one combined message at most, so every message is new. If a
+chain stops (bus fault, process gone) the combined topic stops rather than mixing fresh and
+stale joints. Why not one process
 for both buses: the dissertation's per-chain processes each keep a core's worth of bus rate;
 why not a separate merger process: a third interpreter on a two-core computer costs more than
 the merge, and the merging manager already holds one half without a network hop.
@@ -423,11 +424,13 @@ class BearManager(HardwareNode):
     def _publish_merged(self) -> None:
         """joint_states, when every chain has a new half (the loop thread after our half, the
         executor's after the other chain's: the merger hands a set to one of them only)."""
-        merged = self.joint_merger.take_new()
-        if merged is None:
-            return
-        stamp, halves = merged
-        with self._merged_lock:  # one encoder buffer, two threads
+        # taken and published under one lock: one encoder buffer for two threads, and a set is
+        # never overtaken by the next one (a stamp going back reads as a reset downstream)
+        with self._merged_lock:
+            merged = self.joint_merger.take_new()
+            if merged is None:
+                return
+            stamp, halves = merged
             self.pub_joint.publish(self._joint_cdr.encode(
                 split_stamp(stamp), [x for h in halves for x in h[0]],
                 [x for h in halves for x in h[1]], [x for h in halves for x in h[2]]))
