@@ -66,7 +66,7 @@ from nabi_msgs.msg import GaitState
 from nabi_msgs.srv import ApplyPush, SetGroundTilt
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "test"))
-from graph_processes import claim_domain, stop_nodes  # noqa: E402
+from graph_processes import claim_domain, cpu_hogs, stop_nodes  # noqa: E402
 
 DOMAIN_ID = None  # claimed in main()
 _PRCTL = ctypes.CDLL(None, use_errno=True).prctl
@@ -479,8 +479,9 @@ def main(argv=None) -> int:
             "jump": [(f"jump_{s}", jump_run, s, args.segment_seconds) for s in (0, 1)],
             "tilt": [(f"tilt_{s}_{i}", tilt_run, s, tilt) for s in (0, 1) for i, tilt in enumerate((0.5, -0.5))],
             "push": [(f"push_{s}_{on}", push_run, s, on) for s in (0, 1, 2) for on in (False, True)]}
-    hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"], start_new_session=True)
-            for _ in range(args.load)]
+    # SIGTERM (timeout's default) ends the runs through the finally below: the hogs are stopped
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
+    hogs = cpu_hogs(args.load)
     failed = True
     try:
         for scenario in scenarios:

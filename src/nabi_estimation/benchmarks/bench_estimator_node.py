@@ -40,7 +40,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parents[2] / "test"))
 
-from graph_processes import claim_domain, isolated_env  # noqa: E402
+from graph_processes import claim_domain, cpu_hogs, isolated_env  # noqa: E402
 
 IMU_RATE_HZ = 400.0
 CLK_TCK = os.sysconf("SC_CLK_TCK")
@@ -79,8 +79,7 @@ def run_once(imu, joints, seconds: float, joint_rate_hz: float, hogs: int) -> di
     env = isolated_env(domain)
     os.environ.update(ROS_DOMAIN_ID=env["ROS_DOMAIN_ID"],
                       ROS_AUTOMATIC_DISCOVERY_RANGE=env["ROS_AUTOMATIC_DISCOVERY_RANGE"])
-    hog_procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"],
-                                  start_new_session=True) for _ in range(hogs)]
+    hog_procs = cpu_hogs(hogs)
     log = tempfile.TemporaryFile(mode="w+")
     node_proc = subprocess.Popen([sys.executable, "-m", "nabi_estimation.estimator_node"], env=env,
                                  start_new_session=True, stdout=log, stderr=subprocess.STDOUT)
