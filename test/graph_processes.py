@@ -88,18 +88,16 @@ def stop_nodes(procs) -> None:
             proc.wait()
 
 
-def _die_with_parent() -> None:
-    """In a child before exec: SIGKILL it when the process that started it ends, however that
-    ends (prctl PR_SET_PDEATHSIG; Linux)."""
-    import ctypes
-    ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG = 1
-
-
 def cpu_hogs(count: int) -> list[subprocess.Popen]:
     """`count` CPU-bound processes at normal priority (a benchmark's load beside the graph).
     Each has its own process group, no stdout (a pipe read after the benchmark must not wait for
     them) and dies with the process that started it, also when that one is SIGKILLed (a
     `timeout -s KILL` used to leave them spinning). Stop them with stop_nodes."""
+    import ctypes
+    prctl = ctypes.CDLL("libc.so.6", use_errno=True).prctl  # looked up here, not in the child
+
+    def _die_with_parent() -> None:  # in the child before exec: nothing but the system call
+        prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG = 1
     return [subprocess.Popen([sys.executable, "-c", "while True: pass"], start_new_session=True,
                              stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
                              stderr=subprocess.DEVNULL, preexec_fn=_die_with_parent)
