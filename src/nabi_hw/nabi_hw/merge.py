@@ -63,17 +63,8 @@ class HalfMerger:
         stamps spread more than ``max_skew_s``."""
         with self._lock:
             latest = dict(self._latest)
-        if len(latest) < len(self.parts):
-            self.skipped_missing += 1
-            return None
-        stamps = [latest[p][0] for p in self.parts]
-        skew = max(stamps) - min(stamps)
-        self.last_skew_s = skew
-        if skew > self.max_skew_s:
-            self.skipped_skew += 1
-            return None
-        self.combined += 1
-        return min(stamps), tuple(latest[p][1] for p in self.parts)
+        stamps = self._stamps(latest)
+        return None if stamps is None else self._view(latest, stamps)
 
     def take_new(self) -> tuple[float, tuple[Any, ...]] | None:
         """As :meth:`combine`, but only when every part has a newer payload than the one it had in
@@ -83,18 +74,28 @@ class HalfMerger:
         counted (``skipped_skew``) and used up, so the next view waits for new halves."""
         with self._lock:
             latest = self._latest
-            if len(latest) < len(self.parts):
-                self.skipped_missing += 1
+            stamps = self._stamps(latest)
+            if stamps is None:
                 return None
-            stamps = [latest[p][0] for p in self.parts]
             taken = self._taken
             if taken and any(s <= taken[p] for p, s in zip(self.parts, stamps)):
                 return None  # a half not renewed since the last view: wait for it
             self._taken = dict(zip(self.parts, stamps))
-            skew = max(stamps) - min(stamps)
-            self.last_skew_s = skew
-            if skew > self.max_skew_s:
-                self.skipped_skew += 1
-                return None
-            self.combined += 1
-            return min(stamps), tuple(latest[p][1] for p in self.parts)
+            return self._view(latest, stamps)
+
+    def _stamps(self, latest: dict) -> list[float] | None:
+        """Every part's stamp in parts order, or None (counted) when a part has never come."""
+        if len(latest) < len(self.parts):
+            self.skipped_missing += 1
+            return None
+        return [latest[p][0] for p in self.parts]
+
+    def _view(self, latest: dict, stamps: list[float]) -> tuple[float, tuple[Any, ...]] | None:
+        """The combined view of these parts, or None (counted) when they lie too far apart."""
+        skew = max(stamps) - min(stamps)
+        self.last_skew_s = skew
+        if skew > self.max_skew_s:
+            self.skipped_skew += 1
+            return None
+        self.combined += 1
+        return min(stamps), tuple(latest[p][1] for p in self.parts)
