@@ -54,7 +54,8 @@ KEYS = ("cycle_rate_hz", "timeouts", "retries", "latency_p50_us", "latency_p99_u
         "state_to_command_ms_p50", "state_to_command_ms_p99", "loop_ticks_per_wall_s",
         "loop_overrun_pct", "loop_longest_gap_ms", "loop_latency_ms_p50", "loop_latency_ms_p99",
         "fault_events", "latched_fault", "packets", "clock_slips", "late_wakes",
-        "longest_late_wake_ms")
+        "longest_late_wake_ms", "resets", "catch_up_steps", "catch_up_samples", "largest_catch_up",
+        "stale_estimates", "oldest_estimate_ms")
 
 
 class Hand:

@@ -64,8 +64,8 @@ class OdometrySample(NamedTuple):
 
 
 class GaitControllerNode(Node):
-    def __init__(self):
-        super().__init__("gait_controller")
+    def __init__(self, **node_kwargs):
+        super().__init__("gait_controller", **node_kwargs)
 
         def param(name, default, description, low=None, high=None):
             d = ParameterDescriptor(description=description, read_only=True)
@@ -79,7 +79,9 @@ class GaitControllerNode(Node):
                               "control_rate_hz, the period of its deadline accounting) [Hz]; "
                               "0: control_rate_hz", 0.0, 10000.0)
         self.cmd_timeout_s = param("cmd_vel_timeout_s", 0.5, "older cmd_vel counts as zero [s]", 0.01, 10.0)
-        self.estimate_timeout_s = param("estimate_timeout_s", 0.1, "older estimates are ignored [s]", 0.001, 5.0)
+        self.estimate_timeout_s = param("estimate_timeout_s", 0.1, "estimates received longer ago, or "
+                                        "stamped longer before the joint state a tick answers, are "
+                                        "ignored [s]", 0.001, 5.0)
         self.state_rate_hz = param("state_rate_hz", 200.0, "gait/state rate between events [Hz]", 1.0, 2000.0)
         self.estimate_source = param("estimate_source", "odom",
                                      "odom (the estimator) or ground_truth (sim/ground_truth, for tests)")
@@ -120,6 +122,8 @@ class GaitControllerNode(Node):
         self._cmd_vel = (0.0, 0.0)
         self._cmd_rx_s = -math.inf
         self._rejected_joint_states = 0
+        self._stale_estimates = 0        # ticks whose latest estimate was stamped too long before
+        self._oldest_estimate_s = 0.0    # the largest such age
         self._index = None
         self._cmd_cdr = JointCommandEncoder(JOINT_NAMES)
         self._last_state_pub_s = -math.inf
@@ -213,9 +217,20 @@ class GaitControllerNode(Node):
                                  np.ones(N, dtype=np.uint8), np.zeros(N, dtype=np.uint8),
                                  zeros, zeros, zeros, zeros, np.zeros(N, np.uint32), np.zeros(N, np.uint32))
 
-    def _estimate(self, now_s: float) -> StateEstimate | None:
+    def _estimate(self, now_s: float, state_s: float) -> StateEstimate | None:
+        """The latest estimate, or None when it was received more than estimate_timeout_s ago
+        or is stamped more than that before (or after) the joint state of this tick (an
+        estimator running behind delivers on time what it estimated of the past; both stamps are
+        on the clock of the robot's sensors)."""
         msg = self._odom
         if msg is None or now_s - self._odom_rx_s > self.estimate_timeout_s:
+            return None
+        sec, nanosec = msg.stamp
+        stamp_s = sec + nanosec * 1e-9
+        age_s = state_s - stamp_s
+        if abs(age_s) > self.estimate_timeout_s:  # (far ahead: from before a clock reset)
+            self._stale_estimates += 1
+            self._oldest_estimate_s = max(self._oldest_estimate_s, age_s)
             return None
         quat = np.array(msg.orientation_xyzw)
         x, y, z, qw = msg.orientation_xyzw
@@ -224,8 +239,7 @@ class GaitControllerNode(Node):
                         [2 * (x * z - qw * y), 2 * (y * z + qw * x), 1 - 2 * (x * x + y * y)]])
         # nav_msgs/Odometry: twist in the child (base) frame; StateEstimate wants odom-frame velocity
         v_odom = rot @ np.array(msg.linear)
-        sec, nanosec = msg.stamp
-        return StateEstimate(sec + nanosec * 1e-9, np.array(msg.position), quat, v_odom,
+        return StateEstimate(stamp_s, np.array(msg.position), quat, v_odom,
                              np.array(msg.angular), np.full((2, 3), np.nan), np.zeros(2, bool))
 
     # --- the loop --------------------------------------------------------------------------------
@@ -238,7 +252,7 @@ class GaitControllerNode(Node):
         sec, nanosec = msg.stamp
         state_s = sec + nanosec * 1e-9
         try:
-            command = self.controller.tick(self._measurements(msg), self._imu, self._estimate(now),
+            command = self.controller.tick(self._measurements(msg), self._imu, self._estimate(now, state_s),
                                            cmd_vel, now_s=state_s)
         except (NabiError, ValueError, np.linalg.LinAlgError) as exc:
             self.get_logger().error(f"controller tick failed: {exc}; requesting passive")
@@ -286,6 +300,8 @@ class GaitControllerNode(Node):
         values = {"gait": s.gait, "phase": s.phase, "fault": s.fault_reason,
                   "tick_us_p50": f"{np.median(tick):.0f}", "tick_us_p99": f"{np.percentile(tick, 99):.0f}",
                   "rejected_joint_states": str(self._rejected_joint_states),
+                  "stale_estimates": str(self._stale_estimates),
+                  "oldest_estimate_ms": f"{self._oldest_estimate_s * 1e3:.1f}",
                   "roll_controller": "on" if self.controller.config.balance.roll_controller else "OFF",
                   "realtime": self.realtime_line, "gc_collections": str(self.idle_collector.collections),
                   "gc_longest_ms": f"{self.idle_collector.longest_s * 1e3:.3f}",

@@ -140,3 +140,30 @@ def test_sit_down_then_stand_again():
     assert ok
     cl.run(6.0, until=lambda c: c.ctrl.state().phase == "balance")
     assert cl.ctrl.state().phase == "balance"
+
+
+def test_a_silent_imu_puts_the_controller_in_damping_naming_it():
+    """The attitude every gait balances on is the IMU's: once its newest sample is older than
+    fall.max_imu_age_s (0.1 s) against the joint states, the controller damps and says why,
+    instead of balancing on an attitude of the past (the HIL fault table: an unplugged IMU
+    dropped the robot 1.2 s later while the controller went on balancing)."""
+    cl = standing()
+    take = cl.sim.take_imu_samples
+    cl.sim.take_imu_samples = lambda: (take(), [])[1]  # unplugged: the samples never arrive
+    silent_from = cl.sim.ground_truth().stamp_s
+    cl.run(0.3, until=lambda c: c.ctrl.state().fault)
+    st = cl.ctrl.state()
+    assert st.fault and st.gait == "passive" and "IMU silent" in st.fault_reason, st
+    after = cl.sim.ground_truth().stamp_s - silent_from
+    assert 0.1 < after < 0.11, after   # the age limit plus IMU_SILENT_TICKS ticks
+
+
+def test_an_imu_gap_shorter_than_the_limit_is_ridden_through():
+    cl = standing()
+    take = cl.sim.take_imu_samples
+    cl.sim.take_imu_samples = lambda: (take(), [])[1]
+    cl.run(0.08)
+    cl.sim.take_imu_samples = take
+    cl.run(0.5)
+    st = cl.ctrl.state()
+    assert not st.fault and st.phase == "balance", st

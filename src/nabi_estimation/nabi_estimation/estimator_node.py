@@ -4,7 +4,12 @@ Callbacks store: IMU samples go into a queue, joint states into a history (1 s).
 loop runs one filter step per IMU sample, in order, with the joint state of that sample's time
 (the newest stamped at or before it: a process that falls behind still fuses each IMU sample
 with the legs as they were then, not as they are now) and the contact decision
-(proprioceptive ContactDetector, or sim/contacts for tests), and publishes
+(proprioceptive ContactDetector, or sim/contacts for tests). A node further behind than
+`max_lag_s` catches up instead of working through its backlog one step per sample: the pending
+samples are fused in batches (`merge_imu_samples`: one prediction over the batch's interval with
+its mean rate and specific force, then one update), so that an estimate of the newest instant
+comes out after a few steps, not seconds later (starved in a HIL run, a node that stepped every
+sample fell 2.9 s behind; a controller acting on that is acting on the past). It publishes
 `odom` (nav_msgs/Odometry, odom -> base_link, twist in base_link, with covariances), `contacts`
 (nabi_msgs/FootContact) and `estimator/status`, plus diagnostics. A divergence (NaN, covariance
 blow-up, gated innovations) is reset inside the filter; the node says so on diagnostics and
@@ -70,6 +75,10 @@ class EstimatorNode(Node):
                                      0.001, 1.0)
         imu_rate_hz = param("imu_rate_hz", 400.0, "the IMU's sample rate, the period of this node's "
                             "deadline accounting [Hz]", 10.0, 2000.0)
+        self.max_lag_s = param("max_lag_s", 0.01, "a backlog of IMU samples longer than this is "
+                               "fused in batches until the node has caught up [s]", 0.0, 1.0)
+        self.max_batch_s = param("max_batch_s", 0.02, "the longest interval one catch-up step "
+                                 "fuses [s] (below the filter's IMU gap limit, 0.05 s)", 0.0, 0.045)
         if self.kind not in ("ekf", "kinematic"):
             raise NabiError(f"parameter estimator: {self.kind!r} is not ekf or kinematic")
         if self.contact_source not in ("proprioception", "ground_truth"):
@@ -110,6 +119,10 @@ class EstimatorNode(Node):
         self._step_us = deque(maxlen=2000)
         self._last_status_s = -math.inf
         self._dropped_imu = 0
+        self._batch_steps = 0     # catch-up steps, each of more than one sample
+        self._batched_imu = 0     # the samples they fused
+        self._largest_batch = 0
+        self._imu_period_s = 1.0 / imu_rate_hz
         # deadline accounting (wall clock): a tick per fused IMU sample, latency receive-to-odom
         self.loop_stats = LoopStats(1.0 / imu_rate_hz)
         self.idle_collector = IdleCollector()
@@ -180,8 +193,19 @@ class EstimatorNode(Node):
     # --- the loop ------------------------------------------------------------------------------
     def process(self) -> None:
         while self._imu_queue and self._joint_history:
-            imu = self._imu_queue.popleft()
-            rx_wall = self._imu_rx_wall.popleft()
+            n = self.batch_size(len(self._imu_queue))
+            if n == 1:
+                imu = self._imu_queue.popleft()
+                rx_wall = self._imu_rx_wall.popleft()
+            else:
+                batch = [self._imu_queue.popleft() for _ in range(n)]
+                rx_wall = self._imu_rx_wall.popleft()  # the oldest: the lag is its wait
+                for _ in range(n - 1):
+                    self._imu_rx_wall.popleft()
+                imu = merge_imu_samples(batch)
+                self._batch_steps += 1
+                self._batched_imu += n
+                self._largest_batch = max(self._largest_batch, n)
             self._use_joints_at(imu.stamp_s)
             started = time.perf_counter()
             self.loop_stats.tick(started)
@@ -190,6 +214,17 @@ class EstimatorNode(Node):
             self.loop_stats.busy(done - started)
             if published:
                 self.loop_stats.latency(done - rx_wall)
+
+    def batch_size(self, pending: int) -> int:
+        """How many of `pending` queued IMU samples the next step fuses: 1 while the backlog
+        is within max_lag_s; beyond it, enough per step that the backlog is worked off in about
+        max_lag_s worth of steps, at most max_batch_s of samples per step."""
+        period = self._imu_period_s
+        lag_samples = max(1, int(self.max_lag_s / period + 1e-9))
+        if pending <= lag_samples:
+            return 1
+        most = max(1, int(self.max_batch_s / period + 1e-9))
+        return min(pending, most, -(-pending // lag_samples))
 
     def _contact(self, imu: ImuSample) -> tuple[np.ndarray, np.ndarray]:
         if self.contact_source == "ground_truth" and self._true_contact is not None:
@@ -274,6 +309,8 @@ class EstimatorNode(Node):
         steps = np.array(self._step_us) if self._step_us else np.zeros(1)
         values = {"estimator": self.kind, "step_us_p50": f"{np.median(steps):.0f}",
                   "step_us_p99": f"{np.percentile(steps, 99):.0f}", "dropped_imu": str(self._dropped_imu),
+                  "catch_up_steps": str(self._batch_steps), "catch_up_samples": str(self._batched_imu),
+                  "largest_catch_up": str(self._largest_batch),
                   "realtime": self.realtime_line, "gc_collections": str(self.idle_collector.collections),
                   "gc_longest_ms": f"{self.idle_collector.longest_s * 1e3:.3f}", **self.loop_stats.values()}
         level = DiagnosticStatus.OK
@@ -296,6 +333,18 @@ class EstimatorNode(Node):
             # the queue is empty: the next sample is most of a period away
             self.idle_collector.maybe_collect(0.5 * self.loop_stats.period_s)
         return 0
+
+
+def merge_imu_samples(samples: list[ImuSample]) -> ImuSample:
+    """One sample standing for consecutive samples: the last one's stamp and attitude, the mean
+    rate and specific force. The filter's prediction over the batch's interval with the means is
+    the integral of the samples to first order (the velocity gains the mean specific force times
+    the interval, eq 4.49), at the cost of one step."""
+    n = len(samples)
+    last = samples[-1]
+    gyro = sum(s.angular_velocity_rad_s for s in samples) / n
+    accel = sum(s.linear_acceleration_m_s2 for s in samples) / n
+    return ImuSample(last.stamp_s, last.orientation_xyzw, gyro, accel)
 
 
 def main(args=None) -> int:

@@ -1,8 +1,10 @@
-"""The estimator node's estimate does not depend on how far behind it runs: each IMU sample is
-fused with the joint state of its own time, whether the node processes every message as it
-arrives or a 0.1 s backlog at once (a process starved under load: CI once saw the push-tracking
-error of the graph test triple that way). The node is built in this process and fed the bytes
-its subscriptions would get."""
+"""The estimator node behind its inputs: within max_lag_s the estimate does not depend on how
+far behind it runs (each IMU sample is fused with the joint state of its own time, whether the
+node processes every message as it arrives or a few at once; CI once saw the push-tracking
+error of the graph test triple when joints of another instant were used); further behind, it
+catches up in batches, so the newest instant's estimate comes out after a few steps, and that
+estimate still follows the truth. The node is built in this process and fed the bytes its
+subscriptions would get."""
 import numpy as np
 import pytest
 
@@ -34,9 +36,10 @@ def ros():
     rclpy.shutdown(context=context)
 
 
-def estimates(run, ros, chunk: int) -> list[tuple[float, np.ndarray]]:
+def estimates(run, ros, chunk: int, counters: dict | None = None) -> list[tuple[float, np.ndarray]]:
     """Feed the run's messages in stamp order, calling process() after every `chunk` joint
-    states (1: as they arrive); the velocity of every estimate the node would publish."""
+    states (1: as they arrive); the velocity of every estimate the node would publish. The
+    node's catch-up counters go into `counters`."""
     node = EstimatorNode(context=ros)
     try:
         node._true_contact = np.array([True, True])
@@ -56,14 +59,19 @@ def estimates(run, ros, chunk: int) -> list[tuple[float, np.ndarray]]:
             if (k + 1) % chunk == 0:
                 node.process()
         node.process()
+        if counters is not None:
+            counters.update(steps=node._batch_steps, samples=node._batched_imu,
+                            largest=node._largest_batch)
         return out
     finally:
         node.destroy_node()
 
 
-def test_a_backlog_gives_the_same_estimates_as_keeping_up(run, ros):
+def test_a_backlog_within_the_lag_bound_gives_the_same_estimates_as_keeping_up(run, ros):
     on_time = estimates(run, ros, chunk=1)
-    behind = estimates(run, ros, chunk=100)
+    counters = {}
+    behind = estimates(run, ros, chunk=8, counters=counters)  # 8 ms: 4 IMU samples (max_lag_s 10 ms)
+    assert counters["steps"] == 0
     assert len(on_time) == len(behind) > 250
     assert [t for t, _ in on_time] == [t for t, _ in behind]
     for (_, a), (_, b) in zip(on_time, behind):
@@ -72,3 +80,42 @@ def test_a_backlog_gives_the_same_estimates_as_keeping_up(run, ros):
     v = np.array([v for _, v in on_time])
     v_true = run.v_m_s[[int(round(t / 0.001)) for t, _ in on_time]]
     assert np.sqrt(np.mean((v[:, 0] - v_true[:, 0]) ** 2)) < 0.05
+
+
+def test_a_long_backlog_is_caught_up_in_batches_that_still_follow_the_truth(run, ros):
+    on_time = estimates(run, ros, chunk=1)
+    counters = {}
+    behind = estimates(run, ros, chunk=100, counters=counters)  # 0.1 s: 50 IMU samples at once
+    # max_batch_s 20 ms at the node's 400 Hz period: at most 8 samples a step
+    assert counters["steps"] > 0 and counters["largest"] == 8
+    assert len(behind) < 0.3 * len(on_time)
+    # the newest instant is estimated at the end of every backlog, as when keeping up
+    assert behind[-1][0] == on_time[-1][0]
+    v = np.array([v for _, v in behind])
+    v_true = run.v_m_s[[int(round(t / 0.001)) for t, _ in behind]]
+    assert np.sqrt(np.mean((v[:, 0] - v_true[:, 0]) ** 2)) < 0.05
+    # and, once the filter has converged (the first 0.1 s after it started from rest), within
+    # a few mm/s of the estimate that fused every sample in its own step
+    on_time_v = dict((t, v) for t, v in on_time)
+    assert max(np.linalg.norm(v - on_time_v[t]) for t, v in behind if t >= 0.1) < 0.01
+
+
+def test_batch_size_keeps_single_steps_within_the_lag_and_bounds_the_batch(ros):
+    node = EstimatorNode(context=ros)  # 400 Hz, max_lag_s 0.01 (4 samples), max_batch_s 0.02 (8)
+    try:
+        assert [node.batch_size(n) for n in (1, 2, 3, 4)] == [1, 1, 1, 1]
+        assert [node.batch_size(n) for n in (5, 8, 9, 12, 13, 40, 800)] == [2, 2, 3, 3, 4, 8, 8]
+    finally:
+        node.destroy_node()
+
+
+def test_merged_sample_is_the_mean_rate_and_force_at_the_last_stamp():
+    from nabi_estimation.estimator_node import merge_imu_samples
+    from nabi_model.robot_interface import ImuSample
+    a = ImuSample(1.0, np.array([0, 0, 0, 1.0]), np.array([0.1, 0, 0]), np.array([0, 0, 9.0]))
+    b = ImuSample(1.0025, np.array([0, 0, 0.1, 0.995]), np.array([0.3, 0, 0]), np.array([0, 1.0, 11.0]))
+    m = merge_imu_samples([a, b])
+    assert m.stamp_s == 1.0025
+    np.testing.assert_array_equal(m.orientation_xyzw, b.orientation_xyzw)
+    np.testing.assert_allclose(m.angular_velocity_rad_s, [0.2, 0, 0])
+    np.testing.assert_allclose(m.linear_acceleration_m_s2, [0, 0.5, 10.0])

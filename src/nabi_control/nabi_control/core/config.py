@@ -319,16 +319,24 @@ class FallConfig(Validated):
 
     min_base_height_m is the height of the base above the feet from leg kinematics (the mean foot
     z in H, negated), so it needs no estimator and works on a slope.
+
+    max_imu_age_s: the attitude every gait balances on is the IMU's; once the newest IMU sample
+    is older than this against the joint state being answered (both on the sensors' clock), on
+    IMU_SILENT_TICKS ticks in a row, the controller damps ("IMU silent"), in every gait but
+    passive. (A machine-wide hold-up that stops both streams is not a silence: the IMU comes
+    back within a tick of the joints.)
     """
     _prefix = "fall"
     max_roll_rad: float = 0.6
     max_pitch_rad: float = 0.7
     min_base_height_m: float = 0.22
+    max_imu_age_s: float = 0.1
 
     def _validate(self, p):
         check_number(p, "max_roll_rad", self.max_roll_rad, 0.05, 1.5)
         check_number(p, "max_pitch_rad", self.max_pitch_rad, 0.05, 1.5)
         check_number(p, "min_base_height_m", self.min_base_height_m, 0.0, 0.7)
+        check_number(p, "max_imu_age_s", self.max_imu_age_s, 0.005, 1.0)
 
 
 def _default_pronk() -> HopConfig:

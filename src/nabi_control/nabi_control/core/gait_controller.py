@@ -37,6 +37,9 @@ from nabi_control.core.virtual_robot import VirtualRobot
 from nabi_control.core.walking import WALK_GAITS
 from nabi_control.core.walking import prepare as prepare_walk
 
+IMU_SILENT_TICKS = 3
+"""Ticks in a row with a stale IMU sample before the controller damps (see FallConfig)."""
+
 TRANSITIONS = {
     "passive": ("stand",),
     "stand": ("pronk", "sit") + WALK_GAITS,
@@ -135,6 +138,7 @@ class GaitController:
         self._event_count = 0
         self._reported_gait = self._state.gait
         self._imu: ImuSample | None = None
+        self._imu_silent_ticks = 0
 
     # --- requests --------------------------------------------------------------------------------
     def request_gait(self, name: str) -> tuple[bool, str]:
@@ -213,7 +217,7 @@ class GaitController:
             return JointCommandArrays.damping(len(JOINT_NAMES))
         robot.update(measurements, self._imu, estimate)
 
-        fall = self._fall_reason()
+        fall = self._fall_reason() or self._imu_silence(measurements.stamp_s)
         if fall is not None:
             self._fault(fall)
         while self._path and self._path[0] == self._state.gait:
@@ -259,6 +263,22 @@ class GaitController:
             if h < fall.min_base_height_m:
                 return f"fall: base {h:.2f} m above the feet, below {fall.min_base_height_m:.2f}"
         return None
+
+    def _imu_silence(self, stamp_s: float) -> str | None:
+        """The IMU has gone silent (FallConfig.max_imu_age_s): the reason, else None."""
+        imu = self._imu
+        if imu is None or self._state.falls == FALLS_NONE:
+            self._imu_silent_ticks = 0
+            return None
+        age_s = stamp_s - imu.stamp_s  # (negative after a clock reset: a new sample is due)
+        if age_s <= self.config.fall.max_imu_age_s:
+            self._imu_silent_ticks = 0
+            return None
+        self._imu_silent_ticks += 1
+        if self._imu_silent_ticks < IMU_SILENT_TICKS:
+            return None
+        return (f"IMU silent: its newest sample is {age_s * 1e3:.0f} ms older than the joint "
+                f"state (limit {self.config.fall.max_imu_age_s * 1e3:.0f} ms)")
 
     # --- reporting -------------------------------------------------------------------------------
     def state(self) -> GaitStatus:
