@@ -121,4 +121,7 @@ def test_ctrl_c_stops_every_node_cleanly(graph):
     proc, output, watcher = graph
     os.killpg(proc.pid, signal.SIGINT)  # what the terminal does on Ctrl-C: the start script's group
     assert proc.wait(timeout=60) == 0, output.join()[-3000:]
-    assert "graph stopped: stopped on request" in output.join()
+    text = output.join()
+    assert "graph stopped: stopped on request" in text
+    # no node raised inside a callback on its way out (nabi_ros.on_stop_signal)
+    assert "Traceback" not in text and "Exception in" not in text, text[-3000:]

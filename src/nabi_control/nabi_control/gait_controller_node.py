@@ -21,7 +21,6 @@ from collections import deque
 from typing import NamedTuple
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
@@ -36,7 +35,7 @@ from nabi_model.robot_interface import ImuSample, JointMeasurements, StateEstima
 from nabi_msgs.msg import ActuatorStatus, GaitState, JointCommand
 from nabi_msgs.srv import SetGait
 from nabi_ros import (LATEST_QOS, STATE_QOS, declare_parameter, decode_or_deserialize, imu_fields,
-                      joint_state_fields, odometry_fields, run_node, stamp_msg)
+                      joint_state_fields, odometry_fields, run_node, running, stamp_msg)
 from nabi_ros.cdr import JointCommandEncoder, decode_imu, decode_joint_state, decode_odometry
 
 from nabi_control.core.config import GaitControllerConfig
@@ -319,7 +318,7 @@ class GaitControllerNode(Node):
         (so a lockstep simulator gets every state answered, and a 2 kHz bus a 1 kHz controller)."""
         min_period = 1.0 / self.rate_hz
         last_tick_stamp = -math.inf
-        while rclpy.ok():
+        while running():
             executor.spin_once(timeout_sec=0.05)
             if self._joints_new:
                 sec, nanosec = self._joints.stamp

@@ -40,7 +40,7 @@ from nabi_model.realtime import IdleCollector, LoopStats
 from nabi_model.robot_interface import ImuSample
 from nabi_msgs.msg import EstimatorStatus, FootContact
 from nabi_ros import (declare_parameter, decode_or_deserialize, imu_fields, joint_state_fields,
-                      run_node, stamp_msg)
+                      run_node, running, stamp_msg)
 from nabi_ros.cdr import (FootContactEncoder, OdometryEncoder, decode_imu, decode_joint_state,
                           split_stamp)
 
@@ -327,7 +327,7 @@ class EstimatorNode(Node):
         self.pub_diag.publish(array)
 
     def run(self, executor) -> int:
-        while rclpy.ok():
+        while running():
             executor.spin_once(timeout_sec=0.05)
             self.process()
             # the queue is empty: the next sample is most of a period away

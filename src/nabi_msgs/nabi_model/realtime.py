@@ -139,6 +139,7 @@ class RealtimeReport:
     python_other: bool = False
     nice: int = 0
     refused: list[str] = field(default_factory=list)
+    normal_threads: tuple[str, ...] = ()  # threads put back to SCHED_OTHER (demote_threads)
 
     def line(self) -> str:
         """One line for the log and for diagnostics."""
@@ -147,6 +148,8 @@ class RealtimeReport:
         granted += f", cpus {','.join(map(str, self.cpus))}" + (", memory locked" if self.memory_locked else "")
         if self.python_other:
             granted = f"middleware threads {granted}; Python threads SCHED_OTHER"
+        if self.normal_threads:
+            granted += f"; {', '.join(self.normal_threads)} SCHED_OTHER"
         if not self.refused:
             return f"real time: {granted}"
         return f"real time: {granted}; REFUSED: {'; '.join(self.refused)} (running on without it)"
@@ -210,6 +213,34 @@ def raise_loop_thread(report: RealtimeReport) -> RealtimeReport:
             report.refused.append(f"{POLICIES[request.policy]} {request.priority}: {exc.strerror or exc}")
     _describe(report)
     return report
+
+
+def demote_threads(prefixes: tuple[str, ...]) -> list[str]:
+    """Every thread of this process whose name (/proc/self/task/*/comm) starts with one of
+    `prefixes` to SCHED_OTHER, keeping its nice value; returns the names it applies to. For a
+    thread that inherited the loop's real-time class but must never hold the loop's core: at
+    SCHED_FIFO a thread that spins (or just works) starves every thread of its priority or below
+    on that core. Refusals are skipped (the thread keeps its class)."""
+    names = []
+    try:
+        tids = os.listdir("/proc/self/task")
+    except OSError:
+        return names
+    for tid in sorted(tids):
+        try:
+            with open(f"/proc/self/task/{tid}/comm") as f:
+                name = f.read().strip()
+        except OSError:
+            continue
+        if not name.startswith(prefixes):
+            continue
+        try:
+            if os.sched_getscheduler(int(tid)) != os.SCHED_OTHER:
+                os.sched_setscheduler(int(tid), os.SCHED_OTHER, os.sched_param(0))
+            names.append(name)
+        except OSError:
+            pass
+    return names
 
 
 @contextlib.contextmanager

@@ -6,12 +6,15 @@ them. Installed by the nabi_msgs package next to the interfaces.
 from __future__ import annotations
 
 import math
+import signal
 import sys
+import threading
 
 import rclpy
 import rclpy.executors
 from builtin_interfaces.msg import Time as TimeMsg
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 
 from nabi_model.errors import ConfigError, NabiError
 
@@ -139,11 +142,23 @@ def apply_realtime_from_environment(label: str):
 MIDDLEWARE_BELOW_LOOP = 0
 
 
+# Fast DDS's asynchronous writer thread ("dds.asyn.<participant>.<n>": re-sends of reliable
+# samples, late joiners, discovery; every user publish here is synchronous, in the calling
+# thread) goes back to SCHED_OTHER. At the loop's SCHED_FIFO level and on its core it once spun
+# for minutes (112 s of CPU in 2 minutes of a wall-clock pronking run, 2026-12-23): a thread of
+# the same priority never preempts it, so the simulator's loop stood still, the robot dropped
+# and nothing said why beyond stale commands.
+MIDDLEWARE_NORMAL_THREADS = ("dds.asyn",)
+
+
 def raise_loop_thread(label: str, report):
-    """After rclpy.init and the node: the calling (loop) thread to the full requested priority;
-    one line on stderr says what was granted or refused."""
+    """After rclpy.init and the node: the calling (loop) thread to the full requested priority,
+    the middleware's background writer back to normal scheduling; one line on stderr says what
+    was granted or refused."""
     from nabi_model import realtime
     realtime.raise_loop_thread(report)
+    if report.request.policy != "other":
+        report.normal_threads = tuple(realtime.demote_threads(MIDDLEWARE_NORMAL_THREADS))
     if report.request != realtime.RealtimeRequest() or report.refused:
         print(f"{label}: {report.line()}", file=sys.stderr, flush=True)
     return report
@@ -174,6 +189,26 @@ def reject_undeclared_overrides(node) -> None:
                           f"node on its default); its parameters are {', '.join(known)}")
 
 
+_STOP = threading.Event()
+
+
+def running() -> bool:
+    """The condition of a node's loop under run_node: no stop signal yet and rclpy up."""
+    return not _STOP.is_set() and rclpy.ok()
+
+
+def on_stop_signal(signum, frame) -> None:
+    """SIGINT / SIGTERM under run_node: ask the node's loop to end (running() turns false); the
+    loop finishes what it is doing and run_node cleans up. rclpy's own handlers shut the
+    context down at once and let KeyboardInterrupt be raised wherever the main thread is, which
+    is often inside a callback the events executor runs: it logged "Exception in 'subscriptions'
+    callback" with a traceback on stop, and a publish in flight met an invalid context. A
+    second signal is the impatient way out: KeyboardInterrupt, as before."""
+    if _STOP.is_set():
+        raise KeyboardInterrupt
+    _STOP.set()
+
+
 def run_node(node_factory, label: str, args=None) -> int:
     """The main of a NABi-2 node: real-time treatment, init, build the node, run its loop on
     the events executor.
@@ -188,14 +223,17 @@ def run_node(node_factory, label: str, args=None) -> int:
     destroyed. Ctrl-C or an external shutdown exit 0; a NabiError or ValueError from the node
     (bad parameters, bad configuration) is printed in one line and exits 2, and so is a
     parameter the node was given but does not declare (reject_undeclared_overrides), before
-    the node's loop runs.
+    the node's loop runs. SIGINT and SIGTERM end the loop through `running()`
+    (on_stop_signal), never by an exception raised inside a callback.
     """
     try:
         report = apply_realtime_from_environment(label)
     except ConfigError as exc:
         print(f"{label}: {exc}", file=sys.stderr)
         return 2
-    rclpy.init(args=args)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, on_stop_signal)
     node = None
     code = 1
     try:

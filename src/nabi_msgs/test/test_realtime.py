@@ -68,6 +68,32 @@ def test_nice_is_applied_to_the_thread_that_asks():
     assert _apply_in_child("other nice=5")["nice"] == 5
 
 
+@pytest.mark.skipif(os.geteuid() != 0, reason="real-time priority needs root or CAP_SYS_NICE here")
+def test_demote_threads_puts_the_named_threads_back_to_normal_scheduling():
+    """A thread that inherited the process's SCHED_FIFO (the middleware's background writer)
+    goes back to SCHED_OTHER; the others keep their class."""
+    code = ("import ctypes, json, os, threading\n"
+            "from nabi_model import realtime as r\n"
+            "r.apply(r.RealtimeRequest.parse('fifo:5'))\n"
+            "ready, done, tids = threading.Event(), threading.Event(), {}\n"
+            "def worker(name):\n"
+            "    ctypes.CDLL(None).prctl(15, name.encode(), 0, 0, 0)  # PR_SET_NAME\n"
+            "    tids[name] = threading.get_native_id()\n"
+            "    if len(tids) == 2: ready.set()\n"
+            "    done.wait()\n"
+            "ts = [threading.Thread(target=worker, args=(n,)) for n in ('dds.asyn.0.0', 'dds.shm.7')]\n"
+            "[t.start() for t in ts]; ready.wait(10)\n"
+            "names = r.demote_threads(('dds.asyn',))\n"
+            "print(json.dumps({'names': names, 'asyn': os.sched_getscheduler(tids['dds.asyn.0.0']),"
+            " 'shm': os.sched_getscheduler(tids['dds.shm.7']), 'main': os.sched_getscheduler(0)}))\n"
+            "done.set(); [t.join() for t in ts]")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True)
+    got = json.loads(out.stdout)
+    assert got["names"] == ["dds.asyn.0.0"]
+    assert got["asyn"] == os.SCHED_OTHER
+    assert got["shm"] == os.SCHED_FIFO and got["main"] == os.SCHED_FIFO
+
+
 def test_loop_stats_counts_overruns_and_the_longest_gap():
     stats = LoopStats(0.001)
     t = 0.0

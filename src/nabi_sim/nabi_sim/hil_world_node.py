@@ -27,7 +27,6 @@ import sys
 import threading
 import time
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor
@@ -37,7 +36,7 @@ from nabi_model.errors import ConfigError
 from nabi_model.names import KEYFRAME_NAMES, LEG_NAMES
 from nabi_model.realtime import IdleCollector, LoopStats
 from nabi_msgs.msg import FootContact
-from nabi_ros import STATE_QOS, declare_parameter, run_node
+from nabi_ros import STATE_QOS, declare_parameter, run_node, running
 from nabi_ros.cdr import FootContactEncoder, OdometryEncoder, split_stamp
 
 from nabi_sim.core.hil_world import HilWorld, TruthLog, statistics, world_from_hardware
@@ -135,7 +134,7 @@ class HilWorldNode(Node):
         try:
             # the world serves no topic or service: nothing to spin, and an executor in this
             # thread would compete for the interpreter lock with the world's loop
-            while rclpy.ok() and not self._stop.wait(0.1):
+            while running() and not self._stop.wait(0.1):
                 pass
         finally:
             self._stop.set()

@@ -55,7 +55,7 @@ from nabi_model.safety import SafetyLimits, fault_kind, make_safe
 from nabi_msgs.msg import ActuatorStatus, FootContact, JointCommand
 from nabi_msgs.srv import ApplyPush, ResetSim, SetGroundTilt
 from nabi_ros import (LATEST_QOS, STATE_QOS, actuator_status_msg, declare_parameter,
-                      decode_or_deserialize, joint_command_fields, run_node, stamp_msg)
+                      decode_or_deserialize, joint_command_fields, run_node, running, stamp_msg)
 from nabi_ros.cdr import (ClockEncoder, FootContactEncoder, ImuEncoder, JointCommandEncoder,
                           JointStateEncoder, OdometryEncoder, decode_joint_command, split_stamp)
 
@@ -393,7 +393,7 @@ class SimNode(Node):
         first answer is not lost to discovery and a seed gives the same run every time; on the
         wall clock so that the robot does not fall while the graph starts."""
         deadline = time.monotonic() + timeout_s
-        while rclpy.ok() and time.monotonic() < deadline:
+        while running() and time.monotonic() < deadline:
             if self._command_sub.get_publisher_count() > 0 and self.pub_joint.get_subscription_count() > 0:
                 return
             executor.spin_once(timeout_sec=0.01)
@@ -413,7 +413,7 @@ class SimNode(Node):
         wall_start = time.monotonic()  # after the wait: pacing must not sprint to make it up
         sim_start = self.sim.time_s
         waited_since = time.monotonic()
-        while rclpy.ok():
+        while running():
             if self._pacing_reset:  # sim/reset: simulated time restarted
                 self._pacing_reset = False
                 wall_start = waited_since = time.monotonic()

@@ -9,13 +9,13 @@ from __future__ import annotations
 import sys
 from collections.abc import Callable, Iterable
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
 from nabi_model.errors import NabiError
 from nabi_ros import run_node as _run_node
+from nabi_ros import running
 from nabi_ros import STATE_QOS, declare_parameter, stamp_msg, stamp_s  # noqa: F401  (re-exported for the nodes)
 
 LEVEL_NAMES = {DiagnosticStatus.OK: "OK", DiagnosticStatus.WARN: "WARN",
@@ -57,8 +57,8 @@ class HardwareNode(Node):
 
     def run(self, executor) -> int:
         self.start()
-        # rclpy's signal handlers (SIGINT, SIGTERM) shut the context down; spin until then
-        while rclpy.ok() and self.running:
+        # SIGINT / SIGTERM end the loop (nabi_ros.on_stop_signal); spin until then
+        while running() and self.running:
             executor.spin_once(timeout_sec=0.1)
         return 0
 
