@@ -164,6 +164,16 @@ def raise_loop_thread(label: str, report):
     return report
 
 
+def _keep_threads_normal(node, report) -> None:
+    """The MIDDLEWARE_NORMAL_THREADS that appeared since the last look to SCHED_OTHER; the
+    node's realtime line (diagnostics) says which threads are."""
+    from nabi_model import realtime
+    names = tuple(realtime.demote_threads(MIDDLEWARE_NORMAL_THREADS))
+    if names != report.normal_threads:
+        report.normal_threads = names
+        node.realtime_line = report.line()
+
+
 IGNORED_OVERRIDE_PREFIXES = ("qos_overrides.",)
 """Parameter names rclpy itself may be given without the node declaring them."""
 
@@ -240,6 +250,9 @@ def run_node(node_factory, label: str, args=None) -> int:
         node = node_factory()
         reject_undeclared_overrides(node)
         node.realtime_line = raise_loop_thread(label, report).line()
+        if report.request.policy != "other":
+            # the middleware may start its writer thread later (first re-send): look again
+            node.create_timer(1.0, lambda: _keep_threads_normal(node, report))
         collector = getattr(node, "idle_collector", None)
         if collector is not None:
             collector.start()  # start-up is over: freeze it, collect in the loop's idle time
