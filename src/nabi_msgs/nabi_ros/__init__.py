@@ -5,9 +5,12 @@ them. Installed by the nabi_msgs package next to the interfaces.
 """
 from __future__ import annotations
 
+import hashlib
 import math
+import os
 import signal
 import sys
+import tempfile
 import threading
 
 import rclpy
@@ -128,11 +131,58 @@ def joint_command_fields(m) -> tuple:
 def apply_realtime_from_environment(label: str):
     """The process's real-time request (NABI_RT, nabi_model.realtime) applied before rclpy
     starts the middleware's threads, which inherit it; one line on stderr says what was granted
-    or refused. Returns the RealtimeReport; a malformed NABI_RT raises ConfigError."""
+    or refused. A real-time process also gets FASTDDS_THREAD_PROFILE (unless the user gave the
+    middleware a profile of their own). Returns the RealtimeReport; a malformed NABI_RT raises
+    ConfigError."""
     from nabi_model import realtime
     request = realtime.RealtimeRequest.from_environment()
     report = realtime.apply(request, middleware_below=MIDDLEWARE_BELOW_LOOP)
+    if request.policy != "other":
+        use_fastdds_thread_profile()
     return report
+
+
+# Fast DDS 2.14's thread settings for a real-time process: the sender thread of the builtin flow
+# controllers ("dds.asyn.<participant>.<n>": re-sends of reliable samples, late joiners,
+# discovery; every user publish here is synchronous, in the publishing thread) at SCHED_OTHER
+# from birth instead of inheriting the loop's SCHED_FIFO. It spun at the simulator's FIFO 80 on
+# its core twice on 2026-12-23 (once for minutes: 58 s of CPU, a simulator that never stepped
+# again and a process only SIGKILL ended), a known Fast DDS busy loop (ros2/rmw_fastrtps#666);
+# a thread of the loop's own priority never preempts it. The receive and event threads keep the
+# inherited class: the answer the loop waits for comes through them.
+FASTDDS_THREAD_PROFILE = """<?xml version="1.0" encoding="UTF-8"?>
+<dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <profiles>
+    <participant profile_name="nabi_realtime_participant" is_default_profile="true">
+      <rtps>
+        <builtin_controllers_sender_thread>
+          <scheduling_policy>0</scheduling_policy>
+          <priority>0</priority>
+        </builtin_controllers_sender_thread>
+      </rtps>
+    </participant>
+  </profiles>
+</dds>
+"""
+FASTDDS_PROFILE_VARIABLES = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
+
+
+def use_fastdds_thread_profile(environ=None) -> str:
+    """Point the middleware at FASTDDS_THREAD_PROFILE (written once to the temporary directory,
+    named by its content) before rclpy.init; returns the path, or '' when `environ` (default
+    os.environ) already names a profile file of the user's, which is then left alone."""
+    environ = os.environ if environ is None else environ
+    if any(environ.get(name) for name in FASTDDS_PROFILE_VARIABLES):
+        return ""
+    digest = hashlib.sha1(FASTDDS_THREAD_PROFILE.encode()).hexdigest()[:12]
+    path = os.path.join(tempfile.gettempdir(), f"nabi_fastdds_threads_{digest}.xml")
+    if not os.path.exists(path):
+        tmp = f"{path}.{os.getpid()}.tmp"
+        with open(tmp, "w") as f:
+            f.write(FASTDDS_THREAD_PROFILE)
+        os.replace(tmp, path)
+    environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = path
+    return path
 
 
 # The middleware's threads run this many priority levels below the node's loop thread. 0: at the
@@ -142,12 +192,9 @@ def apply_realtime_from_environment(label: str):
 MIDDLEWARE_BELOW_LOOP = 0
 
 
-# Fast DDS's asynchronous writer thread ("dds.asyn.<participant>.<n>": re-sends of reliable
-# samples, late joiners, discovery; every user publish here is synchronous, in the calling
-# thread) goes back to SCHED_OTHER. At the loop's SCHED_FIFO level and on its core it once spun
-# for minutes (112 s of CPU in 2 minutes of a wall-clock pronking run, 2026-12-23): a thread of
-# the same priority never preempts it, so the simulator's loop stood still, the robot dropped
-# and nothing said why beyond stale commands.
+# The middleware threads that must not run at the loop's real-time class: Fast DDS's sender
+# thread (FASTDDS_THREAD_PROFILE starts it at SCHED_OTHER; this catches it where the user's own
+# profile did not, and the realtime line on diagnostics says which threads are normal).
 MIDDLEWARE_NORMAL_THREADS = ("dds.asyn",)
 
 

@@ -6,6 +6,7 @@ import math
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -145,3 +146,46 @@ def test_idle_collector_freezes_start_up_and_collects_only_with_slack_or_when_ov
         if was_enabled:
             gc.enable()
     assert gc.isenabled() == was_enabled
+
+
+def test_a_realtime_process_gets_the_fastdds_thread_profile_unless_it_has_its_own(tmp_path):
+    import nabi_ros
+    env = {}
+    path = nabi_ros.use_fastdds_thread_profile(env)
+    assert env["FASTRTPS_DEFAULT_PROFILES_FILE"] == path
+    text = open(path).read()
+    assert "<builtin_controllers_sender_thread>" in text and "<scheduling_policy>0<" in text
+    own = {"FASTDDS_DEFAULT_PROFILES_FILE": str(tmp_path / "mine.xml")}
+    assert nabi_ros.use_fastdds_thread_profile(own) == ""
+    assert "FASTRTPS_DEFAULT_PROFILES_FILE" not in own
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="real-time priority needs root or CAP_SYS_NICE here")
+def test_the_middleware_sender_thread_starts_at_normal_scheduling_in_a_realtime_process():
+    """Under the profile, Fast DDS starts its sender thread at SCHED_OTHER although the process
+    (and every other middleware thread) is SCHED_FIFO: checked in a real rclpy process."""
+    pytest.importorskip("rclpy")
+    sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "test"))
+    from graph_processes import claim_domain, isolated_env
+    code = ("import json, os\n"
+            "import nabi_ros\n"
+            "nabi_ros.apply_realtime_from_environment('probe')\n"
+            "import rclpy\n"
+            "rclpy.init()\n"
+            "node = rclpy.create_node('probe')\n"
+            "threads = {}\n"
+            "for tid in os.listdir('/proc/self/task'):\n"
+            "    name = open(f'/proc/self/task/{tid}/comm').read().strip()\n"
+            "    if name.startswith('dds.'):\n"
+            "        threads[name] = os.sched_getscheduler(int(tid))\n"
+            "print(json.dumps(threads))\n"
+            "node.destroy_node(); rclpy.shutdown()")
+    env = dict(isolated_env(claim_domain("fastdds_thread_profile")), NABI_RT="fifo:5")
+    for name in ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE"):
+        env.pop(name, None)
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         timeout=60, check=True)
+    threads = json.loads(out.stdout.strip().splitlines()[-1])
+    sender = [n for n in threads if n.startswith("dds.asyn")]
+    assert sender and all(threads[n] == os.SCHED_OTHER for n in sender), threads
+    assert any(n.startswith("dds.shm") and threads[n] == os.SCHED_FIFO for n in threads), threads
