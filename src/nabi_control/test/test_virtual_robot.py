@@ -89,23 +89,6 @@ def test_heading_frame_quantities(kin):
     assert robot.yaw == pytest.approx(yaw)
 
 
-def test_base_velocity_without_an_estimate_comes_from_the_legs_not_the_last_estimate(kin):
-    """With no (fresh) estimate the base velocity is the legs' measure with the feet planted,
-    -(v_H front + v_H back) / 2, instead of whatever the last estimate said, kept for ever."""
-    from nabi_model.robot_interface import StateEstimate
-    robot = VirtualRobot(kin)
-    q = np.array([0.0, -0.5, 0.9, 0.0, 0.5, -0.9])
-    est = StateEstimate(0.0, np.zeros(3), np.array([0, 0, 0, 1.0]), np.array([0.3, 0.0, 0.4]),
-                        np.zeros(3), np.full((2, 3), np.nan), np.zeros(2, bool))
-    robot.update(measurements(q), imu(0.0, 0.0), est)
-    assert np.allclose(robot.base_velocity_H, [0.3, 0.0, 0.4])
-    dq = np.array([0.0, 0.2, -0.4, 0.0, -0.2, 0.4])  # both legs moving: the base moves on them
-    robot.update(measurements(q, dq), imu(0.0, 0.0), None)
-    expected = -0.5 * (robot.v_H[0] + robot.v_H[1])
-    assert np.allclose(robot.base_velocity_H, expected)
-    assert abs(expected[2]) > 0.01 and abs(robot.base_velocity_H[0] - 0.3) > 0.1
-
-
 def test_force_control_is_J_transpose_R_f_for_both_legs(kin):
     """eq 3.1: tau = J_c^T R_BN f, one code path for both legs."""
     robot = VirtualRobot(kin, RobotConfig(peak_torque_nm=100.0))  # no saturation here

@@ -97,9 +97,10 @@ class EstimatorNode(Node):
         self.pub_status = self.create_publisher(EstimatorStatus, "estimator/status", 10)
         self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", 10)
         # raw: the per-sample traffic is decoded and encoded by nabi_ros.cdr, not by rclpy
-        self.create_subscription(Imu, "imu/data", self._on_imu_bytes, IMU_QOS, raw=True)
-        self.create_subscription(JointState, "joint_states", self._on_joints_bytes, JOINT_QOS,
-                                 raw=True)
+        self._imu_sub = self.create_subscription(Imu, "imu/data", self._on_imu_bytes, IMU_QOS,
+                                                 raw=True)
+        self._joint_sub = self.create_subscription(JointState, "joint_states", self._on_joints_bytes,
+                                                   JOINT_QOS, raw=True)
         if self.contact_source == "ground_truth":
             self.create_subscription(FootContact, "sim/contacts", self._on_true_contacts, STATE_QOS)
 
@@ -326,9 +327,32 @@ class EstimatorNode(Node):
         array.header.stamp = stamp_msg(t_s)
         self.pub_diag.publish(array)
 
+    def drain(self, most: int = 2000) -> int:
+        """Take every IMU and joint message the middleware holds (at most `most`) straight
+        from the subscriptions, so that a backlog shows in the node's own queue, where
+        process() catches it up in batches. Through the executor alone (one take per event) the
+        node read the oldest of a full subscription history for whole wall-clock runs: its odom
+        came out 2 s (the history's 800 IMU samples) behind the truth, every sample in order, and
+        nothing said so. Returns how many it took."""
+        taken = 0
+        for sub, callback in ((self._imu_sub, self._on_imu_bytes),
+                              (self._joint_sub, self._on_joints_bytes)):
+            while taken < most:
+                try:
+                    with sub.handle:
+                        got = sub.handle.take_message(sub.msg_type, sub.raw)
+                except Exception:  # noqa: BLE001 - a destroyed subscription: nothing to take
+                    got = None
+                if got is None:
+                    break
+                callback(got[0])
+                taken += 1
+        return taken
+
     def run(self, executor) -> int:
         while running():
             executor.spin_once(timeout_sec=0.05)
+            self.drain()
             self.process()
             # the queue is empty: the next sample is most of a period away
             self.idle_collector.maybe_collect(0.5 * self.loop_stats.period_s)

@@ -119,3 +119,49 @@ def test_merged_sample_is_the_mean_rate_and_force_at_the_last_stamp():
     np.testing.assert_array_equal(m.orientation_xyzw, b.orientation_xyzw)
     np.testing.assert_allclose(m.angular_velocity_rad_s, [0.2, 0, 0])
     np.testing.assert_allclose(m.linear_acceleration_m_s2, [0, 0.5, 10.0])
+
+
+def test_the_loop_takes_what_the_subscriptions_hold_so_a_backlog_is_caught_up(run, ros):
+    """A backlog waiting in the subscriptions' histories (the middleware's, not the node's) is
+    taken in one turn and caught up in batches: read one message per executor event, the node
+    read the oldest of a full history and stayed 2 s behind for whole runs. Real subscriptions,
+    fed by a publisher in this process; nothing spins the node meanwhile."""
+    import time
+    from sensor_msgs.msg import Imu, JointState
+    node = EstimatorNode(context=ros)
+    feeder = rclpy.create_node("backlog_feeder", context=ros)
+    try:
+        node._true_contact = np.array([True, True])
+        published = []
+        node._publish = lambda imu, est, contact, force: published.append(imu.stamp_s)
+        pub_j = feeder.create_publisher(JointState, "joint_states", 10)
+        pub_i = feeder.create_publisher(Imu, "imu/data", 10)
+        deadline = time.monotonic() + 20.0
+        while (pub_j.get_subscription_count() < 1 or pub_i.get_subscription_count() < 1) \
+                and time.monotonic() < deadline:
+            time.sleep(0.01)
+        joints, imu = JointStateEncoder(JOINT_NAMES), ImuEncoder("base_link")
+        cov = [0.0] * 9
+        sent = 0
+        for k, t in enumerate(run.t_s[:201]):  # 0.2 s: 201 joint states, 101 IMU samples
+            stamp = split_stamp(float(t))
+            pub_j.publish(joints.encode(stamp, run.q_rad[k].tolist(), run.dq_rad_s[k].tolist(),
+                                        [0.0] * 6))
+            sent += 1
+            if k % IMU_EVERY == 0:
+                pub_i.publish(imu.encode(stamp, run.orientation_xyzw[k].tolist(), cov,
+                                         run.gyro_rad_s[k].tolist(), cov,
+                                         run.accel_m_s2[k].tolist(), cov))
+                sent += 1
+        taken = 0
+        while taken < sent and time.monotonic() < deadline:  # until the middleware has them all
+            taken += node.drain()
+            time.sleep(0.001)
+        assert taken == sent and len(node._imu_queue) == 101
+        node.process()
+        assert node._batch_steps > 0 and node._largest_batch == 8
+        assert published and published[-1] == pytest.approx(float(run.t_s[200]))
+        assert len(published) < 40    # 101 samples in batches, not 101 steps
+    finally:
+        feeder.destroy_node()
+        node.destroy_node()

@@ -163,8 +163,8 @@ class VirtualRobot:
 
         The attitude comes from the IMU's onboard filter (section 3.3.1) when there is a sample,
         else from the estimate; the body rate from the gyro, else the estimate; the base velocity
-        from the estimate, else from the legs (feet planted). Resets the command being built to
-        "nothing commanded".
+        and position from the estimate, else the last ones held. Resets the command being built
+        to "nothing commanded".
         """
         pin, model, data = self._pin, self._model, self._data
         self.measurements, self.imu, self.estimate = measurements, imu, estimate
@@ -217,14 +217,6 @@ class VirtualRobot:
             self.p_B_list[i] = [px, py, pz]
             self.v_B_list[i] = v_rel
             self.hip_H[i] = R @ self.hip_B[i]
-        if estimate is None:
-            # no estimate (none yet, or the node found it stale): the legs' own measure, the
-            # feet taken as planted -- right in stance, where the gaits read the base velocity
-            # without one (the settle checks before pronking); not the previous estimate's
-            # value kept for ever
-            vf, vb = self.v_H_list
-            self.base_velocity_H = np.array((-0.5 * (vf[0] + vb[0]), -0.5 * (vf[1] + vb[1]),
-                                             -0.5 * (vf[2] + vb[2])))
         self._reset_command()
 
     def q_leg(self, i: int) -> np.ndarray:
