@@ -146,9 +146,9 @@ def apply_realtime_from_environment(label: str):
 # controllers ("dds.asyn.<participant>.<n>": re-sends of reliable samples, late joiners,
 # discovery; every user publish here is synchronous, in the publishing thread) at SCHED_OTHER
 # from birth instead of inheriting the loop's SCHED_FIFO. It spun at the simulator's FIFO 80 on
-# its core twice on 2026-12-23 (once for minutes: 58 s of CPU, a simulator that never stepped
-# again and a process only SIGKILL ended), a known Fast DDS busy loop (ros2/rmw_fastrtps#666);
-# a thread of the loop's own priority never preempts it. The receive and event threads keep the
+# its core twice on 2026-12-23 (416 s of CPU in 7.5 min; 583 s in 10 min, a simulator that
+# never stepped again and that only SIGKILL ended), a known Fast DDS busy loop
+# (ros2/rmw_fastrtps#666); a thread of the loop's own priority never preempts it. The receive and event threads keep the
 # inherited class: the answer the loop waits for comes through them.
 FASTDDS_THREAD_PROFILE = """<?xml version="1.0" encoding="UTF-8"?>
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
