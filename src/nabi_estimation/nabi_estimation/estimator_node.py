@@ -28,6 +28,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rclpy.exceptions import InvalidHandle
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, JointState
@@ -341,7 +342,7 @@ class EstimatorNode(Node):
                 try:
                     with sub.handle:
                         got = sub.handle.take_message(sub.msg_type, sub.raw)
-                except Exception:  # noqa: BLE001 - a destroyed subscription: nothing to take
+                except InvalidHandle:  # a destroyed subscription: nothing to take
                     got = None
                 if got is None:
                     break

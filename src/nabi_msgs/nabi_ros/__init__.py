@@ -266,6 +266,14 @@ def on_stop_signal(signum, frame) -> None:
     _STOP.set()
 
 
+def init_with_stop_signals(args=None) -> None:
+    """rclpy.init without rclpy's signal handlers, SIGINT and SIGTERM going to on_stop_signal:
+    a node's loop then runs `while running()`."""
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, on_stop_signal)
+
+
 def run_node(node_factory, label: str, args=None) -> int:
     """The main of a NABi-2 node: real-time treatment, init, build the node, run its loop on
     the events executor.
@@ -288,9 +296,7 @@ def run_node(node_factory, label: str, args=None) -> int:
     except ConfigError as exc:
         print(f"{label}: {exc}", file=sys.stderr)
         return 2
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, on_stop_signal)
+    init_with_stop_signals(args)
     node = None
     code = 1
     try:

@@ -6,20 +6,18 @@ benchmark; also handy to see the simulated robot stand without the gait controll
 """
 from __future__ import annotations
 
-import signal
 import sys
 
 import rclpy
 import rclpy.executors
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 
 from nabi_model import model as nabi_model
 from nabi_model.names import JOINT_NAMES
 from nabi_model.robot_interface import MODE_IMPEDANCE
 from nabi_msgs.msg import JointCommand
-from nabi_ros import on_stop_signal, running
+from nabi_ros import init_with_stop_signals, running
 from nabi_sim.sim_node import STATE_QOS
 
 
@@ -48,9 +46,7 @@ class HoldPeer(Node):
 def main(args=None) -> int:
     # stopped as the nodes under nabi_ros.run_node are: a signal ends the loop, never raises
     # inside a callback
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, on_stop_signal)
+    init_with_stop_signals(args)
     node = HoldPeer()
     # the same executor and loop as the gait controller (rclpy.spin with the events executor
     # does not return on shutdown in this rclpy; spin_once does)
