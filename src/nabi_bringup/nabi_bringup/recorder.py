@@ -10,6 +10,12 @@ Every message of the chosen topics, at full rate, none dropped:
 - rclpy's C++ events executor serves the callbacks (about a quarter of the per-message cost of
   the SingleThreadedExecutor, measured here). Measured: 2800 messages/s (1 kHz joint_states
   and joint_commands, 800 Hz IMU) for 60 s, every one recorded, at 13-17 % of one slow core.
+Scheduling (NABI_RT, set by the start scripts): the process at a low SCHED_FIFO priority, its
+consumer -- the executor's thread, which only takes the bytes and queues them -- included, the bag
+writer thread at normal scheduling (`run_this_thread_normal`). A consumer below its own
+middleware threads falls behind them; the reader histories (`queue_depth`) then fill, and Fast DDS
+scans a reader's whole history for every sample missing at each writer heartbeat: 60 % of a core
+in the recorder's event thread, which dropped the robot on the wall clock (docs/BENCHMARKS.md).
 Messages a publisher can no longer resend are lost before they reach any subscriber: with the
 graph's depth-10 publisher history, a recorder the machine leaves without CPU for more than
 some tens of milliseconds loses some (seen on an overloaded 2-core machine); a deeper publisher
@@ -85,6 +91,10 @@ class WriterThread(threading.Thread):
         self.error: BaseException | None = None
 
     def run(self) -> None:
+        # compression and disk at normal priority, whatever the process runs at: the consumer
+        # (the executor's thread) is the one that must keep up with the middleware
+        from nabi_model.realtime import run_this_thread_normal
+        run_this_thread_normal("bag-writer")
         get, write = self.queue.get, self.bag.write
         while True:
             item = get()

@@ -38,13 +38,19 @@ CONTROLLERS = ("gait_controller", "hold_peer")
 #   second (sched_rt_runtime_us), which dropped the robot;
 # - the middleware threads of the estimator and of the recorder at a low SCHED_FIFO priority, so
 #   that their transport is drained at once whatever else runs (a reader starved by CPU hogs is
-#   one the 1 kHz publishers keep re-sending to), their Python threads at normal scheduling;
+#   one the 1 kHz publishers keep re-sending to); the estimator's Python threads at normal
+#   scheduling; the recorder's consumer (the executor's thread, which only queues the bytes) at
+#   its middleware's priority and its bag writer at normal: with the consumer at normal the
+#   middleware threads above it starved it, the DDS reader histories filled, and the recorder's
+#   event thread then spent 60 % of a core scanning them on every heartbeat (Fast DDS
+#   History::get_change_nts under perform_heartbeat_response), which dropped the robot in 2 of
+#   2 recorded wall-clock pronking runs (docs/BENCHMARKS.md, session 11);
 # - no locked memory: mlockall(MCL_FUTURE) made the first use of every new mapping fault the
 #   whole of it in, and a controller tick took 50 ms once.
 # Nothing spins: every loop sleeps until its next deadline or input.
 REALTIME = {"sim": "fifo:80 cpus=1", "gait_controller": "fifo:70 cpus=0",
             "hold_peer": "fifo:70 cpus=0", "estimator": "fifo:20 python=other nice=-10",
-            "recorder": "fifo:10 python=other"}
+            "recorder": "fifo:10"}
 
 
 def default_config_dir() -> Path:

@@ -120,3 +120,44 @@ def test_a_recording_stopped_by_a_signal_is_a_valid_bag(processes, tmp_path, sig
     for topic, (numbers, _, meta_count) in recorded.items():
         assert len(numbers) == meta_count > 100, topic
         assert numbers == list(range(len(numbers))), f"{topic}: not every message from the first on"
+
+
+def thread_classes(pid: int) -> dict:
+    """comm name -> scheduling policies of a process's threads."""
+    out = {}
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        try:
+            name = (task / "comm").read_text().strip()
+            out.setdefault(name, []).append(os.sched_getscheduler(int(task.name)))
+        except OSError:
+            continue  # a thread that just ended
+    return out
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="real-time priority needs root or CAP_SYS_NICE here")
+def test_a_realtime_recorder_consumes_at_its_middleware_priority_and_writes_at_normal(processes, tmp_path):
+    """With the start scripts' NABI_RT the consumer (the main thread, the executor's) runs at the
+    middleware's SCHED_FIFO and the bag writer at SCHED_OTHER. With the consumer at normal
+    priority the middleware threads above it starved it on the wall clock, the reader histories
+    filled and the recorder's event thread spent 60 % of a core scanning them."""
+    from nabi_bringup import start_sim
+    ns = namespace(14)
+    env = {**ros_env(14), "NABI_RT": start_sim.REALTIME["recorder"]}
+    proc = subprocess.Popen([sys.executable, "-m", "nabi_bringup.recorder", "--ros-args", "-r", f"__ns:={ns}",
+                             "-p", f"output_dir:={tmp_path / 'rt'}", "-p", "topics:=[joint_states]"],
+                            env=env, start_new_session=True, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    processes.append(proc)
+    deadline = time.monotonic() + 60
+    classes = {}
+    while time.monotonic() < deadline and proc.poll() is None:
+        classes = thread_classes(proc.pid)
+        if "bag-writer" in classes and any(n.startswith("dds.") for n in classes):
+            break
+        time.sleep(0.05)
+    main = os.sched_getscheduler(proc.pid)
+    assert stop_process(proc, 60) == 0, proc.stdout.read()
+    assert classes.get("bag-writer") == [os.SCHED_OTHER], classes
+    assert main == os.SCHED_FIFO
+    middleware = [p for name, policies in classes.items() if name.startswith("dds.ev.") for p in policies]
+    assert middleware == [os.SCHED_FIFO], classes

@@ -24,9 +24,9 @@ at normal priority: real time is never required to run.
 
     fifo:80 cpus=1 mlock        SCHED_FIFO priority 80, on CPU 1, memory locked
     rr:20                       SCHED_RR priority 20
-    fifo:10 python=other        the middleware's threads at SCHED_FIFO 10, the Python threads
+    fifo:20 python=other        the middleware's threads at SCHED_FIFO 20, the Python threads
                                 (the node's own work) at normal priority: a subscriber that must
-                                drain its transport promptly but whose work can wait (recorder)
+                                drain its transport promptly but whose work can wait (estimator)
     other nice=-10              normal scheduling at a higher weight (nice -20..19)
     other                       normal scheduling (the default when NABI_RT is unset)
 
@@ -241,6 +241,27 @@ def demote_threads(prefixes: tuple[str, ...]) -> list[str]:
         except OSError:
             pass
     return names
+
+
+def run_this_thread_normal(name: str = "") -> bool:
+    """The calling thread to SCHED_OTHER (keeping its nice value), named `name` in
+    /proc/self/task/*/comm when given (at most 15 bytes). For a thread whose work may wait in a
+    real-time process -- the recorder's bag writer, which compresses and writes what its
+    real-time consumer queued: at the consumer's priority it would take the core from every
+    normal thread for as long as a chunk compresses. A thread may always lower its own class;
+    returns False only where the OS refused."""
+    if name:
+        try:
+            libc = ctypes.CDLL("libc.so.6", use_errno=True)
+            libc.prctl(15, name.encode()[:15], 0, 0, 0)  # PR_SET_NAME
+        except (OSError, AttributeError):
+            pass
+    try:
+        if os.sched_getscheduler(0) != os.SCHED_OTHER:
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    except OSError:
+        return False
+    return True
 
 
 @contextlib.contextmanager
