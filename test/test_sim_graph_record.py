@@ -110,24 +110,48 @@ def test_every_expected_topic_is_in_the_bag_at_its_rate(recorded_run):
         if rate is None:
             assert len(t) >= 1
             continue
-        span = t[-1] - t[0]
-        # the recorder joins a second or two after the simulator starts: most of the run, not all
-        assert span >= 0.5 * DURATION_S, f"{topic}: only {span:.2f} s of the run recorded"
-        assert t[-1] >= DURATION_S - 0.05, f"{topic}: the end of the run is missing"
+        # the simulator holds the world until the recorder subscribes (start_recorded_topics):
+        # the bag holds the run from its first state to its last
+        assert t[0] <= 1e-6, f"{topic}: the start of the run is missing (first stamp {t[0]:.3f} s)"
+        assert t[-1] >= DURATION_S - 1.0 / rate, f"{topic}: the end of the run is missing"
         periods = np.diff(t)
         assert np.all(periods > 0), f"{topic}: stamps out of order"
         measured = 1.0 / np.median(periods)
         assert measured == pytest.approx(rate, rel=0.01), f"{topic}: {measured:.1f} Hz, expected {rate}"
-        # Completeness: a subscriber the machine starves of CPU for longer than the publisher's
-        # history lasts (the simulator publishes with depth 10: 10 ms at 1 kHz) loses what cannot
-        # be resent, whoever it is; seen here at a load of 5-6 on 2 cores as gaps of 10-20 ms.
-        # The recorder's own test requires every message; here most, and the rest is said.
+        # Completeness: every message (issue 19 item 6; the publishers keep 300 samples to resend)
         lost = int(np.sum(np.round(periods * rate) - 1))
-        if lost:
-            print(f"{topic}: {lost} messages missing of {len(t) + lost} (largest gap {periods.max() * 1e3:.0f} ms)")
-        assert lost <= 0.1 * len(t), f"{topic}: {lost} of {len(t) + lost} messages missing"
+        assert lost == 0, (f"{topic}: {lost} of {len(t) + lost} messages missing (largest gap "
+                           f"{periods.max() * 1e3:.0f} ms)")
     diagnostics = stamps[f"{ns}/diagnostics"]
     assert len(diagnostics) >= 0.5 * DURATION_S * 2.0, "the simulator alone says how it is at 2 Hz"
+
+
+def last_diagnostics(path: Path) -> dict[str, dict[str, str]]:
+    """status name -> the key/values of its last message in the bag."""
+    store = get_typestore(Stores.EMPTY)
+    last: dict[str, dict[str, str]] = {}
+    with Reader(path) as reader:
+        for connection in reader.connections:
+            store.register(get_types_from_msg(connection.msgdef.data, connection.msgtype))
+        for connection, _, raw in reader.messages([c for c in reader.connections
+                                                   if c.topic.endswith("/diagnostics")]):
+            for status in store.deserialize_cdr(raw, connection.msgtype).status:
+                last[status.name] = {kv.key: kv.value for kv in status.values}
+    return last
+
+
+def test_the_nodes_last_diagnostics_cover_the_whole_run_and_every_command_is_in_the_bag(recorded_run):
+    """Each looping node publishes its diagnostics once more as it stops, so the bag's last ones
+    are the whole run's: the simulator's count every step of the duration, and the controller's
+    tick count (one command per tick) equals the commands recorded."""
+    code, out, bag, ns = recorded_run
+    assert code == 0, out[-4000:]
+    last = last_diagnostics(bag)
+    sim = next(v for k, v in last.items() if k.endswith(": simulation"))
+    assert int(sim["steps"]) == round(DURATION_S / 1e-3) and sim["sim_time_s"] == f"{DURATION_S:.3f}"
+    if "gait_controller" in started_pids(out):
+        ticks = int(next(v for k, v in last.items() if k.endswith(": gait controller"))["loop_ticks"])
+        assert ticks == len(header_stamps(bag)[f"{ns}/joint_commands"]) > 0.9 * DURATION_S / 1e-3
 
 
 def test_the_graph_keeps_its_own_clock_beside_another_on_the_domain(recorded_run):

@@ -113,6 +113,16 @@ def clock_remap(namespace: str) -> list[str]:
     return ["-r", f"/clock:={clock_topic(namespace)}"] if namespace else []
 
 
+# With --record, the simulator holds the world until the recorder subscribes to these (the
+# per-period streams of the nodes started, relative names): the bag then starts with the run.
+RECORDED_FROM_THE_START = {
+    "sim": ("joint_states", "imu/data", "sim/ground_truth", "sim/contacts", "actuator_status"),
+    "estimator": ("odom", "contacts"),
+    "gait_controller": ("joint_commands", "gait/state"),
+    "hold_peer": ("joint_commands",),
+}
+
+
 def graph(args: argparse.Namespace, config_dir: Path) -> list[NodeSpec]:
     common = []
     if args.namespace:
@@ -148,6 +158,9 @@ def graph(args: argparse.Namespace, config_dir: Path) -> list[NodeSpec]:
         specs.append(NodeSpec("gait_controller", "nabi_control", "gait_controller", tuple(ctrl_args),
                               "issue 5 (gait state machine)", module="nabi_control.gait_controller_node"))
     if args.record:
+        topics = [t for spec in specs for t in RECORDED_FROM_THE_START.get(spec.name, ())]
+        specs[0] = dataclasses.replace(specs[0], ros_args=specs[0].ros_args + (
+            "-p", f"start_recorded_topics:=[{', '.join(topics)}]"))
         specs.append(NodeSpec("recorder", "nabi_bringup", "recorder",
                               tuple(common + params("recorder") + ["-p", f"output_dir:={args.record}"]),
                               "issue 7 (recording)", module="nabi_bringup.recorder",

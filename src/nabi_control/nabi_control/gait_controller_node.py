@@ -35,7 +35,7 @@ from nabi_model.robot_interface import ImuSample, JointMeasurements, StateEstima
 from nabi_msgs.msg import ActuatorStatus, GaitState, JointCommand
 from nabi_msgs.srv import SetGait
 from nabi_ros import (LATEST_QOS, STATE_QOS, declare_parameter, decode_or_deserialize, imu_fields,
-                      joint_state_fields, odometry_fields, run_node, running, stamp_msg)
+                      joint_state_fields, odometry_fields, publish_final, run_node, running, stamp_msg)
 from nabi_ros.cdr import JointCommandEncoder, decode_imu, decode_joint_state, decode_odometry
 
 from nabi_control.core.config import GaitControllerConfig
@@ -312,6 +312,10 @@ class GaitControllerNode(Node):
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.get_clock().now().to_msg()
         self.pub_diag.publish(array)
+
+    def close(self) -> None:
+        """The whole run's diagnostics once more, as the node stops."""
+        publish_final(self._publish_diagnostics)
 
     def run(self, executor) -> int:
         """Tick on each new joint state at most control_rate_hz apart in the states' own time

@@ -41,7 +41,7 @@ from nabi_model.realtime import IdleCollector, LoopStats
 from nabi_model.robot_interface import ImuSample
 from nabi_msgs.msg import EstimatorStatus, FootContact
 from nabi_ros import (declare_parameter, decode_or_deserialize, imu_fields, joint_state_fields,
-                      run_node, running, stamp_msg)
+                      publish_final, run_node, running, stamp_msg)
 from nabi_ros.cdr import (FootContactEncoder, OdometryEncoder, decode_imu, decode_joint_state,
                           split_stamp)
 
@@ -120,6 +120,7 @@ class EstimatorNode(Node):
         self._resets_reported = 0
         self._step_us = deque(maxlen=2000)
         self._last_status_s = -math.inf
+        self._last_fused_s = 0.0  # stamp of the newest sample fused (the final diagnostics')
         self._dropped_imu = 0
         self._batch_steps = 0     # catch-up steps, each of more than one sample
         self._batched_imu = 0     # the samples they fused
@@ -209,6 +210,7 @@ class EstimatorNode(Node):
                 self._batched_imu += n
                 self._largest_batch = max(self._largest_batch, n)
             self._use_joints_at(imu.stamp_s)
+            self._last_fused_s = imu.stamp_s
             started = time.perf_counter()
             self.loop_stats.tick(started)
             published = self._step(imu)
@@ -349,6 +351,10 @@ class EstimatorNode(Node):
                 callback(got[0])
                 taken += 1
         return taken
+
+    def close(self) -> None:
+        """The whole run's diagnostics once more, as the node stops."""
+        publish_final(lambda: self._publish_diagnostics(self._last_fused_s))
 
     def run(self, executor) -> int:
         while running():

@@ -274,6 +274,20 @@ def init_with_stop_signals(args=None) -> None:
         signal.signal(signum, on_stop_signal)
 
 
+def publish_final(publish) -> bool:
+    """Call `publish` (a node's diagnostics) once more as the node stops, so that a recording
+    holds the whole run's figures (the last periodic diagnostics leave out up to a period of
+    the run, and all of it when the node stops early). The middleware may be gone already (an
+    external shutdown): then nothing is published; returns whether it was."""
+    from rclpy._rclpy_pybind11 import RCLError
+    from rclpy.exceptions import InvalidHandle
+    try:
+        publish()
+    except (RCLError, InvalidHandle):
+        return False
+    return True
+
+
 def run_node(node_factory, label: str, args=None) -> int:
     """The main of a NABi-2 node: real-time treatment, init, build the node, run its loop on
     the events executor.

@@ -24,6 +24,9 @@ Both hold the world at its first state until a controller is matched (a joint_co
 and a joint_states subscriber), or for at most start_timeout_s: as someone holds the robot until
 its controller runs. On the wall clock the robot otherwise dropped while the graph was still
 starting (the base down to 0.10 m before the stand-up, counted as a fall in 1 of 5 pronking runs).
+With start_recorded_topics (the start script's --record) the world also waits until the recorder
+subscribes to each of those topics, so that a bag holds the run from its first state (the
+recorder, discovering the graph as it starts, used to miss its first second or two).
 Both publish /clock; every other node runs with use_sim_time. Deadline accounting of the stepping
 loop (nabi_model.realtime.LoopStats: overruns, longest gap, state-to-command latency) goes out
 on diagnostics; real-time scheduling comes from NABI_RT (nabi_ros.run_node).
@@ -42,7 +45,7 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
@@ -55,7 +58,8 @@ from nabi_model.safety import SafetyLimits, fault_kind, make_safe
 from nabi_msgs.msg import ActuatorStatus, FootContact, JointCommand
 from nabi_msgs.srv import ApplyPush, ResetSim, SetGroundTilt
 from nabi_ros import (LATEST_QOS, STATE_QOS, actuator_status_msg, declare_parameter,
-                      decode_or_deserialize, joint_command_fields, run_node, running, stamp_msg)
+                      decode_or_deserialize, joint_command_fields, publish_final, run_node, running,
+                      stamp_msg)
 from nabi_ros.cdr import (ClockEncoder, FootContactEncoder, ImuEncoder, JointCommandEncoder,
                           JointStateEncoder, OdometryEncoder, decode_joint_command, split_stamp)
 
@@ -100,6 +104,9 @@ class SimNode(Node):
                             (0.0, 0.01)),
         "max_real_time_factor": (0.0, "lockstep: run at most this many times real time, 0 = as fast "
                                       "as the graph allows", (0.0, 1000.0)),
+        "start_recorded_topics": ([], "both clocks: also hold the world until a node named recorder "
+                                      "subscribes to each of these topics (at most start_timeout_s)",
+                                  None),
         "seed": (0, "seed of every noise source", (0, 2**31 - 1)),
         "keyframe": ("stand", "initial keyframe of the model", KEYFRAME_NAMES),
         "duration_s": (0.0, "stop after this much simulated time, 0 = never [s]", (0.0, 1e7)),
@@ -193,8 +200,6 @@ class SimNode(Node):
         self.realtime_line = ""
         self._contacts_every = max(1, round(1.0 / (self.p["contacts_rate_hz"] * config.control_period_s)))
         self._clock_every = max(1, round(1.0 / (self.p["clock_rate_hz"] * config.control_period_s)))
-        if not self.lockstep:
-            self.publish_state()  # lockstep: once a controller is there (run)
         self.get_logger().info(
             f"simulating NABi-2 from keyframe '{config.keyframe}', seed {config.seed}, "
             f"{self.p['clock_mode']} clock, control period {config.control_period_s * 1e3:.2f} ms, "
@@ -202,6 +207,10 @@ class SimNode(Node):
 
     def _declare(self, name, default, description, bounds):
         descriptor = ParameterDescriptor(description=description, read_only=True)
+        if isinstance(default, list):  # a string array (an empty default names no type)
+            descriptor.type = ParameterType.PARAMETER_STRING_ARRAY
+            value = declare_parameter(self, name, rclpy.Parameter.Type.STRING_ARRAY, descriptor)
+            return [self.resolve_topic_name(str(t)) for t in (value or []) if str(t)]
         if isinstance(bounds, tuple) and isinstance(default, float):
             descriptor.floating_point_range = [FloatingPointRange(from_value=bounds[0], to_value=bounds[1])]
         elif isinstance(bounds, tuple) and isinstance(default, int) and not isinstance(default, bool):
@@ -384,7 +393,9 @@ class SimNode(Node):
         self.pub_diag.publish(array)
 
     def close(self) -> None:
-        """Write the headless rendering, if one was asked for."""
+        """The whole run's diagnostics once more; write the headless rendering, if one was
+        asked for."""
+        publish_final(self.publish_diagnostics)
         if self.renderer is not None and self.renderer.frame_count:
             print(f"sim_node: wrote {self.renderer.close()}", file=sys.stderr)
 
@@ -394,11 +405,24 @@ class SimNode(Node):
         wall clock so that the robot does not fall while the graph starts."""
         deadline = time.monotonic() + timeout_s
         while running() and time.monotonic() < deadline:
-            if self._command_sub.get_publisher_count() > 0 and self.pub_joint.get_subscription_count() > 0:
+            controller = (self._command_sub.get_publisher_count() > 0
+                          and self.pub_joint.get_subscription_count() > 0)
+            if controller and not self.unrecorded_topics():
                 return
             executor.spin_once(timeout_sec=0.01)
-        self.get_logger().warning(f"no controller matched within {timeout_s:.1f} s; the world starts "
-                                  f"without one")
+        if not controller:
+            self.get_logger().warning(f"no controller matched within {timeout_s:.1f} s; the world "
+                                      f"starts without one")
+        unrecorded = self.unrecorded_topics()
+        if unrecorded:
+            self.get_logger().warning(f"the recorder did not subscribe to {', '.join(unrecorded)} "
+                                      f"within {timeout_s:.1f} s; the world starts without")
+
+    def unrecorded_topics(self) -> list[str]:
+        """The start_recorded_topics no node named recorder subscribes to yet."""
+        return [topic for topic in self.p["start_recorded_topics"]
+                if not any(info.node_name == "recorder"
+                           for info in self.get_subscriptions_info_by_topic(topic))]
 
     def run(self, executor) -> int:
         """The loop: callbacks are served while waiting; the physics advances on our clock."""
@@ -408,8 +432,7 @@ class SimNode(Node):
         poll_s = float(self.p["lockstep_poll_s"])
         max_rtf = float(self.p["max_real_time_factor"])
         self._wait_for_controller(executor, float(self.p["start_timeout_s"]))
-        if self.lockstep:
-            self.publish_state()
+        self.publish_state()  # the first state, once its readers are there
         wall_start = time.monotonic()  # after the wait: pacing must not sprint to make it up
         sim_start = self.sim.time_s
         waited_since = time.monotonic()

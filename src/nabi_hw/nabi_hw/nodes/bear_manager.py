@@ -77,7 +77,7 @@ from nabi_model.realtime import IdleCollector, LogHistogram, LoopStats
 from nabi_model.safety import fault_kind, make_safe
 from nabi_msgs.msg import ActuatorStatus, JointCommand
 from nabi_ros import (actuator_status_msg, decode_or_deserialize, joint_command_fields,
-                      joint_state_fields)
+                      joint_state_fields, publish_final)
 from nabi_ros.cdr import (JointCommandEncoder, JointStateEncoder, decode_joint_command,
                           decode_joint_state, split_stamp)
 
@@ -198,6 +198,7 @@ class BearManager(HardwareNode):
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=5.0)
+        publish_final(lambda: self._publish_diagnostics(force=True))  # the whole run's figures
         self.backend.stop()  # damping, then close
 
     # ------------------------------------------------------------------ callbacks: store

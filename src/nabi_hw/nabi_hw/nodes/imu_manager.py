@@ -30,6 +30,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from sensor_msgs.msg import Imu
 
 from nabi_model.realtime import IdleCollector, LoopStats
+from nabi_ros import publish_final
 from nabi_ros.cdr import ImuEncoder
 
 from nabi_hw.config import load_hardware_config
@@ -105,6 +106,7 @@ class ImuManager(HardwareNode):
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=5.0)
+        publish_final(lambda: self._publish_diagnostics(time.monotonic()))  # the whole run's figures
         self.imu.close()
 
     def _loop(self) -> None:
