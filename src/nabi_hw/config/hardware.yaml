@@ -45,6 +45,9 @@ bear:
   command_timeout_s: 0.05        # no fresh joint command for this long -> damping
   measurement_timeout_s: 0.05    # an actuator silent this long is a fault -> damping, disabled
   max_cycle_rate_hz: 1000.0         # bus cycles per second at most; 0 = as fast as the bus answers
+  # cycle as soon as the next joint command arrives (never faster than max_cycle_rate_hz),
+  # waiting at most this long from the last cycle's start; 0 = on the max_cycle_rate_hz schedule
+  command_wait_s: 0.004
   publish_rate_hz: 1000.0        # hw/<chain>/joint_states (and the merged joint_states)
   status_rate_hz: 100.0          # slow poll of status_registers, and actuator_status
   diagnostics_rate_hz: 2.0

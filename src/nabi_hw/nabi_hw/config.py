@@ -66,6 +66,11 @@ class ChainConfig:
     command_timeout_s: float
     measurement_timeout_s: float
     max_cycle_rate_hz: float
+    command_wait_s: float
+    """0: cycle on the max_cycle_rate_hz schedule. > 0: after a cycle, wait for the next joint
+    command (at most this long from the cycle's start) and cycle as soon as it is there, never
+    sooner than 1/max_cycle_rate_hz after the last start: each command goes out as it arrives
+    and both chains cycle on the same command, instead of waiting for free-running schedules."""
     publish_rate_hz: float
     status_rate_hz: float
     diagnostics_rate_hz: float
@@ -189,8 +194,8 @@ _BEAR_KEYS = ("baudrate", "reply_timeout_s", "retries", "lost_after_cycles",
               "watchdog_timeout_s", "torque_constant_nm_per_a", "force_gain_unit", "max_current_a", "max_torque_nm",
               "max_kp_nm_per_rad", "max_kd_nm_s_per_rad", "max_velocity_rad_s",
               "position_limits_rad", "command_timeout_s", "measurement_timeout_s",
-              "max_cycle_rate_hz", "publish_rate_hz", "status_rate_hz", "diagnostics_rate_hz",
-              "status_registers")
+              "max_cycle_rate_hz", "command_wait_s", "publish_rate_hz", "status_rate_hz",
+              "diagnostics_rate_hz", "status_registers")
 _CHAIN_KEYS = ("port", "ids", "polarity", "offsets_rad")
 
 
@@ -245,6 +250,7 @@ def _chain(leg: str, bear: "_Section", own: "_Section") -> ChainConfig:
         command_timeout_s=merged.positive("command_timeout_s", maximum=10.0),
         measurement_timeout_s=merged.positive("measurement_timeout_s", maximum=10.0),
         max_cycle_rate_hz=merged.number("max_cycle_rate_hz", 0.0, 1e5),
+        command_wait_s=merged.number("command_wait_s", 0.0, 1.0) if merged.has("command_wait_s") else 0.0,
         publish_rate_hz=merged.positive("publish_rate_hz", maximum=1e4),
         status_rate_hz=merged.positive("status_rate_hz", maximum=1e4),
         diagnostics_rate_hz=merged.positive("diagnostics_rate_hz", maximum=100.0),
@@ -394,6 +400,9 @@ class _Merged(_Section):
 
     def _where(self, name: str) -> _Section:
         return self._own if self._own.has(name) else self._shared
+
+    def has(self, name: str) -> bool:
+        return self._own.has(name) or self._shared.has(name)
 
     def key(self, name: str) -> str:
         return self._where(name).key(name)

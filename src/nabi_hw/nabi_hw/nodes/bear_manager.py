@@ -152,6 +152,7 @@ class BearManager(HardwareNode):
         self.foreign_halves = 0
 
         self._stop = threading.Event()
+        self._new_command = threading.Event()  # set by each command of this chain (command_wait_s)
         self._thread: threading.Thread | None = None
         self._command_fault: str | None = None
         self._command_fault_kind: str | None = None
@@ -196,6 +197,7 @@ class BearManager(HardwareNode):
 
     def shutdown(self) -> None:
         self._stop.set()
+        self._new_command.set()
         if self._thread is not None:
             self._thread.join(timeout=5.0)
         publish_final(lambda: self._publish_diagnostics(force=True))  # the whole run's figures
@@ -235,6 +237,7 @@ class BearManager(HardwareNode):
             self._command_6 = command
             self._command = mine
             self._command_rx_s = time.monotonic()
+        self._new_command.set()
 
     def _reject(self, exc: Exception) -> None:
         self.rejected += 1
@@ -326,6 +329,7 @@ class BearManager(HardwareNode):
         cfg = self.cfg
         backend = self.backend
         period = 1.0 / cfg.max_cycle_rate_hz if cfg.max_cycle_rate_hz > 0 else 0.0
+        wait_s = cfg.command_wait_s
         publish_period = 1.0 / cfg.publish_rate_hz
         status_period = 1.0 / cfg.status_rate_hz
         diag_period = 1.0 / cfg.diagnostics_rate_hz
@@ -333,11 +337,13 @@ class BearManager(HardwareNode):
         next_cycle = next_publish = next_status = now
         next_diag = now + diag_period
         next_change_check = now
+        cycle_start = now
         logger = self.get_logger()
         while not self._stop.is_set() and self.context.ok():
             try:
                 if self._requests:
                     self._take_requests()
+                self._new_command.clear()  # a command from here on is one this cycle did not send
                 with self._lock:
                     command, rx_s = self._command, self._command_rx_s
                 now = cycle_start = time.monotonic()
@@ -398,8 +404,18 @@ class BearManager(HardwareNode):
                     pass
                 self._stop.wait(0.1)
             # pacing: the bus round trip paces the loop; a cap, if configured, is a deadline
-            # schedule (no drift); a bus that is away must not turn the loop into a busy spin
-            if period:
+            # schedule (no drift); a bus that is away must not turn the loop into a busy spin.
+            # command_wait_s: the next cycle starts when the next command is there (at most
+            # command_wait_s after this one started), but not sooner than the cap allows
+            if wait_s > period:
+                self._new_command.wait(max(0.0, cycle_start + wait_s - time.monotonic()))
+                delay = cycle_start + period - time.monotonic()
+                if delay > 0:
+                    self._stop.wait(delay)
+                next_cycle = time.monotonic()
+                if not backend.connected:
+                    self._stop.wait(0.001)
+            elif period:
                 next_cycle += period
                 delay = next_cycle - time.monotonic()
                 if delay < -period:
