@@ -75,3 +75,20 @@ def test_the_stop_handler_asks_once_and_a_second_signal_interrupts():
             nabi_ros.on_stop_signal(signal.SIGINT, None)
     finally:
         nabi_ros._STOP.clear()
+
+
+def test_publish_final_publishes_while_the_middleware_lives_and_says_when_it_is_gone():
+    """A node's last diagnostics go out as it stops; after an external shutdown there is
+    nothing to publish with, which is said (False), not raised."""
+    import rclpy
+    from std_msgs.msg import String
+
+    from nabi_ros import publish_final
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=claim_domain("publish_final"))
+    node = rclpy.create_node("final", context=context)
+    pub = node.create_publisher(String, "final_test", 1)
+    assert publish_final(lambda: pub.publish(String(data="whole run"))) is True
+    rclpy.shutdown(context=context)
+    assert publish_final(lambda: pub.publish(String(data="too late"))) is False
+    node.destroy_node()

@@ -404,6 +404,7 @@ class SimNode(Node):
         first answer is not lost to discovery and a seed gives the same run every time; on the
         wall clock so that the robot does not fall while the graph starts."""
         deadline = time.monotonic() + timeout_s
+        controller = False
         while running() and time.monotonic() < deadline:
             controller = (self._command_sub.get_publisher_count() > 0
                           and self.pub_joint.get_subscription_count() > 0)
