@@ -16,10 +16,11 @@ writer thread at normal scheduling (`run_this_thread_normal`). A consumer below 
 middleware threads falls behind them; the reader histories (`queue_depth`) then fill, and Fast DDS
 scans a reader's whole history for every sample missing at each writer heartbeat: 60 % of a core
 in the recorder's event thread, which dropped the robot on the wall clock (docs/BENCHMARKS.md).
-Messages a publisher can no longer resend are lost before they reach any subscriber: with the
-graph's depth-10 publisher history, a recorder the machine leaves without CPU for more than
-some tens of milliseconds loses some (seen on an overloaded 2-core machine); a deeper publisher
-history (1000) removes that.
+Messages a publisher can no longer resend are lost before they reach any subscriber: with a
+depth-10 publisher history (the graph's, once), a recorder the machine left without CPU for more
+than some tens of milliseconds lost some on an overloaded 2-core machine; the graph's state
+publishers now keep 300 (nabi_ros.STATE_QOS), and 120 s of pronking recorded beside two CPU hogs
+lost none (benchmarks/bench_record.py).
 
 Topics: parameter `topics` (names, relative ones resolve in the node's namespace); unset or
 empty means every topic of the graph (in a namespace: every topic under it and /rosout, so that

@@ -43,8 +43,8 @@ CONTROLLERS = ("gait_controller", "hold_peer")
 #   its middleware's priority and its bag writer at normal: with the consumer at normal the
 #   middleware threads above it starved it, the DDS reader histories filled, and the recorder's
 #   event thread then spent 60 % of a core scanning them on every heartbeat (Fast DDS
-#   History::get_change_nts under perform_heartbeat_response), which dropped the robot in 2 of
-#   2 recorded wall-clock pronking runs (docs/BENCHMARKS.md, session 11);
+#   History::get_change_nts under perform_heartbeat_response), which dropped the robot in 3 of
+#   4 recorded wall-clock pronking runs (docs/BENCHMARKS.md, session 11);
 # - no locked memory: mlockall(MCL_FUTURE) made the first use of every new mapping fault the
 #   whole of it in, and a controller tick took 50 ms once.
 # Nothing spins: every loop sleeps until its next deadline or input.
