@@ -1,7 +1,10 @@
 """The start scripts' own small ROS node, `nabi_supervisor`: tells the graph that a node died.
 
 On a node's death the supervisor calls `GraphAlarm.node_died`, which publishes
-- on `diagnostics`: an ERROR status naming the dead node (every node and the bag see it);
+- on `diagnostics`: an ERROR status naming the dead node (every node and the bag see it),
+  repeated every `DIAGNOSTICS_REPEAT_S` for the grace period: published once, it was lost to a
+  subscriber that had not yet discovered this node (seen once in CI: the graph damped, the test's
+  watcher never heard why);
 - on `joint_commands`: damping commands (JointCommand.MODE_DAMPING on every joint) at
   `rate_hz` for the grace period, so the simulator or the hardware managers damp at once instead
   of waiting for their command watchdog (which damps anyway when commands stop). The commands
@@ -26,6 +29,7 @@ from nabi_msgs.msg import JointCommand
 
 # the state/command QoS of the graph (nabi_sim.sim_node.STATE_QOS; not imported: it loads MuJoCo)
 COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+DIAGNOSTICS_REPEAT_S = 0.1
 
 
 class GraphAlarm:
@@ -72,9 +76,11 @@ class GraphAlarm:
                     KeyValue(key="exit_status", value=str(exit_status))])
         array = DiagnosticArray(status=[status])
         array.header.stamp = self._stamp()
-        self._diag.publish(array)
         pause = threading.Event()
-        for _ in range(max(1, round(grace_s / self._period_s))):
+        say_every = max(1, round(DIAGNOSTICS_REPEAT_S / self._period_s))
+        for k in range(max(1, round(grace_s / self._period_s))):
+            if k % say_every == 0:
+                self._diag.publish(array)
             self._cmd.publish(self._damping)
             pause.wait(self._period_s)
 

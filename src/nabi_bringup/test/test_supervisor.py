@@ -1,6 +1,7 @@
 """The start scripts' supervisor against real child processes (small Python scripts)."""
 import dataclasses
 import os
+import sys
 import time
 from pathlib import Path
 
@@ -164,3 +165,42 @@ def test_a_node_gets_its_real_time_request_in_its_environment(prefix, tmp_path):
     sup.start(spec, env={k: v for k, v in os.environ.items() if k != "NABI_RT"})  # no request
     assert sup.wait(finishers=("sim",)).exit_code == 0
     assert out.read_text() == "<unset>"
+
+
+def test_the_alarm_keeps_saying_a_node_died_for_the_grace_period(monkeypatch):
+    """A subscriber that discovers the alarm only after the death still hears why the graph is
+    damping: the ERROR is repeated while the alarm commands damping (published once, it was lost
+    to a watcher that had not discovered the alarm yet)."""
+    import threading
+
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from nabi_bringup.graph_alarm import GraphAlarm
+    sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "test"))
+    from graph_processes import claim_domain
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(claim_domain("graph_alarm_repeat")))
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    grace_s = 8.0
+    alarm = GraphAlarm("/alarm_repeat")
+    died = threading.Thread(target=alarm.node_died, args=("estimator", grace_s, -9))
+    died.start()
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        time.sleep(0.3)  # the first ERROR is out before this subscriber exists
+        node = rclpy.create_node("late_listener", namespace="/alarm_repeat", context=context)
+        heard = []
+        node.create_subscription(DiagnosticArray, "diagnostics",
+                                 lambda m: heard.extend(s.message for s in m.status), 10)
+        executor = rclpy.executors.SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        deadline = time.monotonic() + grace_s - 0.5
+        while time.monotonic() < deadline and not heard:
+            executor.spin_once(timeout_sec=0.05)
+        assert heard and "node estimator died" in heard[0]
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
+        died.join()
+        alarm.close()
