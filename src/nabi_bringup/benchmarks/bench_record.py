@@ -60,12 +60,11 @@ def read_bag(bag: Path):
     """topic -> stamps [s] (header or clock stamp, from the CDR bytes), and the last values of
     each diagnostics status by name."""
     from mcap.reader import make_reader
-    from mcap_ros2.decoder import DecoderFactory
     stamps: dict[str, list[float]] = {}
     diagnostics: dict[str, dict] = {}
     (mcap_path,) = bag.glob("*.mcap")
     with open(mcap_path, "rb") as f:
-        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        reader = make_reader(f)
         for schema, channel, message, decoded in _messages(reader):
             if channel.topic == "/diagnostics":
                 for status in decoded.status:
