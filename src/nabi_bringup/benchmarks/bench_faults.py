@@ -138,7 +138,7 @@ class Watcher:
         self.rclpy.shutdown(context=self.context)
 
 
-def start_graph(salt: int, ns: str, extra: list[str]) -> tuple[subprocess.Popen, Output, int, dict]:
+def start_graph(salt: int, ns: str, extra: list[str]) -> tuple[subprocess.Popen, Output, int]:
     sys.path.insert(0, str(ROOT / "test"))
     from graph_processes import claim_domain, isolated_env
     domain = claim_domain(("bench_faults", salt))
@@ -147,7 +147,7 @@ def start_graph(salt: int, ns: str, extra: list[str]) -> tuple[subprocess.Popen,
                              "--clock", "realtime", "--namespace", ns, *extra],
                             env=env, start_new_session=True, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
-    return proc, Output(proc), domain, env
+    return proc, Output(proc), domain
 
 
 def finish(proc, output) -> dict:
@@ -161,7 +161,7 @@ def finish(proc, output) -> dict:
 
 def run_graph_fault(kind: str, salt: int) -> dict:
     ns = f"/bf{os.getpid()}_{salt}"
-    proc, output, domain, _ = start_graph(salt, ns, [])
+    proc, output, domain = start_graph(salt, ns, [])
     watcher = Watcher(domain, ns)
     row: dict = {"fault": kind}
     try:
@@ -227,7 +227,7 @@ def run_config_fault(kind: str, salt: int, workdir: Path) -> dict:
             (cfg / "gait_controller.yaml").unlink()
     ns = f"/bf{os.getpid()}_{salt}"
     t0 = time.monotonic()
-    proc, output, _, _ = start_graph(salt, ns, ["--duration", "5", "--config-dir", str(config_dir)])
+    proc, output, _ = start_graph(salt, ns, ["--duration", "5", "--config-dir", str(config_dir)])
     try:
         proc.wait(timeout=120)
     except subprocess.TimeoutExpired:

@@ -159,8 +159,9 @@ def graph(args: argparse.Namespace, config_dir: Path) -> list[NodeSpec]:
                               "issue 5 (gait state machine)", module="nabi_control.gait_controller_node"))
     if args.record:
         topics = [t for spec in specs for t in RECORDED_FROM_THE_START.get(spec.name, ())]
-        specs[0] = dataclasses.replace(specs[0], ros_args=specs[0].ros_args + (
-            "-p", f"start_recorded_topics:=[{', '.join(topics)}]"))
+        specs = [dataclasses.replace(spec, ros_args=spec.ros_args + (
+            "-p", f"start_recorded_topics:=[{', '.join(topics)}]")) if spec.name == "sim" else spec
+                 for spec in specs]
         specs.append(NodeSpec("recorder", "nabi_bringup", "recorder",
                               tuple(common + params("recorder") + ["-p", f"output_dir:={args.record}"]),
                               "issue 7 (recording)", module="nabi_bringup.recorder",

@@ -412,7 +412,6 @@ class BearManager(HardwareNode):
                 delay = cycle_start + period - time.monotonic()
                 if delay > 0:
                     self._stop.wait(delay)
-                next_cycle = time.monotonic()
                 if not backend.connected:
                     self._stop.wait(0.001)
             elif period:
