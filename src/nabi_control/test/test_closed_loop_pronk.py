@@ -185,3 +185,30 @@ def test_directional_pronking_returns_to_in_place_when_the_command_is_zero(jump_
     phases = set(cl.trace.phase[n1 - 1500:n1])
     assert {"flight", "stance", "thrust"} <= phases  # still hopping
     assert set(cl.trace.gait[n0:n1]) == {"jump"}
+
+
+def test_the_flight_levelling_does_not_oscillate_at_333_hz():
+    """The controller at 333 Hz with every command 3 ms late (HIL on two cores: the bus cycles
+    on the commands, 380-400 a second, 1-1.5 ms state-to-command at the managers plus the
+    exchange). The flight levels roll through the legs' reaction to the hip yaw swing, a loop
+    as fast as the legs; its roll-rate term at 0.1 m per rad/s (before session 12) oscillated
+    at ~45 Hz with the state 3-6 ms old: the body's roll rate in flight swung by +-0.5 rad/s
+    (std 0.49 rad/s here; the world's truth in HIL showed the same, 35-58 Hz, std 0.4-0.6), and
+    each landing came down with whatever rate the swing had then. At 0.03 with more joint
+    damping on the actuators: std 0.005 rad/s."""
+    cl = ClosedLoop("stand", seed=0, latency_periods=3, control_every=3)
+    cl.stand_up()
+    ok, msg = cl.ctrl.request_gait("pronk")
+    assert ok, msg
+    roll_rate, in_flight = [], []
+
+    def watch(c):
+        roll_rate.append(float(c.sim.ground_truth().angular_velocity_base_rad_s[0]))
+        in_flight.append(c.ctrl.state().phase == "flight")
+        return c.ctrl.gait == "passive"
+
+    cl.run(12.0, until=watch)
+    assert cl.ctrl.gait == "pronk", cl.ctrl.state().fault_reason
+    flight = np.asarray(in_flight)
+    assert flight.sum() > 3000
+    assert np.asarray(roll_rate)[flight].std() < 0.1

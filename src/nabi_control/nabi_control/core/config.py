@@ -354,9 +354,18 @@ def _default_pronk() -> HopConfig:
     # the state a few ms old, that rocking carried the body over the capsule ends (session 8:
     # 500 Hz controller, 2-4 ms latency, 5 of 12 runs fell in 20 s before, 0 of 12 after; a
     # stiffer roll term or kd >= 80 fell more).
-    return HopConfig(nominal_stance=(0.34, -0.60), thrust_extension_m=0.12,
+    # The flight's roll-rate term is small (kd_roll_flight 0.03 m per rad/s, not 0.1): the legs'
+    # reaction makes it a loop as fast as the legs, and with the state 3-6 ms old (a 333-400 Hz
+    # controller, as in HIL on two cores) it oscillated at ~45 Hz, the body's roll rate swinging
+    # by +-0.5 rad/s through every flight, so each landing came down rolling at whatever rate the
+    # swing had then. The joints are damped on the actuators at 0.5 N m s/rad (not 0.2) in every
+    # phase, which the host's latency does not reach, and the thrust extends 0.13 m (not 0.12)
+    # for the height that damping costs. Session 12, lockstep harness, 3 ms period / 3 ms
+    # latency, 10 seeds x 20 s: 6 falls before, 0 after; hops 0.18 m instead of 0.20 m at 1 kHz.
+    return HopConfig(nominal_stance=(0.34, -0.60), thrust_extension_m=0.13,
                      kp_pitch_flight_m_per_rad=0.1, kd_pitch_flight_m_s_per_rad=0.03,
-                     k_roll_flight_m_per_rad=0.05, thrust_max_roll_rate_rad_s=0.1,
+                     k_roll_flight_m_per_rad=0.05, kd_roll_flight_m_s_per_rad=0.03,
+                     thrust_max_roll_rate_rad_s=0.1, joint_damping_nm_s_per_rad=0.5,
                      kd_roll_n_s_per_rad=30.0, roll_threshold_rad=0.0)
 
 
