@@ -373,7 +373,11 @@ def _default_jump() -> HopConfig:
     # Directional pronking (section 5.4) on the lowered, spread stance of the "pronk" keyframe.
     # The femur is near horizontal, so a vertical foot force loads the hip over a 0.34 m lever:
     # ~95 N a leg at 32 N m, not even 2x the weight together; the hops are therefore shallower.
+    # The flight's roll-rate term and the joint damping as in-place pronking's (_default_pronk):
+    # with the state 2-3 ms old the flight's roll rate swung by std 0.55-0.70 rad/s before, 0.02
+    # after, the tracking within 0.01 m/s of +-0.4 m/s in both (session 12, harness).
     return HopConfig(nominal_stance=None, thrust_extension_m=0.05,
+                     kd_roll_flight_m_s_per_rad=0.03, joint_damping_nm_s_per_rad=0.5,
                      kd_stance_n_s_per_m=(30.0, 150.0, 60.0),
                      kd_thrust_n_s_per_m=(30.0, 150.0, 60.0),
                      kp_pitch_flight_m_per_rad=0.2, kd_pitch_flight_m_s_per_rad=0.04)
