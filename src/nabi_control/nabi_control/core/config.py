@@ -344,7 +344,7 @@ def _default_pronk() -> HopConfig:
     # hips: a vertical foot force loads the hip over 0.19 m, so the legs push ~3x the weight
     # within 32 N m; closer in (the standing 0.09 m) they push more, but the hip yaw joints,
     # whose sideways swing levels the body in flight, lose leverage and the hops roll over.
-    # The flight roll levelling is mostly rate damping (k_roll_flight 0.05, not 0.2): its roll
+    # The flight roll levelling's roll term is soft (k_roll_flight 0.05, not 0.2): its roll
     # term sees the VN-100's wandering attitude error (about 0.5 deg), which a stiffer term turns
     # into rolled landings, each one rocking the capsules and launching the next flight with a
     # roll rate of the opposite sign (a period-2 divergence over the hops). Thrust waits until
@@ -375,7 +375,7 @@ def _default_jump() -> HopConfig:
     # ~95 N a leg at 32 N m, not even 2x the weight together; the hops are therefore shallower.
     # The flight's roll-rate term and the joint damping as in-place pronking's (_default_pronk):
     # with the state 2-3 ms old the flight's roll rate swung by std 0.55-0.70 rad/s before, 0.02
-    # after, the tracking within 0.01 m/s of +-0.4 m/s in both (session 12, harness).
+    # after, the tracking within 0.02 m/s of +-0.4 m/s in both (session 12, harness).
     return HopConfig(nominal_stance=None, thrust_extension_m=0.05,
                      kd_roll_flight_m_s_per_rad=0.03, joint_damping_nm_s_per_rad=0.5,
                      kd_stance_n_s_per_m=(30.0, 150.0, 60.0),

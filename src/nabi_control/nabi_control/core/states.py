@@ -509,8 +509,10 @@ class HopState(State):
     hop to hop (a period-2 divergence). It overshot on the IMU's attitude error: the VN-100's
     filter roll wanders by about half a degree, and levelling the body to it tips every landing
     by a share of that error. So the flight levels roll relative to ``roll_ref``, the IMU's roll
-    while the capsules stood on the ground (low-passed over a few hops), its roll term is mostly
-    rate damping, and thrust waits for the rocking to settle (HopConfig, _default_pronk).
+    while the capsules stood on the ground (low-passed over a few hops), its roll term is soft,
+    and thrust waits for the rocking to settle (HopConfig, _default_pronk). Its roll-rate term is
+    small too: the body answers the legs' swing at once, so that term closes a loop as fast as the
+    legs, which a state some ms old made oscillate (~45 Hz at 3 ms / 3 ms, session 12).
 
     Between the two, the stance parameters blend over ``jump_transition_hops`` hops (the feet can
     only spread or close in flight); alpha = 0 is pronk, alpha = 1 is jump.
