@@ -36,7 +36,7 @@ from nabi_msgs.msg import ActuatorStatus, GaitState, JointCommand
 from nabi_msgs.srv import SetGait
 from nabi_ros import (LATEST_QOS, STATE_QOS, declare_parameter, decode_or_deserialize, imu_fields,
                       joint_state_fields, odometry_fields, publish_final, run_node, running, stamp_msg)
-from nabi_ros.cdr import JointCommandEncoder, decode_imu, decode_joint_state, decode_odometry
+from nabi_ros.cdr import JointCommandEncoder, JointStateDecoder, decode_imu, decode_odometry
 
 from nabi_control.core.config import GaitControllerConfig
 from nabi_control.core.gait_controller import GaitController, shown
@@ -125,6 +125,7 @@ class GaitControllerNode(Node):
         self._oldest_estimate_s = 0.0    # the largest such age
         self._index = None
         self._cmd_cdr = JointCommandEncoder(JOINT_NAMES)
+        self._decode_joints = JointStateDecoder()
         self._last_state_pub_s = -math.inf
         self._last_reported = None
         self._tick_us = deque(maxlen=2000)
@@ -151,7 +152,7 @@ class GaitControllerNode(Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _on_joints_bytes(self, data: bytes) -> None:
-        sample = decode_or_deserialize(data, decode_joint_state, JointState, joint_state_fields)
+        sample = decode_or_deserialize(data, self._decode_joints, JointState, joint_state_fields)
         if sample is None:
             self._rejected_joint_states += 1
             return

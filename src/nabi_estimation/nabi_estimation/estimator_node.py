@@ -42,7 +42,7 @@ from nabi_model.robot_interface import ImuSample
 from nabi_msgs.msg import EstimatorStatus, FootContact
 from nabi_ros import (declare_parameter, decode_or_deserialize, imu_fields, joint_state_fields,
                       publish_final, run_node, running, stamp_msg)
-from nabi_ros.cdr import (FootContactEncoder, OdometryEncoder, decode_imu, decode_joint_state,
+from nabi_ros.cdr import (FootContactEncoder, JointStateDecoder, OdometryEncoder, decode_imu,
                           split_stamp)
 
 from nabi_estimation.core.contact import ContactDetector
@@ -53,9 +53,12 @@ from nabi_estimation.core.so3 import quat_xyzw_to_matrix
 
 STATE_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
 # inputs: a second of samples, so a node starved for a moment catches up on every one of them
-# (each fused with the joints of its time) instead of losing them in the subscription queue
-IMU_QOS = QoSProfile(depth=800, reliability=ReliabilityPolicy.RELIABLE)
-JOINT_QOS = QoSProfile(depth=2000, reliability=ReliabilityPolicy.RELIABLE)
+# (each fused with the joints of its time) instead of losing them in the subscription queue.
+# Best effort, as the controller's inputs (nabi_ros.LATEST_QOS): the deep history is this
+# reader's own, so nothing is lost while the node is behind, and the publishing loop is spared
+# the acknowledgements a reliable reader sends
+IMU_QOS = QoSProfile(depth=800, reliability=ReliabilityPolicy.BEST_EFFORT)
+JOINT_QOS = QoSProfile(depth=2000, reliability=ReliabilityPolicy.BEST_EFFORT)
 
 
 class EstimatorNode(Node):
@@ -132,6 +135,7 @@ class EstimatorNode(Node):
         self.realtime_line = ""
         self._imu_rx_wall = deque(maxlen=800)
         self._odom_cdr = OdometryEncoder("odom", "base_link")
+        self._decode_joints = JointStateDecoder()
         self._twist_cov = np.zeros((6, 6))
         self._twist_cov[3:, 3:] = np.diag([1e-4] * 3)  # the gyro's rate (not estimated)
         self._contacts_cdr = FootContactEncoder(LEG_NAMES, self.contact_source)
@@ -150,7 +154,7 @@ class EstimatorNode(Node):
         self._imu_rx_wall.append(time.perf_counter())
 
     def _on_joints_bytes(self, data: bytes) -> None:
-        sample = decode_or_deserialize(data, decode_joint_state, JointState, joint_state_fields)
+        sample = decode_or_deserialize(data, self._decode_joints, JointState, joint_state_fields)
         if sample is None:
             return
         (sec, nanosec), names, position, velocity, effort = sample

@@ -10,13 +10,14 @@ pytest.importorskip("rclpy")
 from nabi_hw.merge import HalfMerger  # noqa: E402
 from nabi_hw.nodes.bear_manager import BearManager  # noqa: E402
 from nabi_model.names import LEG_NAMES, leg_joint_names  # noqa: E402
-from nabi_ros.cdr import JointStateEncoder  # noqa: E402
+from nabi_ros.cdr import JointStateDecoder, JointStateEncoder  # noqa: E402
 
 
 def manager_state():
     """The attributes _on_half_bytes uses, as BearManager.__init__ sets them."""
     return SimpleNamespace(foreign_halves=0, joint_merger=HalfMerger(LEG_NAMES, 0.005),
-                           _publish_merged=lambda: None)
+                           _publish_merged=lambda: None,
+                           _decode_half={leg: JointStateDecoder() for leg in LEG_NAMES})
 
 
 def half_bytes(names, position, velocity, effort, stamp=(10, 500_000_000)):

@@ -23,8 +23,8 @@ from sensor_msgs.msg import Imu, JointState
 
 from nabi_model.names import JOINT_NAMES
 from nabi_msgs.msg import JointCommand
-from nabi_ros.cdr import (JointCommandEncoder, JointStateEncoder, decode_imu, decode_joint_command,
-                          decode_joint_state, decode_odometry)
+from nabi_ros.cdr import (JointCommandDecoder, JointCommandEncoder, JointStateDecoder, JointStateEncoder,
+                          decode_imu, decode_joint_command, decode_joint_state, decode_odometry)
 
 
 def median_us(fn, number: int = 3000) -> float:
@@ -42,7 +42,9 @@ def main() -> int:
     rows = {}
     for name, msg, decode in (("JointState", joint_state, decode_joint_state), ("Imu", Imu(), decode_imu),
                               ("Odometry", Odometry(child_frame_id="base_link"), decode_odometry),
-                              ("JointCommand", command, decode_joint_command)):
+                              ("JointCommand", command, decode_joint_command),
+                              ("JointState, layout remembered", joint_state, JointStateDecoder()),
+                              ("JointCommand, layout remembered", command, JointCommandDecoder())):
         data = serialize_message(msg)
         rows[f"{name} in"] = (median_us(lambda: deserialize_message(data, type(msg))),
                               median_us(lambda: decode(data)))

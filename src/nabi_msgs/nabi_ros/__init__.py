@@ -32,10 +32,17 @@ from nabi_model.errors import ConfigError, NabiError
 STATE_QOS = QoSProfile(depth=300, reliability=ReliabilityPolicy.RELIABLE)
 
 # The QoS of a state a loop acts on (the controller's joint states, IMU and estimate, the
-# simulator's joint commands): the latest value only. A loop that fell behind for a moment acts
-# on the newest sample next instead of working through a backlog of old ones (ros2_control's
-# real-time buffers; the dissertation's shared memory always read the newest value).
-LATEST_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+# simulator's and the bus managers' joint commands): the latest value only, best effort. A loop
+# that fell behind for a moment acts on the newest sample next instead of working through a
+# backlog of old ones (ros2_control's real-time buffers; the dissertation's shared memory always
+# read the newest value). Best effort because a reliable reader acknowledges what it got: the
+# publisher's middleware thread then searches its history (STATE_QOS: 300 samples) for every
+# acknowledged sample, at the publishing loop's priority on the loop's core, and those searches
+# ran for 0.3-0.7 ms about five times a second in the simulator, holding its 1 kHz loop up
+# (perf sched, docs/BENCHMARKS.md "Best-effort loop inputs"). Between processes on one computer
+# the samples go through shared memory, where best effort loses one only if the reader's port
+# overflows (hundreds of samples unread); a newer one replaces it anyway.
+LATEST_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 
 
 def stamp_s(stamp) -> float:

@@ -1,5 +1,7 @@
 """CDR encoding of the messages a robot-side node sends every control period, and decoding of
-the joint command, without rclpy's per-message conversion.
+the ones it reads (joint states and commands, IMU, odometry), without rclpy's per-message
+conversion; JointStateDecoder / JointCommandDecoder also remember a stream's layout, so that
+only the numbers are read once its names are known.
 
 rclpy turns every message into a C struct field by field (and every received one back into
 Python objects with an `array.array` per sequence); for the simulator's 1 kHz loop that
@@ -353,3 +355,84 @@ def decode_odometry(data: bytes) -> tuple:
     r.string()  # child_frame_id
     body = r.f64s(85)
     return stamp, body[0:3], body[3:7], body[43:46], body[46:49]
+
+
+class _RememberedLayout:
+    """A decoder of a message whose strings (frame id, joint names) and sequence lengths do not
+    change from one message to the next, as every 1 kHz joint message here: the first message
+    goes through the full decoder, which also notes where the names end; a later message whose
+    bytes up to there are the same and whose length is the same has the same layout, so its
+    numbers come out of one precompiled `struct` unpack instead of a field-by-field walk (the
+    names were most of the walk's cost: a string is a length, a check and a UTF-8 decode).
+    Anything else -- other names, other lengths, bytes the full decoder refuses -- goes through
+    the full decoder, with its CdrError, and its layout is remembered if it decodes. The result
+    is always what the full decoder gives for the same bytes (tested on both paths).
+
+    `tail` lists the fields after the names: "u8" (a uint8 sequence) or "f64" (a float64
+    sequence).
+    """
+
+    __slots__ = ("_what", "_tail", "_length", "_prefix_end", "_prefix", "_names", "_struct",
+                 "_counts", "_slices", "slow_decodes")
+
+    def __init__(self, what: str, tail: tuple[str, ...]):
+        self._what, self._tail = what, tail
+        self._length = -1
+        self._prefix = b""
+        self.slow_decodes = 0  # messages the full decoder read (a new layout, or refused)
+
+    def __call__(self, data: bytes) -> tuple:
+        if len(data) == self._length and data[12:self._prefix_end] == self._prefix \
+                and data[:2] == CDR_LE_HEADER[:2]:
+            values = self._struct.unpack_from(data, self._prefix_end)
+            if all(values[at] == n for at, n in self._counts):
+                fields = [list(values[a:b]) if kind == "u8" else values[a:b]
+                          for kind, a, b in self._slices]
+                return (_STAMP.unpack_from(data, 4), self._names, *fields)
+        return self._decode_and_remember(data)
+
+    def _decode_and_remember(self, data: bytes) -> tuple:
+        self.slow_decodes += 1
+        r = _Reader(data, self._what)
+        stamp = r.header()
+        names = r.strings()
+        prefix_end = r.at
+        fields, fmt, counts, slices, n_values = [], ["<"], [], [], 0
+        for kind in self._tail:
+            at = r.at + (-(r.at - 4) % 4)
+            fmt.append("x" * (at - r.at) + "I")
+            count = _U32.unpack_from(data, at)[0] if at + 4 <= r.end else -1
+            value = r.u8_sequence() if kind == "u8" else r.f64_sequence()
+            fields.append(value)
+            counts.append((n_values, count))
+            n_values += 1
+            if kind == "u8":
+                fmt.append(f"{count}B")
+            elif count:
+                first = at + 4 + (-(at + 4 - 4) % 8)
+                fmt.append("x" * (first - at - 4) + f"{count}d")
+            slices.append((kind, n_values, n_values + count))
+            n_values += count
+        # (bytes after the last field, as rclpy's serializer pads to 4, are read past by both
+        # paths; the same total length is part of the layout)
+        self._length = -1  # (the length last: the fast path never sees half a layout)
+        self._struct = struct.Struct("".join(fmt))
+        self._prefix_end, self._prefix = prefix_end, bytes(data[12:prefix_end])
+        self._names, self._counts, self._slices = names, tuple(counts), tuple(slices)
+        self._length = len(data)
+        return (stamp, names, *fields)
+
+
+class JointStateDecoder(_RememberedLayout):
+    """decode_joint_state for a stream of joint states of one publisher (see _RememberedLayout):
+    about 4x faster per message once the first has been read (bench_cdr.py)."""
+
+    def __init__(self):
+        super().__init__("joint state", ("f64", "f64", "f64"))
+
+
+class JointCommandDecoder(_RememberedLayout):
+    """decode_joint_command for a stream of joint commands (see _RememberedLayout)."""
+
+    def __init__(self):
+        super().__init__("joint command", ("u8", "f64", "f64", "f64", "f64", "f64"))

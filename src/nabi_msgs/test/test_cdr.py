@@ -1,6 +1,7 @@
 """nabi_ros.cdr against rclpy's own serializer: every encoder's bytes deserialize to the message
 built the ordinary way, the joint command decoder reads what rclpy serializes (any frame id,
 names and lengths, so every alignment case), and malformed bytes give CdrError only."""
+import math
 import random
 
 import numpy as np
@@ -13,9 +14,10 @@ from sensor_msgs.msg import Imu, JointState
 from nabi_model.names import JOINT_NAMES, LEG_NAMES
 from nabi_msgs.msg import FootContact, JointCommand
 from nabi_ros import imu_fields, joint_command_fields, joint_state_fields, odometry_fields, stamp_msg
-from nabi_ros.cdr import (CdrError, ClockEncoder, FootContactEncoder, ImuEncoder, JointCommandEncoder,
-                          JointStateEncoder, OdometryEncoder, decode_imu, decode_joint_command,
-                          decode_joint_state, decode_odometry, split_stamp)
+from nabi_ros.cdr import (CdrError, ClockEncoder, FootContactEncoder, ImuEncoder, JointCommandDecoder,
+                          JointCommandEncoder, JointStateDecoder, JointStateEncoder, OdometryEncoder,
+                          decode_imu, decode_joint_command, decode_joint_state, decode_odometry,
+                          split_stamp)
 
 STAMPS_S = [0.0, 0.001, 1.5, 12.000999999, 7.9999999996, 1e6 + 0.25]
 
@@ -233,3 +235,69 @@ def test_absurd_counts_are_refused_before_reading():
 
 CDR_HEADER_AND_HUGE_COUNT = b"\x00\x01\x00\x00" + bytes(8) + b"\x01\x00\x00\x00\x00\x00\x00\x00" + \
     b"\xff\xff\xff\x7f" + bytes(16)
+
+
+def outcome(decode, data: bytes):
+    """What a decoder makes of some bytes: its fields (repr: NaN equals NaN) or its CdrError."""
+    try:
+        return repr(decode(data))
+    except CdrError as exc:
+        return f"CdrError: {exc}"
+
+
+def random_joint_state(rng: random.Random) -> JointState:
+    n = rng.randint(0, 8)
+    js = JointState(name=[rng.choice(["a", "knee", "", "hip_pitch", "kneE"]) for _ in range(n)],
+                    position=[rng.choice([rng.uniform(-9, 9), math.nan, -0.0]) for _ in range(n)],
+                    velocity=[rng.uniform(-9, 9) for _ in range(rng.choice([0, n]))],
+                    effort=[rng.uniform(-9, 9) for _ in range(rng.choice([0, n, 1]))])
+    js.header.frame_id = "x" * rng.randint(0, 7)
+    js.header.stamp.sec, js.header.stamp.nanosec = rng.randint(0, 9999), rng.randint(0, 999_999_999)
+    return js
+
+
+@pytest.mark.parametrize("remembering, full, message", [
+    (JointStateDecoder, decode_joint_state, random_joint_state),
+    (JointCommandDecoder, decode_joint_command, lambda rng: random_command(rng)),
+])
+def test_a_remembered_layout_decodes_what_the_full_decoder_does(remembering, full, message):
+    """Streams of one layout (the fast path after the first), of changing layouts (names of the
+    same length but other letters, other lengths: the full decoder again), and corrupt versions
+    of a message right after its good self: the same fields or the same CdrError every time."""
+    rng = random.Random(11)
+    decode = remembering()
+    for _ in range(60):
+        msg = message(rng)
+        stream = [msg]
+        for _ in range(rng.randint(1, 5)):  # the same layout, other numbers and stamps
+            later = message(rng)
+            later.name, later.header.frame_id = msg.name, msg.header.frame_id
+            for field in later.get_fields_and_field_types():
+                if field not in ("header", "name"):
+                    values = getattr(msg, field)
+                    setattr(later, field, [rng.randrange(256) if field == "mode" else rng.uniform(-5, 5)
+                                           for _ in values])
+            later.header.stamp.sec = rng.randint(0, 9999)
+            stream.append(later)
+        for m in stream:
+            data = serialize_message(m)
+            assert outcome(decode, data) == outcome(full, data)
+    good = serialize_message(message(rng))
+    for bad in corrupt_versions(good, rng, count=600):
+        decode(good)  # remembered
+        assert outcome(decode, bad) == outcome(full, bad)
+    decode(good)
+    assert outcome(decode, b"\x00\x00\x00\x00" + good[4:]).startswith("CdrError")
+
+
+def test_a_remembered_layout_takes_the_fast_path():
+    """The point of it: after the first message, a stream of one layout is not walked again."""
+    decode = JointStateDecoder()
+    enc = JointStateEncoder(JOINT_NAMES, "base_link")
+    for k in range(50):
+        got = decode(enc.encode((k, 0), [0.1 * k] * 6, [0.2] * 6, [0.3] * 6))
+        assert got[0] == (k, 0) and got[2] == (0.1 * k,) * 6
+    assert decode.slow_decodes == 1
+    renamed = JointStateEncoder(("a",) * 6, "base_link")
+    assert decode(renamed.encode((1, 0), [0.0] * 6, [0.0] * 6, [0.0] * 6))[1] == ("a",) * 6
+    assert decode.slow_decodes == 2

@@ -60,8 +60,8 @@ from nabi_msgs.srv import ApplyPush, ResetSim, SetGroundTilt
 from nabi_ros import (LATEST_QOS, STATE_QOS, actuator_status_msg, declare_parameter,
                       decode_or_deserialize, joint_command_fields, publish_final, run_node, running,
                       stamp_msg)
-from nabi_ros.cdr import (ClockEncoder, FootContactEncoder, ImuEncoder, JointCommandEncoder,
-                          JointStateEncoder, OdometryEncoder, decode_joint_command, split_stamp)
+from nabi_ros.cdr import (ClockEncoder, FootContactEncoder, ImuEncoder, JointCommandDecoder,
+                          JointCommandEncoder, JointStateEncoder, OdometryEncoder, split_stamp)
 
 from nabi_sim.core.actuator import ActuatorConfig
 from nabi_sim.core.imu import ImuConfig
@@ -179,6 +179,7 @@ class SimNode(Node):
             self.renderer = RunRenderer(self.sim.model, self.p["render_path"], fps=float(self.p["render_fps"]))
         # the per-period messages are encoded in place (nabi_ros.cdr) and published as bytes
         self._joint_cdr = JointStateEncoder(JOINT_NAMES)
+        self._decode_command = JointCommandDecoder()
         self._clock_cdr = ClockEncoder()
         self._imu_cdr = ImuEncoder("base_link")
         self._truth_cdr = OdometryEncoder("world", "base_link")
@@ -232,7 +233,7 @@ class SimNode(Node):
 
     # --- callbacks: store only ------------------------------------------------------------
     def _on_command_bytes(self, data: bytes) -> None:
-        fields = decode_or_deserialize(data, decode_joint_command, JointCommand, joint_command_fields)
+        fields = decode_or_deserialize(data, self._decode_command, JointCommand, joint_command_fields)
         if fields is None:
             self._reject(f"undecodable joint command ({len(data)} bytes)")
             return

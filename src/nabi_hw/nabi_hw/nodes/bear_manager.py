@@ -76,10 +76,10 @@ from nabi_model.robot_interface import (CommandError, JointCommandArrays, JointM
 from nabi_model.realtime import IdleCollector, LogHistogram, LoopStats
 from nabi_model.safety import fault_kind, make_safe
 from nabi_msgs.msg import ActuatorStatus, JointCommand
-from nabi_ros import (actuator_status_msg, decode_or_deserialize, joint_command_fields,
+from nabi_ros import (LATEST_QOS, actuator_status_msg, decode_or_deserialize, joint_command_fields,
                       joint_state_fields, publish_final)
-from nabi_ros.cdr import (JointCommandEncoder, JointStateEncoder, decode_joint_command,
-                          decode_joint_state, split_stamp)
+from nabi_ros.cdr import (JointCommandDecoder, JointCommandEncoder, JointStateDecoder,
+                          JointStateEncoder, split_stamp)
 
 from nabi_hw.bear_backend import BearChainBackend, safety_limits
 from nabi_hw.config import load_hardware_config
@@ -118,7 +118,8 @@ class BearManager(HardwareNode):
         self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", 10)
         # the per-cycle traffic goes as bytes through nabi_ros.cdr (rclpy's message conversion
         # was most of a publication's cost in the simulator, which publishes the same messages)
-        self.create_subscription(JointCommand, "joint_commands", self._on_command_bytes, STATE_QOS,
+        # the newest command only, best effort (nabi_ros.LATEST_QOS): the bus latches the newest
+        self.create_subscription(JointCommand, "joint_commands", self._on_command_bytes, LATEST_QOS,
                                  raw=True)
         self.create_service(SetBool, f"{chain}/enable", self._on_enable)
         self.create_service(Trigger, f"{chain}/estop", self._on_estop)
@@ -176,6 +177,8 @@ class BearManager(HardwareNode):
         self._applied_cdr = JointCommandEncoder(self.cfg.joint_names)
         self._idle_command = JointCommandArrays.damping(len(self.cfg.joints))
         self._joint_cdr = JointStateEncoder(JOINT_NAMES)
+        self._decode_command = JointCommandDecoder()
+        self._decode_half = {leg: JointStateDecoder() for leg in LEG_NAMES}
         self._merged_lock = threading.Lock()
 
     # ------------------------------------------------------------------ start / stop
@@ -206,7 +209,7 @@ class BearManager(HardwareNode):
     # ------------------------------------------------------------------ callbacks: store
 
     def _on_command_bytes(self, data: bytes) -> None:
-        fields = decode_or_deserialize(data, decode_joint_command, JointCommand, joint_command_fields)
+        fields = decode_or_deserialize(data, self._decode_command, JointCommand, joint_command_fields)
         if fields is None:
             self._reject(CommandError(f"undecodable joint command ({len(data)} bytes)"))
             return
@@ -288,7 +291,7 @@ class BearManager(HardwareNode):
     def _on_half_bytes(self, leg: str, data: bytes) -> None:
         """The other chain's half of joint_states; one that is undecodable, names other joints
         or whose vectors do not match its names is counted and never merged."""
-        sample = decode_or_deserialize(data, decode_joint_state, JointState, joint_state_fields)
+        sample = decode_or_deserialize(data, self._decode_half[leg], JointState, joint_state_fields)
         if sample is None:
             self.foreign_halves += 1
             return
