@@ -28,7 +28,6 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
-from rclpy.exceptions import InvalidHandle
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, JointState
@@ -41,7 +40,7 @@ from nabi_model.realtime import IdleCollector, LoopStats
 from nabi_model.robot_interface import ImuSample
 from nabi_msgs.msg import EstimatorStatus, FootContact
 from nabi_ros import (declare_parameter, decode_or_deserialize, imu_fields, joint_state_fields,
-                      publish_final, run_node, running, stamp_msg)
+                      publish_final, run_node, running, stamp_msg, take_messages)
 from nabi_ros.cdr import (FootContactEncoder, JointStateDecoder, OdometryEncoder, decode_imu,
                           split_stamp)
 
@@ -344,15 +343,8 @@ class EstimatorNode(Node):
         taken = 0
         for sub, callback in ((self._imu_sub, self._on_imu_bytes),
                               (self._joint_sub, self._on_joints_bytes)):
-            while taken < most:
-                try:
-                    with sub.handle:
-                        got = sub.handle.take_message(sub.msg_type, sub.raw)
-                except InvalidHandle:  # a destroyed subscription: nothing to take
-                    got = None
-                if got is None:
-                    break
-                callback(got[0])
+            for data in take_messages(sub, most - taken):
+                callback(data)
                 taken += 1
         return taken
 

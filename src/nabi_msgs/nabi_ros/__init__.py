@@ -106,6 +106,22 @@ def decode_or_deserialize(data: bytes, decode, msg_type, fields):
             return None
 
 
+def take_messages(subscription, most: int):
+    """Up to `most` messages a subscription holds, oldest first, taken straight from it (what
+    an executor's take would give the callback: bytes for a raw subscription, else the
+    message), without waiting; nothing from a destroyed subscription."""
+    from rclpy.exceptions import InvalidHandle
+    for _ in range(most):
+        try:
+            with subscription.handle:
+                got = subscription.handle.take_message(subscription.msg_type, subscription.raw)
+        except InvalidHandle:
+            return
+        if got is None:
+            return
+        yield got[0]
+
+
 def _stamp_pair(msg) -> tuple[int, int]:
     return msg.header.stamp.sec, msg.header.stamp.nanosec
 
