@@ -208,6 +208,8 @@ def pronk_scenario(workdir, seed, seconds, config):
             "ends_fallen": fallen, "hops": int(len(heights)),
             "height_mean_m": float(heights.mean()) if len(heights) else math.nan,
             "height_min_m": float(heights.min()) if len(heights) else math.nan,
+            "height_p05_m": float(np.percentile(heights, 5)) if len(heights) else math.nan,
+            "hops_below_0_15_m": int(np.sum(heights < 0.15)),
             "nodes": node_figures(run), "world": run["world"]["statistics"]}
 
 
@@ -290,12 +292,13 @@ def markdown(results: dict) -> str:
                   f"base height min {r.get('z_min_m', math.nan):.3f} m, max tilt "
                   f"{r.get('max_tilt_rad', math.nan):.3f} rad", ""]
     if "pronk" in results:
-        lines += ["### HIL pronking", "", "| seed | pronk s | falls | hops | height mean / min m |",
-                  "|---|---|---|---|---|"]
+        lines += ["### HIL pronking", "", "| seed | pronk s | falls | hops | height mean / p05 / min m "
+                  "| hops below 0.15 m |", "|---|---|---|---|---|---|"]
         for r in results["pronk"]:
             lines.append(f"| {r['seed']} | {r.get('pronk_s', 0):.0f} | {len(r.get('falls', []))} | "
                          f"{r.get('hops', 0)} | {r.get('height_mean_m', math.nan):.3f} / "
-                         f"{r.get('height_min_m', math.nan):.3f} |")
+                         f"{r.get('height_p05_m', math.nan):.3f} / "
+                         f"{r.get('height_min_m', math.nan):.3f} | {r.get('hops_below_0_15_m', '')} |")
         lines.append("")
     if "jump" in results:
         r = results["jump"]
