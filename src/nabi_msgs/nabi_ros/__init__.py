@@ -31,8 +31,8 @@ from nabi_model.errors import ConfigError, NabiError
 # 300, interleaved runs; docs/BENCHMARKS.md, Real time).
 STATE_QOS = QoSProfile(depth=300, reliability=ReliabilityPolicy.RELIABLE)
 
-# The QoS of a state a loop acts on (the controller's joint states, IMU and estimate, the
-# simulator's and the bus managers' joint commands): the latest value only, best effort. A loop
+# The QoS of a state a loop acts on (the controller's joint states, IMU and estimate; the
+# simulator's commands on the wall clock): the latest value only, best effort. A loop
 # that fell behind for a moment acts on the newest sample next instead of working through a
 # backlog of old ones (ros2_control's real-time buffers; the dissertation's shared memory always
 # read the newest value). Best effort because a reliable reader acknowledges what it got: the
@@ -43,6 +43,11 @@ STATE_QOS = QoSProfile(depth=300, reliability=ReliabilityPolicy.RELIABLE)
 # the samples go through shared memory, where best effort loses one only if the reader's port
 # overflows (hundreds of samples unread); a newer one replaces it anyway.
 LATEST_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+
+# The QoS of the joint commands the bus managers read: best effort as LATEST_QOS, with a short queue, so that a command superseded before
+# the node took it is still validated, and counted if refused (with depth 1 a malformed command
+# followed 20 ms later by a good one went unseen under load); the newest, taken last, is applied.
+COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
 
 
 def stamp_s(stamp) -> float:

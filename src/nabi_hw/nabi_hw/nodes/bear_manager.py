@@ -76,7 +76,7 @@ from nabi_model.robot_interface import (CommandError, JointCommandArrays, JointM
 from nabi_model.realtime import IdleCollector, LogHistogram, LoopStats
 from nabi_model.safety import fault_kind, make_safe
 from nabi_msgs.msg import ActuatorStatus, JointCommand
-from nabi_ros import (LATEST_QOS, actuator_status_msg, decode_or_deserialize, joint_command_fields,
+from nabi_ros import (COMMAND_QOS, actuator_status_msg, decode_or_deserialize, joint_command_fields,
                       joint_state_fields, publish_final)
 from nabi_ros.cdr import (JointCommandDecoder, JointCommandEncoder, JointStateDecoder,
                           JointStateEncoder, split_stamp)
@@ -118,8 +118,9 @@ class BearManager(HardwareNode):
         self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", 10)
         # the per-cycle traffic goes as bytes through nabi_ros.cdr (rclpy's message conversion
         # was most of a publication's cost in the simulator, which publishes the same messages)
-        # the newest command only, best effort (nabi_ros.LATEST_QOS): the bus latches the newest
-        self.create_subscription(JointCommand, "joint_commands", self._on_command_bytes, LATEST_QOS,
+        # best effort with a short queue (nabi_ros.COMMAND_QOS): every command is validated, the
+        # bus latches the newest
+        self.create_subscription(JointCommand, "joint_commands", self._on_command_bytes, COMMAND_QOS,
                                  raw=True)
         self.create_service(SetBool, f"{chain}/enable", self._on_enable)
         self.create_service(Trigger, f"{chain}/estop", self._on_estop)
