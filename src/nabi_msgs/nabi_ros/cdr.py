@@ -364,8 +364,9 @@ class _RememberedLayout:
     bytes up to there are the same and whose length is the same has the same layout, so its
     numbers come out of one precompiled `struct` unpack instead of a field-by-field walk (the
     names were most of the walk's cost: a string is a length, a check and a UTF-8 decode).
-    Anything else -- other names, other lengths, bytes the full decoder refuses -- goes through
-    the full decoder, with its CdrError, and its layout is remembered if it decodes. The result
+    Anything else -- other names, other lengths, bytes the full decoder refuses -- is walked
+    field by field as the full decoder walks it, with its CdrError, and its layout is remembered
+    if it decodes. The result
     is always what the full decoder gives for the same bytes (tested on both paths).
 
     `tail` lists the fields after the names: "u8" (a uint8 sequence) or "f64" (a float64
@@ -401,8 +402,8 @@ class _RememberedLayout:
         for kind in self._tail:
             at = r.at + (-(r.at - 4) % 4)
             fmt.append("x" * (at - r.at) + "I")
-            count = _U32.unpack_from(data, at)[0] if at + 4 <= r.end else -1
             value = r.u8_sequence() if kind == "u8" else r.f64_sequence()
+            count = len(value)
             fields.append(value)
             counts.append((n_values, count))
             n_values += 1
