@@ -17,11 +17,10 @@ import dataclasses
 import math
 import sys
 import time
-from collections import deque
 from typing import NamedTuple
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
@@ -36,7 +35,8 @@ from nabi_msgs.msg import ActuatorStatus, GaitState, JointCommand
 from nabi_msgs.srv import SetGait
 from nabi_ros import (LATEST_QOS, STATE_QOS, declare_parameter, decode_or_deserialize, imu_fields,
                       joint_state_fields, odometry_fields, publish_final, run_node, running, stamp_msg)
-from nabi_ros.cdr import JointCommandEncoder, JointStateDecoder, decode_imu, decode_odometry
+from nabi_ros.cdr import (JointCommandEncoder, JointStateDecoder, decode_imu, decode_odometry,
+                          encode_diagnostic_array, split_stamp)
 
 from nabi_control.core.config import GaitControllerConfig
 from nabi_control.core.gait_controller import GaitController, shown
@@ -128,7 +128,6 @@ class GaitControllerNode(Node):
         self._decode_joints = JointStateDecoder()
         self._last_state_pub_s = -math.inf
         self._last_reported = None
-        self._tick_us = deque(maxlen=2000)
         # deadline accounting (wall clock): ticks, overruns, receive-to-publish latency
         self.tick_period_s = 1.0 / min(self.rate_hz, state_rate_hz or self.rate_hz)
         self.loop_stats = LoopStats(self.tick_period_s)
@@ -263,7 +262,6 @@ class GaitControllerNode(Node):
             command.velocity_rad_s.tolist(), command.effort_nm.tolist(),
             command.kp_nm_per_rad.tolist(), command.kd_nm_s_per_rad.tolist()))
         t1 = time.perf_counter()
-        self._tick_us.append((t1 - t0) * 1e6)
         self.loop_stats.tick(t0)
         self.loop_stats.busy(t1 - t0)
         self.loop_stats.latency(t1 - self._joints_rx_wall)
@@ -296,23 +294,22 @@ class GaitControllerNode(Node):
 
     def _publish_diagnostics(self) -> None:
         s = self.controller.state()
-        tick = np.array(self._tick_us) if self._tick_us else np.zeros(1)
-        values = {"gait": s.gait, "phase": s.phase, "fault": s.fault_reason,
-                  "tick_us_p50": f"{np.median(tick):.0f}", "tick_us_p99": f"{np.percentile(tick, 99):.0f}",
-                  "rejected_joint_states": str(self._rejected_joint_states),
-                  "stale_estimates": str(self._stale_estimates),
-                  "oldest_estimate_ms": f"{self._oldest_estimate_s * 1e3:.1f}",
-                  "roll_controller": "on" if self.controller.config.balance.roll_controller else "OFF",
-                  "realtime": self.realtime_line, "gc_collections": str(self.idle_collector.collections),
-                  "gc_longest_ms": f"{self.idle_collector.longest_s * 1e3:.3f}",
-                  **self.loop_stats.values()}
-        status = DiagnosticStatus(level=DiagnosticStatus.WARN if s.fault else DiagnosticStatus.OK,
-                                  name=f"{self.get_name()}: gait controller", hardware_id="nabi2",
-                                  message=f"damping: {s.fault_reason}" if s.fault else f"{s.gait}/{s.phase}",
-                                  values=[KeyValue(key=k, value=v) for k, v in values.items()])
-        array = DiagnosticArray(status=[status])
-        array.header.stamp = self.get_clock().now().to_msg()
-        self.pub_diag.publish(array)
+        busy = self.loop_stats.busy_times  # the ticks' compute time, the whole run
+        values = (("gait", s.gait), ("phase", s.phase), ("fault", s.fault_reason),
+                  ("tick_us_p50", f"{busy.percentile_s(50) * 1e6:.0f}"),
+                  ("tick_us_p99", f"{busy.percentile_s(99) * 1e6:.0f}"),
+                  ("rejected_joint_states", self._rejected_joint_states),
+                  ("stale_estimates", self._stale_estimates),
+                  ("oldest_estimate_ms", f"{self._oldest_estimate_s * 1e3:.1f}"),
+                  ("roll_controller", "on" if self.controller.config.balance.roll_controller else "OFF"),
+                  ("realtime", self.realtime_line), ("gc_collections", self.idle_collector.collections),
+                  ("gc_longest_ms", f"{self.idle_collector.longest_s * 1e3:.3f}"),
+                  *self.loop_stats.values().items())
+        status = (DiagnosticStatus.WARN if s.fault else DiagnosticStatus.OK,
+                  f"{self.get_name()}: gait controller",
+                  f"damping: {s.fault_reason}" if s.fault else f"{s.gait}/{s.phase}", "nabi2", values)
+        self.pub_diag.publish(encode_diagnostic_array(
+            split_stamp(self.get_clock().now().nanoseconds * 1e-9), [status]))
 
     def close(self) -> None:
         """The whole run's diagnostics once more, as the node stops."""
@@ -331,12 +328,16 @@ class GaitControllerNode(Node):
                 if t - last_tick_stamp >= 0.9 * min_period or t < last_tick_stamp:  # reset: time went back
                     last_tick_stamp = t
                     self.tick()
-                    # idle time until the next state is due: the garbage collector's turn
+                    # the idle time until the next state is due: the diagnostics' turn (once a
+                    # second), then the garbage collector's
+                    if time.monotonic() - self._last_diag_wall > 1.0:
+                        self._last_diag_wall = time.monotonic()
+                        self._publish_diagnostics()
                     self.idle_collector.maybe_collect(
                         self.tick_period_s - (time.perf_counter() - self._joints_rx_wall) - 0.0002)
                 else:
                     self._joints_new = False
-            if time.monotonic() - self._last_diag_wall > 1.0:
+            elif time.monotonic() - self._last_diag_wall > 1.5:  # no states: diagnostics anyway
                 self._last_diag_wall = time.monotonic()
                 self._publish_diagnostics()
         return 0

@@ -25,7 +25,7 @@ from collections import deque
 
 import numpy as np
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.node import Node
@@ -36,13 +36,13 @@ from nabi_model.errors import NabiError
 from nabi_model.kinematics import LegKinematics
 from nabi_model.model import load_pinocchio
 from nabi_model.names import JOINT_NAMES, LEG_NAMES
-from nabi_model.realtime import IdleCollector, LoopStats
+from nabi_model.realtime import IdleCollector, LogHistogram, LoopStats
 from nabi_model.robot_interface import ImuSample
 from nabi_msgs.msg import EstimatorStatus, FootContact
 from nabi_ros import (declare_parameter, decode_or_deserialize, imu_fields, joint_state_fields,
                       publish_final, run_node, running, stamp_msg, take_messages)
 from nabi_ros.cdr import (FootContactEncoder, JointStateDecoder, OdometryEncoder, decode_imu,
-                          split_stamp)
+                          encode_diagnostic_array, split_stamp)
 
 from nabi_estimation.core.contact import ContactDetector
 from nabi_estimation.core.ekf import EkfConfig, LegImuEkf
@@ -120,7 +120,8 @@ class EstimatorNode(Node):
         self._true_contact = None
         self._initialized = False
         self._resets_reported = 0
-        self._step_us = deque(maxlen=2000)
+        self._step_times = LogHistogram()
+        self._last_step_s = 0.0
         self._last_status_s = -math.inf
         self._last_fused_s = 0.0  # stamp of the newest sample fused (the final diagnostics')
         self._dropped_imu = 0
@@ -259,7 +260,8 @@ class EstimatorNode(Node):
             self.filter.step(imu.stamp_s, imu.orientation_xyzw, imu.angular_velocity_rad_s,
                              imu.linear_acceleration_m_s2, self._q, self._qd, contact)
             healthy = True
-        self._step_us.append((time.perf_counter() - t0) * 1e6)
+        self._last_step_s = time.perf_counter() - t0
+        self._step_times.add(self._last_step_s)
         if self.kind == "ekf" and self.filter.reset_count != self._resets_reported:
             self._resets_reported = self.filter.reset_count
             self.get_logger().warning(f"estimator reset: {self.filter.last_reset_reason}")
@@ -296,7 +298,7 @@ class EstimatorNode(Node):
         msg = EstimatorStatus(estimator=self.kind, foot_name=list(LEG_NAMES),
                               foot_in_contact=[bool(v) for v in contact])
         msg.header.stamp = stamp_msg(t_s)
-        msg.step_time_us = float(self._step_us[-1]) if self._step_us else 0.0
+        msg.step_time_us = self._last_step_s * 1e6
         if self.kind == "ekf":
             d = self.filter.diagnostics()
             msg.healthy = bool(d.healthy)
@@ -313,9 +315,9 @@ class EstimatorNode(Node):
             self._publish_diagnostics(t_s)
 
     def _publish_diagnostics(self, t_s: float) -> None:
-        steps = np.array(self._step_us) if self._step_us else np.zeros(1)
-        values = {"estimator": self.kind, "step_us_p50": f"{np.median(steps):.0f}",
-                  "step_us_p99": f"{np.percentile(steps, 99):.0f}", "dropped_imu": str(self._dropped_imu),
+        steps = self._step_times  # the whole run's
+        values = {"estimator": self.kind, "step_us_p50": f"{steps.percentile_s(50) * 1e6:.0f}",
+                  "step_us_p99": f"{steps.percentile_s(99) * 1e6:.0f}", "dropped_imu": str(self._dropped_imu),
                   "catch_up_steps": str(self._batch_steps), "catch_up_samples": str(self._batched_imu),
                   "largest_catch_up": str(self._largest_batch),
                   "realtime": self.realtime_line, "gc_collections": str(self.idle_collector.collections),
@@ -327,11 +329,8 @@ class EstimatorNode(Node):
             values["last_reset_reason"] = self.filter.last_reset_reason
             if self.filter.reset_count:
                 level, message = DiagnosticStatus.WARN, f"reset: {self.filter.last_reset_reason}"
-        status = DiagnosticStatus(level=level, name=f"{self.get_name()}: estimator", hardware_id="nabi2",
-                                  message=message, values=[KeyValue(key=k, value=v) for k, v in values.items()])
-        array = DiagnosticArray(status=[status])
-        array.header.stamp = stamp_msg(t_s)
-        self.pub_diag.publish(array)
+        status = (level, f"{self.get_name()}: estimator", message, "nabi2", values.items())
+        self.pub_diag.publish(encode_diagnostic_array(split_stamp(t_s), [status]))
 
     def drain(self, most: int = 2000) -> int:
         """Take every IMU and joint message the middleware holds (at most `most`) straight

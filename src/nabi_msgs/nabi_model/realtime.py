@@ -220,27 +220,54 @@ def demote_threads(prefixes: tuple[str, ...]) -> list[str]:
     `prefixes` to SCHED_OTHER, keeping its nice value; returns the names it applies to. For a
     thread that inherited the loop's real-time class but must never hold the loop's core: at
     SCHED_FIFO a thread that spins (or just works) starves every thread of its priority or below
-    on that core. Refusals are skipped (the thread keeps its class)."""
-    names = []
-    try:
-        tids = os.listdir("/proc/self/task")
-    except OSError:
+    on that core. Refusals are skipped (the thread keeps its class). A loop that looks again and
+    again keeps a ThreadDemoter instead."""
+    return ThreadDemoter(prefixes)()
+
+
+class ThreadDemoter:
+    """demote_threads for a loop that looks again and again (the middleware starts threads
+    late): a thread's name is read until two looks agree (a new thread names itself as it
+    starts), then never again, so that a look is one listing of /proc/self/task. Reading every
+    thread's name each second from the loop thread took about 1 ms of its 1 ms period: an overrun
+    of the simulator's and the controller's loops once a second (docs/BENCHMARKS.md, session 14)."""
+
+    def __init__(self, prefixes: tuple[str, ...]):
+        self.prefixes = prefixes
+        self._named: dict[str, str] = {}     # tid -> its name, settled (two looks agreed)
+        self._pending: dict[str, str] = {}   # tid -> the name the last look read
+
+    def __call__(self) -> list[str]:
+        try:
+            tids = os.listdir("/proc/self/task")
+        except OSError:
+            return []
+        alive = set(tids)
+        for gone in [t for t in self._named if t not in alive]:
+            del self._named[gone]
+        names = []
+        for tid in sorted(tids, key=int):
+            name = self._named.get(tid)
+            if name is None:
+                try:
+                    with open(f"/proc/self/task/{tid}/comm") as f:
+                        name = f.read().strip()
+                except OSError:
+                    continue
+                if self._pending.get(tid) == name:
+                    self._named[tid] = name
+                else:
+                    self._pending[tid] = name
+            if not name.startswith(self.prefixes):
+                continue
+            try:
+                if os.sched_getscheduler(int(tid)) != os.SCHED_OTHER:
+                    os.sched_setscheduler(int(tid), os.SCHED_OTHER, os.sched_param(0))
+                names.append(name)
+            except OSError:
+                pass
+        self._pending = {t: n for t, n in self._pending.items() if t in alive and t not in self._named}
         return names
-    for tid in sorted(tids):
-        try:
-            with open(f"/proc/self/task/{tid}/comm") as f:
-                name = f.read().strip()
-        except OSError:
-            continue
-        if not name.startswith(prefixes):
-            continue
-        try:
-            if os.sched_getscheduler(int(tid)) != os.SCHED_OTHER:
-                os.sched_setscheduler(int(tid), os.SCHED_OTHER, os.sched_param(0))
-            names.append(name)
-        except OSError:
-            pass
-    return names
 
 
 def run_this_thread_normal(name: str = "") -> bool:
@@ -300,20 +327,30 @@ class IdleCollector:
     start() (once start-up is over): gc.freeze() moves every object allocated so far out of
     collection, and automatic collection is turned off. The loop then calls maybe_collect(slack_s)
     when it has slack_s of idle time before its next deadline: a young-generation collection every
-    young_every_s, a full one (of what was allocated since start-up) every full_every_s, each
-    only when the slack exceeds min_slack_s. Durations are kept for diagnostics.
+    young_every_s when the slack is at least min_slack_s, and a full one (of what was allocated
+    since start-up) every full_every_s when the slack is at least full_min_slack_s. Overdue (ten
+    young periods without the slack; a full period late) it collects anyway: memory must not grow
+    unbounded. Durations are kept for diagnostics.
+
+    The young period is short so that each collection is small: a collection's cost grows with
+    the objects allocated since the last one (about 0.15 us each in the running graph). Every
+    0.1 s with 0.4 ms of slack, the simulator (whose idle time after a step is mostly less)
+    went a second between collections and then collected 6500 objects in 0.5-1.4 ms: an
+    overrun once a second (docs/BENCHMARKS.md, session 14).
     """
 
-    def __init__(self, young_every_s: float = 0.1, full_every_s: float = 10.0,
-                 min_slack_s: float = 0.0004, clock=time.monotonic):
-        if not (young_every_s > 0 and full_every_s > 0 and min_slack_s >= 0):
-            raise ValueError("IdleCollector: periods must be > 0 and min_slack_s >= 0")
+    def __init__(self, young_every_s: float = 0.02, full_every_s: float = 10.0,
+                 min_slack_s: float = 0.0002, full_min_slack_s: float = 0.0008, clock=time.monotonic):
+        if not (young_every_s > 0 and full_every_s > 0 and min_slack_s >= 0 and full_min_slack_s >= 0):
+            raise ValueError("IdleCollector: periods must be > 0 and the slacks >= 0")
         self.young_every_s = young_every_s
         self.full_every_s = full_every_s
         self.min_slack_s = min_slack_s
+        self.full_min_slack_s = full_min_slack_s
         self._clock = clock
         self.active = False
         self.collections = 0
+        self.full_collections = 0
         self.longest_s = 0.0
         self._next_young = self._next_full = 0.0
 
@@ -332,7 +369,7 @@ class IdleCollector:
 
     def maybe_collect(self, slack_s: float) -> bool:
         """Collect if one is due and slack_s (idle time before the deadline) allows; True if
-        it did. Overdue by a whole period it collects anyway: memory must not grow unbounded."""
+        it did."""
         if not self.active:
             return False
         now = self._clock()
@@ -341,13 +378,15 @@ class IdleCollector:
         overdue = now > self._next_young + self.young_every_s * 10
         if slack_s < self.min_slack_s and not overdue:
             return False
-        full = now >= self._next_full
+        full = now >= self._next_full and (slack_s >= self.full_min_slack_s
+                                           or now > self._next_full + self.full_every_s)
         gc.collect(2 if full else 0)
         done = self._clock()
         self.longest_s = max(self.longest_s, done - now)
         self.collections += 1
         self._next_young = done + self.young_every_s
         if full:
+            self.full_collections += 1
             self._next_full = done + self.full_every_s
         return True
 

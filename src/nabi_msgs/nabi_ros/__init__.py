@@ -233,17 +233,29 @@ def raise_loop_thread(label: str, report):
     from nabi_model import realtime
     realtime.raise_loop_thread(report)
     if report.request.policy != "other":
-        report.normal_threads = tuple(realtime.demote_threads(MIDDLEWARE_NORMAL_THREADS))
+        report.normal_threads = tuple(_demoter()())
     if report.request != realtime.RealtimeRequest() or report.refused:
         print(f"{label}: {report.line()}", file=sys.stderr, flush=True)
     return report
 
 
+_DEMOTER = None
+
+
+def _demoter():
+    """The process's ThreadDemoter of MIDDLEWARE_NORMAL_THREADS."""
+    global _DEMOTER
+    if _DEMOTER is None:
+        from nabi_model import realtime
+        _DEMOTER = realtime.ThreadDemoter(MIDDLEWARE_NORMAL_THREADS)
+    return _DEMOTER
+
+
 def _keep_threads_normal(node, report) -> None:
-    """The MIDDLEWARE_NORMAL_THREADS that appeared since the last look to SCHED_OTHER; the
+    """The MIDDLEWARE_NORMAL_THREADS that appeared since the last look to SCHED_OTHER (a look
+    is one listing of the process's threads: this runs once a second in the loop's thread); the
     node's realtime line (diagnostics) says which threads are."""
-    from nabi_model import realtime
-    names = tuple(realtime.demote_threads(MIDDLEWARE_NORMAL_THREADS))
+    names = tuple(_demoter()())
     if names != report.normal_threads:
         report.normal_threads = names
         node.realtime_line = report.line()

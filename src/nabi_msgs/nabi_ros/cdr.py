@@ -241,6 +241,50 @@ class JointCommandEncoder(_JointVectorsEncoder):
                                   kd_nm_s_per_rad))
 
 
+def encode_diagnostic_array(stamp: tuple[int, int],
+                            statuses: Sequence[tuple[int, str, str, str, Sequence[tuple[str, object]]]],
+                            frame_id: str = "") -> bytes:
+    """diagnostic_msgs/DiagnosticArray from (level, name, message, hardware_id, values) per
+    status, the level an int or one byte (DiagnosticStatus.OK ...), values as (key, value) pairs (the value str()'d, None as ""). The loops publish their
+    diagnostics from the time between two periods; built by rclpy (a DiagnosticStatus and a
+    KeyValue object per value, then the conversion) a controller's took 0.4 ms of a 1 ms period
+    on an idle machine and 1 ms in the running graph, once a second: an overrun each time."""
+    parts = [CDR_LE_HEADER, _STAMP.pack(*stamp)]
+    at = 8  # bytes after the encapsulation header
+
+    def string(text: str) -> None:
+        nonlocal at
+        raw = text.encode("utf-8")
+        pad = -at % 4
+        parts.append(b"\0" * pad + _U32.pack(len(raw) + 1) + raw + b"\0")
+        at += pad + 5 + len(raw)
+
+    def count(n: int) -> None:
+        nonlocal at
+        pad = -at % 4
+        parts.append(b"\0" * pad + _U32.pack(n))
+        at += pad + 4
+
+    string(frame_id)
+    count(len(statuses))
+    for level, name, message, hardware_id, values in statuses:
+        if isinstance(level, (bytes, bytearray)) and len(level) == 1:
+            level = level[0]  # DiagnosticStatus.OK etc. are one-byte bytes
+        if not (isinstance(level, int) and 0 <= level <= 255):
+            raise CdrError(f"diagnostic level {level!r} is not a byte")
+        parts.append(bytes((level,)))
+        at += 1
+        string(name)
+        string(message)
+        string(hardware_id)
+        values = list(values)
+        count(len(values))
+        for key, value in values:
+            string(key)
+            string("" if value is None else str(value))
+    return b"".join(parts)
+
+
 # --- decoding ---------------------------------------------------------------------------------
 # Offsets are absolute in `data`; alignment counts from the end of the 4-byte header.
 

@@ -6,6 +6,7 @@ import random
 
 import numpy as np
 import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
@@ -17,7 +18,7 @@ from nabi_ros import imu_fields, joint_command_fields, joint_state_fields, odome
 from nabi_ros.cdr import (CdrError, ClockEncoder, FootContactEncoder, ImuEncoder, JointCommandDecoder,
                           JointCommandEncoder, JointStateDecoder, JointStateEncoder, OdometryEncoder,
                           decode_imu, decode_joint_command, decode_joint_state, decode_odometry,
-                          split_stamp)
+                          encode_diagnostic_array, split_stamp)
 
 STAMPS_S = [0.0, 0.001, 1.5, 12.000999999, 7.9999999996, 1e6 + 0.25]
 
@@ -207,6 +208,32 @@ def corrupt_versions(data: bytes, rng: random.Random, count: int = 1500):
         for _ in range(rng.randint(1, 6)):
             bad[rng.randrange(4, len(bad))] = rng.randrange(256)
         yield bytes(bad)
+
+
+@pytest.mark.parametrize("frame_id", ["", "odom", "abc"])
+def test_diagnostic_array(frame_id):
+    """Every string length (so every padding case), a status without values, non-ASCII text,
+    values that are not strings (str()'d) or None (empty)."""
+    rng = random.Random(11)
+    statuses = []
+    for k in range(4):
+        values = [("k" * rng.randrange(0, 7), "v" * rng.randrange(0, 9)) for _ in range(rng.randrange(0, 6))]
+        statuses.append((k, "n" * rng.randrange(0, 5), "m" * k, "h" * rng.randrange(0, 4), values))
+    statuses.append((DiagnosticStatus.ERROR, "bus: ünï", "fault: çø", "", [("x", 1.5), ("none", None)]))
+    for stamp in [(0, 0), (12, 999_999_999)]:
+        got = deserialize_message(encode_diagnostic_array(stamp, statuses, frame_id), DiagnosticArray)
+        expected = DiagnosticArray(status=[DiagnosticStatus(
+            level=level if isinstance(level, bytes) else bytes([level]), name=name, message=message, hardware_id=hardware_id,
+            values=[KeyValue(key=key, value="" if value is None else str(value)) for key, value in values])
+            for level, name, message, hardware_id, values in statuses])
+        expected.header.stamp.sec, expected.header.stamp.nanosec = stamp
+        expected.header.frame_id = frame_id
+        assert got == expected
+    assert deserialize_message(encode_diagnostic_array((1, 2), []), DiagnosticArray).status == []
+    with pytest.raises(CdrError, match="not a byte"):
+        encode_diagnostic_array((0, 0), [(256, "n", "m", "h", [])])
+    with pytest.raises(CdrError, match="not a byte"):
+        encode_diagnostic_array((0, 0), [(b"\x00\x01", "n", "m", "h", [])])
 
 
 @pytest.mark.parametrize("decode, message", [

@@ -6,13 +6,15 @@ import math
 import os
 import subprocess
 import sys
+import threading
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from nabi_model.errors import ConfigError
-from nabi_model.realtime import IdleCollector, LogHistogram, LoopStats, RealtimeRequest
+from nabi_model import realtime
+from nabi_model.realtime import IdleCollector, LogHistogram, LoopStats, RealtimeRequest, ThreadDemoter
 
 
 @pytest.mark.parametrize("text, expected", [
@@ -95,6 +97,45 @@ def test_demote_threads_puts_the_named_threads_back_to_normal_scheduling():
     assert got["shm"] == os.SCHED_FIFO and got["main"] == os.SCHED_FIFO
 
 
+def test_thread_demoter_reads_a_name_until_two_looks_agree_then_never_again(monkeypatch):
+    """A thread that names itself after the first look is still found; once every name has been
+    read the same twice, a look opens no file (it ran once a second in the 1 kHz loops)."""
+    opened = []
+    real_open = open
+
+    def counting_open(path, *args, **kwargs):
+        opened.append(path)
+        return real_open(path, *args, **kwargs)
+
+    monkeypatch.setattr(realtime, "open", counting_open, raising=False)
+    started, rename, renamed, done = (threading.Event() for _ in range(4))
+
+    def worker():
+        started.set()
+        rename.wait(10)
+        import ctypes
+        ctypes.CDLL(None).prctl(15, b"nabi.test.late", 0, 0, 0)  # PR_SET_NAME
+        renamed.set()
+        done.wait(10)
+
+    demoter = ThreadDemoter(("nabi.test",))
+    thread = threading.Thread(target=worker)
+    thread.start()
+    try:
+        started.wait(10)
+        assert demoter() == []  # still named as its parent
+        rename.set()
+        assert renamed.wait(10)
+        assert demoter() == ["nabi.test.late"]  # SCHED_OTHER already: named, nothing to change
+        demoter()  # the second look that agrees
+        opened.clear()
+        assert demoter() == ["nabi.test.late"] and opened == []
+    finally:
+        done.set()
+        thread.join()
+    assert demoter() == [] and opened == []  # the thread is gone; nothing read for it
+
+
 def test_loop_stats_counts_overruns_and_the_longest_gap():
     stats = LoopStats(0.001)
     t = 0.0
@@ -124,28 +165,54 @@ def test_histogram_percentiles_agree_with_numpy_within_a_bin():
     assert math.isnan(LogHistogram().percentile_s(50))
 
 
-def test_idle_collector_freezes_start_up_and_collects_only_with_slack_or_when_overdue():
+@pytest.fixture
+def started_collector():
+    """start(IdleCollector) with a clock the test moves (no dependence on how busy the machine
+    is); the garbage collector is given back as it was."""
     was_enabled = gc.isenabled()
-    now = [100.0]  # a clock the test moves: no dependence on how busy the machine is
-    collector = IdleCollector(young_every_s=0.01, full_every_s=1000.0, min_slack_s=0.001,
-                              clock=lambda: now[0])
-    try:
+    now = [100.0]
+    started = []
+
+    def start(**kwargs):
+        collector = IdleCollector(clock=lambda: now[0], **kwargs)
         collector.start()
-        assert not gc.isenabled() and gc.get_freeze_count() > 0
-        assert not collector.maybe_collect(0.002)   # not due yet
-        now[0] += 0.02
-        assert not collector.maybe_collect(0.0005)  # due, but too little slack
-        assert collector.maybe_collect(0.002)       # due and enough slack
-        assert not collector.maybe_collect(0.002)   # not due again yet
-        now[0] += 0.12                              # over ten periods late: collects anyway
-        assert collector.maybe_collect(0.0)
-        assert collector.collections == 2
-    finally:
+        started.append(collector)
+        return collector, now
+
+    yield start
+    for collector in started:
         collector.stop()
-        gc.unfreeze()
-        if was_enabled:
-            gc.enable()
+    gc.unfreeze()
+    if not was_enabled:
+        gc.disable()
     assert gc.isenabled() == was_enabled
+
+
+def test_idle_collector_freezes_start_up_and_collects_only_with_slack_or_when_overdue(started_collector):
+    collector, now = started_collector(young_every_s=0.01, full_every_s=1000.0, min_slack_s=0.001)
+    assert not gc.isenabled() and gc.get_freeze_count() > 0
+    assert not collector.maybe_collect(0.002)   # not due yet
+    now[0] += 0.02
+    assert not collector.maybe_collect(0.0005)  # due, but too little slack
+    assert collector.maybe_collect(0.002)       # due and enough slack
+    assert not collector.maybe_collect(0.002)   # not due again yet
+    now[0] += 0.12                              # over ten periods late: collects anyway
+    assert collector.maybe_collect(0.0)
+    assert collector.collections == 2 and collector.full_collections == 0
+
+
+def test_idle_collector_collects_in_full_only_with_its_own_slack_or_a_period_late(started_collector):
+    collector, now = started_collector(young_every_s=0.01, full_every_s=1.0, min_slack_s=0.0002,
+                                       full_min_slack_s=0.001)
+    now[0] += 1.5                               # a full collection is due
+    assert collector.maybe_collect(0.0005)      # slack for a young one only
+    assert (collector.collections, collector.full_collections) == (1, 0)
+    now[0] += 0.02
+    assert collector.maybe_collect(0.002)       # the full one's slack
+    assert collector.full_collections == 1
+    now[0] += 2.1                               # due again and a whole period late:
+    assert collector.maybe_collect(0.0005)      # full even with a young one's slack
+    assert collector.full_collections == 2
 
 
 def test_a_realtime_process_gets_the_fastdds_thread_profile_unless_it_has_its_own(tmp_path):

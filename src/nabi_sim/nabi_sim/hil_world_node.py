@@ -27,7 +27,7 @@ import sys
 import threading
 import time
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
@@ -37,7 +37,7 @@ from nabi_model.names import KEYFRAME_NAMES, LEG_NAMES
 from nabi_model.realtime import IdleCollector, LoopStats
 from nabi_msgs.msg import FootContact
 from nabi_ros import STATE_QOS, declare_parameter, run_node, running
-from nabi_ros.cdr import FootContactEncoder, OdometryEncoder, split_stamp
+from nabi_ros.cdr import FootContactEncoder, OdometryEncoder, encode_diagnostic_array, split_stamp
 
 from nabi_sim.core.hil_world import HilWorld, TruthLog, statistics, world_from_hardware
 
@@ -155,15 +155,13 @@ class HilWorldNode(Node):
                 **self.loop_stats.values()}
 
     def publish_diagnostics(self) -> None:
-        values = [KeyValue(key=k, value=str(v)) for k, v in self.statistics().items()]
+        values = list(self.statistics().items())
         for k, rec in enumerate(self.world.fault_report()):
-            values.append(KeyValue(key=f"fault_{k}", value=json.dumps(rec)))
-        status = DiagnosticStatus(level=DiagnosticStatus.OK, name=f"{self.get_name()}: world",
-                                  hardware_id="mujoco+pty", message="serving the robot's ports",
-                                  values=values)
-        array = DiagnosticArray(status=[status])
-        array.header.stamp = self.get_clock().now().to_msg()
-        self.pub_diag.publish(array)
+            values.append((f"fault_{k}", json.dumps(rec)))
+        status = (DiagnosticStatus.OK, f"{self.get_name()}: world", "serving the robot's ports",
+                  "mujoco+pty", values)
+        self.pub_diag.publish(encode_diagnostic_array(
+            split_stamp(self.get_clock().now().nanoseconds * 1e-9), [status]))
 
     def _write_truth(self) -> None:
         if self.truth_log is not None:

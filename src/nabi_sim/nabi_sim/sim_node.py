@@ -43,7 +43,7 @@ import time
 
 import numpy as np
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 from rclpy.node import Node
@@ -61,7 +61,8 @@ from nabi_ros import (LATEST_QOS, STATE_QOS, actuator_status_msg, declare_parame
                       decode_or_deserialize, joint_command_fields, publish_final, run_node, running,
                       stamp_msg)
 from nabi_ros.cdr import (ClockEncoder, FootContactEncoder, ImuEncoder, JointCommandDecoder,
-                          JointCommandEncoder, JointStateEncoder, OdometryEncoder, split_stamp)
+                          JointCommandEncoder, JointStateEncoder, OdometryEncoder,
+                          encode_diagnostic_array, split_stamp)
 
 from nabi_sim.core.actuator import ActuatorConfig
 from nabi_sim.core.imu import ImuConfig
@@ -375,12 +376,10 @@ class SimNode(Node):
 
     def publish_diagnostics(self) -> None:
         fault = self._applied_fault
-        status = DiagnosticStatus(
-            level=DiagnosticStatus.WARN if fault else DiagnosticStatus.OK,
-            name=f"{self.get_name()}: simulation", hardware_id="mujoco",
-            message=f"damping: {fault}" if fault else "running",
-            values=[KeyValue(key=k, value=str(v)) for k, v in (
-                ("sim_time_s", f"{self.sim.time_s:.3f}"), ("steps", self._steps),
+        status = (
+            DiagnosticStatus.WARN if fault else DiagnosticStatus.OK,
+            f"{self.get_name()}: simulation", f"damping: {fault}" if fault else "running", "mujoco",
+            (("sim_time_s", f"{self.sim.time_s:.3f}"), ("steps", self._steps),
                 ("clock_mode", self.p["clock_mode"]), ("rejected_commands", self._rejected),
                 ("last_rejection", self._last_reject_reason), ("seed", self.sim.seed),
                 ("fault", fault or ""), ("unanswered_steps", self._unanswered_steps),
@@ -388,10 +387,8 @@ class SimNode(Node):
                 ("realtime", self.realtime_line),
                 ("gc_collections", self.idle_collector.collections),
                 ("gc_longest_ms", f"{self.idle_collector.longest_s * 1e3:.3f}"),
-                *self.loop_stats.values().items())])
-        array = DiagnosticArray(status=[status])
-        array.header.stamp = stamp_msg(self.sim.time_s)
-        self.pub_diag.publish(array)
+                *self.loop_stats.values().items()))
+        self.pub_diag.publish(encode_diagnostic_array(split_stamp(self.sim.time_s), [status]))
 
     def close(self) -> None:
         """The whole run's diagnostics once more; write the headless rendering, if one was

@@ -84,7 +84,7 @@ from nabi_ros.cdr import (JointCommandDecoder, JointCommandEncoder, JointStateDe
 from nabi_hw.bear_backend import BearChainBackend, safety_limits
 from nabi_hw.config import load_hardware_config
 from nabi_hw.merge import HalfMerger
-from nabi_hw.nodes.common import (STATE_QOS, HardwareNode, declare_string, diagnostic_status,
+from nabi_hw.nodes.common import (STATE_QOS, HardwareNode, declare_string, diagnostic_status, diagnostics_bytes,
                                   require_system_clock, run_node,
                                   stamp_msg, stamp_s)
 
@@ -530,9 +530,7 @@ class BearManager(HardwareNode):
                  ("skipped_skew", jm.skipped_skew), ("last_skew_ms", skew),
                  ("max_skew_ms", f"{jm.max_skew_s * 1e3:.2f}"),
                  ("status_combined", sm.combined), ("foreign_halves", self.foreign_halves)]))
-        array = DiagnosticArray(status=statuses)
-        array.header.stamp = self.get_clock().now().to_msg()
-        self.pub_diag.publish(array)
+        self.pub_diag.publish(diagnostics_bytes(self, statuses))
 
 
 _DIGITS = re.compile(r"\d+(\.\d+)?")

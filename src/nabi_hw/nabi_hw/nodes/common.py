@@ -9,13 +9,14 @@ from __future__ import annotations
 import sys
 from collections.abc import Callable, Iterable
 
-from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticStatus
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
 from nabi_model.errors import NabiError
 from nabi_ros import run_node as _run_node
 from nabi_ros import running
+from nabi_ros.cdr import encode_diagnostic_array, split_stamp
 from nabi_ros import STATE_QOS, declare_parameter, stamp_msg, stamp_s  # noqa: F401  (re-exported for the nodes)
 
 LEVEL_NAMES = {DiagnosticStatus.OK: "OK", DiagnosticStatus.WARN: "WARN",
@@ -41,10 +42,14 @@ def require_system_clock(node: Node) -> None:
 
 
 def diagnostic_status(level: int, name: str, hardware_id: str, message: str,
-                      values: Iterable[tuple[str, object]]) -> DiagnosticStatus:
-    return DiagnosticStatus(level=level, name=name, hardware_id=hardware_id, message=message,
-                            values=[KeyValue(key=k, value="" if v is None else str(v))
-                                    for k, v in values])
+                      values: Iterable[tuple[str, object]]) -> tuple:
+    """One status of a DiagnosticArray as nabi_ros.cdr.encode_diagnostic_array takes it."""
+    return level, name, message, hardware_id, list(values)
+
+
+def diagnostics_bytes(node, statuses: list[tuple]) -> bytes:
+    """The DiagnosticArray of `statuses`, stamped now by the node's clock, serialized."""
+    return encode_diagnostic_array(split_stamp(node.get_clock().now().nanoseconds * 1e-9), statuses)
 
 
 class HardwareNode(Node):

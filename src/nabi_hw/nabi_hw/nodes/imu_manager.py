@@ -38,7 +38,7 @@ from nabi_hw.core.vn100_protocol import BinaryOutputConfig, Vn100TimeoutError, t
 from nabi_hw.drivers.vn100 import Vn100
 
 OPEN_PATIENCE_S = 2.0
-from nabi_hw.nodes.common import (STATE_QOS, HardwareNode, declare_string, diagnostic_status,
+from nabi_hw.nodes.common import (STATE_QOS, HardwareNode, declare_string, diagnostic_status, diagnostics_bytes,
                                   require_system_clock, run_node)
 
 
@@ -195,10 +195,8 @@ class ImuManager(HardwareNode):
                   ("clock_offset_ns", s.clock_offset_ns), ("realtime", self.realtime_line),
                   ("gc_collections", self.idle_collector.collections),
                   *self.loop_stats.values().items()]
-        array = DiagnosticArray(status=[diagnostic_status(
-            level, f"{self.get_name()}: VN-100", self.cfg.port, message, values)])
-        array.header.stamp = self.get_clock().now().to_msg()
-        self.pub_diag.publish(array)
+        self.pub_diag.publish(diagnostics_bytes(self, [diagnostic_status(
+            level, f"{self.get_name()}: VN-100", self.cfg.port, message, values)]))
 
 
 def main(args=None) -> int:
