@@ -44,9 +44,11 @@ STATE_QOS = QoSProfile(depth=300, reliability=ReliabilityPolicy.RELIABLE)
 # overflows (hundreds of samples unread); a newer one replaces it anyway.
 LATEST_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 
-# The QoS of the joint commands the bus managers read: best effort as LATEST_QOS, with a short queue, so that a command superseded before
-# the node took it is still validated, and counted if refused (with depth 1 a malformed command
-# followed 20 ms later by a good one went unseen under load); the newest, taken last, is applied.
+# The QoS of the joint commands the bus managers read (and of the other chain's halves the
+# merging manager pairs by stamp): best effort as LATEST_QOS, with a short queue, so that a
+# command superseded before the node took it is still validated, and counted if refused (with
+# depth 1 a malformed command followed 20 ms later by a good one went unseen under load); the
+# newest, taken last, is applied.
 COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
 
 

@@ -132,13 +132,17 @@ class BearManager(HardwareNode):
             self.status_merger = HalfMerger(LEG_NAMES, hw.joint_states.status_max_skew_s)
             self.pub_joint = self.create_publisher(JointState, "joint_states", STATE_QOS)
             self.pub_status = self.create_publisher(ActuatorStatus, "actuator_status", STATE_QOS)
+            # the other chain's halves best effort with a short queue (as the commands): a
+            # reliable reader's acknowledgements of a 1 kHz stream cost the publishing manager's
+            # middleware thread a history search each, at its bus loop's priority (the same
+            # hold-up the simulator's loop had, docs/BENCHMARKS.md "Best-effort loop inputs")
             for leg in self.others:
                 self.create_subscription(JointState, f"hw/{leg}/joint_states",
                                          lambda data, leg=leg: self._on_half_bytes(leg, data),
-                                         STATE_QOS, raw=True)
+                                         COMMAND_QOS, raw=True)
                 self.create_subscription(ActuatorStatus, f"hw/{leg}/actuator_status",
                                          lambda msg, leg=leg: self._on_half_status(leg, msg),
-                                         STATE_QOS)
+                                         COMMAND_QOS)
             self.estop_clients = {leg: self.create_client(Trigger, f"{leg}/estop")
                                   for leg in self.others}
             self.create_service(Trigger, "estop", self._on_global_estop)
