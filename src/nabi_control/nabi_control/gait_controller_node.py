@@ -34,9 +34,9 @@ from nabi_model.robot_interface import ImuSample, JointMeasurements, StateEstima
 from nabi_msgs.msg import ActuatorStatus, GaitState, JointCommand
 from nabi_msgs.srv import SetGait
 from nabi_ros import (LATEST_QOS, STATE_QOS, declare_parameter, decode_or_deserialize, imu_fields,
-                      joint_state_fields, odometry_fields, publish_final, run_node, running, stamp_msg)
+                      joint_state_fields, odometry_fields, publish_final, run_node, running)
 from nabi_ros.cdr import (JointCommandEncoder, JointStateDecoder, decode_imu, decode_odometry,
-                          encode_diagnostic_array, split_stamp)
+                          encode_diagnostic_array, encode_gait_state, split_stamp)
 
 from nabi_control.core.config import GaitControllerConfig
 from nabi_control.core.gait_controller import GaitController, shown
@@ -285,12 +285,10 @@ class GaitControllerNode(Node):
             self._publish_diagnostics()
         self._last_reported = key
         self._last_state_pub_s = t_s
-        msg = GaitState(gait=s.gait, phase=s.phase, last_event=s.last_event,
-                        last_event_stamp=stamp_msg(s.last_event_stamp_s), event_count=s.event_count,
-                        fault=s.fault, fault_reason=s.fault_reason)
-        msg.header.stamp = stamp_msg(t_s)
-        msg.cmd_vel.linear.x, msg.cmd_vel.angular.z = float(s.cmd_vel[0]), float(s.cmd_vel[1])
-        self.pub_state.publish(msg)
+        self.pub_state.publish(encode_gait_state(  # (from the tick: rclpy's message took 0.2 ms)
+            split_stamp(t_s), s.gait, s.phase, s.last_event, split_stamp(s.last_event_stamp_s),
+            s.event_count, (float(s.cmd_vel[0]), 0.0, 0.0), (0.0, 0.0, float(s.cmd_vel[1])),
+            s.fault, s.fault_reason))
 
     def _publish_diagnostics(self) -> None:
         s = self.controller.state()

@@ -40,9 +40,9 @@ from nabi_model.realtime import IdleCollector, LogHistogram, LoopStats
 from nabi_model.robot_interface import ImuSample
 from nabi_msgs.msg import EstimatorStatus, FootContact
 from nabi_ros import (declare_parameter, decode_or_deserialize, imu_fields, joint_state_fields,
-                      publish_final, run_node, running, stamp_msg, take_messages)
+                      publish_final, run_node, running, take_messages)
 from nabi_ros.cdr import (FootContactEncoder, JointStateDecoder, OdometryEncoder, decode_imu,
-                          encode_diagnostic_array, split_stamp)
+                          encode_diagnostic_array, encode_estimator_status, split_stamp)
 
 from nabi_estimation.core.contact import ContactDetector
 from nabi_estimation.core.ekf import EkfConfig, LegImuEkf
@@ -295,22 +295,20 @@ class EstimatorNode(Node):
             self._publish_status(imu.stamp_s, contact)
 
     def _publish_status(self, t_s: float, contact) -> None:
-        msg = EstimatorStatus(estimator=self.kind, foot_name=list(LEG_NAMES),
-                              foot_in_contact=[bool(v) for v in contact])
-        msg.header.stamp = stamp_msg(t_s)
-        msg.step_time_us = self._last_step_s * 1e6
+        fields = dict(healthy=True, reset_count=0, last_reset_reason="", innovation_norm_m=[], nis=[],
+                      position_std_m=0.0, velocity_std_m_s=0.0)
         if self.kind == "ekf":
             d = self.filter.diagnostics()
-            msg.healthy = bool(d.healthy)
-            msg.reset_count = int(d.reset_count)
-            msg.last_reset_reason = d.last_reset_reason
-            msg.innovation_norm_m = np.nan_to_num(np.linalg.norm(d.innovation_m, axis=1), nan=-1.0).tolist()
-            msg.nis = np.nan_to_num(d.nis, nan=-1.0).tolist()
-            msg.position_std_m = float(np.max(d.position_std_m))
-            msg.velocity_std_m_s = float(np.max(d.velocity_std_m_s))
-        else:
-            msg.healthy = True
-        self.pub_status.publish(msg)
+            fields = dict(
+                healthy=bool(d.healthy), reset_count=int(d.reset_count),
+                last_reset_reason=d.last_reset_reason,
+                innovation_norm_m=np.nan_to_num(np.linalg.norm(d.innovation_m, axis=1), nan=-1.0).tolist(),
+                nis=np.nan_to_num(d.nis, nan=-1.0).tolist(),
+                position_std_m=float(np.max(d.position_std_m)),
+                velocity_std_m_s=float(np.max(d.velocity_std_m_s)))
+        self.pub_status.publish(encode_estimator_status(  # (rclpy's message: 0.4 ms at 50 Hz)
+            split_stamp(t_s), self.kind, foot_name=list(LEG_NAMES),
+            foot_in_contact=[bool(v) for v in contact], step_time_us=self._last_step_s * 1e6, **fields))
         if int(t_s) != int(self._last_status_s - 1.0 / self.status_rate_hz):
             self._publish_diagnostics(t_s)
 

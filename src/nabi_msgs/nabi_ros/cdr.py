@@ -241,48 +241,147 @@ class JointCommandEncoder(_JointVectorsEncoder):
                                   kd_nm_s_per_rad))
 
 
+class CdrWriter:
+    """One message's bytes field by field, for messages whose strings and lengths change from one
+    message to the next (diagnostics, statuses); the encoders above pack numbers into bytes built
+    once. Alignment counts from the end of the encapsulation header."""
+
+    __slots__ = ("_parts", "_at")
+    _F64 = struct.Struct("<d")
+
+    def __init__(self):
+        self._parts = [CDR_LE_HEADER]
+        self._at = 0
+
+    def _pad(self, align: int) -> None:
+        pad = -self._at % align
+        if pad:
+            self._parts.append(b"\0" * pad)
+            self._at += pad
+
+    def _put(self, raw: bytes) -> None:
+        self._parts.append(raw)
+        self._at += len(raw)
+
+    def stamp(self, stamp: tuple[int, int]) -> None:
+        self._pad(4)
+        self._put(_STAMP.pack(*stamp))
+
+    def header(self, stamp: tuple[int, int], frame_id: str = "") -> None:
+        self.stamp(stamp)
+        self.string(frame_id)
+
+    def u32(self, value: int) -> None:
+        self._pad(4)
+        self._put(_U32.pack(value))
+
+    def octet(self, value) -> None:
+        """A byte: an int 0-255, or one byte (rclpy's byte fields, DiagnosticStatus.OK ...)."""
+        if isinstance(value, (bytes, bytearray)) and len(value) == 1:
+            value = value[0]
+        if not (isinstance(value, int) and 0 <= value <= 255):
+            raise CdrError(f"{value!r} is not a byte")
+        self._put(bytes((value,)))
+
+    def boolean(self, value: bool) -> None:
+        self._put(b"\x01" if value else b"\x00")
+
+    def f64(self, value: float) -> None:
+        self._pad(8)
+        self._put(self._F64.pack(value))
+
+    def string(self, text: str) -> None:
+        raw = text.encode("utf-8")
+        self.u32(len(raw) + 1)
+        self._put(raw + b"\0")
+
+    def strings(self, texts: Sequence[str]) -> None:
+        self.u32(len(texts))
+        for text in texts:
+            self.string(text)
+
+    def booleans(self, values: Sequence[bool]) -> None:
+        self.u32(len(values))
+        self._put(bytes(1 if v else 0 for v in values))
+
+    def f64s(self, values: Sequence[float]) -> None:
+        n = len(values)
+        self.u32(n)
+        if n:
+            self._pad(8)
+            self._put(struct.pack(f"<{n}d", *values))
+
+    def bytes(self) -> bytes:
+        return b"".join(self._parts)
+
+
 def encode_diagnostic_array(stamp: tuple[int, int],
                             statuses: Sequence[tuple[int, str, str, str, Sequence[tuple[str, object]]]],
                             frame_id: str = "") -> bytes:
     """diagnostic_msgs/DiagnosticArray from (level, name, message, hardware_id, values) per
-    status, the level an int or one byte (DiagnosticStatus.OK ...), values as (key, value) pairs (the value str()'d, None as ""). The loops publish their
-    diagnostics from the time between two periods; built by rclpy (a DiagnosticStatus and a
-    KeyValue object per value, then the conversion) a controller's took 0.4 ms of a 1 ms period
-    on an idle machine and 1 ms in the running graph, once a second: an overrun each time."""
-    parts = [CDR_LE_HEADER, _STAMP.pack(*stamp)]
-    at = 8  # bytes after the encapsulation header
-
-    def string(text: str) -> None:
-        nonlocal at
-        raw = text.encode("utf-8")
-        pad = -at % 4
-        parts.append(b"\0" * pad + _U32.pack(len(raw) + 1) + raw + b"\0")
-        at += pad + 5 + len(raw)
-
-    def count(n: int) -> None:
-        nonlocal at
-        pad = -at % 4
-        parts.append(b"\0" * pad + _U32.pack(n))
-        at += pad + 4
-
-    string(frame_id)
-    count(len(statuses))
+    status, the level an int or one byte (DiagnosticStatus.OK etc.), values as (key, value)
+    pairs (the value str()'d, None as ""). The loops publish their diagnostics from the time
+    between two periods; built by rclpy (a DiagnosticStatus and a KeyValue object per value,
+    then the conversion) a controller's took 0.4 ms of a 1 ms period on an idle machine and 1 ms
+    in the running graph, once a second: an overrun each time."""
+    w = CdrWriter()
+    w.header(stamp, frame_id)
+    w.u32(len(statuses))
     for level, name, message, hardware_id, values in statuses:
-        if isinstance(level, (bytes, bytearray)) and len(level) == 1:
-            level = level[0]  # DiagnosticStatus.OK etc. are one-byte bytes
-        if not (isinstance(level, int) and 0 <= level <= 255):
-            raise CdrError(f"diagnostic level {level!r} is not a byte")
-        parts.append(bytes((level,)))
-        at += 1
-        string(name)
-        string(message)
-        string(hardware_id)
+        try:
+            w.octet(level)
+        except CdrError as exc:
+            raise CdrError(f"diagnostic level {level!r} is not a byte") from exc
+        w.string(name)
+        w.string(message)
+        w.string(hardware_id)
         values = list(values)
-        count(len(values))
+        w.u32(len(values))
         for key, value in values:
-            string(key)
-            string("" if value is None else str(value))
-    return b"".join(parts)
+            w.string(key)
+            w.string("" if value is None else str(value))
+    return w.bytes()
+
+
+def encode_estimator_status(stamp: tuple[int, int], estimator: str, healthy: bool, reset_count: int,
+                            last_reset_reason: str, foot_name: Sequence[str],
+                            foot_in_contact: Sequence[bool], innovation_norm_m: Sequence[float],
+                            nis: Sequence[float], position_std_m: float, velocity_std_m_s: float,
+                            step_time_us: float, frame_id: str = "") -> bytes:
+    """nabi_msgs/EstimatorStatus (50 Hz from the estimator's loop; built by rclpy it took 0.4 ms)."""
+    w = CdrWriter()
+    w.header(stamp, frame_id)
+    w.string(estimator)
+    w.boolean(healthy)
+    w.u32(reset_count)
+    w.string(last_reset_reason)
+    w.strings(foot_name)
+    w.booleans(foot_in_contact)
+    w.f64s(innovation_norm_m)
+    w.f64s(nis)
+    w.f64(position_std_m)
+    w.f64(velocity_std_m_s)
+    w.f64(step_time_us)
+    return w.bytes()
+
+
+def encode_gait_state(stamp: tuple[int, int], gait: str, phase: str, last_event: str,
+                      last_event_stamp: tuple[int, int], event_count: int,
+                      cmd_vel_linear: Sequence[float], cmd_vel_angular: Sequence[float],
+                      fault: bool, fault_reason: str, frame_id: str = "") -> bytes:
+    """nabi_msgs/GaitState (from the controller's tick, on every change of phase or event)."""
+    w = CdrWriter()
+    w.header(stamp, frame_id)
+    w.string(gait)
+    w.string(phase)
+    w.string(last_event)
+    w.stamp(last_event_stamp)
+    w.u32(event_count)
+    for value in (*cmd_vel_linear, *cmd_vel_angular):
+        w.f64(value)
+    w.boolean(fault)
+    w.string(fault_reason)
+    return w.bytes()
 
 
 # --- decoding ---------------------------------------------------------------------------------

@@ -13,12 +13,13 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 
 from nabi_model.names import JOINT_NAMES, LEG_NAMES
-from nabi_msgs.msg import FootContact, JointCommand
+from nabi_msgs.msg import EstimatorStatus, FootContact, GaitState, JointCommand
 from nabi_ros import imu_fields, joint_command_fields, joint_state_fields, odometry_fields, stamp_msg
 from nabi_ros.cdr import (CdrError, ClockEncoder, FootContactEncoder, ImuEncoder, JointCommandDecoder,
                           JointCommandEncoder, JointStateDecoder, JointStateEncoder, OdometryEncoder,
                           decode_imu, decode_joint_command, decode_joint_state, decode_odometry,
-                          encode_diagnostic_array, split_stamp)
+                          encode_diagnostic_array, encode_estimator_status, encode_gait_state,
+                          split_stamp)
 
 STAMPS_S = [0.0, 0.001, 1.5, 12.000999999, 7.9999999996, 1e6 + 0.25]
 
@@ -234,6 +235,45 @@ def test_diagnostic_array(frame_id):
         encode_diagnostic_array((0, 0), [(256, "n", "m", "h", [])])
     with pytest.raises(CdrError, match="not a byte"):
         encode_diagnostic_array((0, 0), [(b"\x00\x01", "n", "m", "h", [])])
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_estimator_status_and_gait_state(seed):
+    """Random strings (every padding case), sequence lengths 0-3, values of either sign."""
+    rng = random.Random(seed)
+
+    def text():
+        return "".join(rng.choice("abcé_") for _ in range(rng.randrange(0, 7)))
+
+    def floats(n):
+        return [rng.uniform(-1e3, 1e3) for _ in range(n)]
+
+    stamp, n = (rng.randrange(0, 2**31), rng.randrange(0, 10**9)), rng.randrange(0, 4)
+    status = dict(estimator=text(), healthy=rng.random() < 0.5, reset_count=rng.randrange(0, 2**32),
+                  last_reset_reason=text(), foot_name=[text() for _ in range(n)],
+                  foot_in_contact=[rng.random() < 0.5 for _ in range(n)], innovation_norm_m=floats(n),
+                  nis=floats(rng.randrange(0, 4)), position_std_m=floats(1)[0],
+                  velocity_std_m_s=floats(1)[0], step_time_us=floats(1)[0])
+    frame_id = text()
+    got = deserialize_message(encode_estimator_status(stamp, frame_id=frame_id, **status), EstimatorStatus)
+    expected = EstimatorStatus(**status)
+    expected.header.stamp.sec, expected.header.stamp.nanosec = stamp
+    expected.header.frame_id = frame_id
+    assert got == expected
+
+    event_stamp = (rng.randrange(0, 2**31), rng.randrange(0, 10**9))
+    state = dict(gait=text(), phase=text(), last_event=text(), event_count=rng.randrange(0, 2**32),
+                 fault=rng.random() < 0.5, fault_reason=text())
+    linear, angular = floats(3), floats(3)
+    got = deserialize_message(encode_gait_state(stamp, last_event_stamp=event_stamp, cmd_vel_linear=linear,
+                                                cmd_vel_angular=angular, frame_id=frame_id, **state), GaitState)
+    expected = GaitState(**state)
+    expected.header.stamp.sec, expected.header.stamp.nanosec = stamp
+    expected.header.frame_id = frame_id
+    expected.last_event_stamp.sec, expected.last_event_stamp.nanosec = event_stamp
+    expected.cmd_vel.linear.x, expected.cmd_vel.linear.y, expected.cmd_vel.linear.z = linear
+    expected.cmd_vel.angular.x, expected.cmd_vel.angular.y, expected.cmd_vel.angular.z = angular
+    assert got == expected
 
 
 @pytest.mark.parametrize("decode, message", [
