@@ -84,6 +84,17 @@ def actuator_status_msg(names, m, stamp=None):
     return msg
 
 
+def actuator_status_bytes(names, m, stamp: tuple[int, int]) -> bytes:
+    """actuator_status_msg's message as CDR bytes (nabi_ros.cdr.encode_actuator_status), for a
+    loop that publishes it and keeps nothing of it."""
+    from nabi_ros.cdr import encode_actuator_status
+    return encode_actuator_status(
+        stamp, list(names), m.torque_enable.astype("uint8").tolist(), m.mode.astype("uint8").tolist(),
+        m.current_a.tolist(), m.torque_nm.tolist(), m.bus_voltage_v.tolist(),
+        m.winding_temperature_c.tolist(), m.powerstage_temperature_c.tolist(), m.ic_temperature_c.tolist(),
+        m.error_bits.astype("uint32").tolist(), m.warning_bits.astype("uint32").tolist())
+
+
 def declare_parameter(node, name: str, default, descriptor):
     """node.declare_parameter(...).value, with rclpy's wrong-type and out-of-range refusals
     turned into a NabiError that names the parameter (run_node prints it in one line, exit 2)

@@ -304,6 +304,16 @@ class CdrWriter:
         self.u32(len(values))
         self._put(bytes(1 if v else 0 for v in values))
 
+    def octets(self, values: Sequence[int]) -> None:
+        self.u32(len(values))
+        self._put(bytes(values))
+
+    def u32s(self, values: Sequence[int]) -> None:
+        n = len(values)
+        self.u32(n)
+        if n:
+            self._put(struct.pack(f"<{n}I", *values))
+
     def f64s(self, values: Sequence[float]) -> None:
         n = len(values)
         self.u32(n)
@@ -362,6 +372,27 @@ def encode_estimator_status(stamp: tuple[int, int], estimator: str, healthy: boo
     w.f64(position_std_m)
     w.f64(velocity_std_m_s)
     w.f64(step_time_us)
+    return w.bytes()
+
+
+def encode_actuator_status(stamp: tuple[int, int], names: Sequence[str], torque_enable: Sequence[int],
+                           mode: Sequence[int], current_a: Sequence[float], torque_nm: Sequence[float],
+                           bus_voltage_v: Sequence[float], winding_temperature_c: Sequence[float],
+                           powerstage_temperature_c: Sequence[float], ic_temperature_c: Sequence[float],
+                           error_bits: Sequence[int], warning_bits: Sequence[int],
+                           frame_id: str = "") -> bytes:
+    """nabi_msgs/ActuatorStatus (100 Hz from the simulator's step; built by rclpy it was most of
+    the steps that overran with the diagnostics beside it)."""
+    w = CdrWriter()
+    w.header(stamp, frame_id)
+    w.strings(names)
+    w.octets(torque_enable)
+    w.octets(mode)
+    for column in (current_a, torque_nm, bus_voltage_v, winding_temperature_c,
+                   powerstage_temperature_c, ic_temperature_c):
+        w.f64s(column)
+    w.u32s(error_bits)
+    w.u32s(warning_bits)
     return w.bytes()
 
 

@@ -13,12 +13,13 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 
 from nabi_model.names import JOINT_NAMES, LEG_NAMES
-from nabi_msgs.msg import EstimatorStatus, FootContact, GaitState, JointCommand
+from nabi_msgs.msg import ActuatorStatus, EstimatorStatus, FootContact, GaitState, JointCommand
 from nabi_ros import imu_fields, joint_command_fields, joint_state_fields, odometry_fields, stamp_msg
 from nabi_ros.cdr import (CdrError, ClockEncoder, FootContactEncoder, ImuEncoder, JointCommandDecoder,
                           JointCommandEncoder, JointStateDecoder, JointStateEncoder, OdometryEncoder,
                           decode_imu, decode_joint_command, decode_joint_state, decode_odometry,
-                          encode_diagnostic_array, encode_estimator_status, encode_gait_state,
+                          encode_actuator_status, encode_diagnostic_array, encode_estimator_status,
+                          encode_gait_state,
                           split_stamp)
 
 STAMPS_S = [0.0, 0.001, 1.5, 12.000999999, 7.9999999996, 1e6 + 0.25]
@@ -238,7 +239,7 @@ def test_diagnostic_array(frame_id):
 
 
 @pytest.mark.parametrize("seed", range(6))
-def test_estimator_status_and_gait_state(seed):
+def test_estimator_status_gait_state_and_actuator_status(seed):
     """Random strings (every padding case), sequence lengths 0-3, values of either sign."""
     rng = random.Random(seed)
 
@@ -273,6 +274,21 @@ def test_estimator_status_and_gait_state(seed):
     expected.last_event_stamp.sec, expected.last_event_stamp.nanosec = event_stamp
     expected.cmd_vel.linear.x, expected.cmd_vel.linear.y, expected.cmd_vel.linear.z = linear
     expected.cmd_vel.angular.x, expected.cmd_vel.angular.y, expected.cmd_vel.angular.z = angular
+    assert got == expected
+
+    n = rng.randrange(0, 7)
+    status = dict(name=[text() for _ in range(n)], torque_enable=[rng.randrange(0, 4) for _ in range(n)],
+                  mode=[rng.randrange(0, 256) for _ in range(n)],
+                  **{k: floats(n) for k in ("current_a", "torque_nm", "bus_voltage_v", "winding_temperature_c",
+                                            "powerstage_temperature_c", "ic_temperature_c")},
+                  error_bits=[rng.randrange(0, 2**32) for _ in range(n)],
+                  warning_bits=[rng.randrange(0, 2**32) for _ in range(n)])
+    fields = dict(status)
+    got = deserialize_message(encode_actuator_status(stamp, fields.pop("name"), frame_id=frame_id, **fields),
+                              ActuatorStatus)
+    expected = ActuatorStatus(**status)
+    expected.header.stamp.sec, expected.header.stamp.nanosec = stamp
+    expected.header.frame_id = frame_id
     assert got == expected
 
 

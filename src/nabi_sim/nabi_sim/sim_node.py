@@ -57,9 +57,8 @@ from nabi_model.robot_interface import CommandError, JointCommandArrays, command
 from nabi_model.safety import SafetyLimits, fault_kind, make_safe
 from nabi_msgs.msg import ActuatorStatus, FootContact, JointCommand
 from nabi_msgs.srv import ApplyPush, ResetSim, SetGroundTilt
-from nabi_ros import (LATEST_QOS, STATE_QOS, actuator_status_msg, declare_parameter,
-                      decode_or_deserialize, joint_command_fields, publish_final, run_node, running,
-                      stamp_msg)
+from nabi_ros import (LATEST_QOS, STATE_QOS, actuator_status_bytes, declare_parameter,
+                      decode_or_deserialize, joint_command_fields, publish_final, run_node, running)
 from nabi_ros.cdr import (ClockEncoder, FootContactEncoder, ImuEncoder, JointCommandDecoder,
                           JointCommandEncoder, JointStateEncoder, OdometryEncoder,
                           encode_diagnostic_array, split_stamp)
@@ -327,7 +326,8 @@ class SimNode(Node):
             self.get_logger().error(f"{exc}; reset to '{self.sim.keyframe}' in damping")
         self._steps += 1
         self.publish_state()
-        if self._steps % self._diag_every == 0:
+        # (half a status period off the actuator_status steps: the two together overran the step)
+        if (self._steps + self._status_every // 2) % self._diag_every == 0:
             self.publish_diagnostics()
         if self._viewer is not None and self._viewer.is_running():
             self._viewer.sync()
@@ -365,8 +365,7 @@ class SimNode(Node):
             self.pub_contacts.publish(self._contacts_cdr.encode(
                 stamp, in_contact, [float(c) for c in in_contact], contacts.normal_force_n.tolist()))
         if self._steps % self._status_every == 0:
-            self.pub_status.publish(actuator_status_msg(JOINT_NAMES, sim.joint_measurements(),
-                                                        stamp_msg(sim.time_s)))
+            self.pub_status.publish(actuator_status_bytes(JOINT_NAMES, sim.joint_measurements(), stamp))
             a = self._applied
             for leg, idx in self._applied_index.items():
                 self.pub_applied[leg].publish(self._applied_cdr[leg].encode(
