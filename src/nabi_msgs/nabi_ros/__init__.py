@@ -20,6 +20,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
 from nabi_model.errors import ConfigError, NabiError
+from nabi_ros.cdr import encode_actuator_status
 
 
 # The QoS of every state topic a robot-side node publishes (joint states, IMU, actuator status,
@@ -87,7 +88,6 @@ def actuator_status_msg(names, m, stamp=None):
 def actuator_status_bytes(names, m, stamp: tuple[int, int]) -> bytes:
     """actuator_status_msg's message as CDR bytes (nabi_ros.cdr.encode_actuator_status), for a
     loop that publishes it and keeps nothing of it."""
-    from nabi_ros.cdr import encode_actuator_status
     return encode_actuator_status(
         stamp, list(names), m.torque_enable.astype("uint8").tolist(), m.mode.astype("uint8").tolist(),
         m.current_a.tolist(), m.torque_nm.tolist(), m.bus_voltage_v.tolist(),

@@ -7,6 +7,7 @@ import os
 import subprocess
 import sys
 import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -110,7 +111,10 @@ def test_thread_demoter_reads_a_name_until_two_looks_agree_then_never_again(monk
     monkeypatch.setattr(realtime, "open", counting_open, raising=False)
     started, rename, renamed, done = (threading.Event() for _ in range(4))
 
+    tids = []
+
     def worker():
+        tids.append(str(threading.get_native_id()))
         started.set()
         rename.wait(10)
         import ctypes
@@ -133,6 +137,9 @@ def test_thread_demoter_reads_a_name_until_two_looks_agree_then_never_again(monk
     finally:
         done.set()
         thread.join()
+    deadline = time.monotonic() + 10  # the kernel drops a joined thread's task entry soon after
+    while tids[0] in os.listdir("/proc/self/task") and time.monotonic() < deadline:
+        time.sleep(0.001)
     assert demoter() == [] and opened == []  # the thread is gone; nothing read for it
 
 
