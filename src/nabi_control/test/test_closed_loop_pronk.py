@@ -95,6 +95,70 @@ def test_in_place_pronking_survives_the_robots_command_latency():
     assert np.max(np.abs(cl.trace.roll[n0:])) < 0.05
 
 
+def test_touchdown_is_the_ground_not_a_ringing_leg_at_333_hz_and_5_ms():
+    """The controller at 333 Hz with every command 5 ms late (HIL on two cores: a 3 ms bus cycle
+    plus 1-2 ms at the managers, p99 5 ms). With the flight's end-effector PD in the host
+    (robot.flight_pd_at_actuator false, before session 15) the legs rang in flight on the old
+    state, the knee torque they measured crossed td_torque_nm in the air, and 18 of 31
+    touchdowns in 14 s (seed 1) fired with neither foot on the ground, 15-115 ms before it: a
+    thrust into the air, flights of 0.1-0.25 s. With the PD on the actuators: 1 of 24, 28 ms
+    early (the 40 ms rule after one leg's detection)."""
+    cl = ClosedLoop("stand", seed=1, latency_periods=5, control_every=3)
+    cl.stand_up()
+    ok, msg = cl.ctrl.request_gait("pronk")
+    assert ok, msg
+    n0 = len(cl.trace.t)
+    early_s = []  # per touchdown event: how long before the first true contact it fired
+    seen, pending = [0], [None]
+
+    def watch(c):
+        st = c.ctrl.state()
+        grounded = bool(c.sim.foot_contacts().in_contact.any())
+        now = c.sim.ground_truth().stamp_s
+        if st.event_count != seen[0]:
+            seen[0] = st.event_count
+            if st.last_event == "touchdown":
+                if grounded:
+                    early_s.append(0.0)
+                else:
+                    pending[0] = now
+        if pending[0] is not None and grounded:
+            early_s.append(now - pending[0])
+            pending[0] = None
+        return c.ctrl.gait == "passive"
+
+    cl.run(14.0, until=watch)
+    assert cl.ctrl.gait == "pronk", cl.ctrl.state().fault_reason
+    early = np.asarray(early_s)
+    assert len(early) >= 20
+    assert np.count_nonzero(early > 0.0) <= 0.1 * len(early), early
+    assert early.max() <= 0.04, early
+    heights = heights_of(cl, n0)
+    assert heights.min() >= 0.15, heights
+
+
+def test_a_thrust_beyond_the_legs_reach_lifts_off_at_full_reach():
+    """A Delta L the legs cannot reach (pronk.thrust_extension_m 0.2 from the -0.60 m stance;
+    the height setpoint is raised to max_leg_reach_m): lift-off is detected at the setpoint as
+    commanded, within reach. Compared with the unreachable one (before session 15) every
+    thrust ran to thrust_timeout_s, and the robot fell in pitch 1.3 s in."""
+    from nabi_control.core.config import GaitControllerConfig
+    cfg = GaitControllerConfig.from_dict({"pronk": {"thrust_extension_m": 0.2}})
+    cl = ClosedLoop("stand", seed=0, config=cfg)
+    cl.stand_up()
+    ok, msg = cl.ctrl.request_gait("pronk")
+    assert ok, msg
+    n0 = len(cl.trace.t)
+    cl.run(6.0, until=lambda c: c.ctrl.gait == "passive")
+    assert cl.ctrl.gait == "pronk", cl.ctrl.state().fault_reason
+    phase, t = np.asarray(cl.trace.phase[n0:]), np.asarray(cl.trace.t[n0:])
+    starts = np.flatnonzero((phase[1:] == "thrust") & (phase[:-1] != "thrust")) + 1
+    ends = np.flatnonzero((phase[1:] != "thrust") & (phase[:-1] == "thrust")) + 1
+    durations = t[ends[ends > starts[0]][:len(starts) - 1]] - t[starts[:len(starts) - 1]]
+    assert len(durations) >= 5
+    assert durations.max() < cfg.pronk.thrust_timeout_s - 0.05, durations
+
+
 def test_in_place_pronking_damps_the_rocking_of_a_rolled_landing_at_500_hz():
     """The controller at 500 Hz with every command 2 ms late (HIL on two cores: a 500 Hz bus,
     2-3 ms median latency). A rolled landing rocks the capsule feet at 0.1-0.25 rad/s; without

@@ -200,6 +200,44 @@ def test_lateral_spring_gains_are_held_until_the_lever_changes_by_a_quarter(kin)
     assert sent[3][0] == pytest.approx(sent[3][1])  # changed by more: the new gain
 
 
+def test_flight_pd_at_the_actuator_gives_the_same_torques_and_runs_on_the_actuator(kin):
+    """robot.flight_pd_at_actuator: the flight's end-effector PD on the hip pitch and knee
+    actuators too. At the command's instant every joint's torque is the host-side PD's
+    (J_H^T f, the lateral axis on the hip yaw as before); afterwards each actuator's own
+    measurement moves it: a knee that bends further gets more restoring torque without a new
+    command, with the stiffness the foot's spring maps to on that joint."""
+    q = np.array([0.03, -0.5, 0.7, -0.02, 0.5, -0.7])
+    dq = np.array([0.2, 0.1, -0.3, -0.1, 0.4, 0.2])
+    host = VirtualRobot(kin, RobotConfig(flight_pd_at_actuator=False))
+    act = VirtualRobot(kin, RobotConfig(flight_pd_at_actuator=True))
+    kp, kd = (1500.0, 1500.0, 1500.0), (40.0, 20.0, 40.0)
+    cmds = []
+    for robot in (host, act):
+        robot.update(measurements(q, dq), imu(0.02, -0.05, omega=(0.1, 0.3, 0.0)), None)
+        for i in range(2):
+            p = robot.p_H[i]
+            robot.ee_pd_at_actuator(i, (p[0] + 0.01, 0.004 * (1 - 2 * i), p[2] - 0.01), kp, kd,
+                                    (0.1, 0.0, -0.2))
+        cmds.append(robot.finish())
+    tau_host, tau_act = (joint_torque_now(c, q, dq) for c in cmds)
+    sagittal = [1, 2, 4, 5]
+    assert np.all(cmds[1].mode == MODE_IMPEDANCE)
+    assert np.all(cmds[0].kp_nm_per_rad[sagittal] == 0.0)
+    assert np.all(cmds[1].kp_nm_per_rad[sagittal] > 0.0)
+    assert np.all(cmds[1].kd_nm_s_per_rad[sagittal] > 0.0)
+    assert host.torque_scale == [1.0, 1.0]  # within the torque-speed line (not scaled)
+    assert np.allclose(tau_act, tau_host, rtol=1e-6, atol=1e-9)
+    assert np.max(np.abs(tau_host)) > 1.0  # a PD that pushes, not a trivial zero
+    # the knee's own spring: Kp_x J_H[x, knee]^2 + Kp_z J_H[z, knee]^2
+    J = act.J_H[0]
+    k_knee = 1500.0 * (J[0, 2] ** 2 + J[2, 2] ** 2)
+    assert cmds[1].kp_nm_per_rad[2] == pytest.approx(k_knee, rel=1e-9)
+    q_later = q.copy()
+    q_later[2] += 0.01
+    extra = joint_torque_now(cmds[1], q_later, dq)[2] - tau_act[2]
+    assert extra == pytest.approx(-0.01 * k_knee, rel=1e-9)
+
+
 def test_impedance_damping_and_passive_commands(kin):
     robot = VirtualRobot(kin)
     q = np.array([0.0, -0.5, 0.7, 0.0, 0.5, -0.7])

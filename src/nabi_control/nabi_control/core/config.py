@@ -39,6 +39,8 @@ class RobotConfig(Validated):
     lateral_spring_at_actuator: the lateral axis of every end-effector PD (the foot's offset from
     its leg plane, held by the hip yaw joint) runs as a hip yaw joint impedance on the actuator
     instead of a foot force from the host (VirtualRobot._lateral_at_hip_yaw): latency-free.
+    flight_pd_at_actuator: the sagittal axes (x, z) of the flight's end-effector PD run as hip
+    pitch and knee joint impedances on the actuators as well (VirtualRobot.ee_pd_at_actuator).
     """
     _prefix = "robot"
     peak_torque_nm: float = 32.0
@@ -47,6 +49,7 @@ class RobotConfig(Validated):
     mass_kg: float | None = None
     gravity_m_s2: float = 9.81
     lateral_spring_at_actuator: bool = True
+    flight_pd_at_actuator: bool = True
 
     def _validate(self, p):
         check_number(p, "peak_torque_nm", self.peak_torque_nm, 0.0, 100.0, lo_open=True)
@@ -55,6 +58,9 @@ class RobotConfig(Validated):
         if self.mass_kg is not None:
             check_number(p, "mass_kg", self.mass_kg, 0.0, 100.0, lo_open=True)
         check_number(p, "gravity_m_s2", self.gravity_m_s2, 0.0, 20.0)
+        for key in ("lateral_spring_at_actuator", "flight_pd_at_actuator"):
+            if not isinstance(getattr(self, key), bool):
+                raise ConfigError(f"{p}.{key}", f"must be true or false, got {getattr(self, key)!r}")
 
 
 @dataclass(frozen=True)

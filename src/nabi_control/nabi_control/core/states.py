@@ -113,6 +113,7 @@ class DoubleSupport:
     def __init__(self, z_start_m: float):
         self.roll_active = False
         self.z_cmd_m = z_start_m
+        self.z_d_m = z_start_m  # the height setpoint last used, after the reach limit
 
     def command(self, robot: VirtualRobot, ctx: Context, *, x_m: float, z_target_m: float,
                 kp_ee, kd_ee, kp_pitch: float, kd_pitch: float, kp_roll: float, kd_roll: float,
@@ -153,6 +154,7 @@ class DoubleSupport:
                     # foot i sits at z_d + (p_z - z_avg) + dz once the average reaches z_d
                     z_min = hip[2] - (p[i][2] - z_avg) - dz[i] - math.sqrt(max_reach_m ** 2 - dx * dx)
                     z_d = max(z_d, z_min)
+        self.z_d_m = z_d
 
         # eq 3.6: pitch, an equal and opposite z force (front +, back -; eqs 3.8-3.9)
         f_pitch = -kp_pitch * robot.pitch - kd_pitch * robot.pitch_rate
@@ -616,9 +618,11 @@ class HopState(State):
             dzp = _clamp(hop.kp_pitch_flight_m_per_rad * robot.pitch
                          + hop.kd_pitch_flight_m_s_per_rad * robot.pitch_rate,
                          hop.max_dz_pitch_flight_m)
+            # each foot's height setpoint: the nominal one, moved by the pitch levelling
+            z_set = [z0 - robot.mirror[i] * dzp for i in range(N_LEGS)]
             for i in range(N_LEGS):
-                robot.ee_pd(i, (robot.mirror[i] * x0 + dx, dy, z0 - robot.mirror[i] * dzp),
-                            hop.kp_flight_n_per_m, hop.kd_flight_n_s_per_m)
+                robot.ee_pd_at_actuator(i, (robot.mirror[i] * x0 + dx, dy, z_set[i]),
+                                        hop.kp_flight_n_per_m, hop.kd_flight_n_s_per_m)
             robot.joint_damping(hop.joint_damping_nm_s_per_rad)
             # touchdown: the feet pushed up off their setpoint, moving up fast, or a knee torque
             # spike (Fig 3.9), on both legs
@@ -626,13 +630,13 @@ class HopState(State):
                 if not self.armed:
                     # the legs have finished retracting to the nominal setpoint and are still
                     vz = robot.v_H_list
-                    self.armed = all(abs(p[i][2] - z0) < 0.5 * hop.td_compression_m
+                    self.armed = all(abs(p[i][2] - z_set[i]) < 0.5 * hop.td_compression_m
                                      and abs(vz[i][2]) < 0.5 * hop.td_velocity_m_s
                                      for i in range(N_LEGS)) or t > 4.0 * hop.min_flight_s
                 if self.armed:
                     for i in range(N_LEGS):
                         if not self.down[i]:
-                            comp = p[i][2] - z0
+                            comp = p[i][2] - z_set[i]  # pushed up off its own setpoint
                             knee_tau = abs(float(robot.tau_meas[3 * i + 2]))
                             if comp > hop.td_compression_m or \
                                     robot.v_H_list[i][2] > hop.td_velocity_m_s or \
@@ -687,7 +691,8 @@ class HopState(State):
         x_d = [self.x_td[i] - vd * t_st + dx for i in range(N_LEGS)]
         self._double_support(robot, ctx, hop.kp_thrust_n_per_m, hop.kd_thrust_n_s_per_m,
                              x_d, (-vd, -vd), dz, z0, y_d)
-        z_ext = z0 - hop.thrust_extension_m
+        # the extended setpoint as commanded: within the legs' reach (max_leg_reach_m)
+        z_ext = self.ds.z_d_m - hop.thrust_extension_m
         z_avg = 0.5 * (p[0][2] + p[1][2])
         if z_avg <= z_ext + hop.liftoff_tolerance_m or t > hop.thrust_timeout_s:
             ctx.event("liftoff")

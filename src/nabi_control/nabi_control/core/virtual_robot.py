@@ -136,6 +136,9 @@ class VirtualRobot:
         # the hip yaw gains of the actuator-side lateral spring last sent, per leg
         self._lateral_kp = [0.0] * N_LEGS
         self._lateral_kd = [0.0] * N_LEGS
+        # the hip pitch and knee gains of the actuator-side flight PD last sent, per joint
+        self._sagittal_kp = [0.0] * N_JOINTS
+        self._sagittal_kd = [0.0] * N_JOINTS
         self.p_H_list = [[0.0, 0.0, 0.0] for _ in LEG_NAMES]
         self.p_B_list = [[0.0, 0.0, 0.0] for _ in LEG_NAMES]
         self.v_B_list = [[0.0, 0.0, 0.0] for _ in LEG_NAMES]
@@ -294,6 +297,54 @@ class VirtualRobot:
             f[1] += ry[1] * fy
             f[2] += ry[2] * fy
 
+    def ee_pd_at_actuator(self, i: int, p_d, kp, kd, v_d=(0.0, 0.0, 0.0)) -> None:
+        """`ee_pd` on a free leg (flight), with its sagittal axes run by the hip pitch and knee
+        actuators (robot.flight_pd_at_actuator; else exactly `ee_pd`).
+
+        The PD's x and z forces ``f = Kp (p_d - p) + Kd (v_d - v)`` (in H) are, at leg joint j,
+        ``tau_j = J_H[x, j] f_x + J_H[z, j] f_z`` (eq 3.1). Each joint runs the diagonal of the
+        stiffness it maps to, ``k_j = Kp_x J_H[x, j]^2 + Kp_z J_H[z, j]^2`` (the damper alike),
+        about a goal that makes this tick's torque exact: ``q_goal = q + tau_spring / k_j``,
+        ``qd_goal = qd + tau_damper / d_j``. The actuator then answers the leg's motion since the
+        state from its own measurement, at its own rate: the stiff flight PD (1500 N/m) no
+        longer waits for the host. With the state 5-6 ms old (a 333 Hz controller, HIL's bus on
+        two cores, 2-3 ms more in the middleware) the host-side PD rang through every flight,
+        the knee torque it measured crossed the touchdown threshold in the air, and the false
+        touchdown thrust the legs down before the ground (docs/BENCHMARKS.md, session 15). The
+        coupling terms (off the diagonal) act only at the ticks; the joint gains are held within
+        LATERAL_GAIN_TOLERANCE as for the lateral spring, so the gain registers are written when
+        the phase changes, not every tick. The hip yaw's share of the sagittal force stays a
+        feed-forward; the lateral axis is `ee_pd`'s. At the tick the sagittal torques are scaled
+        into the torque-speed line as a foot force is (`finish`): the retraction after lift-off
+        asks for more than the joints have.
+        """
+        if not self.config.flight_pd_at_actuator:
+            self.ee_pd(i, p_d, kp, kd, v_d)
+            return
+        p, v = self.p_H_list[i], self.v_H_list[i]
+        fsx, fsz = kp[0] * (p_d[0] - p[0]), kp[2] * (p_d[2] - p[2])
+        fdx, fdz = kd[0] * (v_d[0] - v[0]), kd[2] * (v_d[2] - v[2])
+        J = self.J_H[i]
+        yaw = self._leg_slices[i].start
+        q, dq = self.q, self.dq
+        # scaled into the torque-speed line at the tick as the host's foot force would be (the
+        # retraction at lift-off asks for more than the joints have)
+        scale = self._torque_speed_scale(i, [float(J[0, k]) * (fsx + fdx) + float(J[2, k]) * (fsz + fdz)
+                                             for k in range(3)])
+        for k in (1, 2):
+            j = yaw + k
+            jx, jz = float(J[0, k]), float(J[2, k])
+            k_q = self._sagittal_kp[j] = _held_gain(self._sagittal_kp[j],
+                                                    kp[0] * jx * jx + kp[2] * jz * jz)
+            d_q = self._sagittal_kd[j] = _held_gain(self._sagittal_kd[j],
+                                                    kd[0] * jx * jx + kd[2] * jz * jz)
+            q_goal = float(q[j]) + (scale * (jx * fsx + jz * fsz) / k_q if k_q > 0.0 else 0.0)
+            qd_goal = float(dq[j]) + (scale * (jx * fdx + jz * fdz) / d_q if d_q > 0.0 else 0.0)
+            self._add_joint_impedance(j, q_goal, qd_goal, k_q, d_q)
+        self._tau_ff[yaw] += scale * (float(J[0, 0]) * (fsx + fdx) + float(J[2, 0]) * (fsz + fdz))
+        self.ee_pd(i, (p[0], p_d[1], p[2]), (0.0, kp[1], 0.0), (0.0, kd[1], 0.0),
+                   (v[0], v_d[1], v[2]))
+
     def _lateral_at_hip_yaw(self, i: int, y_d: float, vy_d: float, kp_y: float, kd_y: float
                             ) -> bool:
         """The lateral (B y) axis of `ee_pd` as a hip yaw joint impedance the actuator runs.
@@ -392,6 +443,21 @@ class VirtualRobot:
         """Passive damping on every joint (the BEAR damping state); overrides everything else."""
         self._damping = True
 
+    def _torque_speed_scale(self, i: int, leg_tau) -> float:
+        """The factor (<= 1) that brings leg i's joint torques leg_tau (3,) inside the
+        torque-speed line ``|tau| <= peak (1 - |qd| / max_speed)`` when motoring, ``peak`` when
+        braking, all scaled alike (the foot force keeps its direction)."""
+        peak, inv_speed = self._peak, self._inv_speed
+        scale = 1.0
+        for k, j in enumerate(range(self._leg_slices[i].start, self._leg_slices[i].stop)):
+            t = leg_tau[k]
+            w = float(self.dq[j])
+            # motoring (torque and speed of one sign) follows the torque-speed line
+            limit = peak * max(0.0, 1.0 - abs(w) * inv_speed) if t * w > 0.0 else peak
+            if abs(t) > limit:
+                scale = min(scale, limit / abs(t))
+        return scale
+
     def finish(self) -> JointCommandArrays:
         """Build this tick's command ("the robot spins once", section 3.3.3).
 
@@ -401,8 +467,6 @@ class VirtualRobot:
         """
         if self._damping:
             return JointCommandArrays.damping(N_JOINTS)
-        peak, inv_speed = self._peak, self._inv_speed
-        dq = self.dq.tolist()
         tau = list(self._tau_ff)
         for i in range(N_LEGS):
             fx, fy, fz = self._force[i]
@@ -412,14 +476,7 @@ class VirtualRobot:
             Jt = self.J_H[i].T.tolist()  # rows: joints
             sl = self._leg_slices[i]
             leg_tau = [r[0] * fx + r[1] * fy + r[2] * fz for r in Jt]
-            scale = 1.0
-            for k, j in enumerate(range(sl.start, sl.stop)):
-                t = leg_tau[k]
-                w = dq[j]
-                # motoring (torque and speed of one sign) follows the torque-speed line
-                limit = peak * max(0.0, 1.0 - abs(w) * inv_speed) if t * w > 0.0 else peak
-                if abs(t) > limit:
-                    scale = min(scale, limit / abs(t))
+            scale = self._torque_speed_scale(i, leg_tau)
             self.torque_scale[i] = scale
             for k, j in enumerate(range(sl.start, sl.stop)):
                 tau[j] += scale * leg_tau[k]
