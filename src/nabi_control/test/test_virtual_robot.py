@@ -236,6 +236,17 @@ def test_flight_pd_at_the_actuator_gives_the_same_torques_and_runs_on_the_actuat
     q_later[2] += 0.01
     extra = joint_torque_now(cmds[1], q_later, dq)[2] - tau_act[2]
     assert extra == pytest.approx(-0.01 * k_knee, rel=1e-9)
+    # gains beyond what a command may carry (make_safe would clip them) are capped, and the
+    # goal keeps the tick's torque exact
+    capped = VirtualRobot(kin, RobotConfig(max_joint_kp_nm_per_rad=50.0, max_joint_kd_nm_s_per_rad=1.0))
+    capped.update(measurements(q, dq), imu(0.02, -0.05, omega=(0.1, 0.3, 0.0)), None)
+    for i in range(2):
+        p = capped.p_H[i]
+        capped.ee_pd_at_actuator(i, (p[0] + 0.01, 0.004 * (1 - 2 * i), p[2] - 0.01), kp, kd,
+                                 (0.1, 0.0, -0.2))
+    cmd = capped.finish()
+    assert np.allclose(cmd.kp_nm_per_rad[sagittal], 50.0) and np.allclose(cmd.kd_nm_s_per_rad[sagittal], 1.0)
+    assert np.allclose(joint_torque_now(cmd, q, dq), tau_host, rtol=1e-6, atol=1e-9)
 
 
 def test_impedance_damping_and_passive_commands(kin):

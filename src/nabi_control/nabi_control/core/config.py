@@ -41,6 +41,10 @@ class RobotConfig(Validated):
     instead of a foot force from the host (VirtualRobot._lateral_at_hip_yaw): latency-free.
     flight_pd_at_actuator: the sagittal axes (x, z) of the flight's end-effector PD run as hip
     pitch and knee joint impedances on the actuators as well (VirtualRobot.ee_pd_at_actuator).
+    max_joint_kp_nm_per_rad, max_joint_kd_nm_s_per_rad: the largest joint gains a command may
+    carry (nabi_hw/config/hardware.yaml's max_kp/kd, which make_safe clips to in the bus managers
+    and the simulator): the actuator-side PDs stay within them and keep the tick's torque exact
+    through their goals.
     """
     _prefix = "robot"
     peak_torque_nm: float = 32.0
@@ -50,6 +54,8 @@ class RobotConfig(Validated):
     gravity_m_s2: float = 9.81
     lateral_spring_at_actuator: bool = True
     flight_pd_at_actuator: bool = True
+    max_joint_kp_nm_per_rad: float = 500.0
+    max_joint_kd_nm_s_per_rad: float = 20.0
 
     def _validate(self, p):
         check_number(p, "peak_torque_nm", self.peak_torque_nm, 0.0, 100.0, lo_open=True)
@@ -58,6 +64,10 @@ class RobotConfig(Validated):
         if self.mass_kg is not None:
             check_number(p, "mass_kg", self.mass_kg, 0.0, 100.0, lo_open=True)
         check_number(p, "gravity_m_s2", self.gravity_m_s2, 0.0, 20.0)
+        check_number(p, "max_joint_kp_nm_per_rad", self.max_joint_kp_nm_per_rad, 0.0, 1e4,
+                     lo_open=True)
+        check_number(p, "max_joint_kd_nm_s_per_rad", self.max_joint_kd_nm_s_per_rad, 0.0, 1e3,
+                     lo_open=True)
         for key in ("lateral_spring_at_actuator", "flight_pd_at_actuator"):
             if not isinstance(getattr(self, key), bool):
                 raise ConfigError(f"{p}.{key}", f"must be true or false, got {getattr(self, key)!r}")

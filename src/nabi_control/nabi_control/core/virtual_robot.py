@@ -313,7 +313,9 @@ class VirtualRobot:
         touchdown thrust the legs down before the ground (docs/BENCHMARKS.md, session 15). The
         coupling terms (off the diagonal) act only at the ticks; the joint gains are held within
         LATERAL_GAIN_TOLERANCE as for the lateral spring, so the gain registers are written when
-        the phase changes, not every tick. The hip yaw's share of the sagittal force stays a
+        the phase changes, not every tick, and capped at robot.max_joint_kp/kd (the hip pitch's
+        exact stiffness in the nominal flight posture is about 670 N m/rad, above the 500 a
+        command may carry). The hip yaw's share of the sagittal force stays a
         feed-forward; the lateral axis is `ee_pd`'s. At the tick the sagittal torques are scaled
         into the torque-speed line as a foot force is (`finish`): the retraction after lift-off
         asks for more than the joints have.
@@ -334,10 +336,12 @@ class VirtualRobot:
         for k in (1, 2):
             j = yaw + k
             jx, jz = float(J[0, k]), float(J[2, k])
-            k_q = self._sagittal_kp[j] = _held_gain(self._sagittal_kp[j],
-                                                    kp[0] * jx * jx + kp[2] * jz * jz)
-            d_q = self._sagittal_kd[j] = _held_gain(self._sagittal_kd[j],
-                                                    kd[0] * jx * jx + kd[2] * jz * jz)
+            # within the gains a command may carry (make_safe would clip them, and the tick's
+            # torque with them): the goal makes up the difference
+            k_q = self._sagittal_kp[j] = _held_gain(self._sagittal_kp[j], min(
+                kp[0] * jx * jx + kp[2] * jz * jz, self.config.max_joint_kp_nm_per_rad))
+            d_q = self._sagittal_kd[j] = _held_gain(self._sagittal_kd[j], min(
+                kd[0] * jx * jx + kd[2] * jz * jz, self.config.max_joint_kd_nm_s_per_rad))
             q_goal = float(q[j]) + (scale * (jx * fsx + jz * fsz) / k_q if k_q > 0.0 else 0.0)
             qd_goal = float(dq[j]) + (scale * (jx * fdx + jz * fdz) / d_q if d_q > 0.0 else 0.0)
             self._add_joint_impedance(j, q_goal, qd_goal, k_q, d_q)
