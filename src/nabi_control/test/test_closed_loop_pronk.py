@@ -87,8 +87,9 @@ def test_in_place_pronking_survives_the_robots_command_latency():
     middleware and controller: HIL measured 2-3 ms median and 4-7 ms p99 on two cores). With the
     lateral spring in the host (robot.lateral_spring_at_actuator false) seeds 0-2 rolled over
     within 3-5 s (roll 0.6 rad); with it on the hip yaw actuators, 10 s of hops with the roll
-    within 0.011 rad. The hops are lower than without latency (median 0.145 m here, 0.23 m at
-    4 ms): the jump height is not what this test is about."""
+    within 0.011 rad. The hops were lower than without latency then (median 0.145 m here, 0.23 m
+    at 4 ms; with the flight's PD on the actuators since session 15, 0.21 m at 3 ms / 6 ms in the
+    benchmark): the jump height is not what this test is about."""
     cl, n0 = pronk_with_latency(10.0, latency_periods=6)
     heights = heights_of(cl, n0)
     assert len(heights) >= 10 and heights.min() >= 0.10, heights
