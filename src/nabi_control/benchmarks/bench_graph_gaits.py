@@ -41,6 +41,7 @@ import json
 import math
 import os
 import re
+import resource
 import shutil
 import signal
 import struct
@@ -150,6 +151,31 @@ def config_dir(workdir: Path, max_rtf: float, controller: dict) -> Path:
     return out
 
 
+MACHINE: dict = {}  # the machine's state during the last run_graph (see machine_state)
+
+
+def cpu_seconds() -> dict:
+    """The machine's CPU time so far from /proc/stat's first line: busy (user, nice, system, irq,
+    softirq), iowait and steal (time the hypervisor gave this VM's vCPUs to others), in seconds."""
+    f = [int(v) for v in Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:9]]
+    hz = os.sysconf("SC_CLK_TCK")
+    user, nice, system, _idle, iowait, irq, softirq, steal = f
+    return {"busy": (user + nice + system + irq + softirq) / hz, "iowait": iowait / hz, "steal": steal / hz}
+
+
+def machine_state(before: dict, after: dict, graph_cpu_s: float, wall_s: float) -> dict:
+    """What else the machine did while the graph ran, per second of wall time: CPU seconds outside
+    the graph and this script (other processes, the CPU hogs, kernel threads such as kdamond),
+    iowait and steal. A run's overruns that move from one day to the next with the same code are
+    read against these."""
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    return {"graph_cpu_per_wall_s": graph_cpu_s / wall_s,
+            "other_cpu_per_wall_s": (after["busy"] - before["busy"] - graph_cpu_s
+                                     - (own.ru_utime + own.ru_stime - before["self"])) / wall_s,
+            "iowait_per_wall_s": (after["iowait"] - before["iowait"]) / wall_s,
+            "steal_per_wall_s": (after["steal"] - before["steal"]) / wall_s}
+
+
 def run_graph(workdir: Path, seed: int, duration_s: float, gait: str | None, max_rtf: float,
               controller: dict, script) -> tuple[Path, Operator, float]:
     """One `nabi sim --headless --duration ... --record` run with `script(op, executor)` called
@@ -175,6 +201,9 @@ def run_graph(workdir: Path, seed: int, duration_s: float, gait: str | None, max
     log = open(workdir / "graph.log", "w")
     proc = None
     try:
+        own = resource.getrusage(resource.RUSAGE_SELF)
+        children = resource.getrusage(resource.RUSAGE_CHILDREN)  # the graph's, once it is waited for
+        cpu0 = dict(cpu_seconds(), self=own.ru_utime + own.ru_stime)
         t0 = time.perf_counter()
         # the graph dies with this script, however it ends (a graph left behind at real-time
         # priority, its operator gone, once kept a core busy until killed)
@@ -184,6 +213,10 @@ def run_graph(workdir: Path, seed: int, duration_s: float, gait: str | None, max
             executor.spin_once(timeout_sec=0.01)
             script(op, executor)
         wall = time.perf_counter() - t0
+        done = resource.getrusage(resource.RUSAGE_CHILDREN)  # every node the start script waited for
+        MACHINE.clear()
+        MACHINE.update(machine_state(cpu0, cpu_seconds(), done.ru_utime + done.ru_stime
+                                     - children.ru_utime - children.ru_stime, wall))
         if proc.returncode != 0:
             raise RuntimeError(f"graph exited {proc.returncode}: see {workdir / 'graph.log'}")
     finally:
@@ -208,7 +241,7 @@ def deadlines(report: dict) -> dict:
             "unanswered_steps": sim.get("unanswered_steps"), "sim_steps": sim.get("loop_ticks"),
             "ctrl_overrun_pct": ctrl.get("loop_overrun_pct"), "ctrl_longest_gap_ms": ctrl.get("loop_longest_gap_ms"),
             "ctrl_ticks_per_wall_s": ctrl.get("loop_ticks_per_wall_s"),
-            "est_latency_p99_ms": est.get("loop_latency_ms_p99")}
+            "est_latency_p99_ms": est.get("loop_latency_ms_p99"), **MACHINE}
 
 
 def read_run(bag_dir: Path):
@@ -383,10 +416,12 @@ def deadline_cells(r: dict) -> str:
         v = r.get(key)
         return "n/a" if v is None else f"{v:.{digits}f}"
     return (f"{r['clock']} | {f('s2c_p50_ms')} / {f('s2c_p99_ms')} / {f('s2c_max_ms', 1)} | "
-            f"{f('ctrl_overrun_pct', 3)} | {f('ctrl_ticks_per_wall_s', 0)}")
+            f"{f('ctrl_overrun_pct', 3)} | {f('ctrl_ticks_per_wall_s', 0)} | "
+            f"{f('graph_cpu_per_wall_s')} / {f('other_cpu_per_wall_s')} / {f('steal_per_wall_s', 3)}")
 
 
-DEADLINE_HEAD = "clock | state-to-command p50 / p99 / max [ms] | controller overruns [%] | controller ticks per wall s"
+DEADLINE_HEAD = ("clock | state-to-command p50 / p99 / max [ms] | controller overruns [%] | controller ticks per wall s"
+                 " | CPU s per wall s: graph / outside it / steal")
 
 
 def markdown(results: dict) -> str:
@@ -394,7 +429,7 @@ def markdown(results: dict) -> str:
     if "pronk" in results:
         runs = results["pronk"]
         lines += ["| seed | pronking [s] | falls | hops | height min / mean / max [m] | max roll / pitch [rad] | sim s per wall s | "
-                  + DEADLINE_HEAD + " |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+                  + DEADLINE_HEAD + " |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
         for r in runs:
             lines.append(f"| {r['seed']} | {r['pronk_s']:.1f} | {r['falls']} | {r['hops']} | "
                          f"{r['height_min_m']:.3f} / {r['height_mean_m']:.3f} / {r['height_max_m']:.3f} | "
@@ -404,14 +439,14 @@ def markdown(results: dict) -> str:
         lines += ["", f"in-place pronking: {ok} of {len(runs)} runs without a fall, every hop >= 0.15 m", ""]
     if "stand" in results:
         lines += ["| seed | standing [s] | falls | max roll / pitch [rad] | " + DEADLINE_HEAD + " |",
-                  "|---|---|---|---|---|---|---|---|"]
+                  "|---|---|---|---|---|---|---|---|---|"]
         for r in results["stand"]:
             lines.append(f"| {r['seed']} | {r['stand_s']:.1f} | {r['falls']} | {r['max_abs_roll_rad']:.3f} / "
                          f"{r['max_abs_pitch_rad']:.3f} | {deadline_cells(r)} |")
         lines.append("")
     if "walk" in results:
         lines += [f"| seed | steps at {WALK_SPEED_M_S} m/s | falls | mean speed [m/s] | " + DEADLINE_HEAD + " |",
-                  "|---|---|---|---|---|---|---|---|"]
+                  "|---|---|---|---|---|---|---|---|---|"]
         for r in results["walk"]:
             lines.append(f"| {r['seed']} | {r['steps']} | {r['falls']} | {r['mean_v_m_s']:+.3f} | {deadline_cells(r)} |")
         lines.append("")
@@ -419,7 +454,7 @@ def markdown(results: dict) -> str:
         lines += ["| seed | " + " | ".join(s["segment"] for s in results["jump"][0]["segments"]) + " | falls |",
                   "|---|" + "---|" * (len(results["jump"][0]["segments"]) + 1)]
         lines[-2] = lines[-2] + " " + DEADLINE_HEAD + " |"
-        lines[-1] = lines[-1] + "---|---|---|---|"
+        lines[-1] = lines[-1] + "---|---|---|---|---|"
         for r in results["jump"]:
             lines.append(f"| {r['seed']} | " + " | ".join(
                 f"{s['cmd_m_s']:+.1f} -> {s['mean_v_m_s']:+.3f}" for s in r["segments"]) + f" | {r['falls']} | "
@@ -427,7 +462,7 @@ def markdown(results: dict) -> str:
         lines.append("")
     if "tilt" in results:
         lines += ["| seed | tilt [rad] | max pitch [rad] | last outside 0.05 rad [s] | falls | " + DEADLINE_HEAD + " |",
-                  "|---|---|---|---|---|---|---|---|---|"]
+                  "|---|---|---|---|---|---|---|---|---|---|"]
         for r in results["tilt"]:
             lines.append(f"| {r['seed']} | {r['tilt_rad']:+.2f} | {r['max_abs_pitch_rad']:.3f} | "
                          f"{r['settle_0_05_s']:.2f} (of {r['observed_s']:.1f} observed) | {r['falls']} | "
