@@ -241,7 +241,10 @@ def deadlines(report: dict) -> dict:
             "unanswered_steps": sim.get("unanswered_steps"), "sim_steps": sim.get("loop_ticks"),
             "ctrl_overrun_pct": ctrl.get("loop_overrun_pct"), "ctrl_longest_gap_ms": ctrl.get("loop_longest_gap_ms"),
             "ctrl_ticks_per_wall_s": ctrl.get("loop_ticks_per_wall_s"),
-            "est_latency_p99_ms": est.get("loop_latency_ms_p99"), **MACHINE}
+            "est_latency_p99_ms": est.get("loop_latency_ms_p99"),
+            # the same work's compute time per tick: how fast the machine ran this run
+            "ctrl_busy_p50_ms": ctrl.get("loop_busy_ms_p50"), "sim_busy_p50_ms": sim.get("loop_busy_ms_p50"),
+            "est_busy_p50_ms": est.get("loop_busy_ms_p50"), **MACHINE}
 
 
 def read_run(bag_dir: Path):
