@@ -100,6 +100,10 @@ def config_problems(config_dir: Path, nodes: list[str], shipped_dir: Path | None
     return problems
 
 
+ESTIMATORS = ("ekf", "invariant_ekf", "kinematic")
+"""What estimator_node's `estimator` parameter accepts (the node checks it too)."""
+
+
 def clock_topic(namespace: str) -> str:
     """The simulated clock of the graph in `namespace`: `/clock` for the default namespace,
     `<namespace>/clock` otherwise -- two namespaced graphs on one domain sharing `/clock` flipped
@@ -142,6 +146,9 @@ def graph(args: argparse.Namespace, config_dir: Path) -> list[NodeSpec]:
         sim_args += ["-p", "headless:=false", "-p", "viewer:=true"]
     if args.duration is not None:
         sim_args += ["-p", f"duration_s:={args.duration}"]
+    est_args = common + params("estimator")
+    if args.estimator:
+        est_args += ["-p", f"estimator:={args.estimator}"]
     ctrl_args = common + params("gait_controller")
     if args.gait:
         ctrl_args += ["-p", f"initial_gait:={args.gait}"]
@@ -149,7 +156,7 @@ def graph(args: argparse.Namespace, config_dir: Path) -> list[NodeSpec]:
         NodeSpec("sim", "nabi_sim", "sim_node", tuple(sim_args), "issue 3 (simulation node)",
                  module="nabi_sim.sim_node", stage=STAGE_ROBOT),
         NodeSpec("estimator", "nabi_estimation", "estimator_node",
-                 tuple(common + params("estimator")), "issue 4 (state estimation)"),
+                 tuple(est_args), "issue 4 (state estimation)"),
     ]
     if args.controller == "hold_peer":
         specs.append(NodeSpec("hold_peer", "nabi_sim", "hold_peer", tuple(common), "issue 3 (simulation node)",
@@ -201,6 +208,9 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument("--gait", choices=GAIT_NAMES, default=None,
                         help="gait to enter once the robot stands (gait controller initial_gait)")
     parser.add_argument("--seed", type=int, default=0, help="seed of every noise source")
+    parser.add_argument("--estimator", choices=ESTIMATORS, default=None,
+                        help="the estimator node's filter (its parameter estimator; default: the "
+                             "config file's, else the node's default)")
     parser.add_argument("--clock", choices=("realtime", "lockstep"), default="realtime",
                         help="realtime: the simulated robot never waits for the controller, as "
                              "the robot does not (default); lockstep: it steps once each state "

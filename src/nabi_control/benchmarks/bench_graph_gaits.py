@@ -244,7 +244,9 @@ def deadlines(report: dict) -> dict:
             "est_latency_p99_ms": est.get("loop_latency_ms_p99"),
             # the same work's compute time per tick: how fast the machine ran this run
             "ctrl_busy_p50_ms": ctrl.get("loop_busy_ms_p50"), "sim_busy_p50_ms": sim.get("loop_busy_ms_p50"),
-            "est_busy_p50_ms": est.get("loop_busy_ms_p50"), **MACHINE}
+            "est_busy_p50_ms": est.get("loop_busy_ms_p50"), **MACHINE,
+            # odom against the truth, every axis (analysis.metrics.estimate_errors)
+            "estimate": report.get("estimate", {}).get("errors")}
 
 
 def read_run(bag_dir: Path):
@@ -423,6 +425,16 @@ def deadline_cells(r: dict) -> str:
             f"{f('graph_cpu_per_wall_s')} / {f('other_cpu_per_wall_s')} / {f('steal_per_wall_s', 3)}")
 
 
+def z_error_cell(r: dict) -> str:
+    e = r.get("estimate")
+    return "n/a" if not e else f"{e['z_error_max_abs_m']:.3f}"
+
+
+def drift_cell(r: dict) -> str:
+    e = r.get("estimate")
+    return "n/a" if not e else f"{e['drift_xy_m']:.3f} / {e['path_xy_m']:.2f}"
+
+
 DEADLINE_HEAD = ("clock | state-to-command p50 / p99 / max [ms] | controller overruns [%] | controller ticks per wall s"
                  " | CPU s per wall s: graph / outside it / steal")
 
@@ -431,13 +443,14 @@ def markdown(results: dict) -> str:
     lines = []
     if "pronk" in results:
         runs = results["pronk"]
-        lines += ["| seed | pronking [s] | falls | hops | height min / mean / max [m] | max roll / pitch [rad] | sim s per wall s | "
-                  + DEADLINE_HEAD + " |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+        lines += ["| seed | pronking [s] | falls | hops | height min / mean / max [m] | max roll / pitch [rad] | "
+                  "odom z error max abs [m] | sim s per wall s | " + DEADLINE_HEAD + " |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
         for r in runs:
             lines.append(f"| {r['seed']} | {r['pronk_s']:.1f} | {r['falls']} | {r['hops']} | "
                          f"{r['height_min_m']:.3f} / {r['height_mean_m']:.3f} / {r['height_max_m']:.3f} | "
-                         f"{r['max_abs_roll_rad']:.3f} / {r['max_abs_pitch_rad']:.3f} | {r['sim_per_wall']:.2f} | "
-                         f"{deadline_cells(r)} |")
+                         f"{r['max_abs_roll_rad']:.3f} / {r['max_abs_pitch_rad']:.3f} | {z_error_cell(r)} | "
+                         f"{r['sim_per_wall']:.2f} | {deadline_cells(r)} |")
         ok = sum(r["falls"] == 0 and not r["controller_damped"] and r["height_min_m"] >= 0.15 for r in runs)
         lines += ["", f"in-place pronking: {ok} of {len(runs)} runs without a fall, every hop >= 0.15 m", ""]
     if "stand" in results:
@@ -454,14 +467,15 @@ def markdown(results: dict) -> str:
             lines.append(f"| {r['seed']} | {r['steps']} | {r['falls']} | {r['mean_v_m_s']:+.3f} | {deadline_cells(r)} |")
         lines.append("")
     if "jump" in results:
-        lines += ["| seed | " + " | ".join(s["segment"] for s in results["jump"][0]["segments"]) + " | falls |",
-                  "|---|" + "---|" * (len(results["jump"][0]["segments"]) + 1)]
+        lines += ["| seed | " + " | ".join(s["segment"] for s in results["jump"][0]["segments"])
+                  + " | falls | odom z error max abs [m] | odom drift xy [m] over path [m] |",
+                  "|---|" + "---|" * (len(results["jump"][0]["segments"]) + 3)]
         lines[-2] = lines[-2] + " " + DEADLINE_HEAD + " |"
         lines[-1] = lines[-1] + "---|---|---|---|---|"
         for r in results["jump"]:
             lines.append(f"| {r['seed']} | " + " | ".join(
                 f"{s['cmd_m_s']:+.1f} -> {s['mean_v_m_s']:+.3f}" for s in r["segments"]) + f" | {r['falls']} | "
-                f"{deadline_cells(r)} |")
+                f"{z_error_cell(r)} | {drift_cell(r)} | {deadline_cells(r)} |")
         lines.append("")
     if "tilt" in results:
         lines += ["| seed | tilt [rad] | max pitch [rad] | last outside 0.05 rad [s] | falls | " + DEADLINE_HEAD + " |",

@@ -5,7 +5,9 @@ command; the loop runs one controller tick for each new joint state (at most con
 publishes joint_commands stamped with the stamp of the state it answers (the simulator's lockstep
 clock waits for that), gait/state, and diagnostics. Starts passive (damping). cmd_vel older than
 cmd_vel_timeout_s counts as zero; a missing or stale estimate is passed on as None (gaits that
-need it fall back or refuse); a fall or any fault puts the controller in damping and says why.
+need it fall back or refuse); one the estimator calls unhealthy (estimator/status) is passed on
+marked so, and the core then holds cmd_vel at zero (diagnostics say so); a fall or any fault puts
+the controller in damping and says why.
 
 The per-tick traffic (joint_states, imu/data, the estimate in, joint_commands out) is decoded
 from and encoded to bytes by nabi_ros.cdr: rclpy's per-message conversion was a large part of
@@ -31,11 +33,12 @@ from nabi_model.errors import NabiError
 from nabi_model.names import GAIT_NAMES, JOINT_NAMES
 from nabi_model.realtime import IdleCollector, LoopStats
 from nabi_model.robot_interface import ImuSample, JointMeasurements, StateEstimate
-from nabi_msgs.msg import ActuatorStatus, GaitState, JointCommand
+from nabi_msgs.msg import ActuatorStatus, EstimatorStatus, GaitState, JointCommand
 from nabi_msgs.srv import SetGait
 from nabi_ros import (LATEST_QOS, STATE_QOS, declare_parameter, decode_or_deserialize, imu_fields,
                       joint_state_fields, odometry_fields, publish_final, run_node, running)
-from nabi_ros.cdr import (JointCommandEncoder, JointStateDecoder, decode_imu, decode_odometry,
+from nabi_ros.cdr import (CdrError, JointCommandEncoder, JointStateDecoder, decode_estimator_health, decode_imu,
+                          decode_odometry,
                           encode_diagnostic_array, encode_gait_state, split_stamp)
 
 from nabi_control.core.config import GaitControllerConfig
@@ -108,6 +111,9 @@ class GaitControllerNode(Node):
         self.create_subscription(ActuatorStatus, "actuator_status", self._on_status, LATEST_QOS)
         estimate_topic = "odom" if self.estimate_source == "odom" else "sim/ground_truth"
         self.create_subscription(Odometry, estimate_topic, self._on_odom_bytes, LATEST_QOS, raw=True)
+        if self.estimate_source == "odom":  # the estimator's own verdict on its estimate (50 Hz)
+            self.create_subscription(EstimatorStatus, "estimator/status", self._on_estimator_status_bytes,
+                                     10, raw=True)
         self.create_subscription(Twist, "cmd_vel", self._on_twist, 10)
         self.create_subscription(TwistStamped, "cmd_vel_stamped", self._on_twist_stamped, 10)
         self.create_service(SetGait, "gait/set", self._on_set_gait)
@@ -122,6 +128,8 @@ class GaitControllerNode(Node):
         self._cmd_rx_s = -math.inf
         self._rejected_joint_states = 0
         self._stale_estimates = 0        # ticks whose latest estimate was stamped too long before
+        self._estimate_healthy = True    # estimator/status's last word (healthy, reason)
+        self._estimate_health_reason = ""
         self._oldest_estimate_s = 0.0    # the largest such age
         self._index = None
         self._cmd_cdr = JointCommandEncoder(JOINT_NAMES)
@@ -193,6 +201,20 @@ class GaitControllerNode(Node):
         self._odom = OdometrySample(*sample)
         self._odom_rx_s = self._now_s()
 
+    def _on_estimator_status_bytes(self, data: bytes) -> None:
+        try:
+            _, _, healthy, reason = decode_estimator_health(data)
+        except CdrError:
+            return
+        changed = healthy != self._estimate_healthy
+        self._estimate_healthy, self._estimate_health_reason = healthy, reason
+        if changed:
+            if healthy:
+                self.get_logger().info("estimate healthy again: cmd_vel followed")
+            else:
+                self.get_logger().warning(f"estimate unhealthy ({reason}): cmd_vel held at zero")
+            self._publish_diagnostics()  # (on a change only)
+
     def _on_twist(self, msg: Twist) -> None:
         self._cmd_vel = (msg.linear.x, msg.angular.z)
         self._cmd_rx_s = self._now_s()
@@ -239,7 +261,8 @@ class GaitControllerNode(Node):
         # nav_msgs/Odometry: twist in the child (base) frame; StateEstimate wants odom-frame velocity
         v_odom = rot @ np.array(msg.linear)
         return StateEstimate(stamp_s, np.array(msg.position), quat, v_odom,
-                             np.array(msg.angular), np.full((2, 3), np.nan), np.zeros(2, bool))
+                             np.array(msg.angular), np.full((2, 3), np.nan), np.zeros(2, bool),
+                             healthy=self._estimate_healthy)
 
     # --- the loop --------------------------------------------------------------------------------
     def tick(self) -> None:
@@ -299,13 +322,18 @@ class GaitControllerNode(Node):
                   ("rejected_joint_states", self._rejected_joint_states),
                   ("stale_estimates", self._stale_estimates),
                   ("oldest_estimate_ms", f"{self._oldest_estimate_s * 1e3:.1f}"),
+                  ("estimate_healthy", str(self._estimate_healthy)),
+                  ("estimate_health_reason", self._estimate_health_reason),
+                  ("unhealthy_estimate_ticks", self.controller.unhealthy_estimate_ticks),
                   ("roll_controller", "on" if self.controller.config.balance.roll_controller else "OFF"),
                   ("realtime", self.realtime_line), ("gc_collections", self.idle_collector.collections),
                   ("gc_longest_ms", f"{self.idle_collector.longest_s * 1e3:.3f}"),
                   *self.loop_stats.values().items())
-        status = (DiagnosticStatus.WARN if s.fault else DiagnosticStatus.OK,
-                  f"{self.get_name()}: gait controller",
-                  f"damping: {s.fault_reason}" if s.fault else f"{s.gait}/{s.phase}", "nabi2", values)
+        message = f"damping: {s.fault_reason}" if s.fault else f"{s.gait}/{s.phase}"
+        if not self._estimate_healthy:
+            message += f"; estimate unhealthy ({self._estimate_health_reason}): cmd_vel held at zero"
+        status = (DiagnosticStatus.WARN if s.fault or not self._estimate_healthy else DiagnosticStatus.OK,
+                  f"{self.get_name()}: gait controller", message, "nabi2", values)
         self.pub_diag.publish(encode_diagnostic_array(
             split_stamp(self.get_clock().now().nanoseconds * 1e-9), [status]))
 

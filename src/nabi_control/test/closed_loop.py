@@ -15,6 +15,7 @@ ideal 0 and 1.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections import deque
@@ -69,6 +70,7 @@ class ClosedLoop:
         self.imu = None
         self.trace = Trace()
         self.cmd_vel = None
+        self.estimate_healthy = True   # False: the estimate is passed on marked unhealthy
 
     def step(self, record: bool = True) -> None:
         sim, ctrl = self.sim, self.ctrl
@@ -81,6 +83,8 @@ class ClosedLoop:
         if self._period % self.control_every == 0:
             meas = sim.joint_measurements()
             est = estimate_from_ground_truth(gt, self.imu)
+            if not self.estimate_healthy:
+                est = dataclasses.replace(est, healthy=False)
             t0 = time.perf_counter()
             # a sample that arrived since the last tick is new to the controller
             cmd = ctrl.tick(meas, self.imu if self._imu_new else None, est, self.cmd_vel,

@@ -252,6 +252,30 @@ def test_directional_pronking_returns_to_in_place_when_the_command_is_zero(jump_
     assert set(cl.trace.gait[n0:n1]) == {"jump"}
 
 
+def test_an_unhealthy_estimate_holds_the_speed_at_zero():
+    """Directional pronking at 0.4 m/s; then the estimator says its estimate is unhealthy: the
+    command is not followed (the robot pronks in place, counted), and it is again once healthy."""
+    cl = ClosedLoop("stand", seed=2)
+    cl.stand_up()
+    assert cl.ctrl.request_gait("jump")[0]
+    cl.cmd_vel = (0.0, 0.0)
+    cl.run(3.5)
+    cl.cmd_vel = (0.4, 0.0)
+    n0 = len(cl.trace.t)
+    cl.run(4.0)
+    moving = mean_velocity(cl, (n0, len(cl.trace.t)), 2.0)
+    cl.estimate_healthy = False
+    n0 = len(cl.trace.t)
+    cl.run(4.0)
+    held = mean_velocity(cl, (n0, len(cl.trace.t)), 2.0)
+    assert cl.ctrl.gait == "jump", cl.ctrl.state().fault_reason
+    assert abs(moving - 0.4) < 0.08 and abs(held) < 0.08, (moving, held)
+    assert cl.ctrl.unhealthy_estimate_ticks == round(4.0 / cl.sim.config.control_period_s) and cl.ctrl.state().cmd_vel == (0.0, 0.0)
+    cl.estimate_healthy = True
+    cl.run(0.01)
+    assert cl.ctrl.state().cmd_vel[0] == 0.4
+
+
 def test_the_flight_levelling_does_not_oscillate_at_333_hz():
     """The controller at 333 Hz with every command 3 ms late (HIL on two cores: the bus cycles
     on the commands, 380-400 a second, 1-1.5 ms state-to-command at the managers plus the

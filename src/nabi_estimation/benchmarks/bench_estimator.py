@@ -12,9 +12,19 @@ detector and the baseline run between the EKF's steps (and cool its caches).
 
 Scenarios: ``stand_push`` (standing, pushed fore and aft and sideways), ``sway_squat`` (a
 scripted joint-space motion), and -- when the nabi_control gait controller core can be imported
--- ``pronk`` (in-place pronking) and ``jump`` (directional pronking on cmd_vel = 0.4 m/s),
-driven by the controller closing its loop on the simulator's truth so that the estimators are
-measured open loop. Any other gait plugs in through `scenarios.GaitScenario`.
+-- ``pronk`` (in-place pronking, 60 s), ``jump`` (directional pronking on cmd_vel = 0.4 m/s, 10 m
+and more) and ``walk`` (VCOS walking at 0.25 m/s, 20 steps and more), driven by the controller
+closing its loop on the simulator's truth so that the estimators are measured open loop. Any
+other gait plugs in through `scenarios.GaitScenario`.
+
+Estimators: the dissertation's EKF (``ekf``), the invariant EKF (``invariant_ekf``) and the
+kinematic baseline (``baseline``), on the same samples and contacts. Every axis is measured:
+the x, y (drift from the start) and z (absolute: the ground is at 0) position errors, roll, pitch
+and yaw (yaw is unobservable from these sensors: its drift), the velocity; and for the filters
+the NEES per block (position, velocity, attitude; 3 dof each) against the truth: its mean over
+the run and the share of 1 s windows whose mean NEES lies inside the two-sided 95 % chi-square
+interval of one 3-dof sample, [0.216, 9.35] (a window counts as one sample: within a second the
+errors are strongly correlated, a position error a random walk).
 
     PYTHONPATH=src/nabi_msgs:src/nabi_sim:src/nabi_estimation:src/nabi_control \\
         .venv/bin/python src/nabi_estimation/benchmarks/bench_estimator.py [--quick]
@@ -85,7 +95,7 @@ class ControllerDriver:
         return status.fault_reason if status.fault else ""
 
 
-def isolated_step_timing(log, kinematics, repeats: int = 3) -> dict:
+def isolated_step_timing(log, kinematics, repeats: int = 3, cls=None) -> dict:
     """The EKF alone over a recorded run with both feet down: prediction, the kinematics of
     both legs and the stacked 6-row update, per IMU sample (wall clock and thread CPU time).
     The best of ``repeats`` passes by median (the machine is shared with other jobs)."""
@@ -94,7 +104,7 @@ def isolated_step_timing(log, kinematics, repeats: int = 3) -> dict:
     both = np.ones(2, dtype=bool)
     best = None
     for _ in range(repeats):
-        f = LegImuEkf(kinematics)
+        f = (cls or LegImuEkf)(kinematics)
         t0 = log.truth[0]
         f.initialize(log.imu[0].stamp_s, log.joints[0].position_rad, both,
                      t0.orientation_world_xyzw, t0.position_world_m)
@@ -132,8 +142,9 @@ def scenarios(quick: bool) -> dict:
                    (8.0, (0.0, -8.0, 0.0), 0.1))
     out = {"stand_push": lambda: StandScenario(duration_s=d, pushes=pushes, name="stand_push"),
            "sway_squat": lambda: SwaySquatScenario(duration_s=d)}
-    for gait, vx, dur in (("pronk", 0.0, 6.0 if quick else 12.0),
-                          ("jump", 0.4, 8.0 if quick else 30.0)):
+    for gait, vx, dur in (("pronk", 0.0, 6.0 if quick else 60.0),
+                          ("jump", 0.4, 8.0 if quick else 30.0),
+                          ("walk", 0.25, 8.0 if quick else 20.0)):
         out[gait] = (lambda g=gait, v=vx, t=dur: GaitScenario(
             lambda sim, kin, g=g, v=v: ControllerDriver(sim, kin, g, v), duration_s=t, name=g))
     return out
@@ -143,6 +154,52 @@ def _stance_median(rec, times) -> float:
     """Median step time over the samples with both feet down (both foot updates run)."""
     both = rec.used_contact.all(axis=1)
     return float(np.median(times[both]) * 1e6) if both.any() else math.nan
+
+
+NEES_LO, NEES_HI = 0.2158, 9.3484   # chi2.ppf(0.025, 3), chi2.ppf(0.975, 3)
+
+
+def nees_windows(t_s, err, P, window_s: float = 1.0) -> dict:
+    """Per-sample NEES e^T P^-1 e (3 dof) and the share of `window_s` windows whose mean lies in
+    [NEES_LO, NEES_HI] (module docstring)."""
+    nees = np.einsum("ni,ni->n", err, np.linalg.solve(P, err[..., None])[..., 0])
+    k = np.floor((t_s - t_s[0]) / window_s).astype(int)
+    means = np.array([nees[k == j].mean() for j in range(k.max() + 1) if np.any(k == j)])
+    return {"mean": float(np.mean(nees)), "median": float(np.median(nees)),
+            "windows_inside": float(np.mean((means > NEES_LO) & (means < NEES_HI))),
+            "windows_above": float(np.mean(means >= NEES_HI)), "windows": int(len(means))}
+
+
+def axis_errors(rec, e) -> dict:
+    """Every axis (module docstring): position x, y drift and z absolute, roll / pitch / yaw,
+    velocity in W; max |.|, final and RMS."""
+    from nabi_estimation.core.so3 import log_so3
+
+    dp = e["position_m"] - rec.truth_position_m
+    dp[:, :2] -= dp[0, :2]
+    R_true, R_est = rec.truth_R, e["R"]
+
+    def rpy(R):
+        return np.stack([np.arctan2(R[:, 2, 1], R[:, 2, 2]), -np.arcsin(np.clip(R[:, 2, 0], -1, 1)),
+                         np.arctan2(R[:, 1, 0], R[:, 0, 0])], axis=1)
+    d_rpy = np.angle(np.exp(1j * (rpy(R_est) - rpy(R_true))))
+    d_rpy[:, 2] -= d_rpy[0, 2]
+    dv = e["velocity_m_s"] - rec.truth_velocity_m_s
+    out = {}
+    for i, axis in enumerate("xyz"):
+        out[f"{axis}_err_max_m"] = float(np.abs(dp[:, i]).max())
+        out[f"{axis}_err_final_m"] = float(dp[-1, i])
+        out[f"v{axis}_rmse_m_s"] = float(np.sqrt(np.mean(dv[:, i] ** 2)))
+    for i, axis in enumerate(("roll", "pitch", "yaw")):
+        out[f"{axis}_err_max_rad"] = float(np.abs(d_rpy[:, i]).max())
+        out[f"{axis}_err_final_rad"] = float(d_rpy[-1, i])
+    if e["covariance"] is not None:
+        P = e["covariance"]
+        att = np.array([log_so3(Re.T @ Rt) for Re, Rt in zip(R_est, R_true)])
+        raw = {"position": e["position_m"] - rec.truth_position_m, "velocity": dv, "attitude": att}
+        for k, (block, err) in enumerate(raw.items()):
+            out[f"nees_{block}"] = nees_windows(rec.t_s, err, P[:, 3 * k:3 * k + 3, 3 * k:3 * k + 3])
+    return out
 
 
 def metrics(rec, name: str) -> dict:
@@ -158,7 +215,7 @@ def metrics(rec, name: str) -> dict:
             "step_us_p99": float(np.percentile(e["step_time_s"], 99) * 1e6),
             "step_cpu_us_median": float(np.median(e["step_cpu_time_s"]) * 1e6),
             "stance_step_us_median": _stance_median(rec, e["step_time_s"]),
-            "resets": int(e["resets"]), "reset_reason": e["reset_reason"]}
+            "resets": int(e["resets"]), "reset_reason": e["reset_reason"], **axis_errors(rec, e)}
 
 
 def main(argv=None) -> int:
@@ -166,7 +223,9 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true", help="short runs, one seed")
     parser.add_argument("--seeds", type=int, default=None, help="seeds per scenario")
     parser.add_argument("--scenarios", default=None,
-                        help="comma-separated subset of stand_push,sway_squat,pronk,jump")
+                        help="comma-separated subset of stand_push,sway_squat,pronk,jump,walk")
+    parser.add_argument("--estimators", default="ekf,invariant_ekf,baseline",
+                        help="comma-separated subset of ekf,invariant_ekf,baseline")
     parser.add_argument("--contacts", default="detector", choices=("detector", "truth", "gait"),
                         help="contact source (gait: the controller's phase; falls back to the "
                              "detector for scripted scenarios)")
@@ -188,7 +247,7 @@ def main(argv=None) -> int:
     timing_log = None
     t_start = time.perf_counter()
     for name in names:
-        if name in ("pronk", "jump") and missing:
+        if name in ("pronk", "jump", "walk") and missing:
             notes.append(f"{name}: skipped, gait controller not importable ({missing})")
             continue
         for seed in range(n_seeds):
@@ -208,7 +267,8 @@ def main(argv=None) -> int:
             source = args.contacts
             if source == "gait" and log.gait_contact[0] is None:
                 source = "detector"
-            rec = replay(log, contact_source=source, kinematics=kin)
+            rec = replay(log, estimators=tuple(args.estimators.split(",")), contact_source=source,
+                         kinematics=kin)
             used, true = rec.used_contact, rec.true_contact
             contact = {"contact_agreement": float(np.mean(used == true)),
                        # a foot taken as standing while in the air corrupts the update; a
@@ -224,10 +284,15 @@ def main(argv=None) -> int:
 
     if timing_log is None:
         timing_log = record(SwaySquatScenario(duration_s=2.0), seed=0, kinematics=kin)
+    from nabi_estimation.core.invariant_ekf import InvariantEkf
+
     timing = isolated_step_timing(timing_log, kin)
-    print(f"EKF step alone (prediction + both foot updates, {timing['samples']} samples of "
-          f"sway_squat, best of 3): median {timing['median_us']:.0f} us, p99 "
-          f"{timing['p99_us']:.0f} us, CPU median {timing['cpu_median_us']:.0f} us\n")
+    timing_inv = isolated_step_timing(timing_log, kin, cls=InvariantEkf)
+    for label, t in (("EKF", timing), ("invariant EKF", timing_inv)):
+        print(f"{label} step alone (prediction + both foot updates + both ground heights, "
+              f"{t['samples']} samples of sway_squat, best of 3): median {t['median_us']:.0f} us, p99 "
+              f"{t['p99_us']:.0f} us, CPU median {t['cpu_median_us']:.0f} us")
+    print()
     print("| scenario | seed | estimator | contacts | vel RMSE xy [m/s] | final err xy [m] | "
           "distance [m] | drift [% dist] | step median [us] | both-feet step median [us] | "
           "step p99 [us] | step CPU median [us] | resets | false / missed contacts |")
@@ -240,6 +305,22 @@ def main(argv=None) -> int:
               f"{m['stance_step_us_median']:.0f} | {m['step_us_p99']:.0f} | "
               f"{m['step_cpu_us_median']:.0f} | {m['resets']} | "
               f"{m['false_contact_frac']:.3f} / {m['missed_contact_frac']:.3f} |")
+    print("\nEvery axis (x, y, yaw: drift from the start; z, roll, pitch: absolute; NEES: share of 1 s "
+          "windows inside the 95 % bounds, and the run's mean NEES):\n")
+    print("| scenario | seed | estimator | z err max / final [m] | x / y drift final [m] | roll / pitch err "
+          "max [rad] | yaw drift max [rad] | v rmse x / y / z [m/s] | NEES position | NEES velocity | "
+          "NEES attitude |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+
+    def nees_cell(m, block):
+        n = m.get(f"nees_{block}")
+        return "n/a" if n is None else f"{100 * n['windows_inside']:.0f} % ({n['mean']:.2f})"
+    for m in results:
+        print(f"| {m['scenario']} | {m['seed']} | {m['estimator']} | {m['z_err_max_m']:.3f} / "
+              f"{m['z_err_final_m']:+.3f} | {m['x_err_final_m']:+.3f} / {m['y_err_final_m']:+.3f} | "
+              f"{m['roll_err_max_rad']:.4f} / {m['pitch_err_max_rad']:.4f} | {m['yaw_err_max_rad']:.4f} | "
+              f"{m['vx_rmse_m_s']:.4f} / {m['vy_rmse_m_s']:.4f} / {m['vz_rmse_m_s']:.4f} | "
+              f"{nees_cell(m, 'position')} | {nees_cell(m, 'velocity')} | {nees_cell(m, 'attitude')} |")
     print("\n| scenario | estimator | runs | vel RMSE xy mean [m/s] | drift mean [% dist] | "
           "distance mean [m] | both-feet step median [us] | resets |")
     print("|---|---|---|---|---|---|---|---|")
@@ -265,7 +346,7 @@ def main(argv=None) -> int:
     summary = {"python": platform.python_version(), "machine": platform.machine(),
                "wall_s": time.perf_counter() - t_start, "quick": args.quick,
                "control_period_s": CONTROL_PERIOD_S,
-               "ekf_step_alone": timing,
+               "ekf_step_alone": timing, "invariant_ekf_step_alone": timing_inv,
                "ekf_step_us_median_of_runs": float(np.median(ekf_steps)) if ekf_steps else None,
                "summary": summary_rows, "results": results, "notes": notes}
     text = json.dumps(summary, indent=2)

@@ -30,6 +30,7 @@ from nabi_sim.core.simulation import SimConfig, Simulation
 from nabi_estimation.core.contact import ContactDetector, ContactDetectorConfig
 from nabi_estimation.core.ekf import ERR_PHI, ERR_R, ERR_V, EkfConfig, LegImuEkf
 from nabi_estimation.core.foot_kinematics import FootKinematics
+from nabi_estimation.core.invariant_ekf import InvariantEkf
 from nabi_estimation.core.kinematic_estimator import KinematicEstimator
 from nabi_estimation.core.so3 import quat_xyzw_to_matrix
 
@@ -160,11 +161,12 @@ _NEES_IDX = np.ix_(np.r_[ERR_R, ERR_V, ERR_PHI], np.r_[ERR_R, ERR_V, ERR_PHI])
 
 
 class EkfAdapter:
-    """LegImuEkf behind the runner's interface; records the r, v, phi covariance blocks."""
-    name = "ekf"
+    """LegImuEkf (or InvariantEkf, name "invariant_ekf") behind the runner's interface; records
+    the r, v, phi covariance blocks (in the EKF's convention for both)."""
 
-    def __init__(self, kinematics, config: EkfConfig = EkfConfig()):
-        self.filter = LegImuEkf(kinematics, config)
+    def __init__(self, kinematics, config: EkfConfig = EkfConfig(), name: str = "ekf"):
+        self.name = name
+        self.filter = (InvariantEkf if name == "invariant_ekf" else LegImuEkf)(kinematics, config)
 
     def initialize(self, truth, imu, joints, contact):
         self.filter.initialize(imu.stamp_s, joints.position_rad, contact,
@@ -287,7 +289,7 @@ def replay(log: SensorLog, *, estimators=("ekf", "baseline"), contact_source: st
     if contact_source not in ("detector", "truth", "gait"):
         raise ValueError(f"unknown contact source {contact_source!r}")
     kin = kinematics or LegKinematics(nabi_model.load_pinocchio())
-    adapters = [EkfAdapter(kin, ekf_config) if name == "ekf" else BaselineAdapter(kin)
+    adapters = [BaselineAdapter(kin) if name == "baseline" else EkfAdapter(kin, ekf_config, name)
                 for name in estimators]
     # the detector and the baseline share one kinematics pass; the EKF keeps its own so that its
     # step time includes the kinematics of both legs

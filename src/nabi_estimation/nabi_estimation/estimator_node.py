@@ -46,6 +46,7 @@ from nabi_ros.cdr import (FootContactEncoder, JointStateDecoder, OdometryEncoder
 
 from nabi_estimation.core.contact import ContactDetector
 from nabi_estimation.core.ekf import EkfConfig, LegImuEkf
+from nabi_estimation.core.invariant_ekf import InvariantEkf
 from nabi_estimation.core.foot_kinematics import FootKinematics
 from nabi_estimation.core.kinematic_estimator import KinematicEstimator
 from nabi_estimation.core.so3 import quat_xyzw_to_matrix
@@ -58,6 +59,7 @@ STATE_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
 # the acknowledgements a reliable reader sends
 IMU_QOS = QoSProfile(depth=800, reliability=ReliabilityPolicy.BEST_EFFORT)
 JOINT_QOS = QoSProfile(depth=2000, reliability=ReliabilityPolicy.BEST_EFFORT)
+FILTERS = {"ekf": LegImuEkf, "invariant_ekf": InvariantEkf}
 
 
 class EstimatorNode(Node):
@@ -70,7 +72,8 @@ class EstimatorNode(Node):
                 d.floating_point_range = [FloatingPointRange(from_value=low, to_value=high)]
             return declare_parameter(self, name, default, d)
 
-        self.kind = param("estimator", "ekf", "ekf (Bloesch 2012, chapter 4.5) or kinematic (4.6)")
+        self.kind = param("estimator", "ekf", "ekf (Bloesch 2012, chapter 4.5), invariant_ekf (Hartley "
+                          "et al. 2020, on the same inputs) or kinematic (4.6)")
         self.contact_source = param("contact_source", "proprioception",
                                     "proprioception (ContactDetector) or ground_truth (sim/contacts)")
         self.status_rate_hz = param("status_rate_hz", 50.0, "estimator/status rate [Hz]", 1.0, 1000.0)
@@ -82,8 +85,11 @@ class EstimatorNode(Node):
                                "fused in batches until the node has caught up [s]", 0.0, 1.0)
         self.max_batch_s = param("max_batch_s", 0.02, "the longest interval one catch-up step "
                                  "fuses [s] (below the filter's IMU gap limit, 0.05 s)", 0.0, 0.045)
-        if self.kind not in ("ekf", "kinematic"):
-            raise NabiError(f"parameter estimator: {self.kind!r} is not ekf or kinematic")
+        self.flat_ground = param("flat_ground", True, "the feet stand on a horizontal plane when "
+                                 "in contact (the EKF's ground-height measurement); false for "
+                                 "terrain that is not flat")
+        if self.kind not in ("kinematic", *FILTERS):
+            raise NabiError(f"parameter estimator: {self.kind!r} is not ekf, invariant_ekf or kinematic")
         if self.contact_source not in ("proprioception", "ground_truth"):
             raise NabiError(f"parameter contact_source: {self.contact_source!r} is not "
                             "proprioception or ground_truth")
@@ -91,7 +97,9 @@ class EstimatorNode(Node):
         # one pinocchio pass per sample, shared by the contact detector and the filter (both
         # evaluate the feet at the same joint angles)
         feet = FootKinematics(kinematics)
-        self.filter = (LegImuEkf(kinematics, EkfConfig(), foot_kinematics=feet) if self.kind == "ekf"
+        config = EkfConfig(flat_ground=bool(self.flat_ground))
+        self.is_filter = self.kind in FILTERS   # the EKFs share one interface; the baseline has its own
+        self.filter = (FILTERS[self.kind](kinematics, config, foot_kinematics=feet) if self.is_filter
                        else KinematicEstimator(kinematics, foot_kinematics=feet))
         self.detector = ContactDetector(kinematics, foot_kinematics=feet)
 
@@ -139,7 +147,9 @@ class EstimatorNode(Node):
         self._twist_cov = np.zeros((6, 6))
         self._twist_cov[3:, 3:] = np.diag([1e-4] * 3)  # the gyro's rate (not estimated)
         self._contacts_cdr = FootContactEncoder(LEG_NAMES, self.contact_source)
-        self.get_logger().info(f"{self.kind} estimator, contacts from {self.contact_source}")
+        self._health_reason = ""
+        self.get_logger().info(f"{self.kind} estimator, contacts from {self.contact_source}"
+                               + (", flat ground" if self.is_filter and self.flat_ground else ""))
 
     # --- callbacks store ---------------------------------------------------------------------
     def _on_imu_bytes(self, data: bytes) -> None:
@@ -247,13 +257,13 @@ class EstimatorNode(Node):
         contact, force = self._contact(imu)
         q = self._q if imu.stamp_s - self._joint_stamp_s <= self.joint_timeout_s else np.full(6, math.nan)
         if not self._initialized:
-            if self.kind == "ekf":
+            if self.is_filter:
                 self.filter.initialize_from_imu(imu, self._q, contact, foot_height_m=0.02)
             else:
                 self.filter.initialize(imu.stamp_s, self._q, contact, imu.orientation_xyzw)
             self._initialized = True
             return False
-        if self.kind == "ekf":
+        if self.is_filter:
             healthy = self.filter.step(imu.stamp_s, imu.angular_velocity_rad_s, imu.linear_acceleration_m_s2,
                                        q, contact, orientation_xyzw=imu.orientation_xyzw)
         else:
@@ -262,7 +272,7 @@ class EstimatorNode(Node):
             healthy = True
         self._last_step_s = time.perf_counter() - t0
         self._step_times.add(self._last_step_s)
-        if self.kind == "ekf" and self.filter.reset_count != self._resets_reported:
+        if self.is_filter and self.filter.reset_count != self._resets_reported:
             self._resets_reported = self.filter.reset_count
             self.get_logger().warning(f"estimator reset: {self.filter.last_reset_reason}")
             self._publish_diagnostics(imu.stamp_s)
@@ -279,7 +289,7 @@ class EstimatorNode(Node):
         R = quat_xyzw_to_matrix(estimate.orientation_odom_xyzw)
         v_B = R.T @ estimate.linear_velocity_odom_m_s  # nav_msgs/Odometry: twist in the child frame
         pose_cov = twist_cov = None
-        if self.kind == "ekf":
+        if self.is_filter:
             pose, P_vv = self.filter.pose_velocity_covariance()
             twist = self._twist_cov
             twist[:3, :3] = R.T @ P_vv @ R  # the twist is in the child frame, as v_B
@@ -297,11 +307,21 @@ class EstimatorNode(Node):
     def _publish_status(self, t_s: float, contact) -> None:
         fields = dict(healthy=True, reset_count=0, last_reset_reason="", innovation_norm_m=[], nis=[],
                       position_std_m=0.0, velocity_std_m_s=0.0)
-        if self.kind == "ekf":
+        if self.is_filter:
             d = self.filter.diagnostics()
+            if d.health_reason != self._health_reason:  # said once when it changes, not 50 times a second
+                self._health_reason = d.health_reason
+                if d.health_reason:
+                    self.get_logger().warning(f"estimate unhealthy: {d.health_reason}")
+                else:
+                    self.get_logger().info("estimate healthy again")
+                self._publish_diagnostics(t_s)
             fields = dict(
-                healthy=bool(d.healthy), reset_count=int(d.reset_count),
+                healthy=bool(d.healthy), health_reason=d.health_reason, reset_count=int(d.reset_count),
                 last_reset_reason=d.last_reset_reason,
+                mean_nis_per_dof=float(np.nan_to_num(d.mean_nis_per_dof, nan=-1.0)),
+                ground_innovation_m=np.nan_to_num(d.ground_innovation_m, nan=math.nan).tolist(),
+                ground_rejected_count=int(d.ground_rejected),
                 innovation_norm_m=np.nan_to_num(np.linalg.norm(d.innovation_m, axis=1), nan=-1.0).tolist(),
                 nis=np.nan_to_num(d.nis, nan=-1.0).tolist(),
                 position_std_m=float(np.max(d.position_std_m)),
@@ -322,11 +342,16 @@ class EstimatorNode(Node):
                   "gc_longest_ms": f"{self.idle_collector.longest_s * 1e3:.3f}", **self.loop_stats.values()}
         level = DiagnosticStatus.OK
         message = "running"
-        if self.kind == "ekf":
+        if self.is_filter:
             values["resets"] = str(self.filter.reset_count)
             values["last_reset_reason"] = self.filter.last_reset_reason
+            values["flat_ground"] = str(bool(self.flat_ground))
+            values["ground_rejected"] = str(self.filter.ground_rejected)
+            values["health_reason"] = self.filter.health_reason
             if self.filter.reset_count:
                 level, message = DiagnosticStatus.WARN, f"reset: {self.filter.last_reset_reason}"
+            if self.filter.health_reason:
+                level, message = DiagnosticStatus.WARN, f"unhealthy: {self.filter.health_reason}"
         status = (level, f"{self.get_name()}: estimator", message, "nabi2", values.items())
         self.pub_diag.publish(encode_diagnostic_array(split_stamp(t_s), [status]))
 

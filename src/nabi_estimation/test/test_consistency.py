@@ -34,13 +34,13 @@ def logs(kinematics):
             for s in SEEDS]
 
 
-def ensemble_nees(logs, kinematics, config):
+def ensemble_nees(logs, kinematics, config, estimator="ekf"):
     """Per time step, the NEES averaged over the runs, for position, velocity, attitude."""
     out = {"position": [], "velocity": [], "attitude": []}
-    recs = [replay(log, estimators=("ekf",), contact_source="truth", ekf_config=config,
+    recs = [replay(log, estimators=(estimator,), contact_source="truth", ekf_config=config,
                    kinematics=kinematics) for log in logs]
     for rec in recs:
-        e = rec.estimates["ekf"]
+        e = rec.estimates[estimator]
         P = e["covariance"]
         errors = {"position": e["position_m"] - rec.truth_position_m,
                   "velocity": e["velocity_m_s"] - rec.truth_velocity_m_s,
@@ -59,15 +59,22 @@ def matched(logs, kinematics):
     return ensemble_nees(logs, kinematics, SIM_MATCHED)
 
 
-def test_velocity_nees_within_chi_square_bounds(matched):
-    nees = matched[0]["velocity"]
+@pytest.fixture(scope="module", params=["ekf", "invariant_ekf"])
+def matched_both(request, logs, kinematics, matched):
+    """The dissertation's EKF and the invariant EKF, the same runs and noise model (the
+    invariant filter's covariance in the EKF's convention, see invariant_ekf.py)."""
+    return matched if request.param == "ekf" else ensemble_nees(logs, kinematics, SIM_MATCHED, request.param)
+
+
+def test_velocity_nees_within_chi_square_bounds(matched_both):
+    nees = matched_both[0]["velocity"]
     assert LO < nees.mean() < HI
     assert np.mean((nees > LO) & (nees < HI)) > 0.85
 
 
-def test_position_and_attitude_nees_within_chi_square_bounds(matched):
+def test_position_and_attitude_nees_within_chi_square_bounds(matched_both):
     for name in ("position", "attitude"):
-        nees = matched[0][name]
+        nees = matched_both[0][name]
         assert LO < nees.mean() < HI, name
         assert np.mean(nees > HI) < 0.05, name       # never overconfident for long
 

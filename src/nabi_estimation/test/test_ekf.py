@@ -137,7 +137,7 @@ def test_stacked_update_matches_filterpy(kinematics, q_stand, joseph):
     from filterpy.kalman import update as kf_update
 
     rng = np.random.default_rng(4)
-    f = LegImuEkf(kinematics, EkfConfig(foot_radius_m=0.0, joseph_form=joseph))
+    f = LegImuEkf(kinematics, EkfConfig(foot_radius_m=0.0, joseph_form=joseph, flat_ground=False))
     f.initialize(0.0, q_stand, BOTH, [0, 0, 0, 1])
     state = f.state
     state.position_m += [0.003, -0.002, 0.004]          # off from the kinematics a little

@@ -357,14 +357,20 @@ def encode_estimator_status(stamp: tuple[int, int], estimator: str, healthy: boo
                             last_reset_reason: str, foot_name: Sequence[str],
                             foot_in_contact: Sequence[bool], innovation_norm_m: Sequence[float],
                             nis: Sequence[float], position_std_m: float, velocity_std_m_s: float,
-                            step_time_us: float, frame_id: str = "") -> bytes:
+                            step_time_us: float, health_reason: str = "", mean_nis_per_dof: float = 0.0,
+                            ground_innovation_m: Sequence[float] = (), ground_rejected_count: int = 0,
+                            frame_id: str = "") -> bytes:
     """nabi_msgs/EstimatorStatus (50 Hz from the estimator's loop; built by rclpy it took 0.4 ms)."""
     w = CdrWriter()
     w.header(stamp, frame_id)
     w.string(estimator)
     w.boolean(healthy)
+    w.string(health_reason)
     w.u32(reset_count)
     w.string(last_reset_reason)
+    w.f64(mean_nis_per_dof)
+    w.f64s(ground_innovation_m)
+    w.u32(ground_rejected_count)
     w.strings(foot_name)
     w.booleans(foot_in_contact)
     w.f64s(innovation_norm_m)
@@ -460,6 +466,15 @@ class _Reader:
         self.string()
         return stamp
 
+    def boolean(self) -> bool:
+        if self.at + 1 > self.end:
+            raise CdrError(f"{self.what}: truncated ({self.end} bytes)")
+        value = self.data[self.at]
+        if value > 1:
+            raise CdrError(f"{self.what}: boolean byte {value}")
+        self.at += 1
+        return bool(value)
+
     def strings(self) -> tuple[str, ...]:
         count = self.u32()
         if count > (self.end - self.at) // 5:  # a string takes at least 4 + 1 bytes
@@ -502,6 +517,15 @@ def decode_joint_command(data: bytes) -> tuple:
     stamp = r.header()
     return (stamp, r.strings(), r.u8_sequence(), r.f64_sequence(), r.f64_sequence(),
             r.f64_sequence(), r.f64_sequence(), r.f64_sequence())
+
+
+def decode_estimator_health(data: bytes) -> tuple:
+    """nabi_msgs/EstimatorStatus bytes -> ((sec, nanosec), estimator, healthy, health_reason):
+    the fields a controller acts on (the message's first four; the rest is not read). CdrError
+    as decode_joint_command."""
+    r = _Reader(data, "estimator status")
+    stamp = r.header()
+    return stamp, r.string(), r.boolean(), r.string()
 
 
 def decode_joint_state(data: bytes) -> tuple:

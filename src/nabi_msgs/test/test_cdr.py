@@ -17,7 +17,7 @@ from nabi_msgs.msg import ActuatorStatus, EstimatorStatus, FootContact, GaitStat
 from nabi_ros import imu_fields, joint_command_fields, joint_state_fields, odometry_fields, stamp_msg
 from nabi_ros.cdr import (CdrError, ClockEncoder, FootContactEncoder, ImuEncoder, JointCommandDecoder,
                           JointCommandEncoder, JointStateDecoder, JointStateEncoder, OdometryEncoder,
-                          decode_imu, decode_joint_command, decode_joint_state, decode_odometry,
+                          decode_estimator_health, decode_imu, decode_joint_command, decode_joint_state, decode_odometry,
                           encode_actuator_status, encode_diagnostic_array, encode_estimator_status,
                           encode_gait_state,
                           split_stamp)
@@ -254,13 +254,17 @@ def test_estimator_status_gait_state_and_actuator_status(seed):
                   last_reset_reason=text(), foot_name=[text() for _ in range(n)],
                   foot_in_contact=[rng.random() < 0.5 for _ in range(n)], innovation_norm_m=floats(n),
                   nis=floats(rng.randrange(0, 4)), position_std_m=floats(1)[0],
-                  velocity_std_m_s=floats(1)[0], step_time_us=floats(1)[0])
+                  velocity_std_m_s=floats(1)[0], step_time_us=floats(1)[0], health_reason=text(),
+                  mean_nis_per_dof=floats(1)[0], ground_innovation_m=floats(n),
+                  ground_rejected_count=rng.randrange(0, 2**32))
     frame_id = text()
     got = deserialize_message(encode_estimator_status(stamp, frame_id=frame_id, **status), EstimatorStatus)
     expected = EstimatorStatus(**status)
     expected.header.stamp.sec, expected.header.stamp.nanosec = stamp
     expected.header.frame_id = frame_id
     assert got == expected
+    health = decode_estimator_health(serialize_message(expected))
+    assert health == (stamp, status["estimator"], status["healthy"], status["health_reason"])
 
     event_stamp = (rng.randrange(0, 2**31), rng.randrange(0, 10**9))
     state = dict(gait=text(), phase=text(), last_event=text(), event_count=rng.randrange(0, 2**32),

@@ -32,7 +32,8 @@ def test_actuator_status_constants_are_the_bear_status_values():
 def test_every_numeric_field_names_its_unit():
     units = ("_rad", "_rad_s", "_nm", "_nm_per_rad", "_nm_s_per_rad", "_a", "_v", "_c", "_m", "_m_s",
              "_n", "_s", "_us", "_bits")
-    unitless = {"mode", "torque_enable", "probability", "nis", "event_count", "reset_count", "seed"}
+    unitless = {"mode", "torque_enable", "probability", "nis", "event_count", "reset_count", "seed",
+                "mean_nis_per_dof", "ground_rejected_count"}
     for cls in (JointCommand, ActuatorStatus, FootContact, GaitState, EstimatorStatus,
                 ApplyPush.Request, SetGroundTilt.Request, ResetSim.Request):
         for field, kind in cls.get_fields_and_field_types().items():

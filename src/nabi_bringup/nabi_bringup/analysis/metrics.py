@@ -15,6 +15,11 @@
   the absolute value is taken of the total mechanical power (the dot product over the joints),
   not joint by joint; a step runs from one flight apex to the next (section 6.2.1), which gives
   the per-step values.
+- Estimate errors: odom against sim/ground_truth at the truth's instants (odom interpolated,
+  its attitude as the nearest sample). The odom frame is the world's in the simulator (the
+  estimator starts at x = y = 0 with the ground at z = 0, as the robot stands there), so the
+  height error is absolute; x, y and yaw are unobservable from these sensors and reported as
+  drift from their error at the first instant.
 - Loop rates of each topic: messages per second of header-stamp time (and of receive time),
   period percentiles and the largest gap.
 """
@@ -228,6 +233,46 @@ def cost_of_transport(t_s: np.ndarray, velocity_rad_s: np.ndarray, effort_nm: np
 
 
 # --- loop rates ---------------------------------------------------------------------------------
+
+def estimate_errors(t_odom: np.ndarray, p_odom_m: np.ndarray, q_odom_xyzw: np.ndarray, v_odom_B_m_s: np.ndarray,
+                    t_true: np.ndarray, p_true_m: np.ndarray, q_true_xyzw: np.ndarray,
+                    v_true_B_m_s: np.ndarray) -> dict | None:
+    """Every axis of an estimate against the truth (module docstring), over the truth's samples
+    inside the estimate's span: position error x, y (drift), z (absolute): final, max |.|,
+    RMS [m]; roll, pitch (absolute) and yaw (drift): max |.| and RMS [rad]; base-frame velocity
+    RMS per axis [m/s]; the horizontal drift as a percentage of the path length. None when the
+    spans do not overlap."""
+    inside = (t_true >= t_odom[0]) & (t_true <= t_odom[-1])
+    if inside.sum() < 2:
+        return None
+    t = t_true[inside]
+    p = np.stack([np.interp(t, t_odom, p_odom_m[:, i]) for i in range(3)], axis=1)
+    v = np.stack([np.interp(t, t_odom, v_odom_B_m_s[:, i]) for i in range(3)], axis=1)
+    nearest = np.clip(np.searchsorted(t_odom, t), 0, len(t_odom) - 1)
+    R_err = np.einsum("nji,njk->nik", rotation_matrices(q_odom_xyzw[nearest]),
+                      rotation_matrices(q_true_xyzw[inside]))   # R_odom^T R_true
+    rpy_est, rpy_true = roll_pitch_yaw(q_odom_xyzw[nearest]), roll_pitch_yaw(q_true_xyzw[inside])
+    d_rpy = np.angle(np.exp(1j * (rpy_est - rpy_true)))
+    d_rpy[:, 2] -= d_rpy[0, 2]
+    dp = p - p_true_m[inside]
+    dp[:, :2] -= dp[0, :2]
+    path_m = float(np.sum(np.linalg.norm(np.diff(p_true_m[inside, :2], axis=0), axis=1)))
+    final_xy = float(np.linalg.norm(dp[-1, :2]))
+    angle = np.arccos(np.clip((np.trace(R_err, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0))
+    dv = v - v_true_B_m_s[inside]
+    out = {"samples": int(inside.sum()), "span_s": float(t[-1] - t[0]), "path_xy_m": path_m,
+           "drift_xy_m": final_xy, "drift_pct_of_path": 100.0 * final_xy / path_m if path_m > 0.05 else None,
+           "attitude_error_max_rad": float(angle.max()),
+           "velocity_rms_B_m_s": [float(x) for x in np.sqrt(np.mean(dv ** 2, axis=0))]}
+    for i, axis in enumerate("xyz"):
+        out[f"{axis}_error_final_m"] = float(dp[-1, i])
+        out[f"{axis}_error_max_abs_m"] = float(np.abs(dp[:, i]).max())
+        out[f"{axis}_error_rms_m"] = float(np.sqrt(np.mean(dp[:, i] ** 2)))
+    for i, axis in enumerate(("roll", "pitch", "yaw")):
+        out[f"{axis}_error_max_abs_rad"] = float(np.abs(d_rpy[:, i]).max())
+        out[f"{axis}_error_rms_rad"] = float(np.sqrt(np.mean(d_rpy[:, i] ** 2)))
+    return out
+
 
 def loop_rate(log_ns: np.ndarray, stamp_s: np.ndarray | None) -> dict:
     """Rate and regularity of one topic; stamp-based figures where the messages carry stamps."""

@@ -139,12 +139,11 @@ def build_report(bag: Bag, options: ReportOptions = ReportOptions()) -> dict:
         report["estimate"] = {"missing": "no odom in the bag (estimator not running)" if odom is None
                               else "no sim/ground_truth in the bag"}
     else:
-        inside = (truth.t_s >= odom.t_s[0]) & (truth.t_s <= odom.t_s[-1])
-        error = np.stack([np.interp(truth.t_s[inside], odom.t_s, odom.v_B_m_s[:, i]) - truth.v_B_m_s[inside, i]
-                          for i in range(3)], axis=1)
-        report["estimate"] = {"samples": int(inside.sum()),
-                              "velocity_rms_m_s": [float(v) for v in np.sqrt(np.mean(error ** 2, axis=0))]
-                              if inside.any() else None,
+        errors = metrics.estimate_errors(odom.t_s, odom.p_m, odom.q_xyzw, odom.v_B_m_s, truth.t_s, truth.p_m,
+                                         truth.q_xyzw, truth.v_B_m_s)
+        report["estimate"] = {"samples": errors["samples"] if errors else 0,
+                              "velocity_rms_m_s": errors["velocity_rms_B_m_s"] if errors else None,
+                              "errors": errors,
                               "contacts_topic": "contacts" if est_contacts is not None else None}
     return report
 
@@ -260,4 +259,13 @@ def format_text(report: dict) -> str:
         v = e["velocity_rms_m_s"]
         lines.append(f"  velocity rms error (base frame) x {_fmt(v and v[0], 'm/s')}, y {_fmt(v and v[1], 'm/s')}, "
                      f"z {_fmt(v and v[2], 'm/s')} over {e['samples']} samples")
+        x = e.get("errors")
+        if x:
+            lines.append(f"  height error (absolute) final {x['z_error_final_m']:+.3f} m, max |.| "
+                         f"{x['z_error_max_abs_m']:.3f} m, rms {x['z_error_rms_m']:.3f} m; horizontal drift "
+                         f"{x['drift_xy_m']:.3f} m over a {x['path_xy_m']:.2f} m path"
+                         + (f" ({x['drift_pct_of_path']:.1f} %)" if x["drift_pct_of_path"] is not None else ""))
+            lines.append(f"  roll / pitch error max |.| {x['roll_error_max_abs_rad']:.3f} / "
+                         f"{x['pitch_error_max_abs_rad']:.3f} rad; yaw drift (unobservable) max |.| "
+                         f"{x['yaw_error_max_abs_rad']:.3f} rad")
     return "\n".join(lines)

@@ -139,6 +139,7 @@ class GaitController:
         self._reported_gait = self._state.gait
         self._imu: ImuSample | None = None
         self._imu_silent_ticks = 0
+        self.unhealthy_estimate_ticks = 0   # ticks whose estimate was not healthy (speed held at 0)
 
     # --- requests --------------------------------------------------------------------------------
     def request_gait(self, name: str) -> tuple[bool, str]:
@@ -184,6 +185,9 @@ class GaitController:
             imu: the latest IMU sample, or None to keep the last one (then the estimate's
                 attitude if there never was one).
             estimate: the latest state estimate (velocity for directional pronking), or None.
+                One that is not ``healthy`` (its estimator's self-check failed) is still used
+                for the velocity feedback, the best there is, but no speed is commanded on it:
+                cmd_vel counts as zero until it is healthy again (`unhealthy_estimate_ticks`).
             cmd_vel: (linear.x m/s, angular.z rad/s), or None for zero (the node passes None
                 when the command is stale). Clamped to the configured limits.
             now_s: controller time, s; default the measurements' stamp.
@@ -205,6 +209,9 @@ class GaitController:
             vx = 0.0
         if not np.isfinite(wz):
             wz = 0.0
+        if estimate is not None and not estimate.healthy:
+            vx = wz = 0.0   # no speed on an estimate its own estimator does not trust
+            self.unhealthy_estimate_ticks += 1
         vx = min(cfg.max_forward_speed_m_s, max(-cfg.max_backward_speed_m_s, vx))
         wz = min(cfg.max_yaw_rate_rad_s, max(-cfg.max_yaw_rate_rad_s, wz))
         self._cmd_vel = (vx, wz)

@@ -47,6 +47,28 @@ H only at second order. Without it a swaying robot's velocity is off by r * (tib
 and the Joseph-form covariance update (or the short P - K S K^T, `joseph_form`; the tests compare
 both with filterpy's `update`).
 
+Flat ground (``flat_ground``, on by default; off for terrain that is not flat): a foot on the
+ground stands on the horizontal plane z = g of the odom frame, g the height its contact point had
+when the filter started (``initialize_from_imu`` puts it at the foot radius above the origin).
+Each stance foot adds the scalar measurement
+    g = e_z^T p_i + n_g,   n_g ~ N(0, ground_height_noise_std_m^2),   H_g = e_z^T in foot i's
+columns (the contact point's height: the rolling displacement d_i is horizontal),
+a sequential update after the kinematic one. The dissertation's filter (4.42-4.62) has no such
+term: the height is then observed only relative to the feet, whose heights are free (4.51), and
+every flight integrates the IMU with nothing to hold it; a foot that lands is anchored at the
+drifted height (above), so the error ratchets from hop to hop (measured: 3.5 cm/s of height
+drift while pronking). An innovation larger than ``ground_height_gate_m`` is not used (a step, a
+slope: the ground is not where the plane says) and counted.
+
+Consistency: the normalised innovation squared per degree of freedom of each kind of update,
+the kinematic one (its feet's NIS / 3) and the ground's (NIS / 1), each 1 on average when the
+filter's covariance is honest, is averaged over ``nis_window_s`` (an exponential moving average
+in the IMU's time, one sample per step that made such an update). Either mean above
+``max_mean_nis_per_dof`` means the filter's errors exceed what its covariance claims: the
+estimate is reported unhealthy with the reason (`health_reason`), not reset (its state may
+still be the best there is; a consumer decides). It is the self-check a filter can make without
+the truth, the running-average NIS test of Bar-Shalom et al. (2001), section 5.4.
+
 Divergence: a non-finite state or covariance, a velocity or tilt covariance past its limit, or
 feet whose NIS stays over the gate for `max_rejected_steps` steps reset the filter with a reason
 string (`last_reset_reason`); a single foot whose NIS stays high is re-anchored (slip).
@@ -112,6 +134,14 @@ class EkfConfig:
     max_imu_gap_s: an IMU interval longer than this resets the filter.
     foot_radius_m: radius of the foot capsule (model/nabi2.xml; a test checks they agree) for
         the rolling compensation; 0 treats the foot as a point that stays put.
+    flat_ground: the stance feet stand on the horizontal plane the filter started on (the
+        ground-height measurement of the module docstring); False for terrain that is not flat.
+    ground_height_noise_std_m: how far a stance foot's contact point may be from that plane
+        (unevenness, the contact's compliance), m.
+    ground_height_gate_m: a stance foot further than this from the plane is not used, m.
+    nis_window_s: the time constant of the running mean NIS per degree of freedom, s.
+    max_mean_nis_per_dof: above it the estimate is unhealthy (its covariance is too small for
+        its errors; 1 when the covariance is honest).
     joseph_form: the Joseph covariance update P = (I - KH) P (I - KH)^T + K R K^T (default,
         as filterpy's `update`: stays positive definite under rounding), or the short form
         P - PH^T S^-1 H P, equal in exact arithmetic (the tests check both against filterpy)
@@ -140,6 +170,11 @@ class EkfConfig:
     max_imu_gap_s: float = 0.05
     foot_radius_m: float = 0.02
     joseph_form: bool = True
+    flat_ground: bool = True
+    ground_height_noise_std_m: float = 5.0e-3
+    ground_height_gate_m: float = 0.05
+    nis_window_s: float = 1.0
+    max_mean_nis_per_dof: float = 4.0
 
     def __post_init__(self):
         for key, value in self.__dict__.items():
@@ -147,7 +182,7 @@ class EkfConfig:
                 if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                     raise ConfigError(key, f"must be finite and >= 0, got {value!r}")
                 continue
-            if key == "joseph_form":
+            if key in ("joseph_form", "flat_ground"):
                 if not isinstance(value, bool):
                     raise ConfigError(key, f"must be a bool, got {value!r}")
                 continue
@@ -272,6 +307,11 @@ class EkfDiagnostics:
     innovation_m (N_LEGS, 3): s~_i - s_hat_i in B; nis (N_LEGS,): y_i^T S_ii^-1 y_i (3 dof);
     innovation_covariance_m2 (N_LEGS, 3, 3): S_ii; rejected (N_LEGS,): gated by nis_gate;
     position_std_m, velocity_std_m_s, attitude_std_rad (3,): sqrt of the covariance diagonal.
+    health_reason: why ``healthy`` is False ("" when it is True): the reset of this step, or
+    the running mean NIS over its bound. ground_innovation_m (N_LEGS,): g - p_i,z of the last
+    step's ground-height measurement (NaN: none); ground_rejected: stance-foot measurements
+    beyond the gate since the start; mean_nis_per_dof: the larger running mean of the
+    consistency check (kinematic, ground-height).
     """
     stamp_s: float
     healthy: bool
@@ -286,6 +326,10 @@ class EkfDiagnostics:
     position_std_m: np.ndarray = field(default_factory=lambda: np.zeros(3))
     velocity_std_m_s: np.ndarray = field(default_factory=lambda: np.zeros(3))
     attitude_std_rad: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    health_reason: str = ""
+    ground_innovation_m: np.ndarray = field(default_factory=lambda: np.full(N_LEGS, np.nan))
+    ground_rejected: int = 0
+    mean_nis_per_dof: float = math.nan
 
 
 class LegImuEkf:
@@ -352,6 +396,13 @@ class LegImuEkf:
         self._rejected_steps = [0] * N_LEGS
         self._all_rejected_steps = 0
         self._last = None           # (buffers, y, nis list, rejected list) of the last update
+        self._flat = bool(c.flat_ground)
+        self._var_g = c.ground_height_noise_std_m ** 2
+        self._ground_z = math.nan    # the plane's height in W (contact points), NaN until known
+        self._ground_y = [math.nan] * N_LEGS
+        self.ground_rejected = 0
+        self._mean_nis = [math.nan, math.nan]   # running mean NIS per dof: kinematics, ground
+        self._consistency_reason = ""
 
     @staticmethod
     def _leg_sets():
@@ -425,6 +476,11 @@ class LegImuEkf:
                 P[:, fs] = 0.0
                 P[fs, fs] = c.initial_swing_foot_std_m ** 2 * np.eye(3)
         self._contact = list(contact)
+        heights = [float(x[ERR_FOOT[i]][2]) for i in range(N_LEGS) if contact[i]]
+        self._ground_z = sum(heights) / len(heights) if heights else math.nan
+        self._ground_y = [math.nan] * N_LEGS
+        self._mean_nis = [math.nan, math.nan]
+        self._consistency_reason = ""
         self._stamp = stamp_s
         self._q_key = None
         self._rejected_steps = [0] * N_LEGS
@@ -448,8 +504,9 @@ class LegImuEkf:
             orientation_xyzw: the IMU's own attitude, used only to re-initialise after a reset.
 
         Returns:
-            True when the estimate is healthy; False when this step reset the filter
-            (`last_reset_reason` says why) or the sample was skipped.
+            True when the step gave an estimate; False when this step reset the filter
+            (`last_reset_reason` says why) or the sample was skipped. `healthy` says more: it is
+            also False while the consistency check fails (`health_reason`).
 
         Raises:
             EstimatorError: not initialised.
@@ -481,6 +538,15 @@ class LegImuEkf:
             self.reset(reason, stamp_s, q, contact, orientation_xyzw)
             return False
         self._healthy = True
+        bound = self.config.max_mean_nis_per_dof
+        reason = ""
+        for kind, m in zip(("kinematic", "ground-height"), self._mean_nis):
+            if m > bound:
+                reason = (f"{kind} innovations inconsistent: mean NIS per dof {m:.2f} over "
+                          f"{self.config.nis_window_s:g} s > {bound:g} (the covariance is too small "
+                          f"for the errors)")
+                break
+        self._consistency_reason = reason
         return True
 
     def step_sample(self, imu: ImuSample, q_joints_rad, contact) -> bool:
@@ -611,6 +677,8 @@ class LegImuEkf:
         for i in range(N_LEGS):
             if c[i] and not self._contact[i]:
                 self._anchor_foot(i)   # touchdown
+                if self._ground_z != self._ground_z:   # NaN: started in the air
+                    self._ground_z = float(self._x[ERR_FOOT[i]][2])
             elif c[i]:
                 stance.append(i)
         if self._rho > 0.0:
@@ -622,6 +690,64 @@ class LegImuEkf:
         self._last = None
         if stance:
             self._stacked_update(tuple(stance))
+        if self._flat:
+            self._ground_update(c)
+
+    def _ground_update(self, contact: list) -> None:
+        """The flat-ground measurement (module docstring) of the feet on the ground within the
+        gate: one update of 1 or 2 rows, g = p_i,z + n_g, H_g = e_z in foot i's columns."""
+        g = self._ground_z
+        gate = self.config.ground_height_gate_m
+        feet, ys = [], []
+        for i in range(N_LEGS):
+            if not contact[i]:
+                self._ground_y[i] = math.nan
+                continue
+            y = g - float(self._x[_F0 + 3 * i + 2])
+            self._ground_y[i] = y
+            if not abs(y) <= gate:   # (NaN too: no plane yet)
+                self.ground_rejected += 1
+                continue
+            feet.append(i)
+            ys.append(y)
+        if not feet:
+            return
+        m = len(feet)
+        H = self._ground_H(feet)               # (m, N_ERR)
+        P = self._P
+        PHt = P @ H.T
+        S = H @ PHt
+        var = self._var_g
+        if m == 1:
+            s00 = float(S[0, 0]) + var
+            Sinv = np.array([[1.0 / s00]])
+            nis = ys[0] * ys[0] / s00
+        else:
+            a, b, d = float(S[0, 0]) + var, float(S[0, 1]), float(S[1, 1]) + var
+            det = a * d - b * b
+            Sinv = np.array([[d / det, -b / det], [-b / det, a / det]])
+            nis = 0.5 * (ys[0] * ys[0] / a + ys[1] * ys[1] / d)   # marginal, per foot
+        K = PHt @ Sinv
+        P -= K @ PHt.T
+        self._track_nis(1, nis)
+        self._inject(K @ np.array(ys))
+
+    def _ground_H(self, feet: list) -> np.ndarray:
+        """H_g of the feet's ground measurements: e_z in each foot's columns."""
+        H = np.zeros((len(feet), N_ERR))
+        for k, i in enumerate(feet):
+            H[k, _F0 + 3 * i + 2] = 1.0
+        return H
+
+    def _track_nis(self, kind: int, nis_per_dof: float) -> None:
+        """The running mean NIS per degree of freedom of one kind of update (0 kinematics,
+        1 ground; module docstring), in the IMU's time."""
+        m = self._mean_nis[kind]
+        if m != m:
+            self._mean_nis[kind] = nis_per_dof
+            return
+        a = min(1.0, self._dt / self.config.nis_window_s)
+        self._mean_nis[kind] = m + a * (nis_per_dof - m)
 
     def _fill_H(self, b: _UpdateBuffers) -> tuple[list, list]:
         """H for the legs of ``b`` at the current state (4.62):
@@ -694,6 +820,7 @@ class LegImuEkf:
         for i in legs:
             self._rejected_steps[i] = 0
         self._all_rejected_steps = 0
+        self._track_nis(0, sum(nis) / (3.0 * len(nis)))
         try:
             K = PHt @ np.linalg.inv(S)
         except np.linalg.LinAlgError:
@@ -802,8 +929,17 @@ class LegImuEkf:
         q = np.asarray(q_joints_rad, dtype=float)
         if not np.all(np.isfinite(q)):
             q = np.zeros(len(q))
-        self._init_common(float(stamp_s), q, self._check_contact(contact), R, r, np.zeros(3),
-                          b_f, b_w)
+        ground_z = self._ground_z
+        c = self._check_contact(contact)
+        self._init_common(float(stamp_s), q, c, R, r, np.zeros(3), b_f, b_w)
+        if self._flat and ground_z == ground_z:
+            # flat ground: the base at the height that puts the stance feet on the plane again
+            if self._ground_z == self._ground_z:
+                dz = ground_z - self._ground_z
+                self._x[2] += dz
+                for i in range(N_LEGS):
+                    self._x[ERR_FOOT[i].start + 2] += dz
+            self._ground_z = ground_z
         self.reset_count += 1
         self.last_reset_reason = reason
         self.last_reset_stamp_s = float(stamp_s)
@@ -890,6 +1026,24 @@ class LegImuEkf:
         return np.array(self._contact, dtype=bool)
 
     @property
+    def ground_height_m(self) -> float:
+        """The plane the stance feet's contact points stand on (flat_ground), z in W; NaN
+        before a foot has touched the ground."""
+        return self._ground_z
+
+    @property
+    def health_reason(self) -> str:
+        """Why the estimate is not healthy: the last reset's reason on the step that reset, the
+        consistency check's otherwise; "" when healthy."""
+        if not self._healthy:
+            return f"reset: {self.last_reset_reason}"
+        return self._consistency_reason
+
+    @property
+    def healthy(self) -> bool:
+        return self._healthy and not self._consistency_reason
+
+    @property
     def position_m(self) -> np.ndarray:
         return self._x[ERR_R].copy()
 
@@ -930,7 +1084,7 @@ class LegImuEkf:
                              linear_velocity_odom_m_s=self.velocity_m_s,
                              angular_velocity_base_rad_s=np.array(self._omega_B),
                              foot_position_odom_m=self.foot_position_m,
-                             foot_contact=self.contact, healthy=self._healthy)
+                             foot_contact=self.contact, healthy=self.healthy)
 
     def diagnostics(self) -> EkfDiagnostics:
         """Innovations, NIS and covariances of the last step, and the reset record."""
@@ -950,7 +1104,9 @@ class LegImuEkf:
                 S_ii[i] = b.S[3 * k:3 * k + 3, 3 * k:3 * k + 3]
                 rejected[i] = rej[k]
         d = np.sqrt(np.maximum(self._P.diagonal(), 0.0))
-        return EkfDiagnostics(self._stamp, self._healthy, innov, nis, S_ii, rejected,
+        return EkfDiagnostics(self._stamp, self.healthy, innov, nis, S_ii, rejected,
                               self.reset_count, self.last_reset_reason, self.last_reset_stamp_s,
                               self.skipped_imu_samples, d[ERR_R].copy(), d[ERR_V].copy(),
-                              d[ERR_PHI].copy())
+                              d[ERR_PHI].copy(), self.health_reason,
+                              np.array(self._ground_y), self.ground_rejected,
+                              max(self._mean_nis, key=lambda m: -math.inf if m != m else m))
