@@ -4,7 +4,10 @@ scripted sway-and-squat motion, within its chi-square bounds (Bar-Shalom's ensem
 
 The filter here is configured with the simulator's noise (its IMU figures, its practically exact
 kinematics), because consistency is a property of a filter whose model matches the data; the
-defaults carry margins for the real robot and are conservative in the simulator.
+defaults carry margins for the real robot and are conservative in the simulator. The adaptive
+accelerometer noise (accel_vibration_gain) is off here: in this smooth scripted motion the
+sensor's model is the whole truth, and the term would only make the filter timid; where it is
+needed, pronking, its consistency is checked in test/test_estimation_height.py.
 """
 import numpy as np
 import pytest
@@ -23,7 +26,7 @@ SIM_MATCHED = EkfConfig(
     initial_accel_bias_std_m_s2=5e-3, initial_gyro_bias_std_rad_s=5e-4,
     initial_position_std_m=1e-4, initial_attitude_std_rad=(1e-4, 1e-4, 1e-4),
     initial_velocity_std_m_s=0.01, kinematics_noise_std_m=1e-5, encoder_noise_std_rad=1e-5,
-    foot_stance_noise_density_m_rts=1.5e-4)
+    foot_stance_noise_density_m_rts=1.5e-4, accel_vibration_gain=0.0)
 N = len(SEEDS)
 LO, HI = chi2.ppf(0.025, 3 * N) / N, chi2.ppf(0.975, 3 * N) / N   # 95 % two-sided, 3 dof
 

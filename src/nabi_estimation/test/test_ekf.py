@@ -398,3 +398,23 @@ def test_bad_initial_inputs_raise(kinematics, q_stand):
         f.initialize(0.0, q_stand, BOTH, [0, 0, 0, 0])
     with pytest.raises(ValueError):
         f.initialize(0.0, q_stand, (True,), [0, 0, 0, 1])
+
+
+def test_the_accelerometer_noise_grows_with_what_the_hold_misses(kinematics, q_stand):
+    """The adaptive accelerometer noise: the sensor's figure while the specific force changes
+    by its noise only, more when it jumps from one sample to the next (the legs ringing, an
+    impact), and the sensor's again with accel_vibration_gain 0."""
+    dt = 0.0025
+    f = LegImuEkf(kinematics, POINT_FOOT)
+    q0 = f.config.accel_noise_density_m_s2_rthz ** 2
+    rng = np.random.default_rng(8)
+    sigma = f.config.accel_noise_density_m_s2_rthz / math.sqrt(dt)   # per sample
+    quiet = [f._accel_variance_density(dt, [0.0, 0.0, 9.81] + sigma * rng.normal(size=3)) for _ in range(400)]
+    assert np.mean(np.array(quiet) > q0) < 0.03   # its noise alone: the sensor's figure
+    f._accel_variance_density(dt, [0.0, 0.0, 9.81])
+    jolt = f._accel_variance_density(dt, [3.0, 0.0, 15.0])
+    k = f.config.accel_vibration_gain
+    assert jolt == pytest.approx(q0 + k * k * (9.0 + 5.19 ** 2 - 2 * 11.345 * q0 / dt) * dt, rel=1e-6)
+    off = LegImuEkf(kinematics, EkfConfig(foot_radius_m=0.0, accel_vibration_gain=0.0))
+    off._accel_variance_density(dt, [0.0, 0.0, 9.81])
+    assert off._accel_variance_density(dt, [3.0, 0.0, 15.0]) == q0

@@ -107,6 +107,10 @@ ERROR_STATE_SLICES = {"r": ERR_R, "v": ERR_V, "phi": ERR_PHI,
 _F0 = ERR_FOOT[0].start  # first foot column; the feet are contiguous
 
 
+_NOISE_DIFFERENCE_99 = 2.0 * 11.345
+"""|f_k - f_k-1|^2 of white noise alone stays below this many sigma_f^2 / dt 99 % of the time."""
+
+
 class EstimatorError(NabiError):
     """The estimator was used out of order (e.g. stepped before it was initialised)."""
 
@@ -139,6 +143,12 @@ class EkfConfig:
     ground_height_noise_std_m: how far a stance foot's contact point may be from that plane
         (unevenness, the contact's compliance), m.
     ground_height_gate_m: a stance foot further than this from the plane is not used, m.
+    foot_touchdown_noise_density_m_rts: Q_p of a foot in its first touchdown_settle_s on the
+        ground (the impact: it sinks, slides, bounces), m/sqrt(s); the stance figure by default.
+    touchdown_settle_s: how long after a touchdown the foot counts as landing, s.
+    accel_vibration_gain: kappa of the adaptive accelerometer noise (`_accel_variance_density`:
+        the change of the specific force from one sample to the next, beyond the sensor's noise,
+        counts as white noise over the interval); 0 turns it off.
     nis_window_s: the time constant of the running mean NIS per degree of freedom, s.
     max_mean_nis_per_dof: above it the estimate is unhealthy (its covariance is too small for
         its errors; 1 when the covariance is honest).
@@ -155,6 +165,9 @@ class EkfConfig:
     gyro_bias_random_walk_rad_s2_rthz: float = 4.0e-5
     foot_stance_noise_density_m_rts: float = 2.0e-3
     foot_swing_noise_density_m_rts: float = 1.0
+    foot_touchdown_noise_density_m_rts: float = 2.0e-3
+    touchdown_settle_s: float = 0.05
+    accel_vibration_gain: float = 0.5
     kinematics_noise_std_m: float = 2.0e-3
     encoder_noise_std_rad: float = 1.0e-3
     initial_position_std_m: float = 1.0e-3
@@ -178,7 +191,7 @@ class EkfConfig:
 
     def __post_init__(self):
         for key, value in self.__dict__.items():
-            if key == "foot_radius_m":
+            if key in ("foot_radius_m", "accel_vibration_gain"):
                 if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                     raise ConfigError(key, f"must be finite and >= 0, got {value!r}")
                 continue
@@ -397,6 +410,15 @@ class LegImuEkf:
         self._all_rejected_steps = 0
         self._last = None           # (buffers, y, nis list, rejected list) of the last update
         self._flat = bool(c.flat_ground)
+        self._f_prev = None  # the previous sample's specific force (the adaptive accelerometer noise)
+        self._q_a = -1.0
+        diag = np.arange(3)
+        self._Q_rr = np.ravel_multi_index((ERR_R.start + diag, ERR_R.start + diag), (N_ERR, N_ERR))
+        self._Q_vv = np.ravel_multi_index((ERR_V.start + diag, ERR_V.start + diag), (N_ERR, N_ERR))
+        self._Q_rv = np.concatenate([
+            np.ravel_multi_index((ERR_R.start + diag, ERR_V.start + diag), (N_ERR, N_ERR)),
+            np.ravel_multi_index((ERR_V.start + diag, ERR_R.start + diag), (N_ERR, N_ERR))])
+        self._touchdown_s = [-math.inf] * N_LEGS   # stamp of each foot's last touchdown
         self._var_g = c.ground_height_noise_std_m ** 2
         self._ground_z = math.nan    # the plane's height in W (contact points), NaN until known
         self._ground_y = [math.nan] * N_LEGS
@@ -591,10 +613,17 @@ class LegImuEkf:
         fx, fy, fz = f[0] - bf0, f[1] - bf1, f[2] - bf2
         self._omega_B = [wx, wy, wz]
         self._dt = dt
-        key = (round(dt, 7), *self._contact)
+        key = (round(dt, 7), *self._contact, *self._settling())
         if key != self._q_key:
             self._set_process_noise(dt)
             self._q_key = key
+        q_a = self._accel_variance_density(dt, f)
+        if q_a != self._q_a:   # the white-acceleration blocks of Q_d for this sample
+            self._q_a = q_a
+            Qf = self._Q.flat
+            Qf[self._Q_rr] = dt ** 3 / 3.0 * q_a
+            Qf[self._Q_rv] = dt ** 2 / 2.0 * q_a
+            Qf[self._Q_vv] = dt * q_a
         Rl = R.ravel().tolist()
         ex = self._transition(dt, wx, wy, wz, fx, fy, fz, Rl)
         # nominal state (4.48-4.50); R before this step in a, as in F
@@ -619,17 +648,57 @@ class LegImuEkf:
         # white acceleration through the double integrator; the same matrix as filterpy's
         # Q_continuous_white_noise(2, dt, sigma^2, block_size=3, order_by_dim=False), which the
         # tests compare with (filterpy is not imported here: it pulls in scipy, seconds)
-        q_a = c.accel_noise_density_m_s2_rthz ** 2
+        q_a = self._q_a = c.accel_noise_density_m_s2_rthz ** 2
         Q[ERR_R, ERR_R] = dt ** 3 / 3.0 * q_a * I3
         Q[ERR_R, ERR_V] = Q[ERR_V, ERR_R] = dt ** 2 / 2.0 * q_a * I3
         Q[ERR_V, ERR_V] = dt * q_a * I3
         Q[ERR_PHI, ERR_PHI] = dt * c.gyro_noise_density_rad_s_rthz ** 2 * I3
         for i in range(N_LEGS):
-            density = (c.foot_stance_noise_density_m_rts if self._contact[i]
-                       else c.foot_swing_noise_density_m_rts)
-            Q[ERR_FOOT[i], ERR_FOOT[i]] = dt * density ** 2 * I3
+            Q[ERR_FOOT[i], ERR_FOOT[i]] = dt * self._foot_density(i) ** 2 * I3
         Q[ERR_BF, ERR_BF] = dt * c.accel_bias_random_walk_m_s3_rthz ** 2 * I3
         Q[ERR_BW, ERR_BW] = dt * c.gyro_bias_random_walk_rad_s2_rthz ** 2 * I3
+
+    def _accel_variance_density(self, dt: float, f: list) -> float:
+        """The accelerometer's white-noise variance density for this sample [m^2/s^3]: the
+        sensor's, plus the change since the previous sample beyond what the sensor's white
+        noise explains, q = sigma_f^2 + kappa^2 max(0, |f_k - f_k-1|^2 - c_99 sigma_f^2 / dt) dt,
+        c_99 = 2 x 11.34 (a difference of two samples; 11.34 the 99 % point of chi-square(3)):
+        noise alone leaves the sensor's figure 99 times in 100.
+
+        The prediction holds each sample over its interval (4.48-4.49); what the specific force
+        did in between is not seen. A smooth motion changes little from one sample to the next
+        and the hold is exact to first order; the legs ringing at hundreds of hertz, or an
+        impact, change it by a lot, and the velocity is then off by about |f_k - f_k-1| dt per
+        step, white from step to step. Measured in the simulator (a sampled accelerometer):
+        while pronking the filter with the sensor's noise alone claimed a velocity 10 times
+        better than it had (NEES 120 for 3 dof) where standing it was honest, and a constant
+        density large enough for pronking made standing far too timid. kappa
+        (``accel_vibration_gain``) 0 turns it off."""
+        c = self.config
+        q0 = c.accel_noise_density_m_s2_rthz ** 2
+        prev = self._f_prev
+        self._f_prev = f
+        if prev is None or c.accel_vibration_gain == 0.0:
+            return q0
+        d0, d1, d2 = f[0] - prev[0], f[1] - prev[1], f[2] - prev[2]
+        excess = d0 * d0 + d1 * d1 + d2 * d2 - _NOISE_DIFFERENCE_99 * q0 / dt
+        k = c.accel_vibration_gain
+        return q0 + k * k * excess * dt if excess > 0.0 else q0
+
+    def _settling(self) -> list:
+        """Per foot: on the ground for less than `touchdown_settle_s` (the impact)."""
+        window = self.config.touchdown_settle_s
+        return [self._contact[i] and self._stamp - self._touchdown_s[i] < window for i in range(N_LEGS)]
+
+    def _foot_density(self, i: int) -> float:
+        """Q_p's density of foot i (4.51): in the air, landing (the first touchdown_settle_s on
+        the ground: the foot still sinks, slides and bounces), standing."""
+        c = self.config
+        if not self._contact[i]:
+            return c.foot_swing_noise_density_m_rts
+        if self._stamp - self._touchdown_s[i] < c.touchdown_settle_s:
+            return c.foot_touchdown_noise_density_m_rts
+        return c.foot_stance_noise_density_m_rts
 
     def _kinematics(self, q: np.ndarray) -> None:
         self._s_meas, self._J = self._feet.compute(q)   # (4.56), (4.60)
@@ -677,6 +746,7 @@ class LegImuEkf:
         for i in range(N_LEGS):
             if c[i] and not self._contact[i]:
                 self._anchor_foot(i)   # touchdown
+                self._touchdown_s[i] = self._stamp
                 if self._ground_z != self._ground_z:   # NaN: started in the air
                     self._ground_z = float(self._x[ERR_FOOT[i]][2])
             elif c[i]:

@@ -102,6 +102,7 @@ class InvariantEkf(LegImuEkf):
         fx, fy, fz = f[0] - b[0], f[1] - b[1], f[2] - b[2]
         self._omega_B = [wx, wy, wz]
         self._dt = dt
+        self._q_c[3:6] = self._accel_variance_density(dt, f)
         self._transition_invariant(dt)
         # the mean, as the EKF's (4.48-4.50)
         a = R @ np.array((fx, fy, fz))
@@ -134,12 +135,9 @@ class InvariantEkf(LegImuEkf):
             G[rows, 0:3] = block
         G[ERR_PHI, 0:3] = -R
         G[ERR_V, 3:6] = -R
-        c = self.config
         for i in range(N_LEGS):
             G[ERR_FOOT[i], 6 + 3 * i:9 + 3 * i] = R
-            density = (c.foot_stance_noise_density_m_rts if self._contact[i]
-                       else c.foot_swing_noise_density_m_rts)
-            self._q_c[6 + 3 * i:9 + 3 * i] = density ** 2
+            self._q_c[6 + 3 * i:9 + 3 * i] = self._foot_density(i) ** 2
         k = 6 + 3 * N_LEGS
         G[ERR_BF, k:k + 3] = np.eye(3)
         G[ERR_BW, k + 3:k + 6] = np.eye(3)
