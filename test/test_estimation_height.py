@@ -79,3 +79,50 @@ def test_the_velocity_covariance_is_honest_while_pronking(pronking, kinematics):
     assert inside >= 0.85 and 0.3 < mean < 9.35, (inside, mean)
     inside_off, mean_off = velocity_nees_windows(pronking, kinematics, accel_vibration_gain=0.0)
     assert inside_off < 0.5 and mean_off > 30.0, (inside_off, mean_off)   # the sensor's noise alone
+
+
+def replay_in_batches(log, kinematics, most: int, **config) -> tuple[float, float]:
+    """The estimator node's catch-up (a starved node fuses 5-7 samples a step, merged by
+    `merge_imu_samples`), offline: the horizontal velocity RMSE and the largest height error."""
+    from nabi_estimation.core.contact import ContactDetector
+    from nabi_estimation.core.ekf import LegImuEkf
+    from nabi_estimation.estimator_node import merge_imu_samples
+
+    rng = np.random.default_rng(0)
+    f = LegImuEkf(kinematics, replace(EkfConfig(), **config))
+    detector = ContactDetector(kinematics, initial_contact=log.true_contact[0])
+    truth0 = log.truth[0]
+    f.initialize(log.imu[0].stamp_s, log.joints[0].position_rad, log.true_contact[0],
+                 truth0.orientation_world_xyzw, truth0.position_world_m)
+    k, v_err, z_err = 1, [], []
+    while k < len(log.imu):
+        batch = log.imu[k:k + int(rng.integers(most - 2, most + 1))]
+        k += len(batch)
+        imu = merge_imu_samples(batch) if len(batch) > 1 else batch[0]
+        joints, truth = log.joints[k - 1], log.truth[k - 1]
+        contact = detector.update_measurements(joints, R_WB=f.R_WB, v_base_world_m_s=f.velocity_m_s,
+                                               omega_base_rad_s=imu.angular_velocity_rad_s).in_contact
+        f.step_sample(imu, joints.position_rad, contact)
+        v_err.append(f.velocity_m_s[:2] - truth.linear_velocity_world_m_s[:2])
+        z_err.append(f.position_m[2] - truth.position_world_m[2])
+    return float(np.sqrt(np.mean(np.sum(np.square(v_err), axis=1)))), float(np.abs(z_err).max())
+
+
+@pytest.fixture(scope="module")
+def directional(kinematics):
+    """Directional pronking at 0.4 m/s, 12 s (the stand-up and the spread included)."""
+    scenario = GaitScenario(lambda sim, kin: ControllerDriver(sim, kin, "jump", 0.4), duration_s=12.0,
+                            name="jump")
+    log = record(scenario, seed=0, kinematics=kinematics)
+    assert not log.fault
+    return log
+
+
+def test_a_starved_estimator_s_catch_up_steps_keep_the_estimate(directional, kinematics):
+    """Through the running graph on the wall clock the estimator, starved, fused 5-7 samples a
+    step, and the adaptive accelerometer noise applied to those merged samples biased the
+    velocity until directional pronking fell; it is for single samples only."""
+    v_rmse, z_max = replay_in_batches(directional, kinematics, 7)
+    assert v_rmse < 0.03 and z_max < BOUND_M, (v_rmse, z_max)
+    v_rmse_all, _ = replay_in_batches(directional, kinematics, 7, accel_vibration_max_dt_s=1.0)
+    assert v_rmse_all > 2 * v_rmse   # what it did with the term on every step

@@ -3,3 +3,6 @@
 /**:
   ros__parameters:
     use_sim_time: true
+    # the feet stand on a horizontal plane when in contact (the filters' ground-height
+    # measurement); false on terrain that is not flat
+    flat_ground: true

@@ -309,13 +309,14 @@ class EstimatorNode(Node):
                       position_std_m=0.0, velocity_std_m_s=0.0)
         if self.is_filter:
             d = self.filter.diagnostics()
-            if d.health_reason != self._health_reason:  # said once when it changes, not 50 times a second
-                self._health_reason = d.health_reason
+            if bool(d.health_reason) != bool(self._health_reason):  # said when it turns, not 50 times a second
                 if d.health_reason:
                     self.get_logger().warning(f"estimate unhealthy: {d.health_reason}")
                 else:
                     self.get_logger().info("estimate healthy again")
+                self._health_reason = d.health_reason
                 self._publish_diagnostics(t_s)
+            self._health_reason = d.health_reason
             fields = dict(
                 healthy=bool(d.healthy), health_reason=d.health_reason, reset_count=int(d.reset_count),
                 last_reset_reason=d.last_reset_reason,
@@ -347,6 +348,7 @@ class EstimatorNode(Node):
             values["last_reset_reason"] = self.filter.last_reset_reason
             values["flat_ground"] = str(bool(self.flat_ground))
             values["ground_rejected"] = str(self.filter.ground_rejected)
+            values["ground_relevels"] = str(self.filter.ground_relevels)
             values["health_reason"] = self.filter.health_reason
             if self.filter.reset_count:
                 level, message = DiagnosticStatus.WARN, f"reset: {self.filter.last_reset_reason}"

@@ -110,7 +110,11 @@ def test_odom_flows_at_the_imu_rate_with_the_contract_frames(graph):
     cov = np.array(odom.pose.covariance).reshape(6, 6)
     assert np.all(np.diag(cov) > 0) and np.allclose(cov, cov.T)
     assert spin_until(lambda: got["status"] and len(got["contacts"]), 30)
-    assert got["status"][-1].healthy and got["status"][-1].estimator == "ekf"
+    status = got["status"][-1]
+    assert status.healthy and status.estimator == "ekf" and status.health_reason == ""
+    # standing on the flat ground: both feet measured against the plane, none beyond its gate
+    assert len(status.ground_innovation_m) == 2 and max(abs(v) for v in status.ground_innovation_m) < 0.01
+    assert status.ground_rejected_count == 0 and 0.0 <= status.mean_nis_per_dof < 4.0
     assert list(got["contacts"][-1].in_contact) == [True, True]
 
 

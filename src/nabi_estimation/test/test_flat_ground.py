@@ -62,6 +62,25 @@ def test_a_height_error_is_pulled_back_to_the_ground_only_on_flat_ground(kinemat
 
 
 @pytest.mark.parametrize("cls", FILTERS)
+def test_an_estimate_beyond_the_gate_is_put_back_on_the_plane(kinematics, standing, cls):
+    """Both feet 20 cm off the plane (a reset in the air, lost samples): the gate keeps the
+    measurement out, and after ground_relevel_s of it the estimate is moved back."""
+    run = standing
+    f = cls(kinematics, POINT_FOOT)
+    init_from_run(f, run)
+    for k in range(1, 200):
+        step(f, run, k)
+    shift_height(f, -0.2)
+    for k in range(200, 200 + int(f.config.ground_relevel_s / 0.0025) - 2):
+        step(f, run, k)
+    assert f.ground_relevels == 0 and f.position_m[2] - run.r_m[k, 2] == pytest.approx(-0.2, abs=0.01)
+    for k in range(k + 1, len(run.t_s)):
+        step(f, run, k)
+    assert f.ground_relevels == 1
+    assert abs(f.position_m[2] - run.r_m[-1, 2]) < 0.003 and f.healthy
+
+
+@pytest.mark.parametrize("cls", FILTERS)
 def test_a_foot_that_lands_off_the_plane_is_not_used(kinematics, q_stand, cls):
     s_front = kinematics.p_foot_B(q_stand, "front")
 

@@ -58,7 +58,9 @@ term: the height is then observed only relative to the feet, whose heights are f
 every flight integrates the IMU with nothing to hold it; a foot that lands is anchored at the
 drifted height (above), so the error ratchets from hop to hop (measured: 3.5 cm/s of height
 drift while pronking). An innovation larger than ``ground_height_gate_m`` is not used (a step, a
-slope: the ground is not where the plane says) and counted.
+slope: the ground is not where the plane says) and counted; when every foot on the ground has
+been beyond it for ``ground_relevel_s``, it is the estimate that moved, and it is put back on the
+plane (a flat-ground robot on a platform then measures its height above the platform).
 
 Consistency: the normalised innovation squared per degree of freedom of each kind of update,
 the kinematic one (its feet's NIS / 3) and the ground's (NIS / 1), each 1 on average when the
@@ -143,12 +145,15 @@ class EkfConfig:
     ground_height_noise_std_m: how far a stance foot's contact point may be from that plane
         (unevenness, the contact's compliance), m.
     ground_height_gate_m: a stance foot further than this from the plane is not used, m.
+    ground_relevel_s: every stance foot beyond the gate for this long (stance time): the
+        estimate is put back on the plane (`_relevel_if_lost`), s.
     foot_touchdown_noise_density_m_rts: Q_p of a foot in its first touchdown_settle_s on the
         ground (the impact: it sinks, slides, bounces), m/sqrt(s); the stance figure by default.
     touchdown_settle_s: how long after a touchdown the foot counts as landing, s.
     accel_vibration_gain: kappa of the adaptive accelerometer noise (`_accel_variance_density`:
         the change of the specific force from one sample to the next, beyond the sensor's noise,
-        counts as white noise over the interval); 0 turns it off.
+        counts as white noise over the interval); 0 turns it off. accel_vibration_max_dt_s: only
+        for intervals up to this long (one IMU sample, not a catch-up batch), s.
     nis_window_s: the time constant of the running mean NIS per degree of freedom, s.
     max_mean_nis_per_dof: above it the estimate is unhealthy (its covariance is too small for
         its errors; 1 when the covariance is honest).
@@ -168,6 +173,7 @@ class EkfConfig:
     foot_touchdown_noise_density_m_rts: float = 2.0e-3
     touchdown_settle_s: float = 0.05
     accel_vibration_gain: float = 0.5
+    accel_vibration_max_dt_s: float = 0.005
     kinematics_noise_std_m: float = 2.0e-3
     encoder_noise_std_rad: float = 1.0e-3
     initial_position_std_m: float = 1.0e-3
@@ -186,6 +192,7 @@ class EkfConfig:
     flat_ground: bool = True
     ground_height_noise_std_m: float = 5.0e-3
     ground_height_gate_m: float = 0.05
+    ground_relevel_s: float = 0.1
     nis_window_s: float = 1.0
     max_mean_nis_per_dof: float = 4.0
 
@@ -423,6 +430,8 @@ class LegImuEkf:
         self._ground_z = math.nan    # the plane's height in W (contact points), NaN until known
         self._ground_y = [math.nan] * N_LEGS
         self.ground_rejected = 0
+        self.ground_relevels = 0     # times the estimate was put back on the plane (_relevel_if_lost)
+        self._ground_lost_s = 0.0
         self._mean_nis = [math.nan, math.nan]   # running mean NIS per dof: kinematics, ground
         self._consistency_reason = ""
 
@@ -503,6 +512,7 @@ class LegImuEkf:
         self._ground_y = [math.nan] * N_LEGS
         self._mean_nis = [math.nan, math.nan]
         self._consistency_reason = ""
+        self._ground_lost_s = 0.0
         self._stamp = stamp_s
         self._q_key = None
         self._rejected_steps = [0] * N_LEGS
@@ -673,12 +683,15 @@ class LegImuEkf:
         while pronking the filter with the sensor's noise alone claimed a velocity 10 times
         better than it had (NEES 120 for 3 dof) where standing it was honest, and a constant
         density large enough for pronking made standing far too timid. kappa
-        (``accel_vibration_gain``) 0 turns it off."""
+        (``accel_vibration_gain``) 0 turns it off. Only for an interval of one sample
+        (dt <= ``accel_vibration_max_dt_s``): a catch-up step's merged sample is already the
+        mean over its interval, and two such means differ by the motion, not by what a hold
+        misses (with it, batches of 5-7 samples biased the velocity by 0.1-0.5 m/s)."""
         c = self.config
         q0 = c.accel_noise_density_m_s2_rthz ** 2
         prev = self._f_prev
         self._f_prev = f
-        if prev is None or c.accel_vibration_gain == 0.0:
+        if prev is None or c.accel_vibration_gain == 0.0 or dt > c.accel_vibration_max_dt_s:
             return q0
         d0, d1, d2 = f[0] - prev[0], f[1] - prev[1], f[2] - prev[2]
         excess = d0 * d0 + d1 * d1 + d2 * d2 - _NOISE_DIFFERENCE_99 * q0 / dt
@@ -768,7 +781,7 @@ class LegImuEkf:
         gate: one update of 1 or 2 rows, g = p_i,z + n_g, H_g = e_z in foot i's columns."""
         g = self._ground_z
         gate = self.config.ground_height_gate_m
-        feet, ys = [], []
+        feet, ys, off = [], [], []
         for i in range(N_LEGS):
             if not contact[i]:
                 self._ground_y[i] = math.nan
@@ -777,11 +790,16 @@ class LegImuEkf:
             self._ground_y[i] = y
             if not abs(y) <= gate:   # (NaN too: no plane yet)
                 self.ground_rejected += 1
+                if y == y:
+                    off.append(y)
                 continue
             feet.append(i)
             ys.append(y)
         if not feet:
+            if off:
+                self._relevel_if_lost(off)
             return
+        self._ground_lost_s = 0.0
         m = len(feet)
         H = self._ground_H(feet)               # (m, N_ERR)
         P = self._P
@@ -801,6 +819,22 @@ class LegImuEkf:
         P -= K @ PHt.T
         self._track_nis(1, nis)
         self._inject(K @ np.array(ys))
+
+    def _relevel_if_lost(self, off: list) -> None:
+        """Every foot on the ground beyond the gate for ``ground_relevel_s`` of stance: the
+        estimate, not the ground, has moved (a reset in the air, a starved estimator's lost
+        samples: the gate would keep the plane out for good). The base and the feet are moved
+        by the feet's mean height error, onto the plane; counted in `ground_relevels`."""
+        self._ground_lost_s += self._dt
+        if self._ground_lost_s < self.config.ground_relevel_s:
+            return
+        dz = sum(off) / len(off)
+        x = self._x
+        x[2] += dz
+        for fs in ERR_FOOT:
+            x[fs.start + 2] += dz
+        self.ground_relevels += 1
+        self._ground_lost_s = 0.0
 
     def _ground_H(self, feet: list) -> np.ndarray:
         """H_g of the feet's ground measurements: e_z in each foot's columns."""
