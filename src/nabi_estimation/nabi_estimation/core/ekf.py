@@ -147,9 +147,6 @@ class EkfConfig:
     ground_height_gate_m: a stance foot further than this from the plane is not used, m.
     ground_relevel_s: every stance foot beyond the gate for this long (stance time): the
         estimate is put back on the plane (`_relevel_if_lost`), s.
-    foot_touchdown_noise_density_m_rts: Q_p of a foot in its first touchdown_settle_s on the
-        ground (the impact: it sinks, slides, bounces), m/sqrt(s); the stance figure by default.
-    touchdown_settle_s: how long after a touchdown the foot counts as landing, s.
     accel_vibration_gain: kappa of the adaptive accelerometer noise (`_accel_variance_density`:
         the change of the specific force from one sample to the next, beyond the sensor's noise,
         counts as white noise over the interval); 0 turns it off. accel_vibration_max_dt_s: only
@@ -170,8 +167,6 @@ class EkfConfig:
     gyro_bias_random_walk_rad_s2_rthz: float = 4.0e-5
     foot_stance_noise_density_m_rts: float = 2.0e-3
     foot_swing_noise_density_m_rts: float = 1.0
-    foot_touchdown_noise_density_m_rts: float = 2.0e-3
-    touchdown_settle_s: float = 0.05
     accel_vibration_gain: float = 0.5
     accel_vibration_max_dt_s: float = 0.005
     kinematics_noise_std_m: float = 2.0e-3
@@ -425,7 +420,6 @@ class LegImuEkf:
         self._Q_rv = np.concatenate([
             np.ravel_multi_index((ERR_R.start + diag, ERR_V.start + diag), (N_ERR, N_ERR)),
             np.ravel_multi_index((ERR_V.start + diag, ERR_R.start + diag), (N_ERR, N_ERR))])
-        self._touchdown_s = [-math.inf] * N_LEGS   # stamp of each foot's last touchdown
         self._var_g = c.ground_height_noise_std_m ** 2
         self._ground_z = math.nan    # the plane's height in W (contact points), NaN until known
         self._ground_y = [math.nan] * N_LEGS
@@ -623,7 +617,7 @@ class LegImuEkf:
         fx, fy, fz = f[0] - bf0, f[1] - bf1, f[2] - bf2
         self._omega_B = [wx, wy, wz]
         self._dt = dt
-        key = (round(dt, 7), *self._contact, *self._settling())
+        key = (round(dt, 7), *self._contact)
         if key != self._q_key:
             self._set_process_noise(dt)
             self._q_key = key
@@ -698,20 +692,10 @@ class LegImuEkf:
         k = c.accel_vibration_gain
         return q0 + k * k * excess * dt if excess > 0.0 else q0
 
-    def _settling(self) -> list:
-        """Per foot: on the ground for less than `touchdown_settle_s` (the impact)."""
-        window = self.config.touchdown_settle_s
-        return [self._contact[i] and self._stamp - self._touchdown_s[i] < window for i in range(N_LEGS)]
-
     def _foot_density(self, i: int) -> float:
-        """Q_p's density of foot i (4.51): in the air, landing (the first touchdown_settle_s on
-        the ground: the foot still sinks, slides and bounces), standing."""
+        """Q_p's density of foot i (4.51): inflated while it is in the air."""
         c = self.config
-        if not self._contact[i]:
-            return c.foot_swing_noise_density_m_rts
-        if self._stamp - self._touchdown_s[i] < c.touchdown_settle_s:
-            return c.foot_touchdown_noise_density_m_rts
-        return c.foot_stance_noise_density_m_rts
+        return c.foot_stance_noise_density_m_rts if self._contact[i] else c.foot_swing_noise_density_m_rts
 
     def _kinematics(self, q: np.ndarray) -> None:
         self._s_meas, self._J = self._feet.compute(q)   # (4.56), (4.60)
@@ -759,7 +743,6 @@ class LegImuEkf:
         for i in range(N_LEGS):
             if c[i] and not self._contact[i]:
                 self._anchor_foot(i)   # touchdown
-                self._touchdown_s[i] = self._stamp
                 if self._ground_z != self._ground_z:   # NaN: started in the air
                     self._ground_z = float(self._x[ERR_FOOT[i]][2])
             elif c[i]:
