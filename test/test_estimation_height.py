@@ -124,5 +124,5 @@ def test_a_starved_estimator_s_catch_up_steps_keep_the_estimate(directional, kin
     velocity until directional pronking fell; it is for single samples only."""
     v_rmse, z_max = replay_in_batches(directional, kinematics, 7)
     assert v_rmse < 0.03 and z_max < BOUND_M, (v_rmse, z_max)
-    v_rmse_all, _ = replay_in_batches(directional, kinematics, 7, accel_vibration_max_dt_s=1.0)
+    v_rmse_all, _ = replay_in_batches(directional, kinematics, 7, max_sample_interval_s=1.0)
     assert v_rmse_all > 2 * v_rmse   # what it did with the term on every step

@@ -149,8 +149,10 @@ class EkfConfig:
         estimate is put back on the plane (`_relevel_if_lost`), s.
     accel_vibration_gain: kappa of the adaptive accelerometer noise (`_accel_variance_density`:
         the change of the specific force from one sample to the next, beyond the sensor's noise,
-        counts as white noise over the interval); 0 turns it off. accel_vibration_max_dt_s: only
-        for intervals up to this long (one IMU sample, not a catch-up batch), s.
+        counts as white noise over the interval); 0 turns it off.
+    max_sample_interval_s: a step over a longer interval is a catch-up step of merged samples
+        (the estimator node's, when it runs behind): no adaptive accelerometer noise and no
+        part in the consistency check (a merged sample's errors are the merge's), s.
     nis_window_s: the time constant of the running mean NIS per degree of freedom, s.
     max_mean_nis_per_dof: above it the estimate is unhealthy (its covariance is too small for
         its errors; 1 when the covariance is honest).
@@ -168,7 +170,7 @@ class EkfConfig:
     foot_stance_noise_density_m_rts: float = 2.0e-3
     foot_swing_noise_density_m_rts: float = 1.0
     accel_vibration_gain: float = 0.5
-    accel_vibration_max_dt_s: float = 0.005
+    max_sample_interval_s: float = 0.005
     kinematics_noise_std_m: float = 2.0e-3
     encoder_noise_std_rad: float = 1.0e-3
     initial_position_std_m: float = 1.0e-3
@@ -678,14 +680,14 @@ class LegImuEkf:
         better than it had (NEES 120 for 3 dof) where standing it was honest, and a constant
         density large enough for pronking made standing far too timid. kappa
         (``accel_vibration_gain``) 0 turns it off. Only for an interval of one sample
-        (dt <= ``accel_vibration_max_dt_s``): a catch-up step's merged sample is already the
+        (dt <= ``max_sample_interval_s``): a catch-up step's merged sample is already the
         mean over its interval, and two such means differ by the motion, not by what a hold
         misses (with it, batches of 5-7 samples biased the velocity by 0.1-0.5 m/s)."""
         c = self.config
         q0 = c.accel_noise_density_m_s2_rthz ** 2
         prev = self._f_prev
         self._f_prev = f
-        if prev is None or c.accel_vibration_gain == 0.0 or dt > c.accel_vibration_max_dt_s:
+        if prev is None or c.accel_vibration_gain == 0.0 or dt > c.max_sample_interval_s:
             return q0
         d0, d1, d2 = f[0] - prev[0], f[1] - prev[1], f[2] - prev[2]
         excess = d0 * d0 + d1 * d1 + d2 * d2 - _NOISE_DIFFERENCE_99 * q0 / dt
@@ -828,7 +830,9 @@ class LegImuEkf:
 
     def _track_nis(self, kind: int, nis_per_dof: float) -> None:
         """The running mean NIS per degree of freedom of one kind of update (0 kinematics,
-        1 ground; module docstring), in the IMU's time."""
+        1 ground; module docstring), in the IMU's time; single-sample steps only."""
+        if self._dt > self.config.max_sample_interval_s:
+            return
         m = self._mean_nis[kind]
         if m != m:
             self._mean_nis[kind] = nis_per_dof
