@@ -102,3 +102,19 @@ def cpu_hogs(count: int) -> list[subprocess.Popen]:
                              stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
                              stderr=subprocess.DEVNULL, preexec_fn=_die_with_parent)
             for _ in range(count)]
+
+
+def context_switches(pid: int | str = "self") -> int:
+    """Context switches (voluntary and not) of every thread of a process so far, from /proc:
+    how often it slept and was woken, its middleware's threads included (benchmarks)."""
+    import glob
+    n = 0
+    for status in glob.glob(f"/proc/{pid}/task/*/status"):
+        try:
+            with open(status) as f:
+                for line in f:
+                    if line.startswith(("voluntary_ctxt_switches", "nonvoluntary_ctxt_switches")):
+                        n += int(line.split()[1])
+        except OSError:
+            pass  # a thread that ended meanwhile
+    return n
