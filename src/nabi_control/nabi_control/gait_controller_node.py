@@ -35,11 +35,11 @@ from nabi_model.realtime import IdleCollector, LoopStats
 from nabi_model.robot_interface import ImuSample, JointMeasurements, StateEstimate
 from nabi_msgs.msg import ActuatorStatus, EstimatorStatus, GaitState, JointCommand
 from nabi_msgs.srv import SetGait
-from nabi_ros import (LATEST_QOS, STATE_QOS, declare_parameter, decode_or_deserialize, imu_fields,
-                      joint_state_fields, odometry_fields, publish_final, run_node, running)
-from nabi_ros.cdr import (CdrError, JointCommandEncoder, JointStateDecoder, decode_estimator_health, decode_imu,
-                          decode_odometry,
-                          encode_diagnostic_array, encode_gait_state, split_stamp)
+from nabi_ros import (LATEST_QOS, STATE_QOS, declare_parameter, decode_or_deserialize,
+                      estimator_health_fields, imu_fields, joint_state_fields, odometry_fields,
+                      publish_final, run_node, running)
+from nabi_ros.cdr import (JointCommandEncoder, JointStateDecoder, decode_estimator_health, decode_imu,
+                          decode_odometry, encode_diagnostic_array, encode_gait_state, split_stamp)
 
 from nabi_control.core.config import GaitControllerConfig
 from nabi_control.core.gait_controller import GaitController, shown
@@ -202,10 +202,11 @@ class GaitControllerNode(Node):
         self._odom_rx_s = self._now_s()
 
     def _on_estimator_status_bytes(self, data: bytes) -> None:
-        try:
-            _, _, healthy, reason = decode_estimator_health(data)
-        except CdrError:
+        fields = decode_or_deserialize(data, decode_estimator_health, EstimatorStatus,
+                                       estimator_health_fields)
+        if fields is None:
             return
+        _, _, healthy, reason = fields
         changed = healthy != self._estimate_healthy
         self._estimate_healthy, self._estimate_health_reason = healthy, reason
         if changed:

@@ -316,12 +316,12 @@ class EstimatorNode(Node):
                     self.get_logger().info("estimate healthy again")
                 self._health_reason = d.health_reason
                 self._publish_diagnostics(t_s)
-            self._health_reason = d.health_reason
+            self._health_reason = d.health_reason  # (the reason's figures move while it holds)
             fields = dict(
                 healthy=bool(d.healthy), health_reason=d.health_reason, reset_count=int(d.reset_count),
                 last_reset_reason=d.last_reset_reason,
                 mean_nis_per_dof=float(np.nan_to_num(d.mean_nis_per_dof, nan=-1.0)),
-                ground_innovation_m=np.nan_to_num(d.ground_innovation_m, nan=math.nan).tolist(),
+                ground_innovation_m=d.ground_innovation_m.tolist(),  # (NaN: in the air)
                 ground_rejected_count=int(d.ground_rejected),
                 innovation_norm_m=np.nan_to_num(np.linalg.norm(d.innovation_m, axis=1), nan=-1.0).tolist(),
                 nis=np.nan_to_num(d.nis, nan=-1.0).tolist(),

@@ -5,7 +5,7 @@ bool healthy                # false on the step that reset, and while the innova
 string health_reason        # why healthy is false; "" when it is true
 uint32 reset_count          # resets since start
 string last_reset_reason    # why the last reset happened; "" if none
-float64 mean_nis_per_dof    # running mean of the normalised innovations squared per dof (1: honest covariance)
+float64 mean_nis_per_dof    # running mean of the normalised innovations squared per dof (1: honest covariance; -1 before the first update)
 float64[] ground_innovation_m # flat ground: plane height minus the stance foot's contact height [m]; NaN in the air
 uint32 ground_rejected_count # stance-foot ground measurements beyond the gate since start (not flat there)
 string[] foot_name          # "front", "back"

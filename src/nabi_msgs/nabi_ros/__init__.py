@@ -155,6 +155,11 @@ def imu_fields(m) -> tuple:
     return _stamp_pair(m), (o.x, o.y, o.z, o.w), (w.x, w.y, w.z), (a.x, a.y, a.z)
 
 
+def estimator_health_fields(m) -> tuple:
+    """nabi_msgs/EstimatorStatus -> what nabi_ros.cdr.decode_estimator_health gives."""
+    return _stamp_pair(m), m.estimator, m.healthy, m.health_reason
+
+
 def odometry_fields(m) -> tuple:
     """nav_msgs/Odometry -> what nabi_ros.cdr.decode_odometry gives."""
     p, q = m.pose.pose.position, m.pose.pose.orientation

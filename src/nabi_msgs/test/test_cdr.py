@@ -14,7 +14,8 @@ from sensor_msgs.msg import Imu, JointState
 
 from nabi_model.names import JOINT_NAMES, LEG_NAMES
 from nabi_msgs.msg import ActuatorStatus, EstimatorStatus, FootContact, GaitState, JointCommand
-from nabi_ros import imu_fields, joint_command_fields, joint_state_fields, odometry_fields, stamp_msg
+from nabi_ros import (estimator_health_fields, imu_fields, joint_command_fields, joint_state_fields,
+                       odometry_fields, stamp_msg)
 from nabi_ros.cdr import (CdrError, ClockEncoder, FootContactEncoder, ImuEncoder, JointCommandDecoder,
                           JointCommandEncoder, JointStateDecoder, JointStateEncoder, OdometryEncoder,
                           decode_estimator_health, decode_imu, decode_joint_command, decode_joint_state, decode_odometry,
@@ -265,6 +266,7 @@ def test_estimator_status_gait_state_and_actuator_status(seed):
     assert got == expected
     health = decode_estimator_health(serialize_message(expected))
     assert health == (stamp, status["estimator"], status["healthy"], status["health_reason"])
+    assert estimator_health_fields(expected) == health  # (bytes in another encapsulation)
 
     event_stamp = (rng.randrange(0, 2**31), rng.randrange(0, 10**9))
     state = dict(gait=text(), phase=text(), last_event=text(), event_count=rng.randrange(0, 2**32),

@@ -423,6 +423,7 @@ class LegImuEkf:
             np.ravel_multi_index((ERR_R.start + diag, ERR_V.start + diag), (N_ERR, N_ERR)),
             np.ravel_multi_index((ERR_V.start + diag, ERR_R.start + diag), (N_ERR, N_ERR))])
         self._var_g = c.ground_height_noise_std_m ** 2
+        self._I_err = np.eye(N_ERR)
         self._ground_z = math.nan    # the plane's height in W (contact points), NaN until known
         self._ground_y = [math.nan] * N_LEGS
         self.ground_rejected = 0
@@ -801,7 +802,13 @@ class LegImuEkf:
             Sinv = np.array([[d / det, -b / det], [-b / det, a / det]])
             nis = 0.5 * (ys[0] * ys[0] / a + ys[1] * ys[1] / d)   # marginal, per foot
         K = PHt @ Sinv
-        P -= K @ PHt.T
+        if self.config.joseph_form:   # as the kinematic update: P = (I - K H) P (I - K H)^T + K R K^T
+            I_KH = self._I_err - K @ H
+            np.matmul(I_KH, P, out=self._P_tmp)
+            np.matmul(self._P_tmp, I_KH.T, out=P)
+            P += var * (K @ K.T)
+        else:                          # P = P - K S K^T
+            P -= K @ PHt.T
         self._track_nis(1, nis)
         self._inject(K @ np.array(ys))
 
