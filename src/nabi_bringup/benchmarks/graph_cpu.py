@@ -2,16 +2,19 @@
 """CPU and context switches of each process of the simulated graph on the wall clock.
 
     scripts/nabi dev python src/nabi_bringup/benchmarks/graph_cpu.py [--workspace DIR]
-        [--gait pronk] [--seconds 15] [--seed 1] [--label TEXT]
+        [--gait pronk] [--seconds 15] [--seed 1] [--record none|bench|all] [--label TEXT]
 
 Starts `DIR/scripts/nabi sim --headless --gait GAIT --clock realtime` (DIR: this workspace by
 default; another checkout's for an old/new comparison, run in turn), waits 10 s after the
 simulator starts (the stand-up and the gait's start), then reads each node's CPU time (utime +
 stime, every thread) and context switches (voluntary and not, every thread) from /proc at the
-start and end of a --seconds window, and the machine's idle time from /proc/stat. Prints one
-JSON line: CPU seconds per wall second and context switches per second per node, and the idle
-CPUs. The machine's own speed moves these figures by about 10 % from run to run here: compare
-medians of interleaved runs.
+start and end of a --seconds window, and the machine's idle time from /proc/stat. `--record
+bench` adds the recorder with the topics bench_graph_gaits.py records (its acceptance runs),
+`--record all` the recorder of every topic (`nabi sim --record`); the bag goes to a temporary
+directory. The start script's own process (the supervisor) is reported as `supervisor`. Prints
+one JSON line: CPU seconds per wall second and context switches per second per process, and the
+idle CPUs. The machine's own speed moves these figures by about 10 % from run to run here:
+compare medians of interleaved runs.
 """
 from __future__ import annotations
 
@@ -19,8 +22,10 @@ import argparse
 import json
 import os
 import re
+import shutil
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
@@ -43,20 +48,41 @@ def idle_s() -> float:
         return int(f.readline().split()[4]) / TCK
 
 
+def bench_config_dir(workspace: Path, workdir: Path) -> Path:
+    """The workspace's config/ with the recorder on the topics bench_graph_gaits.py records."""
+    bench = (workspace / "src" / "nabi_control" / "benchmarks" / "bench_graph_gaits.py").read_text()
+    recorded = json.loads(re.search(r"(?m)^RECORDED = (\[.*\])$", bench).group(1))
+    out = workdir / "config"
+    shutil.copytree(workspace / "src" / "nabi_bringup" / "config", out)
+    rec = out / "recorder.yaml"
+    text, n = re.subn(r"(?m)^(\s*topics:\s*)\[\]", r"\g<1>" + json.dumps(recorded), rec.read_text())
+    if n != 1:
+        raise RuntimeError(f"{rec}: no 'topics: []' line to set")
+    rec.write_text(text)
+    return out
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--workspace", default=str(Path(__file__).resolve().parents[3]))
     parser.add_argument("--gait", default="pronk")
     parser.add_argument("--seconds", type=float, default=15.0)
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--record", choices=("none", "bench", "all"), default="none",
+                        help="no recorder, the acceptance benchmark's topics, or every topic")
     parser.add_argument("--label", default="")
     args = parser.parse_args()
     duration = SETTLE_S + args.seconds + 5.0
-    graph = subprocess.Popen(
-        [f"{args.workspace}/scripts/nabi", "sim", "--headless", "--gait", args.gait, "--clock",
-         "realtime", "--duration", f"{duration:g}", "--seed", str(args.seed)],
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
-    pids: dict[str, int] = {}
+    workdir = Path(tempfile.mkdtemp(prefix="graph_cpu_"))
+    command = [f"{args.workspace}/scripts/nabi", "sim", "--headless", "--gait", args.gait, "--clock",
+               "realtime", "--duration", f"{duration:g}", "--seed", str(args.seed)]
+    if args.record != "none":
+        command += ["--record", str(workdir / "bag")]
+    if args.record == "bench":
+        command += ["--config-dir", str(bench_config_dir(Path(args.workspace), workdir))]
+    graph = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                             start_new_session=True)
+    pids: dict[str, int] = {"supervisor": graph.pid}
     started = threading.Event()
 
     def read_output():
@@ -83,6 +109,7 @@ def main() -> int:
         if graph.poll() is None:
             graph.terminate()
             graph.wait(timeout=30)
+        shutil.rmtree(workdir, ignore_errors=True)
     wall = w1 - w0
     out = {"label": args.label, "workspace": args.workspace, "window_s": round(wall, 2)}
     out.update({f"{k}_cpu_per_wall_s": round((c1[k] - c0[k]) / wall, 3) for k in c0})
