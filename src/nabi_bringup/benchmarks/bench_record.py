@@ -8,8 +8,8 @@ stamps of the high-rate topics are read, straight from their CDR bytes) and coun
 what is missing against what was published:
 
 - the simulator's streams, published on a fixed grid of simulated time from its first state
-  (t = 0) to the last (t = duration): joint_states, sim/ground_truth and sim/contacts every
-  control period, imu/data every IMU period, the clock, actuator_status and
+  (t = 0) to the last (t = duration): joint_states and sim/ground_truth every control period,
+  sim/contacts every 4 ms, imu/data every IMU period, the clock, actuator_status and
   hw/<chain>/applied_command at their rates. Missing = the grid points between the first and
   last stamp without a message, plus a first sample later than t = 0 or a last one earlier than
   the duration (the run's start or end not in the bag);
@@ -46,7 +46,7 @@ sys.path.insert(0, str(ROOT / "test"))
 from graph_processes import claim_domain, cpu_hogs, isolated_env, stop_nodes  # noqa: E402
 
 # topic -> period of its stamps in simulated time [s], as the shipped sim.yaml publishes them
-SIM_GRID_S = {"/joint_states": 0.001, "/sim/ground_truth": 0.001, "/sim/contacts": 0.001,
+SIM_GRID_S = {"/joint_states": 0.001, "/sim/ground_truth": 0.001, "/sim/contacts": 0.004,
               "/imu/data": 0.0025, "/clock": 0.004, "/actuator_status": 0.01,
               "/hw/front/applied_command": 0.01, "/hw/back/applied_command": 0.01}
 # topic -> (node whose final diagnostics count what it published, the key)

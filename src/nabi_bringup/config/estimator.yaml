@@ -2,7 +2,8 @@
 # in the node; its defaults apply to every key not given here).
 /**:
   ros__parameters:
-    use_sim_time: true
+    # the time of every estimate is its IMU sample's stamp: no simulated clock to follow
+    use_sim_time: false
     # the feet stand on a horizontal plane when in contact (the filters' ground-height
     # measurement); false on terrain that is not flat
     flat_ground: true

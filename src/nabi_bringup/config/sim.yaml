@@ -15,7 +15,9 @@
     # the command limits (torque, gains, velocity, joint positions, command timeout) are the
     # robot's: hardware_config names its hardware YAML ('' = nabi_hw's shipped one)
     hardware_config: ""
-    contacts_rate_hz: 1000.0       # sim/contacts [Hz]
+    # sim/contacts [Hz]: the true contacts, for analysis (4 ms resolution); recorded, each
+    # message cost the simulator's loop and the recorder tens of microseconds at 1 kHz
+    contacts_rate_hz: 250.0
     clock_rate_hz: 250.0           # /clock [Hz]: each use_sim_time node wakes for every one
     actuator_status_rate_hz: 100.0 # actuator_status [Hz]
     diagnostics_rate_hz: 2.0       # diagnostics [Hz]

@@ -5,8 +5,8 @@ Every message of the chosen topics, at full rate, none dropped:
   where every publisher offers reliable (rosbag2's QoS adaptation: a reliable subscription
   would not match a best-effort publisher), with a deep queue (`queue_depth`);
 - the callbacks only stamp the receive time and put the bytes on a queue; one writer thread
-  takes them off and writes the MCAP file (`core.bag.BagWriter`), so compression and disk never
-  hold up a subscription;
+  takes them off every 20 ms and writes the MCAP file (`core.bag.BagWriter`), so compression and
+  disk never hold up a subscription, and no message wakes a second thread;
 - rclpy's C++ events executor serves the callbacks (about a quarter of the per-message cost of
   the SingleThreadedExecutor, measured here). Measured: 2800 messages/s (1 kHz joint_states
   and joint_commands, 800 Hz IMU) for 60 s, every one recorded, at 13-17 % of one slow core.
@@ -40,12 +40,12 @@ from __future__ import annotations
 
 import importlib
 import math
-import queue
 import re
 import signal
 import sys
 import threading
 import time
+from collections import deque
 from datetime import datetime
 from pathlib import Path
 
@@ -62,7 +62,7 @@ from nabi_bringup.core.bag import BagError, BagWriter, qos_profile_dict
 from nabi_bringup.core.msgdefs import MessageDefinitionError, MessageDefinitions
 from nabi_model.errors import ConfigError, NabiError
 
-_STOP = object()  # end-of-stream marker on the writer queue
+_STOP = object()  # end-of-stream marker on the writer's queue
 
 
 def message_class(type_name: str):
@@ -83,12 +83,19 @@ def default_bag_name() -> str:
 
 
 class WriterThread(threading.Thread):
-    """Takes (channel, bytes, receive ns) items off the queue and writes them, in arrival order."""
+    """Takes (channel, bytes, receive ns) items off its queue and writes them, in arrival order.
 
-    def __init__(self, bag: BagWriter):
+    `put` appends to a deque and wakes nobody: the thread looks at the queue every `period_s`
+    and writes everything there. A queue that woke the writer for each message (queue.SimpleQueue)
+    cost a thread wake-up and a hand-over of the interpreter lock per message, 2600 times a second
+    in the acceptance benchmark's recording (docs/BENCHMARKS.md, Real time, session 18)."""
+
+    def __init__(self, bag: BagWriter, period_s: float = 0.02):
         super().__init__(name="bag-writer", daemon=True)
         self.bag = bag
-        self.queue: queue.SimpleQueue = queue.SimpleQueue()
+        self._items: deque = deque()
+        self.put = self._items.append  # (atomic: the consumer's only work besides the stamp)
+        self.period_s = period_s
         self.error: BaseException | None = None
 
     def run(self) -> None:
@@ -96,9 +103,13 @@ class WriterThread(threading.Thread):
         # (the executor's thread) is the one that must keep up with the middleware
         from nabi_model.realtime import run_this_thread_normal
         run_this_thread_normal("bag-writer")
-        get, write = self.queue.get, self.bag.write
+        take, write, sleep, period = self._items.popleft, self.bag.write, time.sleep, self.period_s
         while True:
-            item = get()
+            try:
+                item = take()
+            except IndexError:  # written up: look again in a period
+                sleep(period)
+                continue
             if item is _STOP:
                 return
             if self.error is not None:
@@ -132,7 +143,7 @@ class Recorder(Node):
         self.bag = BagWriter(path, chunk_size_bytes=int(self.p["chunk_size_bytes"]))
         self.writer = WriterThread(self.bag)
         self.writer.start()
-        self._put = self.writer.queue.put
+        self._put = self.writer.put
         self._recording: dict[str, object] = {}
         self._refused: set[str] = set()  # topics that cannot be recorded; said once
         self.received = 0
@@ -242,7 +253,7 @@ class Recorder(Node):
 
     def finish(self) -> str:
         """Empty the queue, finish the bag; returns the summary line."""
-        self.writer.queue.put(_STOP)
+        self.writer.put(_STOP)
         self.writer.join()
         custom = {"nabi.recorder.received": str(self.received)}
         self.bag.close(custom)
@@ -316,7 +327,7 @@ def main(args=None) -> int:
         if node is not None:
             if not node.bag.closed:  # an error above: still leave a readable bag behind
                 try:
-                    node.writer.queue.put(_STOP)
+                    node.writer.put(_STOP)
                     node.writer.join(timeout=30)
                     node.bag.close()
                 except Exception as exc:  # noqa: BLE001 - reporting, then exiting non-zero

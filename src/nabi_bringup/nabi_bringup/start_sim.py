@@ -131,7 +131,11 @@ def graph(args: argparse.Namespace, config_dir: Path) -> list[NodeSpec]:
     common = []
     if args.namespace:
         common += ["-r", f"__ns:={args.namespace}", *clock_remap(args.namespace)]
-    common += ["-p", "use_sim_time:=true"]
+    # on the simulated /clock: the nodes whose own clock decides something (the gait controller's
+    # command and estimate timeouts, hold_peer's). The estimator takes its time from the stamps of
+    # its inputs and the recorder its receive times from the system clock: neither subscribes to
+    # /clock, which each subscriber receives 250 times a second
+    sim_time = common + ["-p", "use_sim_time:=true"]
 
     def params(name: str) -> list[str]:
         # a node without a file here has none shipped either (config_problems checks that)
@@ -149,7 +153,7 @@ def graph(args: argparse.Namespace, config_dir: Path) -> list[NodeSpec]:
     est_args = common + params("estimator")
     if args.estimator:
         est_args += ["-p", f"estimator:={args.estimator}"]
-    ctrl_args = common + params("gait_controller")
+    ctrl_args = sim_time + params("gait_controller")
     if args.gait:
         ctrl_args += ["-p", f"initial_gait:={args.gait}"]
     specs = [
@@ -159,7 +163,7 @@ def graph(args: argparse.Namespace, config_dir: Path) -> list[NodeSpec]:
                  tuple(est_args), "issue 4 (state estimation)"),
     ]
     if args.controller == "hold_peer":
-        specs.append(NodeSpec("hold_peer", "nabi_sim", "hold_peer", tuple(common), "issue 3 (simulation node)",
+        specs.append(NodeSpec("hold_peer", "nabi_sim", "hold_peer", tuple(sim_time), "issue 3 (simulation node)",
                               module="nabi_sim.tools.hold_peer", stage=STAGE_COMMAND))
     else:
         specs.append(NodeSpec("gait_controller", "nabi_control", "gait_controller", tuple(ctrl_args),

@@ -34,7 +34,10 @@ def test_options_reach_the_nodes_after_their_yaml_files(tmp_path):
     assert param(graph["gait_controller"], "initial_gait") == "pronk"
     assert param(graph["recorder"], "output_dir") == str(bag.absolute())
     for spec in graph.values():
-        assert spec.ros_args[:2] == ("-r", "__ns:=/robot1") and param(spec, "use_sim_time") == "true"
+        assert spec.ros_args[:2] == ("-r", "__ns:=/robot1")
+        # the simulated clock only where a node's own clock decides something (each subscriber
+        # receives /clock 250 times a second)
+        assert param(spec, "use_sim_time") == ("true" if spec.name == "gait_controller" else None)
         # the graph's own clock: two namespaced graphs on one domain shared /clock (issue 19.5)
         assert spec.ros_args[2:4] == ("-r", "/clock:=/robot1/clock")
     assert all("/clock:=" not in a for spec in specs(["--headless"]).values() for a in spec.ros_args)

@@ -317,16 +317,19 @@ class EstimatorNode(Node):
                 self._health_reason = d.health_reason
                 self._publish_diagnostics(t_s)
             self._health_reason = d.health_reason  # (the reason's figures move while it holds)
+            # (per value in Python: numpy's calls on these two- and three-element arrays cost
+            # more than the values; NaN, "no update this step", goes out as -1)
             fields = dict(
                 healthy=bool(d.healthy), health_reason=d.health_reason, reset_count=int(d.reset_count),
                 last_reset_reason=d.last_reset_reason,
-                mean_nis_per_dof=float(np.nan_to_num(d.mean_nis_per_dof, nan=-1.0)),
+                mean_nis_per_dof=_nan_as(float(d.mean_nis_per_dof)),
                 ground_innovation_m=d.ground_innovation_m.tolist(),  # (NaN: in the air)
                 ground_rejected_count=int(d.ground_rejected),
-                innovation_norm_m=np.nan_to_num(np.linalg.norm(d.innovation_m, axis=1), nan=-1.0).tolist(),
-                nis=np.nan_to_num(d.nis, nan=-1.0).tolist(),
-                position_std_m=float(np.max(d.position_std_m)),
-                velocity_std_m_s=float(np.max(d.velocity_std_m_s)))
+                innovation_norm_m=[_nan_as(math.sqrt(x * x + y * y + z * z))
+                                   for x, y, z in d.innovation_m.tolist()],
+                nis=[_nan_as(v) for v in d.nis.tolist()],
+                position_std_m=max(d.position_std_m.tolist()),
+                velocity_std_m_s=max(d.velocity_std_m_s.tolist()))
         self.pub_status.publish(encode_estimator_status(  # (rclpy's message: 0.4 ms at 50 Hz)
             split_stamp(t_s), self.kind, foot_name=list(LEG_NAMES),
             foot_in_contact=[bool(v) for v in contact], step_time_us=self._last_step_s * 1e6, **fields))
@@ -384,6 +387,12 @@ class EstimatorNode(Node):
             # the queue is empty: the next sample is most of a period away
             self.idle_collector.maybe_collect(0.5 * self.loop_stats.period_s)
         return 0
+
+
+def _nan_as(value: float, fill: float = -1.0) -> float:
+    """`value`, or `fill` where it is NaN (what np.nan_to_num(value, nan=fill) gives for a
+    finite value or NaN)."""
+    return fill if value != value else value
 
 
 def merge_imu_samples(samples: list[ImuSample]) -> ImuSample:

@@ -27,7 +27,8 @@ starting (the base down to 0.10 m before the stand-up, counted as a fall in 1 of
 With start_recorded_topics (the start script's --record) the world also waits until the recorder
 subscribes to each of those topics, so that a bag holds the run from its first state (the
 recorder, discovering the graph as it starts, used to miss its first second or two).
-Both publish /clock; every other node runs with use_sim_time. Deadline accounting of the stepping
+Both publish /clock; the nodes whose own clock decides something (the gait controller's
+timeouts) run with use_sim_time. Deadline accounting of the stepping
 loop (nabi_model.realtime.LoopStats: overruns, longest gap, state-to-command latency) goes out
 on diagnostics; real-time scheduling comes from NABI_RT (nabi_ros.run_node).
 
@@ -114,7 +115,9 @@ class SimNode(Node):
                                 "gains, velocity, joint positions, command timeout in sim time) the "
                                 "simulator applies as the hardware managers do; '' = nabi_hw's "
                                 "shipped config/hardware.yaml", None),
-        "contacts_rate_hz": (1000.0, "sim/contacts (true contacts) publish rate [Hz]", (1.0, 2000.0)),
+        "contacts_rate_hz": (250.0, "sim/contacts (true contacts) publish rate [Hz]; each message "
+                                    "to a reliable reader (the recorder) costs this loop tens of "
+                                    "microseconds", (1.0, 2000.0)),
         "clock_rate_hz": (250.0, "/clock publish rate; every node with use_sim_time takes each one "
                                  "in Python, so 1 kHz cost each of them 1000 wake-ups a second [Hz]",
                           (1.0, 2000.0)),
