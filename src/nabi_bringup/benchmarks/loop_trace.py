@@ -3,10 +3,12 @@
 inside (loop_trace_hook/sitecustomize.py) while `scripts/nabi sim` runs on the wall clock.
 
     scripts/nabi dev python src/nabi_bringup/benchmarks/loop_trace.py run --out DIR \\
-        [--gait pronk] [--seconds 30] [--seed 1]
+        [--gait pronk] [--seconds 30] [--seed 1] [--record none|bench|all]
     scripts/nabi dev python src/nabi_bringup/benchmarks/loop_trace.py report DIR [--examples 10]
 
-`run` starts the graph with the hook first on PYTHONPATH; each traced node writes its events
+`run` starts the graph with the hook first on PYTHONPATH (`--record bench`: with the recorder of
+the acceptance benchmark's topics, `all`: of every topic, as graph_cpu.py runs them; the bag in
+DIR/bag); each traced node writes its events
 (ticks, `spin_once` calls, subscription callbacks, publishes over 0.2 ms, garbage collections,
 diagnostics; on time.perf_counter, which is CLOCK_MONOTONIC) to DIR at exit, then `report` runs.
 `report` prints, per node: what each kind of event cost (per second of wall time, p50/p99/max);
@@ -189,6 +191,15 @@ def run(args) -> int:
                PYTHONPATH=os.pathsep.join(filter(None, [str(HOOK_DIR), os.environ.get("PYTHONPATH", "")])))
     command = [str(WORKSPACE / "scripts" / "nabi"), "sim", "--headless", "--gait", args.gait,
                "--clock", "realtime", "--duration", str(args.seconds), "--seed", str(args.seed)]
+    if args.record != "none":
+        import shutil
+        shutil.rmtree(out / "bag", ignore_errors=True)
+        shutil.rmtree(out / "config", ignore_errors=True)
+        command += ["--record", str(out / "bag")]
+    if args.record == "bench":
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        from graph_cpu import bench_config_dir
+        command += ["--config-dir", str(bench_config_dir(WORKSPACE, out))]
     print("loop_trace:", " ".join(command), file=sys.stderr)
     code = subprocess.run(command, env=env, cwd=WORKSPACE).returncode
     if code != 0:
@@ -205,6 +216,8 @@ def main(argv=None) -> int:
     r.add_argument("--seconds", type=float, default=30.0, help="simulated seconds (--duration)")
     r.add_argument("--seed", type=int, default=1)
     r.add_argument("--examples", type=int, default=10)
+    r.add_argument("--record", choices=("none", "bench", "all"), default="none",
+                   help="no recorder, the acceptance benchmark's topics, or every topic")
     p = sub.add_parser("report", help="report the traces in a directory")
     p.add_argument("directory")
     p.add_argument("--examples", type=int, default=10)

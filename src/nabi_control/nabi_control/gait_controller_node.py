@@ -45,6 +45,7 @@ from nabi_control.core.config import GaitControllerConfig
 from nabi_control.core.gait_controller import GaitController, shown
 
 N = len(JOINT_NAMES)
+HEALTH_LOG_PERIOD_S = 2.0  # the shortest interval between log lines on the estimator's verdict
 
 
 class JointSample(NamedTuple):
@@ -130,6 +131,11 @@ class GaitControllerNode(Node):
         self._stale_estimates = 0        # ticks whose latest estimate was stamped too long before
         self._estimate_healthy = True    # estimator/status's last word (healthy, reason)
         self._estimate_health_reason = ""
+        self._health_report_due = False  # that word changed and has not been said yet
+        self._health_changes = 0         # changes since the last log line about them
+        self._health_log_pending = False  # a change not in the log yet
+        self._health_logged_wall = -math.inf
+        self._last_tick_wall = -math.inf
         self._oldest_estimate_s = 0.0    # the largest such age
         self._index = None
         self._cmd_cdr = JointCommandEncoder(JOINT_NAMES)
@@ -207,14 +213,41 @@ class GaitControllerNode(Node):
         if fields is None:
             return
         _, _, healthy, reason = fields
-        changed = healthy != self._estimate_healthy
+        if healthy != self._estimate_healthy:
+            self._health_report_due = True  # said by the loop after its next tick (report_health)
         self._estimate_healthy, self._estimate_health_reason = healthy, reason
-        if changed:
-            if healthy:
-                self.get_logger().info("estimate healthy again: cmd_vel followed")
+
+    def report_health(self) -> None:
+        """Say that the estimator's verdict changed: diagnostics at each change, a log line of
+        the verdict at most every HEALTH_LOG_PERIOD_S (the last verdict is always logged, with the
+        changes since the line before). From the loop's idle time after a tick, never from the
+        callback: the log line and the diagnostics there took 1.0-1.5 ms, and a state arriving
+        meanwhile waited for them (docs/BENCHMARKS.md, session 18); a starved estimator's verdict
+        can change several times a second. The verdict itself is in effect from the callback on."""
+        if self._health_report_due:
+            self._health_report_due = False
+            self._health_changes += 1
+            self._health_log_pending = True
+            self._publish_diagnostics()
+            return  # (the log line in another idle slot: each fits in one, the two did not)
+        now = time.monotonic()
+        if self._health_log_pending and now - self._health_logged_wall >= HEALTH_LOG_PERIOD_S:
+            self._health_logged_wall = now
+            self._health_log_pending = False
+            changes = (f" ({self._health_changes} changes since the last line)"
+                       if self._health_changes > 1 else "")
+            self._health_changes = 0
+            if self._estimate_healthy:
+                self.get_logger().info(f"estimate healthy again: cmd_vel followed{changes}")
             else:
-                self.get_logger().warning(f"estimate unhealthy ({reason}): cmd_vel held at zero")
-            self._publish_diagnostics()  # (on a change only)
+                self.get_logger().warning(f"estimate unhealthy ({self._estimate_health_reason}): "
+                                          f"cmd_vel held at zero{changes}")
+
+    def health_report_waiting(self) -> bool:
+        """Whether report_health has something to say now."""
+        return self._health_report_due or (
+            self._health_log_pending
+            and time.monotonic() - self._health_logged_wall >= HEALTH_LOG_PERIOD_S)
 
     def _on_twist(self, msg: Twist) -> None:
         self._cmd_vel = (msg.linear.x, msg.angular.z)
@@ -355,15 +388,23 @@ class GaitControllerNode(Node):
                 if t - last_tick_stamp >= 0.9 * min_period or t < last_tick_stamp:  # reset: time went back
                     last_tick_stamp = t
                     self.tick()
+                    self._last_tick_wall = time.monotonic()
                     # the idle time until the next state is due: the diagnostics' turn (once a
-                    # second), then the garbage collector's
-                    if time.monotonic() - self._last_diag_wall > 1.0:
+                    # second, or the estimator's verdict changed), then the garbage collector's
+                    if self.health_report_waiting():
+                        self._last_diag_wall = time.monotonic()
+                        self.report_health()
+                    elif time.monotonic() - self._last_diag_wall > 1.0:
                         self._last_diag_wall = time.monotonic()
                         self._publish_diagnostics()
                     self.idle_collector.maybe_collect(
                         self.tick_period_s - (time.perf_counter() - self._joints_rx_wall) - 0.0002)
                 else:
                     self._joints_new = False
+            elif self.health_report_waiting() and time.monotonic() - self._last_tick_wall > 0.1:
+                # (no states flowing: said without waiting for a tick)
+                self._last_diag_wall = time.monotonic()
+                self.report_health()
             elif time.monotonic() - self._last_diag_wall > 1.5:  # no states: diagnostics anyway
                 self._last_diag_wall = time.monotonic()
                 self._publish_diagnostics()
