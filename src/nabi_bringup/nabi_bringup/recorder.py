@@ -87,8 +87,9 @@ class WriterThread(threading.Thread):
 
     `put` appends to a deque and wakes nobody: the thread looks at the queue every `period_s`
     and writes everything there. A queue that woke the writer for each message (queue.SimpleQueue)
-    cost a thread wake-up and a hand-over of the interpreter lock per message, 2600 times a second
-    in the acceptance benchmark's recording (docs/BENCHMARKS.md, Real time, session 18)."""
+    cost a thread wake-up and a hand-over of the interpreter lock per message: the recorder of
+    the acceptance benchmark's topics took 0.25 core with it (and /clock), 0.19 after both went
+    (docs/BENCHMARKS.md, Real time, session 18)."""
 
     def __init__(self, bag: BagWriter, period_s: float = 0.02):
         super().__init__(name="bag-writer", daemon=True)
