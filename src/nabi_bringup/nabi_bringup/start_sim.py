@@ -127,6 +127,24 @@ RECORDED_FROM_THE_START = {
 }
 
 
+def recorder_topics(config_dir: Path) -> set[str] | None:
+    """The topics recorder.yaml in config_dir names (leading '/' dropped: the graph's names are
+    relative and it runs in one namespace), or None when it names none (every topic) or cannot
+    be read (config_problems says why). The world is held for these only: held for a topic the
+    recorder never takes, it waited start_timeout_s (10 s) and then started with a warning."""
+    import yaml
+    try:
+        doc = yaml.safe_load((config_dir / "recorder.yaml").read_text())
+    except (OSError, yaml.YAMLError):
+        return None
+    topics = []
+    for value in (doc.values() if isinstance(doc, dict) else ()):
+        params = value.get("ros__parameters") if isinstance(value, dict) else None
+        if isinstance(params, dict) and isinstance(params.get("topics"), list):
+            topics += [str(t).lstrip("/") for t in params["topics"] if str(t)]
+    return set(topics) or None
+
+
 def graph(args: argparse.Namespace, config_dir: Path) -> list[NodeSpec]:
     common = []
     if args.namespace:
@@ -169,7 +187,9 @@ def graph(args: argparse.Namespace, config_dir: Path) -> list[NodeSpec]:
         specs.append(NodeSpec("gait_controller", "nabi_control", "gait_controller", tuple(ctrl_args),
                               "issue 5 (gait state machine)", module="nabi_control.gait_controller_node"))
     if args.record:
-        topics = [t for spec in specs for t in RECORDED_FROM_THE_START.get(spec.name, ())]
+        chosen = recorder_topics(config_dir)  # (None: every topic)
+        topics = [t for spec in specs for t in RECORDED_FROM_THE_START.get(spec.name, ())
+                  if chosen is None or t in chosen]
         specs = [dataclasses.replace(spec, ros_args=spec.ros_args + (
             "-p", f"start_recorded_topics:=[{', '.join(topics)}]")) if spec.name == "sim" else spec
                  for spec in specs]

@@ -151,3 +151,18 @@ def test_the_robot_graph_gets_the_same_treatment(tmp_path):
     graph = {s.name: s for s in start_robot.graph(default_config_path(), "")}
     assert {name: spec.realtime for name, spec in graph.items()} == start_robot.REALTIME
     assert all(s.realtime == "" for s in start_robot.graph(default_config_path(), "", "normal"))
+
+
+def test_the_world_is_held_only_for_topics_the_recorder_takes(tmp_path):
+    """With --record and a recorder.yaml that names topics, the simulator waits at its first
+    state for those of the per-period streams only (it waited start_timeout_s for the others,
+    which the recorder never subscribes to, and then warned)."""
+    import shutil
+    config = tmp_path / "config"
+    shutil.copytree(CONFIG, config)
+    rec = config / "recorder.yaml"
+    rec.write_text(rec.read_text().replace("topics: []", 'topics: ["/sim/ground_truth", "odom", "diagnostics"]'))
+    held = param(specs(["--headless", "--record", str(tmp_path / "bag")], config)["sim"], "start_recorded_topics")
+    assert held == "[sim/ground_truth, odom]"
+    every = param(specs(["--headless", "--record", str(tmp_path / "bag2")])["sim"], "start_recorded_topics")
+    assert every.startswith("[joint_states, imu/data, sim/ground_truth") and "gait/state" in every
