@@ -78,10 +78,14 @@ def main() -> int:
                "realtime", "--duration", f"{duration:g}", "--seed", str(args.seed)]
     if args.record != "none":
         command += ["--record", str(workdir / "bag")]
-    if args.record == "bench":
-        command += ["--config-dir", str(bench_config_dir(Path(args.workspace), workdir))]
-    graph = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                             start_new_session=True)
+    try:
+        if args.record == "bench":
+            command += ["--config-dir", str(bench_config_dir(Path(args.workspace), workdir))]
+        graph = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                 start_new_session=True)
+    except BaseException:
+        shutil.rmtree(workdir, ignore_errors=True)
+        raise
     pids: dict[str, int] = {"supervisor": graph.pid}
     started = threading.Event()
 

@@ -127,22 +127,27 @@ RECORDED_FROM_THE_START = {
 }
 
 
-def recorder_topics(config_dir: Path) -> set[str] | None:
-    """The topics recorder.yaml in config_dir names (leading '/' dropped: the graph's names are
-    relative and it runs in one namespace), or None when it names none (every topic) or cannot
-    be read (config_problems says why). The world is held for these only: held for a topic the
-    recorder never takes, it waited start_timeout_s (10 s) and then started with a warning."""
+def recorder_topics(config_dir: Path, namespace: str = "") -> set[str] | None:
+    """The topics recorder.yaml in config_dir names, as names relative to the graph's namespace
+    (a relative name as it is; an absolute one inside the namespace without it; one outside the
+    graph, or private, left out), or None when it names none (every topic) or cannot be read
+    (config_problems says why). The world is held for these only: held for a topic the recorder
+    never takes, it waited start_timeout_s (10 s) and then started with a warning."""
     import yaml
     try:
         doc = yaml.safe_load((config_dir / "recorder.yaml").read_text())
     except (OSError, yaml.YAMLError):
         return None
-    topics = []
+    names = []
     for value in (doc.values() if isinstance(doc, dict) else ()):
         params = value.get("ros__parameters") if isinstance(value, dict) else None
         if isinstance(params, dict) and isinstance(params.get("topics"), list):
-            topics += [str(t).lstrip("/") for t in params["topics"] if str(t)]
-    return set(topics) or None
+            names += [str(t) for t in params["topics"] if str(t)]
+    if not names:
+        return None
+    prefix = namespace.rstrip("/") + "/"  # ("/" without a namespace)
+    return {t[len(prefix):] if t.startswith(prefix) else t for t in names
+            if not t.startswith("~") and (not t.startswith("/") or t.startswith(prefix))}
 
 
 def graph(args: argparse.Namespace, config_dir: Path) -> list[NodeSpec]:
@@ -187,7 +192,7 @@ def graph(args: argparse.Namespace, config_dir: Path) -> list[NodeSpec]:
         specs.append(NodeSpec("gait_controller", "nabi_control", "gait_controller", tuple(ctrl_args),
                               "issue 5 (gait state machine)", module="nabi_control.gait_controller_node"))
     if args.record:
-        chosen = recorder_topics(config_dir)  # (None: every topic)
+        chosen = recorder_topics(config_dir, args.namespace)  # (None: every topic)
         topics = [t for spec in specs for t in RECORDED_FROM_THE_START.get(spec.name, ())
                   if chosen is None or t in chosen]
         specs = [dataclasses.replace(spec, ros_args=spec.ros_args + (

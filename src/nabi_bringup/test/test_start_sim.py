@@ -40,6 +40,8 @@ def test_options_reach_the_nodes_after_their_yaml_files(tmp_path):
         assert param(spec, "use_sim_time") == ("true" if spec.name == "gait_controller" else None)
         # the graph's own clock: two namespaced graphs on one domain shared /clock (issue 19.5)
         assert spec.ros_args[2:4] == ("-r", "/clock:=/robot1/clock")
+    assert load("estimator")["use_sim_time"] is False  # (the file would set it otherwise)
+    assert param(specs(["--headless", "--controller", "hold_peer"])["hold_peer"], "use_sim_time") == "true"
     assert all("/clock:=" not in a for spec in specs(["--headless"]).values() for a in spec.ros_args)
     assert (sim.stage, graph["gait_controller"].stage, graph["recorder"].stage) == \
         (STAGE_ROBOT, STAGE_COMMAND, STAGE_OBSERVER)
@@ -166,3 +168,9 @@ def test_the_world_is_held_only_for_topics_the_recorder_takes(tmp_path):
     assert held == "[sim/ground_truth, odom]"
     every = param(specs(["--headless", "--record", str(tmp_path / "bag2")])["sim"], "start_recorded_topics")
     assert every.startswith("[joint_states, imu/data, sim/ground_truth") and "gait/state" in every
+    # in a namespace: an absolute name inside it counts, one outside the graph does not
+    rec.write_text(rec.read_text().replace('["/sim/ground_truth", "odom", "diagnostics"]',
+                                           '["/sim/ground_truth", "/robot1/odom", "gait/state"]'))
+    held = param(specs(["--headless", "--record", str(tmp_path / "bag3"), "--namespace", "robot1"],
+                       config)["sim"], "start_recorded_topics")
+    assert held == "[odom, gait/state]"

@@ -215,6 +215,7 @@ class GaitControllerNode(Node):
         _, _, healthy, reason = fields
         if healthy != self._estimate_healthy:
             self._health_report_due = True  # said by the loop after its next tick (report_health)
+            self._health_changes += 1       # (counted here: two between ticks are two)
         self._estimate_healthy, self._estimate_health_reason = healthy, reason
 
     def report_health(self) -> None:
@@ -226,22 +227,25 @@ class GaitControllerNode(Node):
         can change several times a second. The verdict itself is in effect from the callback on."""
         if self._health_report_due:
             self._health_report_due = False
-            self._health_changes += 1
             self._health_log_pending = True
             self._publish_diagnostics()
             return  # (the log line in another idle slot: each fits in one, the two did not)
         now = time.monotonic()
         if self._health_log_pending and now - self._health_logged_wall >= HEALTH_LOG_PERIOD_S:
-            self._health_logged_wall = now
-            self._health_log_pending = False
-            changes = (f" ({self._health_changes} changes since the last line)"
-                       if self._health_changes > 1 else "")
-            self._health_changes = 0
-            if self._estimate_healthy:
-                self.get_logger().info(f"estimate healthy again: cmd_vel followed{changes}")
-            else:
-                self.get_logger().warning(f"estimate unhealthy ({self._estimate_health_reason}): "
-                                          f"cmd_vel held at zero{changes}")
+            self._log_health(now)
+
+    def _log_health(self, now: float) -> None:
+        """The log line of report_health: the verdict now, and the changes since the last line."""
+        self._health_logged_wall = now
+        self._health_log_pending = False
+        changes = (f" ({self._health_changes} changes since the last line)"
+                   if self._health_changes > 1 else "")
+        self._health_changes = 0
+        if self._estimate_healthy:
+            self.get_logger().info(f"estimate healthy again: cmd_vel followed{changes}")
+        else:
+            self.get_logger().warning(f"estimate unhealthy ({self._estimate_health_reason}): "
+                                      f"cmd_vel held at zero{changes}")
 
     def health_report_waiting(self) -> bool:
         """Whether report_health has something to say now."""
@@ -372,7 +376,10 @@ class GaitControllerNode(Node):
             split_stamp(self.get_clock().now().nanoseconds * 1e-9), [status]))
 
     def close(self) -> None:
-        """The whole run's diagnostics once more, as the node stops."""
+        """The estimator's last verdict into the log if it is not there yet, and the whole run's
+        diagnostics once more, as the node stops."""
+        if self._health_log_pending:
+            self._log_health(time.monotonic())
         publish_final(self._publish_diagnostics)
 
     def run(self, executor) -> int:

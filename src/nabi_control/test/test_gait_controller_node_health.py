@@ -3,8 +3,6 @@
 two took 1.0-1.5 ms while the next joint state waited. Diagnostics go out at every change, the log
 line at most every HEALTH_LOG_PERIOD_S with the last verdict and how many changes it covers. The
 node is built in this process and given the bytes its subscription would get."""
-import time
-
 import pytest
 
 rclpy = pytest.importorskip("rclpy")
@@ -62,19 +60,33 @@ def test_a_change_takes_effect_at_once_and_is_said_after_the_tick(node):
     assert not node.health_report_waiting()
 
 
-def test_flips_within_the_log_period_are_each_in_the_diagnostics_and_logged_once(node):
+def test_flips_within_the_log_period_are_each_in_the_diagnostics_and_logged_once(node, monkeypatch):
     give_status(node, False, "gated")
     node.report_health()
     node.report_health()
     assert len(node.lines) == 1
+    monkeypatch.setattr(gait_controller_node, "HEALTH_LOG_PERIOD_S", 1e9)  # (no wall-clock race)
     for healthy in (True, False, True):  # a starved estimator's verdict going back and forth
         give_status(node, healthy, "" if healthy else "gated")
         node.report_health()
-    assert [p[1] for p in node.published] == [False, True, False, True]
+    give_status(node, False, "gated")  # two changes before the loop's next idle slot
+    give_status(node, True)
+    node.report_health()
+    assert [p[1] for p in node.published] == [False, True, False, True, True]
     assert len(node.lines) == 1 and not node.health_report_waiting()  # within the period
-    node._health_logged_wall = time.monotonic() - gait_controller_node.HEALTH_LOG_PERIOD_S
+    node._health_logged_wall = -1e12  # the period has passed
     assert node.health_report_waiting()
     node.report_health()
-    assert node.lines[-1] == ("info", "estimate healthy again: cmd_vel followed (3 changes since "
+    assert node.lines[-1] == ("info", "estimate healthy again: cmd_vel followed (5 changes since "
                                       "the last line)")
     assert not node.health_report_waiting()
+
+
+def test_a_verdict_not_logged_yet_is_logged_as_the_node_stops(node, monkeypatch):
+    monkeypatch.setattr(gait_controller_node, "HEALTH_LOG_PERIOD_S", 1e9)
+    node._health_logged_wall = 0.0  # a line was just written
+    give_status(node, False, "gated")
+    node.report_health()  # diagnostics; the line waits for the period
+    assert node.lines == []
+    node.close()
+    assert node.lines == [("warning", "estimate unhealthy (gated): cmd_vel held at zero")]

@@ -328,6 +328,7 @@ class EstimatorNode(Node):
                 innovation_norm_m=[_nan_as(math.sqrt(x * x + y * y + z * z))
                                    for x, y, z in d.innovation_m.tolist()],
                 nis=[_nan_as(v) for v in d.nis.tolist()],
+                # (square roots of the clipped diagonal: finite, or the filter has reset)
                 position_std_m=max(d.position_std_m.tolist()),
                 velocity_std_m_s=max(d.velocity_std_m_s.tolist()))
         self.pub_status.publish(encode_estimator_status(  # (rclpy's message: 0.4 ms at 50 Hz)
@@ -391,7 +392,7 @@ class EstimatorNode(Node):
 
 def _nan_as(value: float, fill: float = -1.0) -> float:
     """`value`, or `fill` where it is NaN (what np.nan_to_num(value, nan=fill) gives for a
-    finite value or NaN)."""
+    finite value or NaN; an infinity goes out as itself, where nan_to_num made it +-1.8e308)."""
     return fill if value != value else value
 
 

@@ -363,15 +363,19 @@ def test_unplug_replug_recovers_without_restart(graph):
     g.wait(lambda: "disconnected" in g.diag("front")[2]["faults"], "front names the fault")
     level, message, values, _ = g.diag("front")
     assert level == 2 and values["enabled"] == "False"
-    back = g.probe.count("hw/back/joint_states")
-    g.wait(lambda: g.probe.count("hw/back/joint_states") > back + 20, "back goes on")
-    # what was in flight when the port went away has arrived by now (beside two CPU hogs 3
-    # front halves came after the fault was seen, against a fixed allowance of 2): from here
-    # the front half stays still while the back half flows
-    half = g.probe.count("hw/front/joint_states")
-    back = g.probe.count("hw/back/joint_states")
-    g.wait(lambda: g.probe.count("hw/back/joint_states") > back + 20, "back goes on")
-    assert g.probe.count("hw/front/joint_states") == half, "stale front halves published"
+    # no stale front halves: the front count comes to rest while the back half flows. What was
+    # in flight when the port went away may still arrive (beside two CPU hogs 3 front halves
+    # came after the fault was seen, against a fixed allowance of 2 once), so the count is taken
+    # over windows of 20 back halves until one holds no front half; a manager that kept
+    # publishing front halves would put some in every window
+    for _ in range(5):
+        half = g.probe.count("hw/front/joint_states")
+        back = g.probe.count("hw/back/joint_states")
+        g.wait(lambda: g.probe.count("hw/back/joint_states") > back + 20, "back goes on")
+        if g.probe.count("hw/front/joint_states") == half:
+            break
+    else:
+        raise AssertionError("front halves still published in every window of 20 back halves")
     assert not g.enable("front").success  # refused while the port is away
     g.emulators["front"].send_signal(signal.SIGUSR2)  # plugged back in
     g.wait(lambda: g.diag("front")[2]["faults"] == ""
