@@ -7,7 +7,7 @@ and the loops' deadline figures from the recorded diagnostics (nabi_model.realti
     scripts/nabi dev python src/nabi_control/benchmarks/bench_graph_gaits.py
         [--scenarios stand,pronk,jump,tilt,walk,push] [--seeds 10] [--pronk-seconds 60]
         [--clock lockstep|realtime] [--scheduling rt|normal] [--load N] [--max-rtf 0]
-        [--json out.json] [--keep DIR]
+        [--json out.json] [--keep DIR] [--operator-executor events|single]
 
   stand  --stand-seconds of balancing (seed 0): falls, largest tilt.
   walk   VCOS walking at +0.25 m/s until --walk-steps steps (touchdown or timeout events)
@@ -30,8 +30,12 @@ realtime: the simulated robot never waits, as the robot does not; --scheduling p
 start script's real-time treatment of the nodes (rt, the default, or normal) and --load N runs N
 CPU-bound processes at normal priority beside the graph (what a browser or a compile does to a
 laptop). Each run's table row carries the clock, the simulator's state-to-command latency
-p50/p99, the controller's overruns and its ticks per second of wall time. Prints a Markdown
-report; --json writes every number.
+p50/p99, the controller's overruns, its longest gap and its ticks per second of wall time, and
+what the machine did meanwhile: the CPU of the graph, of this script and of everything else,
+and the hypervisor's steal of the vCPUs (nabi_model.realtime.StealWatch, read every 20 ms):
+stalls of a vCPU of at least 50 ms, and how much of the controller's longest gap was stolen --
+on the 2-vCPU dev machines the host takes a vCPU for 100 ms at a time, and no loop inside the
+machine can answer meanwhile. Prints a Markdown report; --json writes every number.
 """
 from __future__ import annotations
 
@@ -54,6 +58,7 @@ from pathlib import Path
 import numpy as np
 import rclpy
 import rclpy.executors
+from rclpy.experimental import EventsExecutor
 from geometry_msgs.msg import Twist, Vector3
 from rosgraph_msgs.msg import Clock
 
@@ -78,7 +83,7 @@ def DIE_WITH_PARENT():  # noqa: N802 - run in the child before exec: SIGTERM whe
 FOOT_RADIUS_M = 0.02
 RECORDED = ["sim/ground_truth", "sim/contacts", "gait/state", "cmd_vel", "odom", "diagnostics"]
 WALK_SPEED_M_S = 0.25
-SETTINGS = {"clock": "lockstep", "scheduling": "rt"}  # set in main()
+SETTINGS = {"clock": "lockstep", "scheduling": "rt", "operator_executor": "events"}  # set in main()
 PUSH_N, PUSH_S = 14.0, 0.1
 
 
@@ -152,6 +157,8 @@ def config_dir(workdir: Path, max_rtf: float, controller: dict) -> Path:
 
 
 MACHINE: dict = {}  # the machine's state during the last run_graph (see machine_state)
+STEAL: list = [None]  # the last run_graph's realtime.StealWatch
+STALL_MIN_S = 0.05  # a step of a vCPU's steal counter at least this long is a stall of that CPU
 
 
 def cpu_seconds() -> dict:
@@ -170,6 +177,7 @@ def machine_state(before: dict, after: dict, graph_cpu_s: float, wall_s: float) 
     read against these."""
     own = resource.getrusage(resource.RUSAGE_SELF)
     return {"graph_cpu_per_wall_s": graph_cpu_s / wall_s,
+            "operator_cpu_per_wall_s": (own.ru_utime + own.ru_stime - before["self"]) / wall_s,
             "other_cpu_per_wall_s": (after["busy"] - before["busy"] - graph_cpu_s
                                      - (own.ru_utime + own.ru_stime - before["self"])) / wall_s,
             "iowait_per_wall_s": (after["iowait"] - before["iowait"]) / wall_s,
@@ -195,7 +203,11 @@ def run_graph(workdir: Path, seed: int, duration_s: float, gait: str | None, max
     with realtime.threads_started_at(realtime.RealtimeRequest("fifo", 10)):
         rclpy.init(context=context, domain_id=DOMAIN_ID)
         node = rclpy.create_node("bench_operator", context=context)
-    executor = rclpy.executors.SingleThreadedExecutor(context=context)
+    # the events executor: the operator takes /clock (250 Hz) and gait/state (200 Hz); with the
+    # single-threaded executor it used 0.16 of a core during a run, which the estimator and the
+    # kernel's reserve for normal tasks then lacked (docs/BENCHMARKS.md, session 19)
+    executor = (EventsExecutor(context=context) if SETTINGS["operator_executor"] == "events"
+                else rclpy.executors.SingleThreadedExecutor(context=context))
     executor.add_node(node)
     op = Operator(node)
     log = open(workdir / "graph.log", "w")
@@ -204,6 +216,7 @@ def run_graph(workdir: Path, seed: int, duration_s: float, gait: str | None, max
         own = resource.getrusage(resource.RUSAGE_SELF)
         children = resource.getrusage(resource.RUSAGE_CHILDREN)  # the graph's, once it is waited for
         cpu0 = dict(cpu_seconds(), self=own.ru_utime + own.ru_stime)
+        steal = realtime.StealWatch().start()
         t0 = time.perf_counter()
         # the graph dies with this script, however it ends (a graph left behind at real-time
         # priority, its operator gone, once kept a core busy until killed)
@@ -213,10 +226,12 @@ def run_graph(workdir: Path, seed: int, duration_s: float, gait: str | None, max
             executor.spin_once(timeout_sec=0.01)
             script(op, executor)
         wall = time.perf_counter() - t0
+        steal.stop()
         done = resource.getrusage(resource.RUSAGE_CHILDREN)  # every node the start script waited for
         MACHINE.clear()
         MACHINE.update(machine_state(cpu0, cpu_seconds(), done.ru_utime + done.ru_stime
                                      - children.ru_utime - children.ru_stime, wall))
+        STEAL[0] = steal
         if proc.returncode != 0:
             raise RuntimeError(f"graph exited {proc.returncode}: see {workdir / 'graph.log'}")
     finally:
@@ -226,6 +241,28 @@ def run_graph(workdir: Path, seed: int, duration_s: float, gait: str | None, max
         rclpy.shutdown(context=context)
         log.close()
     return bag, op, wall
+
+
+def steal_figures(sim: dict, ctrl: dict) -> dict:
+    """What the hypervisor took during the last run (realtime.StealWatch): each vCPU's steal,
+    its stalls (steps of the steal counter of at least STALL_MIN_S: no loop inside the machine
+    can be held that long by anything else at SCHED_FIFO), and how much of the simulator's and
+    the controller's longest gap was stolen from a vCPU (the most of any CPU in that window)."""
+    watch = STEAL[0]
+    if watch is None:
+        return {}
+    stalls = watch.stalls(STALL_MIN_S)
+    out = {"steal_s_per_cpu": [round(s, 3) for s in watch.total_s()],
+           "stolen_stalls": len(stalls),
+           "stolen_stall_longest_ms": round(max((s[3] for s in stalls), default=0.0) * 1e3, 1)}
+    for name, d in (("sim", sim), ("ctrl", ctrl)):
+        try:
+            gap_s = float(d["loop_longest_gap_ms"]) * 1e-3
+            end_s = float(d["loop_longest_gap_end_s"])
+        except (KeyError, TypeError, ValueError):
+            continue
+        out[f"{name}_longest_gap_stolen_ms"] = round(max(watch.stolen_s(end_s - gap_s, end_s), default=0.0) * 1e3, 1)
+    return out
 
 
 def deadlines(report: dict) -> dict:
@@ -244,7 +281,7 @@ def deadlines(report: dict) -> dict:
             "est_latency_p99_ms": est.get("loop_latency_ms_p99"),
             # the same work's compute time per tick: how fast the machine ran this run
             "ctrl_busy_p50_ms": ctrl.get("loop_busy_ms_p50"), "sim_busy_p50_ms": sim.get("loop_busy_ms_p50"),
-            "est_busy_p50_ms": est.get("loop_busy_ms_p50"), **MACHINE,
+            "est_busy_p50_ms": est.get("loop_busy_ms_p50"), **MACHINE, **steal_figures(sim, ctrl),
             # odom against the truth, every axis (analysis.metrics.estimate_errors)
             "estimate": report.get("estimate", {}).get("errors")}
 
@@ -421,8 +458,10 @@ def deadline_cells(r: dict) -> str:
         v = r.get(key)
         return "n/a" if v is None else f"{v:.{digits}f}"
     return (f"{r['clock']} | {f('s2c_p50_ms')} / {f('s2c_p99_ms')} / {f('s2c_max_ms', 1)} | "
-            f"{f('ctrl_overrun_pct', 3)} | {f('ctrl_ticks_per_wall_s', 0)} | "
-            f"{f('graph_cpu_per_wall_s')} / {f('other_cpu_per_wall_s')} / {f('steal_per_wall_s', 3)}")
+            f"{f('ctrl_overrun_pct', 3)} | {f('ctrl_longest_gap_ms', 1)} ({f('ctrl_longest_gap_stolen_ms', 0)}) | "
+            f"{f('ctrl_ticks_per_wall_s', 0)} | "
+            f"{f('graph_cpu_per_wall_s')} / {f('operator_cpu_per_wall_s')} / {f('other_cpu_per_wall_s')} | "
+            f"{f('steal_per_wall_s', 3)}, {r.get('stolen_stalls', 'n/a')} ({f('stolen_stall_longest_ms', 0)})")
 
 
 def z_error_cell(r: dict) -> str:
@@ -435,8 +474,10 @@ def drift_cell(r: dict) -> str:
     return "n/a" if not e else f"{e['drift_xy_m']:.3f} / {e['path_xy_m']:.2f}"
 
 
-DEADLINE_HEAD = ("clock | state-to-command p50 / p99 / max [ms] | controller overruns [%] | controller ticks per wall s"
-                 " | CPU s per wall s: graph / outside it / steal")
+DEADLINE_HEAD = ("clock | state-to-command p50 / p99 / max [ms] | controller overruns [%] | controller's longest gap "
+                 "(of it stolen from a vCPU) [ms] | controller ticks per wall s | CPU s per wall s: graph / "
+                 "operator / outside both | steal [s per wall s], vCPU stalls >= 50 ms (longest [ms])")
+DEADLINE_SEP = "---|" * (DEADLINE_HEAD.count("|") + 1)
 
 
 def markdown(results: dict) -> str:
@@ -445,7 +486,7 @@ def markdown(results: dict) -> str:
         runs = results["pronk"]
         lines += ["| seed | pronking [s] | falls | hops | height min / mean / max [m] | max roll / pitch [rad] | "
                   "odom z error max abs [m] | sim s per wall s | " + DEADLINE_HEAD + " |",
-                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+                  "|" + "---|" * 8 + DEADLINE_SEP]
         for r in runs:
             lines.append(f"| {r['seed']} | {r['pronk_s']:.1f} | {r['falls']} | {r['hops']} | "
                          f"{r['height_min_m']:.3f} / {r['height_mean_m']:.3f} / {r['height_max_m']:.3f} | "
@@ -455,14 +496,14 @@ def markdown(results: dict) -> str:
         lines += ["", f"in-place pronking: {ok} of {len(runs)} runs without a fall, every hop >= 0.15 m", ""]
     if "stand" in results:
         lines += ["| seed | standing [s] | falls | max roll / pitch [rad] | " + DEADLINE_HEAD + " |",
-                  "|---|---|---|---|---|---|---|---|---|"]
+                  "|" + "---|" * 4 + DEADLINE_SEP]
         for r in results["stand"]:
             lines.append(f"| {r['seed']} | {r['stand_s']:.1f} | {r['falls']} | {r['max_abs_roll_rad']:.3f} / "
                          f"{r['max_abs_pitch_rad']:.3f} | {deadline_cells(r)} |")
         lines.append("")
     if "walk" in results:
         lines += [f"| seed | steps at {WALK_SPEED_M_S} m/s | falls | mean speed [m/s] | " + DEADLINE_HEAD + " |",
-                  "|---|---|---|---|---|---|---|---|---|"]
+                  "|" + "---|" * 4 + DEADLINE_SEP]
         for r in results["walk"]:
             lines.append(f"| {r['seed']} | {r['steps']} | {r['falls']} | {r['mean_v_m_s']:+.3f} | {deadline_cells(r)} |")
         lines.append("")
@@ -471,7 +512,7 @@ def markdown(results: dict) -> str:
                   + " | falls | odom z error max abs [m] | odom drift xy [m] over path [m] |",
                   "|---|" + "---|" * (len(results["jump"][0]["segments"]) + 3)]
         lines[-2] = lines[-2] + " " + DEADLINE_HEAD + " |"
-        lines[-1] = lines[-1] + "---|---|---|---|---|"
+        lines[-1] = lines[-1] + DEADLINE_SEP
         for r in results["jump"]:
             lines.append(f"| {r['seed']} | " + " | ".join(
                 f"{s['cmd_m_s']:+.1f} -> {s['mean_v_m_s']:+.3f}" for s in r["segments"]) + f" | {r['falls']} | "
@@ -479,7 +520,7 @@ def markdown(results: dict) -> str:
         lines.append("")
     if "tilt" in results:
         lines += ["| seed | tilt [rad] | max pitch [rad] | last outside 0.05 rad [s] | falls | " + DEADLINE_HEAD + " |",
-                  "|---|---|---|---|---|---|---|---|---|---|"]
+                  "|" + "---|" * 5 + DEADLINE_SEP]
         for r in results["tilt"]:
             lines.append(f"| {r['seed']} | {r['tilt_rad']:+.2f} | {r['max_abs_pitch_rad']:.3f} | "
                          f"{r['settle_0_05_s']:.2f} (of {r['observed_s']:.1f} observed) | {r['falls']} | "
@@ -511,6 +552,9 @@ def main(argv=None) -> int:
     parser.add_argument("--max-rtf", type=float, default=0.0, help="sim lockstep pacing (0 = unpaced)")
     parser.add_argument("--json", default=None)
     parser.add_argument("--keep", default=None, metavar="DIR", help="keep the bags and logs here")
+    parser.add_argument("--operator-executor", choices=("events", "single"), default="events",
+                        help="this script's own executor (single: rclpy's SingleThreadedExecutor, "
+                             "the one before session 19, for comparisons)")
     args = parser.parse_args(argv)
     global DOMAIN_ID
     DOMAIN_ID = claim_domain("bench_graph_gaits")  # never shared with a test or another run
@@ -519,10 +563,10 @@ def main(argv=None) -> int:
     if unknown:
         parser.error(f"unknown scenarios {sorted(unknown)}")
     root = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="bench_graph_gaits_"))
-    SETTINGS.update(clock=args.clock, scheduling=args.scheduling)
+    SETTINGS.update(clock=args.clock, scheduling=args.scheduling, operator_executor=args.operator_executor)
     results: dict = {"started": time.strftime("%Y-%m-%d %H:%M"), "load_1min": os.getloadavg()[0],
                      "max_rtf": args.max_rtf, "clock": args.clock, "scheduling": args.scheduling,
-                     "cpu_hogs": args.load}
+                     "cpu_hogs": args.load, "operator_executor": args.operator_executor}
     t0 = time.perf_counter()
     runs = {"stand": [("stand_0", stand_run, 0, args.stand_seconds)],
             "walk": [("walk_0", walk_run, 0, args.walk_steps)],

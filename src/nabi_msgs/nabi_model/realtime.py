@@ -36,11 +36,13 @@ and a latency histogram (whole-run p50, p99, max without keeping every sample).
 """
 from __future__ import annotations
 
+import bisect
 import contextlib
 import ctypes
 import gc
 import math
 import os
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -198,7 +200,6 @@ def raise_loop_thread(report: RealtimeReport) -> RealtimeReport:
     with python_other, every Python thread (the middleware's are not) to SCHED_OTHER instead."""
     request = report.request
     if request.python_other:
-        import threading
         for thread in threading.enumerate():
             try:
                 os.sched_setscheduler(thread.native_id or 0, os.SCHED_OTHER, os.sched_param(0))
@@ -391,6 +392,98 @@ class IdleCollector:
         return True
 
 
+class StealWatch:
+    """What the hypervisor took from each of this virtual machine's CPUs: the steal counters
+    of /proc/stat (time a vCPU was ready but the host ran something else), read by a thread every
+    period_s, on CLOCK_MONOTONIC.
+
+    Nothing inside the machine can delay a SCHED_FIFO 99 thread by 100 ms; a steal of the vCPU
+    it runs on can. On the 2-vCPU dev machines, a FIFO 99 thread waking every 1 ms on each CPU
+    was late by 99.7-116.6 ms eleven times in 170 s, each time with a 100 ms step of that CPU's
+    steal counter (docs/BENCHMARKS.md, session 19): the "100 ms stall" of the loops. A benchmark
+    keeps one of these beside the graph and says which of a loop's gaps the machine took.
+
+    The counters count in clock ticks (10 ms here): stalls() finds steps of at least min_s.
+    """
+
+    def __init__(self, period_s: float = 0.02, path: str = "/proc/stat", clock=time.monotonic):
+        if not period_s > 0:
+            raise ValueError(f"StealWatch: period_s must be > 0, got {period_s}")
+        self.period_s = period_s
+        self._path = path
+        self._clock = clock
+        self._tick_s = 1.0 / os.sysconf("SC_CLK_TCK")
+        self.samples: list[tuple[float, tuple[float, ...]]] = []  # (time, steal per CPU [s])
+        self._stop = None
+        self._thread = None
+
+    def sample(self) -> tuple[float, tuple[float, ...]]:
+        """One reading: (CLOCK_MONOTONIC time, each CPU's steal so far [s]), kept."""
+        with open(self._path) as f:
+            steal = tuple(int(line.split()[8]) * self._tick_s for line in f
+                          if line.startswith("cpu") and line[3:4].isdigit())
+        reading = (self._clock(), steal)
+        self.samples.append(reading)
+        return reading
+
+    def start(self) -> "StealWatch":
+        self._stop = threading.Event()
+        self.sample()
+
+        def run():
+            while not self._stop.wait(self.period_s):
+                self.sample()
+        self._thread = threading.Thread(target=run, name="steal_watch", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        if self._thread is not None:
+            self._stop.set()
+            self._thread.join()
+            self._thread = None
+            self.sample()
+
+    def cpus(self) -> int:
+        return len(self.samples[0][1]) if self.samples else 0
+
+    def total_s(self) -> tuple[float, ...]:
+        """Each CPU's steal over the watch."""
+        if len(self.samples) < 2:
+            return tuple(0.0 for _ in range(self.cpus()))
+        return tuple(b - a for a, b in zip(self.samples[0][1], self.samples[-1][1]))
+
+    def stolen_s(self, t0_s: float, t1_s: float) -> tuple[float, ...]:
+        """Each CPU's steal between the last reading at or before t0_s and the first at or
+        after t1_s (so at least what was stolen in [t0_s, t1_s], up to a period more)."""
+        if len(self.samples) < 2 or not t1_s >= t0_s:
+            return tuple(0.0 for _ in range(self.cpus()))
+        times = [t for t, _ in self.samples]
+        i = max(bisect.bisect_right(times, t0_s) - 1, 0)
+        j = min(bisect.bisect_left(times, t1_s), len(times) - 1)
+        return tuple(b - a for a, b in zip(self.samples[i][1], self.samples[j][1]))
+
+    def stalls(self, min_s: float = 0.05) -> list[tuple[int, float, float, float]]:
+        """(cpu, first reading, last reading, stolen [s]) for each run of consecutive readings
+        in which a CPU's steal grew, that grew by at least min_s in all."""
+        found = []
+        for cpu in range(self.cpus()):
+            start, stolen = None, 0.0
+            for (ta, a), (tb, b) in zip(self.samples, self.samples[1:]):
+                step = b[cpu] - a[cpu]
+                if step > 0:
+                    start = ta if start is None else start
+                    stolen += step
+                    end = tb
+                elif start is not None:
+                    if stolen >= min_s - 1e-9:
+                        found.append((cpu, start, end, stolen))
+                    start, stolen = None, 0.0
+            if start is not None and stolen >= min_s - 1e-9:
+                found.append((cpu, start, end, stolen))
+        return sorted(found, key=lambda s: s[1])
+
+
 class LogHistogram:
     """Whole-run percentiles of a positive quantity (seconds) without keeping the samples:
     log-spaced bins from 1 us to 10 s, each 2 % wide. Adding a sample allocates nothing."""
@@ -427,7 +520,9 @@ class LoopStats:
     latency(seconds) per answered sample (what the loop's latency means is the loop's to say:
     state-to-command at the simulator, receive-to-publish in a node). Overrun: a tick more than
     1.5 periods after the previous one (the loop missed at least one deadline). Percentiles are
-    over the whole run (LogHistogram).
+    over the whole run (LogHistogram). The nodes tick on CLOCK_MONOTONIC (time.monotonic or
+    time.perf_counter, the same clock in every process of the computer), so the end of the longest
+    gap (longest_gap_end_s) can be laid beside what the machine did then (StealWatch).
     """
 
     def __init__(self, period_s: float):
@@ -437,6 +532,7 @@ class LoopStats:
         self.ticks = 0
         self.overruns = 0
         self.longest_gap_s = 0.0
+        self.longest_gap_end_s = math.nan
         self._first_s = self._last_s = math.nan
         self.latencies = LogHistogram()
         self.busy_times = LogHistogram()
@@ -448,6 +544,7 @@ class LoopStats:
                 self.overruns += 1
             if gap > self.longest_gap_s:
                 self.longest_gap_s = gap
+                self.longest_gap_end_s = now_s
         else:
             self._first_s = now_s
         self._last_s = now_s
@@ -473,6 +570,7 @@ class LoopStats:
                 "loop_overruns": str(self.overruns),
                 "loop_overrun_pct": f"{100.0 * self.overruns / max(self.ticks - 1, 1):.3f}",
                 "loop_longest_gap_ms": ms(self.longest_gap_s),
+                "loop_longest_gap_end_s": "" if math.isnan(self.longest_gap_end_s) else f"{self.longest_gap_end_s:.6f}",
                 "loop_ticks_per_wall_s": "" if math.isnan(rate) else f"{rate:.1f}",
                 "loop_busy_ms_p50": ms(busy.percentile_s(50)), "loop_busy_ms_p99": ms(busy.percentile_s(99)),
                 "loop_busy_ms_max": ms(busy.max_s) if busy.count else "",

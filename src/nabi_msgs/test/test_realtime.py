@@ -263,3 +263,53 @@ def test_the_middleware_sender_thread_starts_at_normal_scheduling_in_a_realtime_
     sender = [n for n in threads if n.startswith("dds.asyn")]
     assert sender and all(threads[n] == os.SCHED_OTHER for n in sender), threads
     assert any(n.startswith("dds.shm") and threads[n] == os.SCHED_FIFO for n in threads), threads
+
+
+def test_loop_stats_says_when_the_longest_gap_ended():
+    stats = LoopStats(0.001)
+    assert stats.values()["loop_longest_gap_end_s"] == ""
+    for t in (10.000, 10.001, 10.050, 10.051, 10.060):
+        stats.tick(t)
+    assert stats.longest_gap_end_s == pytest.approx(10.050)
+    assert stats.values()["loop_longest_gap_end_s"] == "10.050000"
+
+
+def _proc_stat(steal_ticks):
+    """A /proc/stat with these steal counters (clock ticks) per CPU."""
+    lines = ["cpu  1 2 3 4 5 6 7 %d 0 0" % sum(steal_ticks)]
+    lines += [f"cpu{i} 1 2 3 4 5 6 7 {s} 0 0" for i, s in enumerate(steal_ticks)]
+    return "\n".join(lines + ["intr 0", "ctxt 0"]) + "\n"
+
+
+def test_steal_watch_finds_the_hypervisors_stalls_per_cpu(tmp_path):
+    from nabi_model.realtime import StealWatch
+    tick = 1.0 / os.sysconf("SC_CLK_TCK")
+    path = tmp_path / "stat"
+    now = [0.0]
+    watch = StealWatch(path=str(path), clock=lambda: now[0])
+    # cpu1: 0 ticks, then 10 ticks over two readings (one stall), then one lone tick; cpu0 quiet
+    for t, ticks in [(0.00, (0, 0)), (0.02, (0, 0)), (0.04, (0, 4)), (0.06, (0, 10)), (0.08, (0, 10)),
+                     (0.10, (0, 11)), (0.12, (0, 11))]:
+        now[0] = t
+        path.write_text(_proc_stat(ticks))
+        watch.sample()
+    assert watch.cpus() == 2
+    assert watch.total_s() == pytest.approx((0.0, 11 * tick))
+    stalls = watch.stalls(min_s=5 * tick)
+    assert len(stalls) == 1
+    cpu, start, end, stolen = stalls[0]
+    assert (cpu, start, end) == (1, 0.02, 0.06) and stolen == pytest.approx(10 * tick)
+    assert watch.stolen_s(0.03, 0.05) == pytest.approx((0.0, 10 * tick))  # the readings around it
+    assert watch.stolen_s(0.085, 0.095) == pytest.approx((0.0, 1 * tick))
+    assert watch.stolen_s(0.11, 0.12) == pytest.approx((0.0, 0.0))
+
+
+def test_steal_watch_reads_this_machines_counters():
+    from nabi_model.realtime import StealWatch
+    watch = StealWatch(period_s=0.005).start()
+    deadline = time.monotonic() + 10
+    while len(watch.samples) < 3 and time.monotonic() < deadline:
+        time.sleep(0.005)
+    watch.stop()
+    assert watch.cpus() >= 1 and len(watch.samples) >= 4
+    assert all(s >= 0 for s in watch.total_s())

@@ -149,6 +149,7 @@ def build_report(bag: Bag, options: ReportOptions = ReportOptions()) -> dict:
 
 
 LOOP_KEYS = ("loop_period_ms", "loop_ticks", "loop_overruns", "loop_overrun_pct", "loop_longest_gap_ms",
+             "loop_longest_gap_end_s",
              "loop_ticks_per_wall_s", "loop_busy_ms_p50", "loop_busy_ms_p99", "loop_busy_ms_max",
              "loop_latency_count", "loop_latency_ms_p50", "loop_latency_ms_p99",
              "loop_latency_ms_max")
