@@ -3,7 +3,7 @@ clock on /clock, then the bag read back with rosbags, a reader independent of th
 every expected topic is there, at its expected rate of simulated (header-stamp) time.
 
 The expectations follow the nodes the start script says it started: the simulator's topics
-always (joint_states and sim/ground_truth at 1 kHz, sim/contacts at 250 Hz, imu/data at 400 Hz,
+always (joint_states at 1 kHz, sim/ground_truth and sim/contacts at 250 Hz, imu/data at 400 Hz,
 actuator_status at 100 Hz, diagnostics, /clock), and the topics of the estimator and the gait
 controller when they are in the workspace. The graph runs in a namespace of its own and in a
 DDS domain of its own.
@@ -37,7 +37,7 @@ node.create_timer(0.01, lambda: pub.publish(msg))
 rclpy.spin(node)
 """
 # topic (relative) -> stamp rate [Hz] of simulated time (None: present, rate not fixed here)
-SIM_TOPICS = {"joint_states": 1000.0, "sim/ground_truth": 1000.0, "sim/contacts": 250.0,
+SIM_TOPICS = {"joint_states": 1000.0, "sim/ground_truth": 250.0, "sim/contacts": 250.0,
               "imu/data": 400.0, "actuator_status": 100.0, "hw/front/applied_command": 100.0,
               "hw/back/applied_command": 100.0, "diagnostics": None, "clock": 250.0}  # the graph's own clock, <ns>/clock
 NODE_TOPICS = {"gait_controller": {"joint_commands": None, "gait/state": None},

@@ -72,6 +72,7 @@ def run_graph(salt: int, seed: int) -> tuple[dict, dict]:
         sim = subprocess.Popen(
             [sys.executable, "-m", "nabi_sim.sim_node", "--ros-args", "-p", "clock_mode:=lockstep",
              "-p", "lockstep_timeout_s:=5.0", "-p", "start_timeout_s:=30.0",
+             "-p", "ground_truth_rate_hz:=1000.0",  # every step's truth compared
              "-p", f"seed:={seed}", "-p", f"duration_s:={SIM_SECONDS}"],
             env=env, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         procs.append(sim)

@@ -15,6 +15,10 @@
     # the command limits (torque, gains, velocity, joint positions, command timeout) are the
     # robot's: hardware_config names its hardware YAML ('' = nabi_hw's shipped one)
     hardware_config: ""
+    # sim/ground_truth [Hz]: the true base pose and twist, for analysis (4 ms resolution: a
+    # hop's apex within 0.02 mm); recorded, at 1 kHz it cost the simulator and the recorder
+    # about 0.1 core
+    ground_truth_rate_hz: 250.0
     # sim/contacts [Hz]: the true contacts, for analysis (4 ms resolution); recorded, each
     # message cost the simulator's loop and the recorder tens of microseconds at 1 kHz
     contacts_rate_hz: 250.0

@@ -68,7 +68,9 @@ def graph():
     # lost a third of the estimates or 85 ms of them in a row (the estimator's own real-time
     # rate is a benchmark's question, docs/BENCHMARKS.md)
     procs.append(start_node("nabi_sim.sim_node", "-p", "clock_mode:=lockstep", "-p", "seed:=3",
-                            "-p", "max_real_time_factor:=0.25", env=env))
+                            "-p", "max_real_time_factor:=0.25",
+                            "-p", "ground_truth_rate_hz:=1000.0",  # truth beside every estimate
+                            env=env))
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=DOMAIN_ID)
     node = rclpy.create_node("estimator_test", context=context)

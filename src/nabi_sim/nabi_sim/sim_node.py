@@ -115,6 +115,10 @@ class SimNode(Node):
                                 "gains, velocity, joint positions, command timeout in sim time) the "
                                 "simulator applies as the hardware managers do; '' = nabi_hw's "
                                 "shipped config/hardware.yaml", None),
+        "ground_truth_rate_hz": (250.0, "sim/ground_truth (true base pose and twist) publish rate "
+                                        "[Hz]; for analysis only (the recorder reads it, reliably): "
+                                        "at 1 kHz it cost this loop and the recorder about 0.1 core",
+                                 (1.0, 2000.0)),
         "contacts_rate_hz": (250.0, "sim/contacts (true contacts) publish rate [Hz]; each message "
                                     "to a reliable reader (the recorder) costs this loop tens of "
                                     "microseconds", (1.0, 2000.0)),
@@ -202,6 +206,7 @@ class SimNode(Node):
         self._slipped_s = 0.0
         self.idle_collector = IdleCollector()
         self.realtime_line = ""
+        self._truth_every = max(1, round(1.0 / (self.p["ground_truth_rate_hz"] * config.control_period_s)))
         self._contacts_every = max(1, round(1.0 / (self.p["contacts_rate_hz"] * config.control_period_s)))
         self._clock_every = max(1, round(1.0 / (self.p["clock_rate_hz"] * config.control_period_s)))
         self.get_logger().info(
@@ -358,10 +363,11 @@ class SimNode(Node):
                 sample.orientation_covariance.tolist(), sample.angular_velocity_rad_s.tolist(),
                 sample.angular_velocity_covariance.tolist(), sample.linear_acceleration_m_s2.tolist(),
                 sample.linear_acceleration_covariance.tolist()))
-        gt = sim.ground_truth()
-        self.pub_truth.publish(self._truth_cdr.encode(
-            stamp, gt.position_world_m.tolist(), gt.orientation_world_xyzw.tolist(),
-            gt.linear_velocity_base_m_s.tolist(), gt.angular_velocity_base_rad_s.tolist()))
+        if self._steps % self._truth_every == 0:
+            gt = sim.ground_truth()
+            self.pub_truth.publish(self._truth_cdr.encode(
+                stamp, gt.position_world_m.tolist(), gt.orientation_world_xyzw.tolist(),
+                gt.linear_velocity_base_m_s.tolist(), gt.angular_velocity_base_rad_s.tolist()))
         if self._steps % self._contacts_every == 0:
             contacts = sim.foot_contacts()
             in_contact = contacts.in_contact.tolist()
