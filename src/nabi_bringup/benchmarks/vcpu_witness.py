@@ -27,6 +27,7 @@ import argparse
 import json
 import os
 import platform
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -105,21 +106,29 @@ def main(argv=None) -> int:
     cpus = sorted(os.sched_getaffinity(0))
     tmp = Path(tempfile.mkdtemp(prefix="vcpu_witness_"))
     watch = StealWatch(period_s=0.01).start()
-    procs = {cpu: subprocess.Popen([sys.executable, __file__, "--probe", str(cpu), "--seconds", str(args.seconds),
-                                    "--period-ms", str(args.period_ms), "--late-ms", str(args.late_ms),
-                                    "--out", str(tmp / f"cpu{cpu}.jsonl")]) for cpu in cpus}
-    codes = {cpu: p.wait() for cpu, p in procs.items()}
-    watch.stop()
-    if any(codes.values()):
-        print(f"vcpu_witness: a probe failed ({codes}); nothing measured", file=sys.stderr)
-        return 2
-    rows, wakes = [], {}
-    for cpu in cpus:
-        lines = [json.loads(line) for line in (tmp / f"cpu{cpu}.jsonl").read_text().splitlines()]
-        wakes[cpu] = next(line["wakes"] for line in lines if "wakes" in line)
-        rows += classify([line for line in lines if "late_ms" in line], watch, cpu)
-        (tmp / f"cpu{cpu}.jsonl").unlink()
-    tmp.rmdir()
+    procs = {}
+    try:
+        for cpu in cpus:
+            procs[cpu] = subprocess.Popen([sys.executable, __file__, "--probe", str(cpu), "--seconds",
+                                           str(args.seconds), "--period-ms", str(args.period_ms),
+                                           "--late-ms", str(args.late_ms), "--out", str(tmp / f"cpu{cpu}.jsonl")])
+        codes = {cpu: p.wait() for cpu, p in procs.items()}
+        watch.stop()
+        if any(codes.values()):
+            print(f"vcpu_witness: a probe failed ({codes}); nothing measured", file=sys.stderr)
+            return 2
+        rows, wakes = [], {}
+        for cpu in cpus:
+            lines = [json.loads(line) for line in (tmp / f"cpu{cpu}.jsonl").read_text().splitlines()]
+            wakes[cpu] = next(line["wakes"] for line in lines if "wakes" in line)
+            rows += classify([line for line in lines if "late_ms" in line], watch, cpu)
+    finally:  # the probes (FIFO 99) never outlive this script, however it ends
+        for p in procs.values():
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+        watch.stop()
+        shutil.rmtree(tmp, ignore_errors=True)
     per_cpu = summary(rows, args.seconds, watch, wakes)
     print(f"| CPU | wake-ups | steal [s] | late >= {args.late_ms:g} ms with the vCPU stolen: count, "
           "longest [ms] | late without steal: count, longest [ms] |")

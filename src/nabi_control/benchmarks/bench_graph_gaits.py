@@ -211,7 +211,7 @@ def run_graph(workdir: Path, seed: int, duration_s: float, gait: str | None, max
     executor.add_node(node)
     op = Operator(node)
     log = open(workdir / "graph.log", "w")
-    proc = None
+    proc = steal = None
     try:
         own = resource.getrusage(resource.RUSAGE_SELF)
         children = resource.getrusage(resource.RUSAGE_CHILDREN)  # the graph's, once it is waited for
@@ -226,7 +226,7 @@ def run_graph(workdir: Path, seed: int, duration_s: float, gait: str | None, max
             executor.spin_once(timeout_sec=0.01)
             script(op, executor)
         wall = time.perf_counter() - t0
-        steal.stop()
+        steal.stop()  # (idempotent: the finally below stops it on any other way out)
         done = resource.getrusage(resource.RUSAGE_CHILDREN)  # every node the start script waited for
         MACHINE.clear()
         MACHINE.update(machine_state(cpu0, cpu_seconds(), done.ru_utime + done.ru_stime
@@ -235,6 +235,8 @@ def run_graph(workdir: Path, seed: int, duration_s: float, gait: str | None, max
         if proc.returncode != 0:
             raise RuntimeError(f"graph exited {proc.returncode}: see {workdir / 'graph.log'}")
     finally:
+        if steal is not None:
+            steal.stop()
         if proc is not None:
             stop_nodes([proc])  # SIGINT to the process group if still running (an error above)
         node.destroy_node()
