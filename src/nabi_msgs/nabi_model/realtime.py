@@ -397,11 +397,11 @@ class StealWatch:
     of /proc/stat (time a vCPU was ready but the host ran something else), read by a thread every
     period_s, on CLOCK_MONOTONIC.
 
-    Nothing inside the machine can delay a SCHED_FIFO 99 thread by 100 ms; a steal of the vCPU
-    it runs on can. On the 2-vCPU dev machines, a FIFO 99 thread waking every 1 ms on each CPU
-    was late by 99.7-116.6 ms eleven times in 170 s, each time with a 100 ms step of that CPU's
-    steal counter (docs/BENCHMARKS.md, session 19): the "100 ms stall" of the loops. A benchmark
-    keeps one of these beside the graph and says which of a loop's gaps the machine took.
+    Nothing inside the machine holds a SCHED_FIFO 99 thread for 100 ms; a steal of the vCPU it
+    runs on does. On the 2-vCPU dev machines, a FIFO 99 thread waking every 1 ms on each CPU was
+    late by about 100 ms (99.7-116.6 ms) eleven times in 170 s, ten of them with a 100 ms step of
+    that CPU's steal counter (docs/BENCHMARKS.md, session 19): the "100 ms stall" of the loops. A
+    benchmark keeps one of these beside the graph and says which of a loop's gaps the host took.
 
     The counters count in clock ticks (10 ms here): stalls() finds steps of at least min_s.
     """
