@@ -95,21 +95,32 @@ class ControllerDriver:
         return status.fault_reason if status.fault else ""
 
 
-def isolated_step_timing(log, kinematics, repeats: int = 3, cls=None) -> dict:
+def isolated_step_timing(log, kinematics, repeats: int = 3, cls=None,
+                         stamp_jitter_s: float = 0.0) -> dict:
     """The EKF alone over a recorded run with both feet down: prediction, the kinematics of
-    both legs and the stacked 6-row update, per IMU sample (wall clock and thread CPU time).
-    The best of ``repeats`` passes by median (the machine is shared with other jobs)."""
+    both legs and the stacked update (both feet's kinematic rows and ground heights), per IMU
+    sample (wall clock and thread CPU time). The best of ``repeats`` passes by median (the
+    machine is shared with other jobs). ``stamp_jitter_s``: the IMU stamps moved by a uniform
+    +-jitter (seeded), as a driver's system-clock stamps are on the robot, so that the interval
+    changes from sample to sample (the simulator's are exact)."""
+    import dataclasses
+
     from nabi_estimation.core.ekf import LegImuEkf
 
     both = np.ones(2, dtype=bool)
+    imus = log.imu
+    if stamp_jitter_s > 0.0:
+        rng = np.random.default_rng(1)
+        imus = [dataclasses.replace(s, stamp_s=s.stamp_s + rng.uniform(-stamp_jitter_s, stamp_jitter_s))
+                for s in imus]
     best = None
     for _ in range(repeats):
         f = (cls or LegImuEkf)(kinematics)
         t0 = log.truth[0]
-        f.initialize(log.imu[0].stamp_s, log.joints[0].position_rad, both,
+        f.initialize(imus[0].stamp_s, log.joints[0].position_rad, both,
                      t0.orientation_world_xyzw, t0.position_world_m)
         wall, cpu = [], []
-        for imu, joints in zip(log.imu[1:], log.joints[1:]):
+        for imu, joints in zip(imus[1:], log.joints[1:]):
             c0 = time.thread_time_ns()
             w0 = time.perf_counter_ns()
             f.step_sample(imu, joints.position_rad, both)
@@ -230,6 +241,9 @@ def main(argv=None) -> int:
                         help="contact source (gait: the controller's phase; falls back to the "
                              "detector for scripted scenarios)")
     parser.add_argument("--json", type=Path, default=None, help="also write the JSON here")
+    parser.add_argument("--stamp-jitter-us", type=float, default=50.0,
+                        help="the step timing again with the IMU stamps jittered by +- this [us], "
+                             "as a driver's system-clock stamps (default 50)")
     args = parser.parse_args(argv)
 
     from nabi_model.kinematics import LegKinematics
@@ -286,9 +300,14 @@ def main(argv=None) -> int:
         timing_log = record(SwaySquatScenario(duration_s=2.0), seed=0, kinematics=kin)
     from nabi_estimation.core.invariant_ekf import InvariantEkf
 
+    jitter_s = args.stamp_jitter_us * 1e-6
     timing = isolated_step_timing(timing_log, kin)
     timing_inv = isolated_step_timing(timing_log, kin, cls=InvariantEkf)
-    for label, t in (("EKF", timing), ("invariant EKF", timing_inv)):
+    timing_jit = isolated_step_timing(timing_log, kin, stamp_jitter_s=jitter_s)
+    timing_inv_jit = isolated_step_timing(timing_log, kin, cls=InvariantEkf, stamp_jitter_s=jitter_s)
+    for label, t in (("EKF", timing), ("invariant EKF", timing_inv),
+                     (f"EKF, stamps +-{args.stamp_jitter_us:g} us", timing_jit),
+                     (f"invariant EKF, stamps +-{args.stamp_jitter_us:g} us", timing_inv_jit)):
         print(f"{label} step alone (prediction + both foot updates + both ground heights, "
               f"{t['samples']} samples of sway_squat, best of 3): median {t['median_us']:.0f} us, p99 "
               f"{t['p99_us']:.0f} us, CPU median {t['cpu_median_us']:.0f} us")
@@ -347,6 +366,9 @@ def main(argv=None) -> int:
                "wall_s": time.perf_counter() - t_start, "quick": args.quick,
                "control_period_s": CONTROL_PERIOD_S,
                "ekf_step_alone": timing, "invariant_ekf_step_alone": timing_inv,
+               "ekf_step_alone_jittered_stamps": timing_jit,
+               "invariant_ekf_step_alone_jittered_stamps": timing_inv_jit,
+               "stamp_jitter_us": args.stamp_jitter_us,
                "ekf_step_us_median_of_runs": float(np.median(ekf_steps)) if ekf_steps else None,
                "summary": summary_rows, "results": results, "notes": notes}
     text = json.dumps(summary, indent=2)

@@ -42,6 +42,23 @@ def test_force_estimate_inverts_the_massless_leg_model(kinematics, q_stand):
     np.testing.assert_allclose(out.normal_force_n, f @ R[2], rtol=1e-3)
 
 
+def test_the_closed_form_solve_is_the_damped_least_squares(kinematics, q_stand):
+    """_forces' adjugate solve against numpy's -(J J^T + lambda^2 I)^-1 J tau, on random
+    Jacobians and on a stretched (near-singular) leg, where the damping is what keeps it finite."""
+    det = ContactDetector(kinematics)
+    lam2 = ContactDetectorConfig().jacobian_damping_m ** 2
+    rng = np.random.default_rng(3)
+    cases = [rng.normal(scale=0.2, size=(2, 3, 3)) for _ in range(20)]
+    stretched = rng.normal(scale=0.2, size=(2, 3, 3))
+    stretched[0, 2] = stretched[0, 1] * (1 + 1e-9)   # rank 2: a leg at full extension
+    cases.append(stretched)
+    for J in cases:
+        tau = rng.normal(scale=5.0, size=6)
+        want = np.stack([-np.linalg.solve(J[i] @ J[i].T + lam2 * np.eye(3), J[i] @ tau[3 * i:3 * i + 3])
+                         for i in range(2)])
+        np.testing.assert_allclose(det._forces(J, tau), want, rtol=1e-7, atol=1e-9 * np.abs(want).max())
+
+
 def test_touchdown_needs_the_on_threshold_and_the_debounce(kinematics, q_stand):
     cfg = ContactDetectorConfig(force_on_n=30, force_off_n=15, touchdown_debounce_s=0.002,
                                 min_swing_s=0.0)

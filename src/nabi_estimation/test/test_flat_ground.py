@@ -121,10 +121,11 @@ def test_a_reset_puts_the_base_back_on_the_plane(kinematics, standing, cls):
     assert step(f, run, 100) and f.healthy
 
 
-def test_the_ground_update_follows_the_kinematic_one_as_filterpy_does(kinematics, q_stand):
-    """The dissertation's filter with flat ground: its step's two updates equal filterpy's
-    `update` twice on the error state, the kinematic one (6 rows) and then the ground's (2 rows,
-    H_g = e_z in each foot's columns, z = g - p_z before the first)."""
+def test_the_ground_rows_join_the_kinematic_update_as_filterpy_does(kinematics, q_stand):
+    """The dissertation's filter with flat ground: its step's one update equals filterpy's
+    `update` on the error state with the kinematic rows (6) and the ground's (2, H_g = e_z in each
+    foot's columns, z = g - p_z) stacked -- and equals filterpy's two updates in turn, kinematic
+    then ground, as the linear ground rows with their own noise must."""
     from filterpy.kalman import update as kf_update
 
     from nabi_estimation.core.ekf import ERR_FOOT, N_ERR, boxminus, boxplus, predicted_foot_measurement
@@ -147,18 +148,23 @@ def test_the_ground_update_follows_the_kinematic_one_as_filterpy_does(kinematics
         J = kinematics.J_foot_B(q, leg)
         R[3 * i:3 * i + 3, 3 * i:3 * i + 3] = c.kinematics_noise_std_m ** 2 * np.eye(3) + \
             c.encoder_noise_std_rad ** 2 * J @ J.T
-    dx1, P1 = kf_update(np.zeros(N_ERR), P0, y, R, H)
     Hg = np.zeros((2, N_ERR))
     zs = [ERR_FOOT[0].start + 2, ERR_FOOT[1].start + 2]
     Hg[0, zs[0]] = Hg[1, zs[1]] = 1.0
-    dx, P2 = kf_update(dx1, P1, g - state.foot_position_m[:, 2], c.ground_height_noise_std_m ** 2 * np.eye(2), Hg)
+    y_g = g - state.foot_position_m[:, 2]
+    R_all = np.zeros((8, 8))
+    R_all[:6, :6] = R
+    R_all[6:, 6:] = c.ground_height_noise_std_m ** 2 * np.eye(2)
+    dx, P = kf_update(np.zeros(N_ERR), P0, np.concatenate([y, y_g]), R_all, np.vstack([H, Hg]))
+    dx1, P1 = kf_update(np.zeros(N_ERR), P0, y, R, H)
+    dx2, P2 = kf_update(dx1, P1, y_g, c.ground_height_noise_std_m ** 2 * np.eye(2), Hg)
+    np.testing.assert_allclose(dx, dx2, rtol=1e-9, atol=1e-14)
+    np.testing.assert_allclose(P, P2, rtol=1e-7, atol=1e-14)
     f.update(q, BOTH)
-    # (each update's correction injected in turn, as an error-state filter does)
-    np.testing.assert_allclose(boxminus(f.state, boxplus(boxplus(state, dx1), dx - dx1)), 0.0, atol=1e-12)
-    np.testing.assert_allclose(f.covariance, P2, rtol=1e-7, atol=1e-14)
-    # the innovation it reports is the ground's after the kinematic update
-    np.testing.assert_allclose(f.diagnostics().ground_innovation_m, g - state.foot_position_m[:, 2] - dx1[zs],
-                               atol=1e-12)
+    np.testing.assert_allclose(boxminus(f.state, boxplus(state, dx)), 0.0, atol=1e-12)
+    np.testing.assert_allclose(f.covariance, P, rtol=1e-7, atol=1e-14)
+    # the innovation it reports is the ground's before the update
+    np.testing.assert_allclose(f.diagnostics().ground_innovation_m, y_g, atol=1e-12)
 
 
 def test_the_ground_measurement_matches_its_linearisation(kinematics, q_stand):

@@ -113,7 +113,6 @@ class ContactDetector:
         self.config = config
         self._feet = foot_kinematics or FootKinematics(kinematics)
         self._lambda2 = config.jacobian_damping_m ** 2
-        self._damping = self._lambda2 * np.eye(3)
         self.reset(initial_contact)
 
     def reset(self, initial_contact=(True,) * N_LEGS, stamp_s: float = -math.inf) -> None:
@@ -136,9 +135,32 @@ class ContactDetector:
         return self._forces(J, np.asarray(tau_joints_nm, dtype=float))
 
     def _forces(self, J: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        tau_legs = tau.reshape(N_LEGS, 3, 1)   # JOINT_NAMES is leg-major
-        A = J @ J.transpose(0, 2, 1) + self._damping
-        return -np.linalg.solve(A, J @ tau_legs)[..., 0]
+        """f_i = -(J_i J_i^T + lambda^2 I)^-1 J_i tau_i per leg (J (N_LEGS, 3, 3), tau (6,)
+        leg-major as JOINT_NAMES), the symmetric 3x3 solved by its adjugate in Python floats:
+        at the IMU rate numpy's stacked solve cost more than the arithmetic."""
+        return np.array(self._forces_list(J.tolist(), tau.tolist()))
+
+    def _forces_list(self, Js: list, tau: list) -> list:
+        lam2 = self._lambda2
+        out = []
+        for i in range(N_LEGS):
+            (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = Js[i]   # the rows of J_i
+            t0, t1, t2 = tau[3 * i:3 * i + 3]
+            y0 = a0 * t0 + a1 * t1 + a2 * t2                      # J tau
+            y1 = b0 * t0 + b1 * t1 + b2 * t2
+            y2 = c0 * t0 + c1 * t1 + c2 * t2
+            m00 = a0 * a0 + a1 * a1 + a2 * a2 + lam2              # A = J J^T + lambda^2 I
+            m01 = a0 * b0 + a1 * b1 + a2 * b2
+            m02 = a0 * c0 + a1 * c1 + a2 * c2
+            m11 = b0 * b0 + b1 * b1 + b2 * b2 + lam2
+            m12 = b0 * c0 + b1 * c1 + b2 * c2
+            m22 = c0 * c0 + c1 * c1 + c2 * c2 + lam2
+            A00, A01, A02 = m11 * m22 - m12 * m12, m02 * m12 - m01 * m22, m01 * m12 - m02 * m11
+            A11, A12, A22 = m00 * m22 - m02 * m02, m01 * m02 - m00 * m12, m00 * m11 - m01 * m01
+            d = -1.0 / (m00 * A00 + m01 * A01 + m02 * A02)       # (A positive definite)
+            out.append([d * (A00 * y0 + A01 * y1 + A02 * y2), d * (A01 * y0 + A11 * y1 + A12 * y2),
+                        d * (A02 * y0 + A12 * y1 + A22 * y2)])
+        return out
 
     def update(self, stamp_s: float, q_joints_rad, dq_joints_rad_s, tau_joints_nm, *,
                R_WB=None, v_base_world_m_s=None, omega_base_rad_s=None, p_foot_ref_B=None,
@@ -159,8 +181,13 @@ class ContactDetector:
         cfg = self.config
         q = np.asarray(q_joints_rad, dtype=float)
         s, J = self._feet.compute(q)
-        f_B = self._forces(J, np.asarray(tau_joints_nm, dtype=float))
-        normal = (f_B @ np.asarray(R_WB, dtype=float)[2]) if R_WB is not None else f_B[:, 2]
+        f_list = self._forces_list(J.tolist(), np.asarray(tau_joints_nm, dtype=float).tolist())
+        if R_WB is not None:   # f_n = e_z . R_WB f_B
+            z0, z1, z2 = np.asarray(R_WB, dtype=float)[2].tolist()
+            fn = [z0 * f0 + z1 * f1 + z2 * f2 for f0, f1, f2 in f_list]
+        else:
+            fn = [f[2] for f in f_list]
+        f_B, normal = np.array(f_list), np.array(fn)
         speed = np.full(N_LEGS, np.nan)
         if v_base_world_m_s is not None:
             R = np.eye(3) if R_WB is None else np.asarray(R_WB, dtype=float)
@@ -182,7 +209,7 @@ class ContactDetector:
                     self._since_state[i] = stamp_s
                 self._since_evidence[i] = None
         else:
-            fn, sp, dev = normal.tolist(), speed.tolist(), deviation.tolist()
+            sp, dev = speed.tolist(), deviation.tolist()
             for i in range(N_LEGS):
                 moving = sp[i] > cfg.max_stance_foot_speed_m_s   # False when NaN (unknown)
                 deviated = dev[i] > cfg.deviation_on_m

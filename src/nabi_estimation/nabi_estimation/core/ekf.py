@@ -53,7 +53,9 @@ when the filter started (``initialize_from_imu`` puts it at the foot radius abov
 Each stance foot adds the scalar measurement
     g = e_z^T p_i + n_g,   n_g ~ N(0, ground_height_noise_std_m^2),   H_g = e_z^T in foot i's
 columns (the contact point's height: the rolling displacement d_i is horizontal),
-a sequential update after the kinematic one. The dissertation's filter (4.42-4.62) has no such
+rows stacked under the kinematic ones in the step's one update (the ground rows are linear and
+their noise independent: the result of a sequential update after the kinematic one, for the
+cost of one). The dissertation's filter (4.42-4.62) has no such
 term: the height is then observed only relative to the feet, whose heights are free (4.51), and
 every flight integrates the IMU with nothing to hold it; a foot that lands is anchored at the
 drifted height (above), so the error ratchets from hop to hop (measured: 3.5 cm/s of height
@@ -298,20 +300,24 @@ def _block_nis(S: list, y: list, m: int) -> list:
 
 
 class _UpdateBuffers:
-    """Preallocated matrices of the stacked update for one set of stance legs (contiguous)."""
+    """Preallocated matrices of the stacked update for one set of stance legs (contiguous) and
+    one set of feet whose ground height is measured: 3 rows per leg, then 1 per ground foot."""
 
-    def __init__(self, legs: tuple[int, ...]):
-        m = len(legs)
-        n = 3 * m
+    def __init__(self, legs: tuple[int, ...], ground: tuple[int, ...] = ()):
+        n_k = 3 * len(legs)
+        n = n_k + len(ground)
         self.legs = legs
-        self.sel = slice(legs[0], legs[-1] + 1)
+        self.ground = ground
+        self.n_k = n_k
         self.H = np.zeros((n, N_ERR))
         # flat indices of H's non-zero blocks, leg by leg: -R^T (r), s^x (phi), R^T (foot)
         idx = np.arange(n * N_ERR).reshape(n, N_ERR)
         self.H_idx = np.concatenate([np.concatenate([
             idx[3 * k:3 * k + 3, ERR_R].ravel(), idx[3 * k:3 * k + 3, ERR_PHI].ravel(),
-            idx[3 * k:3 * k + 3, ERR_FOOT[i]].ravel()]) for k, i in enumerate(legs)])
+            idx[3 * k:3 * k + 3, ERR_FOOT[i]].ravel()]) for k, i in enumerate(legs)] or [[]]
+                                    ).astype(int)
         self.Rm = np.zeros((n, n))
+        self.ground_diag = [n_k * n + n_k + k * (n + 1) for k in range(len(ground))]
         self.S = np.zeros((n, n))
         self.I_n = np.eye(N_ERR)
 
@@ -382,14 +388,23 @@ class LegImuEkf:
         self._P_tmp = np.empty((N_ERR, N_ERR))
         self._F = np.eye(N_ERR)
         # flat indices of the F entries that change at every step, in the order _transition
-        # lists them: rows r, v, phi of the phi columns; rows r, v of b_f; phi rows of b_w
+        # lists them: rows r, v, phi of the phi columns; rows r, v of b_f; phi rows of b_w; the
+        # diagonal of F[r, v]
         idx = np.arange(N_ERR * N_ERR).reshape(N_ERR, N_ERR)
+        diag3 = np.arange(3)
         self._F_idx = np.concatenate([idx[0:9, ERR_PHI].ravel(), idx[0:6, ERR_BF].ravel(),
-                                      idx[ERR_PHI, ERR_BW].ravel()])
-        self._F_dt = 0.0
+                                      idx[ERR_PHI, ERR_BW].ravel(),
+                                      idx[ERR_R.start + diag3, ERR_V.start + diag3]])
         self._Q = np.zeros((N_ERR, N_ERR))
-        self._q_key = None
-        self._buffers = {legs: _UpdateBuffers(legs) for legs in self._leg_sets()}
+        # Q_d's entries (all on the diagonals of its 3x3 blocks), in the order
+        # _set_process_noise lists them: r-r, r-v, v-r, v-v, phi, the feet, b_f, b_w
+        pairs = [(ERR_R, ERR_R), (ERR_R, ERR_V), (ERR_V, ERR_R), (ERR_V, ERR_V), (ERR_PHI, ERR_PHI),
+                 *((fs, fs) for fs in ERR_FOOT), (ERR_BF, ERR_BF), (ERR_BW, ERR_BW)]
+        self._Q_idx = np.concatenate([idx[a.start + diag3, b.start + diag3] for a, b in pairs])
+        # the kinematic update's buffers per set of stance legs, and (created when first
+        # needed) those of the stacked update with ground-height rows, per (legs, ground feet)
+        self._buffers = {legs: self._make_buffers(legs, ()) for legs in self._leg_sets()}
+        self._joint_buffers = {(legs, ()): b for legs, b in self._buffers.items()}
         self._rho = float(c.foot_radius_m)
         self._feet = foot_kinematics or FootKinematics(kinematics)
         if self._rho > 0.0:
@@ -415,13 +430,6 @@ class LegImuEkf:
         self._last = None           # (buffers, y, nis list, rejected list) of the last update
         self._flat = bool(c.flat_ground)
         self._f_prev = None  # the previous sample's specific force (the adaptive accelerometer noise)
-        self._q_a = -1.0
-        diag = np.arange(3)
-        self._Q_rr = np.ravel_multi_index((ERR_R.start + diag, ERR_R.start + diag), (N_ERR, N_ERR))
-        self._Q_vv = np.ravel_multi_index((ERR_V.start + diag, ERR_V.start + diag), (N_ERR, N_ERR))
-        self._Q_rv = np.concatenate([
-            np.ravel_multi_index((ERR_R.start + diag, ERR_V.start + diag), (N_ERR, N_ERR)),
-            np.ravel_multi_index((ERR_V.start + diag, ERR_R.start + diag), (N_ERR, N_ERR))])
         self._var_g = c.ground_height_noise_std_m ** 2
         self._I_err = np.eye(N_ERR)
         self._ground_z = math.nan    # the plane's height in W (contact points), NaN until known
@@ -511,7 +519,6 @@ class LegImuEkf:
         self._consistency_reason = ""
         self._ground_lost_s = 0.0
         self._stamp = stamp_s
-        self._q_key = None
         self._rejected_steps = [0] * N_LEGS
         self._all_rejected_steps = 0
         self._last = None
@@ -592,9 +599,6 @@ class LegImuEkf:
 
     def _transition(self, dt, wx, wy, wz, fx, fy, fz, Rl):
         """Fill self._F for the current state (R_WB as the flat list Rl); return exp(dt w)."""
-        if dt != self._F_dt:
-            self._F[ERR_R, ERR_V] = dt * np.eye(3)
-            self._F_dt = dt
         ex, jr = exp_jr_flat(wx * dt, wy * dt, wz * dt)
         # R f^x, row i: [R_i1 fz - R_i2 fy, R_i2 fx - R_i0 fz, R_i0 fy - R_i1 fx]
         rk = []
@@ -608,7 +612,7 @@ class LegImuEkf:
         self._F.flat[self._F_idx] = (
             [h * e for e in rk] + [m * e for e in rk]
             + [ex[0], ex[3], ex[6], ex[1], ex[4], ex[7], ex[2], ex[5], ex[8]]
-            + [h * e for e in Rl] + [m * e for e in Rl] + [m * e for e in jr])
+            + [h * e for e in Rl] + [m * e for e in Rl] + [m * e for e in jr] + [dt, dt, dt])
         return ex
 
     def _predict(self, dt: float, w: list, f: list) -> None:
@@ -620,17 +624,9 @@ class LegImuEkf:
         fx, fy, fz = f[0] - bf0, f[1] - bf1, f[2] - bf2
         self._omega_B = [wx, wy, wz]
         self._dt = dt
-        key = (round(dt, 7), *self._contact)
-        if key != self._q_key:
-            self._set_process_noise(dt)
-            self._q_key = key
-        q_a = self._accel_variance_density(dt, f)
-        if q_a != self._q_a:   # the white-acceleration blocks of Q_d for this sample
-            self._q_a = q_a
-            Qf = self._Q.flat
-            Qf[self._Q_rr] = dt ** 3 / 3.0 * q_a
-            Qf[self._Q_rv] = dt ** 2 / 2.0 * q_a
-            Qf[self._Q_vv] = dt * q_a
+        # (every step: on the robot the IMU's stamps jitter, so dt changes from sample to sample,
+        # and while hopping the adaptive accelerometer noise does too)
+        self._set_process_noise(dt, self._accel_variance_density(dt, f))
         Rl = R.ravel().tolist()
         ex = self._transition(dt, wx, wy, wz, fx, fy, fz, Rl)
         # nominal state (4.48-4.50); R before this step in a, as in F
@@ -647,23 +643,25 @@ class LegImuEkf:
         np.matmul(self._P_tmp, self._F.T, out=P)
         P += self._Q
 
-    def _set_process_noise(self, dt: float) -> None:
+    def _set_process_noise(self, dt: float, q_a: float | None = None) -> None:
+        """Q_d for an interval dt with the accelerometer's variance density q_a (default the
+        sensor's) and the present contact flags, in one write of its non-zero entries (the
+        diagonals of its 3x3 blocks: 15 + 3 per leg).
+
+        White acceleration through the double integrator: the same blocks as filterpy's
+        Q_continuous_white_noise(2, dt, sigma^2, block_size=3, order_by_dim=False), which the
+        tests compare with (filterpy is not imported here: it pulls in scipy, seconds); the
+        rest first order in dt, diagonal."""
         c = self.config
-        Q = self._Q
-        Q[:] = 0.0
-        I3 = np.eye(3)
-        # white acceleration through the double integrator; the same matrix as filterpy's
-        # Q_continuous_white_noise(2, dt, sigma^2, block_size=3, order_by_dim=False), which the
-        # tests compare with (filterpy is not imported here: it pulls in scipy, seconds)
-        q_a = self._q_a = c.accel_noise_density_m_s2_rthz ** 2
-        Q[ERR_R, ERR_R] = dt ** 3 / 3.0 * q_a * I3
-        Q[ERR_R, ERR_V] = Q[ERR_V, ERR_R] = dt ** 2 / 2.0 * q_a * I3
-        Q[ERR_V, ERR_V] = dt * q_a * I3
-        Q[ERR_PHI, ERR_PHI] = dt * c.gyro_noise_density_rad_s_rthz ** 2 * I3
-        for i in range(N_LEGS):
-            Q[ERR_FOOT[i], ERR_FOOT[i]] = dt * self._foot_density(i) ** 2 * I3
-        Q[ERR_BF, ERR_BF] = dt * c.accel_bias_random_walk_m_s3_rthz ** 2 * I3
-        Q[ERR_BW, ERR_BW] = dt * c.gyro_bias_random_walk_rad_s2_rthz ** 2 * I3
+        if q_a is None:
+            q_a = c.accel_noise_density_m_s2_rthz ** 2
+        rr, rv, vv = dt ** 3 / 3.0 * q_a, dt ** 2 / 2.0 * q_a, dt * q_a
+        g = dt * c.gyro_noise_density_rad_s_rthz ** 2
+        feet = [v for i in range(N_LEGS) for v in (dt * self._foot_density(i) ** 2,) * 3]
+        bf = dt * c.accel_bias_random_walk_m_s3_rthz ** 2
+        bw = dt * c.gyro_bias_random_walk_rad_s2_rthz ** 2
+        self._Q.flat[self._Q_idx] = ([rr, rr, rr, rv, rv, rv, rv, rv, rv, vv, vv, vv, g, g, g]
+                                     + feet + [bf, bf, bf, bw, bw, bw])
 
     def _accel_variance_density(self, dt: float, f: list) -> float:
         """The accelerometer's white-noise variance density for this sample [m^2/s^3]: the
@@ -755,16 +753,16 @@ class LegImuEkf:
                 self._roll(stance)
             else:
                 self._R_B_foot_prev = self._feet.R_B_foot.tolist()
+        ground, ground_y = self._ground_rows(c) if self._flat else ((), [])
         self._contact = c
         self._last = None
-        if stance:
-            self._stacked_update(tuple(stance))
-        if self._flat:
-            self._ground_update(c)
+        if stance or ground:
+            self._stacked_update(tuple(stance), ground, ground_y)
 
-    def _ground_update(self, contact: list) -> None:
+    def _ground_rows(self, contact: list) -> tuple[tuple[int, ...], list]:
         """The flat-ground measurement (module docstring) of the feet on the ground within the
-        gate: one update of 1 or 2 rows, g = p_i,z + n_g, H_g = e_z in foot i's columns."""
+        gate: g = p_i,z + n_g, H_g = e_z in foot i's columns, rows of this step's stacked update.
+        Returns the feet and their innovations g - p_i,z; re-levels a lost estimate."""
         g = self._ground_z
         gate = self.config.ground_height_gate_m
         feet, ys, off = [], [], []
@@ -781,36 +779,11 @@ class LegImuEkf:
                 continue
             feet.append(i)
             ys.append(y)
-        if not feet:
-            if off:
-                self._relevel_if_lost(off)
-            return
-        self._ground_lost_s = 0.0
-        m = len(feet)
-        H = self._ground_H(feet)               # (m, N_ERR)
-        P = self._P
-        PHt = P @ H.T
-        S = H @ PHt
-        var = self._var_g
-        if m == 1:
-            s00 = float(S[0, 0]) + var
-            Sinv = np.array([[1.0 / s00]])
-            nis = ys[0] * ys[0] / s00
-        else:
-            a, b, d = float(S[0, 0]) + var, float(S[0, 1]), float(S[1, 1]) + var
-            det = a * d - b * b
-            Sinv = np.array([[d / det, -b / det], [-b / det, a / det]])
-            nis = 0.5 * (ys[0] * ys[0] / a + ys[1] * ys[1] / d)   # marginal, per foot
-        K = PHt @ Sinv
-        if self.config.joseph_form:   # as the kinematic update: P = (I - K H) P (I - K H)^T + K R K^T
-            I_KH = self._I_err - K @ H
-            np.matmul(I_KH, P, out=self._P_tmp)
-            np.matmul(self._P_tmp, I_KH.T, out=P)
-            P += var * (K @ K.T)
-        else:                          # P = P - K S K^T
-            P -= K @ PHt.T
-        self._track_nis(1, nis)
-        self._inject(K @ np.array(ys))
+        if feet:
+            self._ground_lost_s = 0.0
+        elif off:
+            self._relevel_if_lost(off)
+        return tuple(feet), ys
 
     def _relevel_if_lost(self, off: list) -> None:
         """Every foot on the ground beyond the gate for ``ground_relevel_s`` of stance: the
@@ -828,12 +801,21 @@ class LegImuEkf:
         self.ground_relevels += 1
         self._ground_lost_s = 0.0
 
-    def _ground_H(self, feet: list) -> np.ndarray:
+    def _ground_H(self, feet) -> np.ndarray:
         """H_g of the feet's ground measurements: e_z in each foot's columns."""
         H = np.zeros((len(feet), N_ERR))
         for k, i in enumerate(feet):
             H[k, _F0 + 3 * i + 2] = 1.0
         return H
+
+    def _make_buffers(self, legs: tuple[int, ...], ground: tuple[int, ...]) -> _UpdateBuffers:
+        b = _UpdateBuffers(legs, ground)
+        if ground:
+            b.H[b.n_k:] = self._ground_H(ground)   # constant here; _fill_ground_H refills it
+        return b
+
+    def _fill_ground_H(self, b: _UpdateBuffers) -> None:
+        """The ground rows of H at the current state: constant in this filter (e_z)."""
 
     def _track_nis(self, kind: int, nis_per_dof: float) -> None:
         """The running mean NIS per degree of freedom of one kind of update (0 kinematics,
@@ -878,10 +860,11 @@ class LegImuEkf:
         return s_hat, y
 
     def _measurement_noise(self, b: _UpdateBuffers) -> None:
-        """R_i = R_s + J_i R_alpha J_i^T (4.61) into the block diagonal b.Rm."""
+        """R_i = R_s + J_i R_alpha J_i^T (4.61) into the block diagonal b.Rm, then the ground
+        rows' variance on their diagonal."""
         var_s, var_a = self._var_s, self._var_alpha
         Js = self._J.tolist()
-        n = 3 * len(b.legs)
+        n = b.Rm.shape[0]
         flat = [0.0] * (n * n)
         for k, i in enumerate(b.legs):
             (a, b_, c), (d, e, f), (g, h, l) = Js[i]
@@ -895,30 +878,48 @@ class LegImuEkf:
             flat[o:o + 3] = (xx, xy, xz)
             flat[o + n:o + n + 3] = (xy, yy, yz)
             flat[o + 2 * n:o + 2 * n + 3] = (xz, yz, zz)
+        for o in b.ground_diag:
+            flat[o] = self._var_g
         b.Rm.flat[:] = flat
 
-    def _stacked_update(self, legs: tuple[int, ...]) -> None:
-        b = self._buffers[legs]
+    def _stacked_update(self, legs: tuple[int, ...], ground: tuple[int, ...] = (),
+                        ground_y: list = ()) -> None:
+        """One update with every measurement of this step: the kinematic rows of the stance
+        ``legs`` (4.55-4.62) and the ground-height rows of the feet ``ground`` (innovations
+        ``ground_y``). One update of stacked rows with independent noises is the sequential
+        updates' result for the linear ground rows, at the cost of one."""
+        b = self._joint_buffers.get((legs, ground))
+        if b is None:
+            b = self._joint_buffers[(legs, ground)] = self._make_buffers(legs, ground)
         P = self._P
         H = b.H
         _, y_list = self._fill_H(b)
+        if ground:
+            self._fill_ground_H(b)
+            y_list = y_list + list(ground_y)
         y = np.array(y_list)
         self._measurement_noise(b)
         PHt = P @ H.T
         S = b.S
         np.matmul(H, PHt, out=S)
         S += b.Rm
-        nis = _block_nis(S.tolist(), y_list, len(legs))
+        S_list = S.tolist()
+        nis = _block_nis(S_list, y_list, len(legs))
         gate = self.config.nis_gate
         rejected = [not (n <= gate) for n in nis]  # NaN counts as rejected
         self._last = (b, y, nis, rejected)
         if any(rejected):
-            self._handle_rejection(legs, rejected)
+            self._handle_rejection(legs, rejected, ground, ground_y)
             return
-        for i in legs:
-            self._rejected_steps[i] = 0
-        self._all_rejected_steps = 0
-        self._track_nis(0, sum(nis) / (3.0 * len(nis)))
+        if legs:
+            for i in legs:
+                self._rejected_steps[i] = 0
+            self._all_rejected_steps = 0
+            self._track_nis(0, sum(nis) / (3.0 * len(nis)))
+        if ground:   # the marginal NIS per foot (1 dof), averaged
+            n_k = b.n_k
+            self._track_nis(1, sum(v * v / S_list[n_k + k][n_k + k]
+                                   for k, v in enumerate(ground_y)) / len(ground))
         try:
             K = PHt @ np.linalg.inv(S)
         except np.linalg.LinAlgError:
@@ -934,7 +935,7 @@ class LegImuEkf:
             P -= PHt @ K.T
         self._inject(dx)
 
-    def _handle_rejection(self, legs, rejected) -> None:
+    def _handle_rejection(self, legs, rejected, ground=(), ground_y=()) -> None:
         kept = tuple(i for i, rej in zip(legs, rejected) if not rej)
         for i, rej in zip(legs, rejected):
             if rej:
@@ -945,12 +946,15 @@ class LegImuEkf:
                 if self._rejected_steps[i] > self.config.max_rejected_steps:
                     self._anchor_foot(i)   # the foot slipped: put it where the kinematics says
                     self._rejected_steps[i] = 0
-            last = self._last
-            self._stacked_update(kept)
-            if self._last is not None:  # keep the gated foot's NIS in the diagnostics
-                self._last = (self._last[0], self._last[1], self._last[2], self._last[3], last)
+                    # (its ground row, if any, measures the foot where it now is)
+                    ground_y = [self._ground_z - float(self._x[_F0 + 3 * j + 2]) for j in ground]
         else:
             self._all_rejected_steps += 1
+        if kept or ground:   # the rest of the step's measurements
+            last = self._last
+            self._stacked_update(kept, ground, ground_y)
+            if self._last is not None:  # keep the gated foot's NIS in the diagnostics
+                self._last = (self._last[0], self._last[1], self._last[2], self._last[3], last)
 
     def _inject(self, dx: np.ndarray) -> None:
         x = self._x
@@ -1056,7 +1060,6 @@ class LegImuEkf:
     def process_noise(self, dt_s: float) -> np.ndarray:
         """Q_d (21, 21) for dt_s with the current contact flags."""
         self._set_process_noise(float(dt_s))
-        self._q_key = None
         return self._Q.copy()
 
     def measurement_jacobian(self, legs=tuple(range(N_LEGS))) -> np.ndarray:

@@ -87,12 +87,6 @@ class InvariantEkf(LegImuEkf):
         self._lever_idx = np.concatenate([np.arange(sl.start, sl.stop) for sl in self._lever_rows])
         self._skews = np.zeros((len(self._lever_rows), 3, 3))
         self._vector_idx = np.concatenate([np.arange(sl.start, sl.stop) for sl in (ERR_R, ERR_V, *ERR_FOOT)])
-        # H of the kinematic update is constant (module docstring): filled once per leg set
-        for b in self._buffers.values():
-            b.H[:] = 0.0
-            for k, i in enumerate(b.legs):
-                b.H[3 * k:3 * k + 3, ERR_R] = -np.eye(3)
-                b.H[3 * k:3 * k + 3, ERR_FOOT[i]] = np.eye(3)
 
     # --- prediction ---------------------------------------------------------------------------
     def _predict(self, dt: float, w: list, f: list) -> None:
@@ -158,12 +152,23 @@ class InvariantEkf(LegImuEkf):
         return self._Q.copy()
 
     # --- the kinematic update ------------------------------------------------------------------
+    def _make_buffers(self, legs, ground):
+        """The kinematic rows of H are constant (module docstring): filled once per leg set."""
+        b = super()._make_buffers(legs, ground)
+        b.H[:b.n_k] = 0.0
+        for k, i in enumerate(legs):
+            b.H[3 * k:3 * k + 3, ERR_R] = -np.eye(3)
+            b.H[3 * k:3 * k + 3, ERR_FOOT[i]] = np.eye(3)
+        return b
+
     def _fill_H(self, b) -> tuple[list, list]:
         """The innovation y_i = R s~_i - (d_i + rho_i - r) in W (module docstring); H_i = [-I (r),
         0, 0, I (d_i), 0, 0] is constant, filled in the constructor."""
         R = self._R
         x = self._x
         legs = b.legs
+        if not legs:
+            return [], []
         e = np.stack([x[ERR_FOOT[i]] for i in legs]) + np.array([self._roll_W[i] for i in legs]) - x[ERR_R]
         y = self._s_meas[list(legs)] @ R.T - e
         return (e @ R).tolist(), y.ravel().tolist()
@@ -177,6 +182,7 @@ class InvariantEkf(LegImuEkf):
             J = self._J[i]
             Ri = self._Rs3 + self._var_alpha * J @ J.T
             Rm[3 * k:3 * k + 3, 3 * k:3 * k + 3] = R @ Ri @ R.T
+        Rm.flat[b.ground_diag] = self._var_g
 
     def measurement_jacobian(self, legs=tuple(range(N_LEGS))) -> np.ndarray:
         b = self._buffers[tuple(legs)]
@@ -209,7 +215,11 @@ class InvariantEkf(LegImuEkf):
         self._roll_W[i] = [0.0, 0.0, 0.0]
 
     # --- flat ground ---------------------------------------------------------------------------
-    def _ground_H(self, feet: list) -> np.ndarray:
+    def _fill_ground_H(self, b) -> None:
+        """The ground rows depend on the feet's positions here (`_ground_H`)."""
+        b.H[b.n_k:] = self._ground_H(b.ground)
+
+    def _ground_H(self, feet) -> np.ndarray:
         """H_g = [-e_z^T d_i^ (R columns), e_z^T (foot i's z)] per foot (module docstring)."""
         H = np.zeros((len(feet), N_ERR))
         x = self._x
