@@ -245,10 +245,23 @@ class EstimatorNode(Node):
         return min(pending, most, -(-pending // lag_samples))
 
     def _contact(self, imu: ImuSample) -> tuple[np.ndarray, np.ndarray]:
+        """The feet's contacts for this sample. With a filter running, the detector's foot-speed
+        test gets the filter's velocity and attitude (the estimate before this sample), as in
+        bench_estimator's replay: a foot moving through the air is not standing however the
+        leg's torques read. Without it, the legs' flight torques (the actuators' PD pulling
+        them in) read as 20-30 N of normal force for a few milliseconds: in a wall-clock
+        pronking run the detector saw contact during 19 % of the flight time, and each false
+        touchdown anchored the feet in the air and put odom's height up to 0.2 m below the
+        truth by the landing."""
         if self.contact_source == "ground_truth" and self._true_contact is not None:
             return self._true_contact, np.full(len(LEG_NAMES), math.nan)
-        est = self.detector.update(imu.stamp_s, self._q, self._qd, self._tau,
-                                   R_WB=quat_xyzw_to_matrix(imu.orientation_xyzw))
+        if self.is_filter and self._initialized:
+            est = self.detector.update(imu.stamp_s, self._q, self._qd, self._tau,
+                                       R_WB=self.filter.R_WB, v_base_world_m_s=self.filter.velocity_m_s,
+                                       omega_base_rad_s=imu.angular_velocity_rad_s)
+        else:
+            est = self.detector.update(imu.stamp_s, self._q, self._qd, self._tau,
+                                       R_WB=quat_xyzw_to_matrix(imu.orientation_xyzw))
         return est.in_contact, est.normal_force_n
 
     def _step(self, imu: ImuSample) -> bool:
