@@ -241,6 +241,9 @@ def main(argv=None) -> int:
                         help="contact source (gait: the controller's phase; falls back to the "
                              "detector for scripted scenarios)")
     parser.add_argument("--json", type=Path, default=None, help="also write the JSON here")
+    parser.add_argument("--ekf-config", default=None,
+                        help="EkfConfig fields as JSON, e.g. '{\"foot_stance_noise_density_m_rts\": 5e-4}' "
+                             "(both filters; default: the robot's defaults)")
     parser.add_argument("--stamp-jitter-us", type=float, default=50.0,
                         help="the step timing again with the IMU stamps jittered by +- this [us], "
                              "as a driver's system-clock stamps (default 50)")
@@ -250,6 +253,12 @@ def main(argv=None) -> int:
     from nabi_model.model import load_pinocchio
 
     kin = LegKinematics(load_pinocchio())
+    from nabi_estimation.core.ekf import EkfConfig
+    overrides = json.loads(args.ekf_config) if args.ekf_config else {}
+    for key, value in overrides.items():   # (JSON has no tuples; EkfConfig checks the values)
+        if isinstance(value, list):
+            overrides[key] = tuple(value)
+    ekf_config = EkfConfig(**overrides)
     table = scenarios(args.quick)
     names = args.scenarios.split(",") if args.scenarios else list(table)
     unknown = [n for n in names if n not in table]
@@ -282,7 +291,7 @@ def main(argv=None) -> int:
             if source == "gait" and log.gait_contact[0] is None:
                 source = "detector"
             rec = replay(log, estimators=tuple(args.estimators.split(",")), contact_source=source,
-                         kinematics=kin)
+                         kinematics=kin, ekf_config=ekf_config)
             used, true = rec.used_contact, rec.true_contact
             contact = {"contact_agreement": float(np.mean(used == true)),
                        # a foot taken as standing while in the air corrupts the update; a
@@ -363,7 +372,7 @@ def main(argv=None) -> int:
         print(f"\n- {note}")
     ekf_steps = [m["step_us_median"] for m in results if m["estimator"] == "ekf"]
     summary = {"python": platform.python_version(), "machine": platform.machine(),
-               "wall_s": time.perf_counter() - t_start, "quick": args.quick,
+               "wall_s": time.perf_counter() - t_start, "quick": args.quick, "ekf_config": overrides,
                "control_period_s": CONTROL_PERIOD_S,
                "ekf_step_alone": timing, "invariant_ekf_step_alone": timing_inv,
                "ekf_step_alone_jittered_stamps": timing_jit,

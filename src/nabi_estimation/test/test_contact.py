@@ -132,6 +132,33 @@ def test_a_fast_moving_foot_is_not_in_stance(kinematics, q_stand):
     assert not states[-1].any()
 
 
+def test_the_speed_overrules_the_force_for_a_moment_not_for_good(kinematics, q_stand):
+    """A flying leg's torque spike (40 N for 5 ms) with the feet moving at 1.3 m/s is no
+    touchdown; but feet that carry the robot's weight stand after max_speed_veto_s even if the
+    base velocity says they move: an estimate whose velocity has run off would otherwise never get
+    the kinematic update that corrects it (on a tilting ground odom ran off at 1.3 m/s for good)."""
+    cfg = ContactDetectorConfig()
+    v_wrong = np.array([0.0, 0.0, 1.3])
+    det = ContactDetector(kinematics, cfg, initial_contact=(False, False))
+    n_spike = int(round(0.005 / DT))
+    states = feed(det, kinematics, q_stand, [(40.0, 40.0)] * n_spike + [(0.0, 0.0)] * 20,
+                  v_base_world_m_s=v_wrong)
+    assert not states.any()
+    without_speed = ContactDetector(kinematics, cfg, initial_contact=(False, False))
+    assert feed(without_speed, kinematics, q_stand, [(40.0, 40.0)] * n_spike).any()   # the spike alone
+    det = ContactDetector(kinematics, cfg, initial_contact=(False, False))
+    n = int(round(0.3 / DT))
+    states = feed(det, kinematics, q_stand, [(54.0, 54.0)] * n, v_base_world_m_s=v_wrong)
+    first = np.argmax(states.all(axis=1))
+    assert states.all(axis=1).any() and states[first:].all()
+    assert cfg.max_speed_veto_s <= first * DT <= cfg.max_speed_veto_s + cfg.touchdown_debounce_s + 2 * DT
+    # and a standing foot is let go at once when it starts to slide, and stands again, loaded,
+    # once the speed has overruled the force for max_speed_veto_s
+    det = ContactDetector(kinematics, cfg, initial_contact=(True, True))
+    states = feed(det, kinematics, q_stand, [(54.0, 54.0)] * n, t0=1.0, v_base_world_m_s=v_wrong)
+    assert not states[int(round(0.05 / DT))].any() and states[-1].all()
+
+
 def test_deviation_from_the_reference_evidences_touchdown(kinematics, q_stand):
     cfg = ContactDetectorConfig(touchdown_debounce_s=0.0, min_swing_s=0.0, deviation_on_m=0.02)
     det = ContactDetector(kinematics, cfg, initial_contact=(False, False))

@@ -8,7 +8,12 @@ the joint encoders angle and rate (dissertation 3.2, 4.4.2, 4.6). Per leg this m
   ``f_B = -(J^T)^-1 tau`` (solved as damped least squares so that a stretched leg does not blow
   up), and its world-vertical part ``f_n = e_z . R_WB f_B`` is the normal force;
 * when the base velocity is known (from the EKF), the foot's world velocity
-  ``v_foot_W = v_B + R_WB (w x s + J dq)``, which is zero for a foot that stands still;
+  ``v_foot_W = v_B + R_WB (w x s + J dq)``, which is zero for a foot that stands still. It
+  overrules a force that says the foot stands for at most ``max_speed_veto_s`` in a row: long
+  enough to keep a flying leg's torques (20-30 N for a few milliseconds) from reading as a
+  touchdown, not so long that a base velocity which has run off keeps loaded feet "in the air"
+  -- the estimate then gets no kinematic update to correct that velocity, and on a tilting
+  ground odom ran off at 1.3 m/s for good;
 * when the gait controller gives the foot's reference position, the deviation of the measured
   foot from it (touchdown by trajectory deviation, as the VCOS walking of chapter 5 uses).
 
@@ -50,6 +55,8 @@ class ContactDetectorConfig:
     deviation_on_m: foot deviation from its reference that evidences touchdown (only when a
         reference is given).
     jacobian_damping_m: damping of the least-squares force solve, m.
+    max_speed_veto_s: the foot-speed test overrules the force evidence for at most this long
+        in a row (module docstring), s.
     """
     force_on_n: float = 30.0
     force_off_n: float = 15.0
@@ -60,6 +67,7 @@ class ContactDetectorConfig:
     max_stance_foot_speed_m_s: float = 0.5
     deviation_on_m: float = 0.03
     jacobian_damping_m: float = 1e-3
+    max_speed_veto_s: float = 0.1
 
     def __post_init__(self):
         for key, value in self.__dict__.items():
@@ -69,7 +77,8 @@ class ContactDetectorConfig:
         if not self.force_on_n > self.force_off_n:
             raise ConfigError("force_on_n", f"must exceed force_off_n ({self.force_off_n} N) "
                                             f"for hysteresis, got {self.force_on_n}")
-        for key in ("max_stance_foot_speed_m_s", "deviation_on_m", "jacobian_damping_m"):
+        for key in ("max_stance_foot_speed_m_s", "deviation_on_m", "jacobian_damping_m",
+                    "max_speed_veto_s"):
             if getattr(self, key) <= 0:
                 raise ConfigError(key, "must be > 0")
 
@@ -123,6 +132,7 @@ class ContactDetector:
         self._state = c
         self._since_state = [stamp_s] * N_LEGS    # when the current state began
         self._since_evidence = [None] * N_LEGS    # when evidence for switching began
+        self._since_veto = [None] * N_LEGS        # when the foot speed began to overrule the force
 
     @property
     def in_contact(self) -> np.ndarray:
@@ -212,6 +222,14 @@ class ContactDetector:
             sp, dev = speed.tolist(), deviation.tolist()
             for i in range(N_LEGS):
                 moving = sp[i] > cfg.max_stance_foot_speed_m_s   # False when NaN (unknown)
+                if moving and fn[i] > (cfg.force_off_n if self._state[i] else cfg.force_on_n):
+                    # the speed overrules a force that says "standing": for a moment (a flying
+                    # leg's torques), not for good (a base velocity that ran off)
+                    if self._since_veto[i] is None:
+                        self._since_veto[i] = stamp_s
+                    moving = stamp_s - self._since_veto[i] <= cfg.max_speed_veto_s
+                else:
+                    self._since_veto[i] = None
                 deviated = dev[i] > cfg.deviation_on_m
                 if self._state[i]:
                     evidence = (fn[i] < cfg.force_off_n and not deviated) or moving

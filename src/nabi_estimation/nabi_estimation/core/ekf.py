@@ -431,7 +431,6 @@ class LegImuEkf:
         self._flat = bool(c.flat_ground)
         self._f_prev = None  # the previous sample's specific force (the adaptive accelerometer noise)
         self._var_g = c.ground_height_noise_std_m ** 2
-        self._I_err = np.eye(N_ERR)
         self._ground_z = math.nan    # the plane's height in W (contact points), NaN until known
         self._ground_y = [math.nan] * N_LEGS
         self.ground_rejected = 0
@@ -646,7 +645,7 @@ class LegImuEkf:
     def _set_process_noise(self, dt: float, q_a: float | None = None) -> None:
         """Q_d for an interval dt with the accelerometer's variance density q_a (default the
         sensor's) and the present contact flags, in one write of its non-zero entries (the
-        diagonals of its 3x3 blocks: 15 + 3 per leg).
+        diagonals of its 3x3 blocks: 21, and 3 per leg).
 
         White acceleration through the double integrator: the same blocks as filterpy's
         Q_continuous_white_noise(2, dt, sigma^2, block_size=3, order_by_dim=False), which the
