@@ -132,6 +132,24 @@ def test_a_fast_moving_foot_is_not_in_stance(kinematics, q_stand):
     assert not states[-1].any()
 
 
+def test_the_foot_speed_is_the_feet_s_world_velocity(kinematics, q_stand):
+    """foot_speed_m_s = |v_B + R_WB (J dq + w x s)| per foot, against the same expression in
+    numpy with LegKinematics' own Jacobians and positions, at random states."""
+    from scipy.spatial.transform import Rotation
+
+    det = ContactDetector(kinematics)
+    rng = np.random.default_rng(11)
+    for _ in range(10):
+        q = q_stand + rng.uniform(-0.3, 0.3, 6)
+        dq, w, v = rng.normal(size=6), rng.normal(size=3), rng.normal(size=3)
+        R = Rotation.from_rotvec(rng.normal(scale=0.5, size=3)).as_matrix()
+        est = det.update(0.0, q, dq, np.zeros(6), R_WB=R, v_base_world_m_s=v, omega_base_rad_s=w)
+        for i, leg in enumerate(LEG_NAMES):
+            sl = kinematics.leg_slice(leg)
+            u = kinematics.J_foot_B(q, leg) @ dq[sl] + np.cross(w, kinematics.p_foot_B(q)[i])
+            assert est.foot_speed_m_s[i] == pytest.approx(np.linalg.norm(v + R @ u), rel=1e-9)
+
+
 def test_the_speed_overrules_the_force_for_a_moment_not_for_good(kinematics, q_stand):
     """A flying leg's torque spike (40 N for 5 ms) with the feet moving at 1.3 m/s is no
     touchdown; but feet that carry the robot's weight stand after max_speed_veto_s even if the

@@ -198,13 +198,25 @@ class ContactDetector:
         else:
             fn = [f[2] for f in f_list]
         f_B, normal = np.array(f_list), np.array(fn)
-        speed = np.full(N_LEGS, np.nan)
-        if v_base_world_m_s is not None:
-            R = np.eye(3) if R_WB is None else np.asarray(R_WB, dtype=float)
-            w = np.zeros(3) if omega_base_rad_s is None else np.asarray(omega_base_rad_s, float)
-            v_rel_B = self._feet.foot_velocity_B(dq_joints_rad_s) + np.cross(w, s)
-            speed = np.linalg.norm(np.asarray(v_base_world_m_s, dtype=float) + v_rel_B @ R.T,
-                                   axis=1)
+        sp = [math.nan] * N_LEGS
+        if v_base_world_m_s is not None:   # |v_B + R_WB (J dq + w x s)| per foot, in floats
+            (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = (
+                np.asarray(R_WB, dtype=float).tolist() if R_WB is not None else np.eye(3).tolist())
+            wx, wy, wz = ((0.0, 0.0, 0.0) if omega_base_rad_s is None
+                          else np.asarray(omega_base_rad_s, dtype=float).tolist())
+            vx, vy, vz = np.asarray(v_base_world_m_s, dtype=float).tolist()
+            dq = np.asarray(dq_joints_rad_s, dtype=float).tolist()
+            for i, ((a0, a1, a2), (b0, b1, b2), (c0, c1, c2)), (sx, sy, sz) in zip(
+                    range(N_LEGS), J.tolist(), s.tolist()):
+                d0, d1, d2 = dq[3 * i:3 * i + 3]
+                ux = a0 * d0 + a1 * d1 + a2 * d2 + wy * sz - wz * sy
+                uy = b0 * d0 + b1 * d1 + b2 * d2 + wz * sx - wx * sz
+                uz = c0 * d0 + c1 * d1 + c2 * d2 + wx * sy - wy * sx
+                ex = vx + r00 * ux + r01 * uy + r02 * uz
+                ey = vy + r10 * ux + r11 * uy + r12 * uz
+                ez = vz + r20 * ux + r21 * uy + r22 * uz
+                sp[i] = math.sqrt(ex * ex + ey * ey + ez * ez)
+        speed = np.array(sp)
         deviation = np.full(N_LEGS, np.nan)
         if p_foot_ref_B is not None:
             deviation = np.linalg.norm(s - np.asarray(p_foot_ref_B, dtype=float), axis=1)
@@ -219,7 +231,7 @@ class ContactDetector:
                     self._since_state[i] = stamp_s
                 self._since_evidence[i] = None
         else:
-            sp, dev = speed.tolist(), deviation.tolist()
+            dev = deviation.tolist()
             for i in range(N_LEGS):
                 moving = sp[i] > cfg.max_stance_foot_speed_m_s   # False when NaN (unknown)
                 if moving and fn[i] > (cfg.force_off_n if self._state[i] else cfg.force_on_n):
