@@ -255,6 +255,9 @@ def main(argv=None) -> int:
     kin = LegKinematics(load_pinocchio())
     from nabi_estimation.core.ekf import EkfConfig
     overrides = json.loads(args.ekf_config) if args.ekf_config else {}
+    unknown = sorted(set(overrides) - set(EkfConfig.__dataclass_fields__))
+    if unknown:
+        parser.error(f"--ekf-config: {unknown} are not EkfConfig fields")
     for key, value in overrides.items():   # (JSON has no tuples; EkfConfig checks the values)
         if isinstance(value, list):
             overrides[key] = tuple(value)
