@@ -212,6 +212,8 @@ def run_graph(workdir: Path, seed: int, duration_s: float, gait: str | None, max
     op = Operator(node)
     log = open(workdir / "graph.log", "w")
     proc = steal = None
+    MACHINE.clear()   # (a run that fails leaves no figures of the one before it)
+    STEAL[0] = None
     try:
         own = resource.getrusage(resource.RUSAGE_SELF)
         children = resource.getrusage(resource.RUSAGE_CHILDREN)  # the graph's, once it is waited for
@@ -228,7 +230,6 @@ def run_graph(workdir: Path, seed: int, duration_s: float, gait: str | None, max
         wall = time.perf_counter() - t0
         steal.stop()  # (idempotent: the finally below stops it on any other way out)
         done = resource.getrusage(resource.RUSAGE_CHILDREN)  # every node the start script waited for
-        MACHINE.clear()
         MACHINE.update(machine_state(cpu0, cpu_seconds(), done.ru_utime + done.ru_stime
                                      - children.ru_utime - children.ru_stime, wall))
         STEAL[0] = steal
