@@ -33,7 +33,7 @@ from nabi_bringup import start_robot, start_sim
 from nabi_bringup.start_sim import namespace_arg
 from nabi_bringup.supervisor import STAGE_OBSERVER, NodeSpec, Supervisor
 
-WORLD_REALTIME = "fifo:85"
+WORLD_REALTIME = "fifo:85 cpu_latency_us=0"
 """The world stands for the robot's physics and its actuators' MCUs: highest priority, no core
 of its own (it sleeps between physics steps; pinning it would take a core from the robot's
 processes, which on the robot have both). On this machine it shares the two cores with the

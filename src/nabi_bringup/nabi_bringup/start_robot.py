@@ -49,8 +49,11 @@ def check_ports(ports: dict[str, str]) -> list[str]:
 # second. The shipped loop blocks on every reply (max_cycle_rate_hz 0: as fast as the bus
 # answers); whether that leaves enough idle time on the robot's wire is for the
 # hardware-in-the-loop issue to measure (set max_cycle_rate_hz if it does not).
-REALTIME = {"bear_front": "fifo:80 cpus=0", "bear_back": "fifo:80 cpus=1", "imu": "fifo:75 cpus=1",
-            "gait_controller": "fifo:70 cpus=0", "estimator": "fifo:20 python=other nice=-10"}
+# The loops hold the CPUs out of deep idle states (cpu_latency_us=0, start_sim.REALTIME): on the
+# robot's i5 a deep C-state's exit costs tens to hundreds of microseconds of every wake-up.
+REALTIME = {"bear_front": "fifo:80 cpus=0 cpu_latency_us=0", "bear_back": "fifo:80 cpus=1 cpu_latency_us=0",
+            "imu": "fifo:75 cpus=1", "gait_controller": "fifo:70 cpus=0 cpu_latency_us=0",
+            "estimator": "fifo:20 python=other nice=-10"}
 
 
 def graph(config_file: Path, namespace: str, scheduling: str = "rt") -> list[NodeSpec]:

@@ -47,9 +47,14 @@ CONTROLLERS = ("gait_controller", "hold_peer")
 #   4 recorded wall-clock pronking runs (docs/BENCHMARKS.md, session 11);
 # - no locked memory: mlockall(MCL_FUTURE) made the first use of every new mapping fault the
 #   whole of it in, and a controller tick took 50 ms once.
+# - idle CPUs that poll instead of halting while the 1 kHz loops live (cpu_latency_us=0, the
+#   power-management QoS request cyclictest holds): a halted vCPU of these virtual machines
+#   waits for its host to run it again; the controller's overruns fell from 0.14-0.16 % to
+#   0.03-0.06 % and publish-to-callback p50 from 0.13 to 0.06-0.08 ms (session 21). Held by
+#   the loops, so that `ros2 run` of one of them has it too; it costs an idle core's sleep.
 # Nothing spins: every loop sleeps until its next deadline or input.
-REALTIME = {"sim": "fifo:80 cpus=1", "gait_controller": "fifo:70 cpus=0",
-            "hold_peer": "fifo:70 cpus=0", "estimator": "fifo:20 python=other nice=-10",
+REALTIME = {"sim": "fifo:80 cpus=1 cpu_latency_us=0", "gait_controller": "fifo:70 cpus=0 cpu_latency_us=0",
+            "hold_peer": "fifo:70 cpus=0 cpu_latency_us=0", "estimator": "fifo:20 python=other nice=-10",
             "recorder": "fifo:10"}
 
 

@@ -12,7 +12,15 @@ real-time guidance, the dissertation's per-chain processes; ../shared/reference/
   once, and a controller tick once took 50 ms);
 - the garbage collector out of the deadline: everything allocated during start-up frozen
   (gc.freeze), automatic collection off, and a small collection run by the loop itself in its
-  idle time (IdleCollector).
+  idle time (IdleCollector);
+- shallow idle states: a CPU-latency request of the power-management QoS (/dev/cpu_dma_latency,
+  as cyclictest and real-time Linux guides hold it) keeps an idle CPU out of the sleep states
+  whose exit would delay the loop's wake-up. Held while the process lives (the kernel drops it
+  when the descriptor closes); the request is machine-wide, the smallest of all holders wins.
+  At 0 an idle CPU polls instead of halting: on these virtual machines a halted vCPU waits for
+  the host to run it again, and the graph's controller overruns fell from 0.14-0.16 % to
+  0.03-0.06 % (docs/BENCHMARKS.md, Real time, session 21). It costs power: an idle core no
+  longer sleeps.
 
 The request comes from the environment (``NABI_RT``, set per node by the start scripts, or by a
 user in front of ``ros2 run``) so that it is applied first thing in the process, before the
@@ -28,6 +36,8 @@ at normal priority: real time is never required to run.
                                 (the node's own work) at normal priority: a subscriber that must
                                 drain its transport promptly but whose work can wait (estimator)
     other nice=-10              normal scheduling at a higher weight (nice -20..19)
+    fifo:80 cpu_latency_us=0    ... and no CPU of the machine sleeps deeper than a wake-up of
+                                0 us allows (idle CPUs poll) while the process lives
     other                       normal scheduling (the default when NABI_RT is unset)
 
 LoopStats keeps the deadline accounting of a loop that owns a period: ticks, overruns (a tick
@@ -51,6 +61,7 @@ import numpy as np
 from nabi_model.errors import ConfigError
 
 ENV_VAR = "NABI_RT"
+CPU_LATENCY_DEVICE = "/dev/cpu_dma_latency"   # the PM QoS CPU-latency request (Linux)
 POLICIES = {"fifo": "SCHED_FIFO", "rr": "SCHED_RR", "other": "SCHED_OTHER"}
 MCL_CURRENT, MCL_FUTURE = 1, 2
 
@@ -65,6 +76,7 @@ class RealtimeRequest:
     lock_memory: bool = False
     python_other: bool = False  # after start-up, the Python threads back to SCHED_OTHER
     nice: int = 0               # SCHED_OTHER weight (threads created afterwards inherit it)
+    cpu_latency_us: int | None = None  # PM QoS CPU wake-up latency held while alive; None: none
 
     def __post_init__(self):
         if self.policy not in POLICIES:
@@ -77,11 +89,14 @@ class RealtimeRequest:
             raise ConfigError(ENV_VAR, f"nice {self.nice} is not in -20..19")
         if any(c < 0 for c in self.cpus):
             raise ConfigError(ENV_VAR, f"cpus {self.cpus}: a CPU number is negative")
+        if self.cpu_latency_us is not None and not 0 <= self.cpu_latency_us <= 2_000_000_000:
+            raise ConfigError(ENV_VAR, f"cpu_latency_us {self.cpu_latency_us} is not in 0..2000000000")
 
     @classmethod
     def parse(cls, text: str) -> "RealtimeRequest":
         """From NABI_RT's grammar (module docstring); a wrong word raises ConfigError."""
         policy, priority, cpus, lock, python_other, nice = "other", 0, (), False, False, 0
+        cpu_latency_us = None
         for word in text.split():
             head, _, value = word.partition(":") if ":" in word else word.partition("=")
             if head in POLICIES:
@@ -106,10 +121,15 @@ class RealtimeRequest:
                     nice = int(value)
                 except ValueError:
                     raise ConfigError(ENV_VAR, f"{word!r}: nice=N with an integer") from None
+            elif head == "cpu_latency_us":
+                try:
+                    cpu_latency_us = int(value)
+                except ValueError:
+                    raise ConfigError(ENV_VAR, f"{word!r}: cpu_latency_us=N with an integer") from None
             else:
                 raise ConfigError(ENV_VAR, f"{word!r} is not fifo:N, rr:N, other, cpus=N[,M], "
-                                           "mlock, nice=N or python=other")
-        return cls(policy, priority, cpus, lock, python_other, nice)
+                                           "mlock, nice=N, python=other or cpu_latency_us=N")
+        return cls(policy, priority, cpus, lock, python_other, nice, cpu_latency_us)
 
     def text(self) -> str:
         """The NABI_RT form of this request (parse(text()) == self)."""
@@ -122,6 +142,8 @@ class RealtimeRequest:
             words.append("python=other")
         if self.nice:
             words.append(f"nice={self.nice}")
+        if self.cpu_latency_us is not None:
+            words.append(f"cpu_latency_us={self.cpu_latency_us}")
         return " ".join(words)
 
     @classmethod
@@ -142,6 +164,7 @@ class RealtimeReport:
     nice: int = 0
     refused: list[str] = field(default_factory=list)
     normal_threads: tuple[str, ...] = ()  # threads put back to SCHED_OTHER (demote_threads)
+    cpu_latency: "CpuLatencyHold | None" = None  # the PM QoS request held, if granted
 
     def line(self) -> str:
         """One line for the log and for diagnostics."""
@@ -152,6 +175,8 @@ class RealtimeReport:
             granted = f"middleware threads {granted}; Python threads SCHED_OTHER"
         if self.normal_threads:
             granted += f"; {', '.join(self.normal_threads)} SCHED_OTHER"
+        if self.cpu_latency is not None:
+            granted += f"; CPU wake-up latency held at {self.cpu_latency.latency_us} us"
         if not self.refused:
             return f"real time: {granted}"
         return f"real time: {granted}; REFUSED: {'; '.join(self.refused)} (running on without it)"
@@ -191,8 +216,51 @@ def apply(request: RealtimeRequest, middleware_below: int = 0) -> RealtimeReport
             os.sched_setscheduler(0, policy, os.sched_param(max(1, request.priority - middleware_below)))
         except OSError as exc:
             report.refused.append(f"{POLICIES[request.policy]} {request.priority}: {exc.strerror or exc}")
+    if request.cpu_latency_us is not None:
+        try:
+            report.cpu_latency = CpuLatencyHold(request.cpu_latency_us)
+            _HELD.append(report.cpu_latency)  # for the life of the process, whoever keeps the report
+        except OSError as exc:
+            report.refused.append(f"cpu_latency_us {request.cpu_latency_us}: "
+                                  f"{exc.filename or CPU_LATENCY_DEVICE}: {exc.strerror or exc}")
     _describe(report)
     return report
+
+
+_HELD: list["CpuLatencyHold"] = []
+
+
+class CpuLatencyHold:
+    """A power-management QoS request for the CPUs' wake-up latency, held until close() or the
+    end of the process: while it is open no CPU enters an idle state whose exit takes longer
+    than `latency_us` (0: idle CPUs poll). The request is machine-wide; the kernel honours the
+    smallest of all open requests (Documentation/power/pm_qos_interface.rst). Raises OSError
+    where the device is missing or not writable (not root)."""
+
+    def __init__(self, latency_us: int, device: str | None = None):
+        self.latency_us = int(latency_us)
+        self.device = device or CPU_LATENCY_DEVICE
+        self._fd = os.open(self.device, os.O_RDWR)
+        try:
+            os.write(self._fd, int(self.latency_us).to_bytes(4, "little", signed=True))
+        except OSError:
+            os.close(self._fd)
+            raise
+
+    @property
+    def held(self) -> bool:
+        return self._fd is not None
+
+    def machine_latency_us(self) -> int:
+        """The latency the machine honours now (the smallest request of all holders)."""
+        return int.from_bytes(os.pread(self._fd, 4, 0), "little", signed=True)
+
+    def close(self) -> None:
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+            with contextlib.suppress(ValueError):
+                _HELD.remove(self)
 
 
 def raise_loop_thread(report: RealtimeReport) -> RealtimeReport:

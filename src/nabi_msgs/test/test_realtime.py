@@ -26,6 +26,7 @@ from nabi_model.realtime import IdleCollector, LogHistogram, LoopStats, Realtime
     ("fifo", RealtimeRequest("fifo", 50)),
     ("other nice=-10", RealtimeRequest(nice=-10)),
     ("fifo:10 python=other", RealtimeRequest("fifo", 10, python_other=True)),
+    ("fifo:80 cpus=1 cpu_latency_us=0", RealtimeRequest("fifo", 80, (1,), cpu_latency_us=0)),
 ])
 def test_the_grammar_reads_what_the_start_scripts_write(text, expected):
     request = RealtimeRequest.parse(text)
@@ -37,6 +38,7 @@ def test_the_grammar_reads_what_the_start_scripts_write(text, expected):
     ("fast:80", "is not fifo:N"), ("fifo:x", "not an integer"), ("fifo:0", "not in 1..99"),
     ("fifo:100", "not in 1..99"), ("other:5", "takes no priority"), ("cpus=", "no CPU"),
     ("cpus=a", "integers"), ("nice=-30", "not in -20..19"), ("cpus=-1", "negative"),
+    ("cpu_latency_us=x", "cpu_latency_us=N with an integer"), ("cpu_latency_us=-1", "not in 0..2000000000"),
 ])
 def test_a_wrong_word_is_a_config_error_naming_the_variable(text, words):
     with pytest.raises(ConfigError) as err:
@@ -66,6 +68,35 @@ def test_a_refused_request_is_reported_and_the_process_runs_on():
     assert got["refused"] and "cpus (4095,)" in got["refused"][0]
     assert "REFUSED" in got["line"] and "running on without it" in got["line"]
     assert got["sched"] == os.SCHED_OTHER
+
+
+@pytest.mark.skipif(not os.access(realtime.CPU_LATENCY_DEVICE, os.W_OK),
+                    reason="the PM QoS CPU-latency device needs root here")
+def test_the_cpu_latency_request_is_held_while_the_process_lives():
+    code = ("import json; from nabi_model import realtime as r\n"
+            "rep = r.apply(r.RealtimeRequest.parse('other cpu_latency_us=7'))\n"
+            "print(json.dumps({'line': rep.line(), 'refused': rep.refused,"
+            " 'machine_us': rep.cpu_latency.machine_latency_us()}))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True)
+    got = json.loads(out.stdout)
+    assert got["refused"] == [] and "CPU wake-up latency held at 7 us" in got["line"]
+    assert got["machine_us"] <= 7  # the smallest request of all holders; another may ask for less
+    hold = realtime.CpuLatencyHold(2_000_000_000)  # the kernel's default: changes nothing
+    assert hold.held and hold.machine_latency_us() <= 2_000_000_000
+    hold.close()
+    assert not hold.held
+    hold.close()  # twice is harmless
+
+
+def test_a_cpu_latency_request_the_machine_cannot_hold_is_refused_and_said(tmp_path, monkeypatch):
+    missing = tmp_path / "no_cpu_dma_latency"
+    with pytest.raises(FileNotFoundError):
+        realtime.CpuLatencyHold(0, device=str(missing))
+    monkeypatch.setattr(realtime, "CPU_LATENCY_DEVICE", str(missing))
+    report = realtime.apply(RealtimeRequest.parse("other cpu_latency_us=0"))
+    assert report.cpu_latency is None
+    assert report.refused == [f"cpu_latency_us 0: {missing}: No such file or directory"]
+    assert "REFUSED: cpu_latency_us 0" in report.line() and "running on without it" in report.line()
 
 
 def test_nice_is_applied_to_the_thread_that_asks():
