@@ -131,6 +131,12 @@ class EkfConfig:
     foot_stance_noise_density_m_rts: Q_p of a foot on the ground, m/sqrt(s): slip, the rolling
         of the foot capsule and the contact compliance, none of which the point-foot model has.
     foot_swing_noise_density_m_rts: Q_p while the foot is in the air (inflated).
+    foot_touchdown_noise_density_m_rts, foot_settle_time_s: a foot that has just landed is not
+        yet still (the contact's compression, the capsule rolling in, a slide of the impact):
+        its Q_p density is q(t)^2 = q_s^2 + (q_td^2 - q_s^2) exp(-t / tau), t the time since
+        touchdown, q_s the stance density, q_td this one, tau the settle time (`_foot_density`).
+        A foot that stands still gets the small q_s; one that just hit the ground the large
+        q_td. foot_settle_time_s 0 (the default) turns it off: q_s throughout.
     kinematics_noise_std_m: R_s, kinematic model error of the foot position (4.55).
     encoder_noise_std_rad: R_alpha, joint-angle noise (4.57), mapped through J (4.61).
     initial_*_std: the prior covariance P0 at `initialize` and after a reset; the attitude
@@ -171,6 +177,8 @@ class EkfConfig:
     gyro_bias_random_walk_rad_s2_rthz: float = 4.0e-5
     foot_stance_noise_density_m_rts: float = 2.0e-3
     foot_swing_noise_density_m_rts: float = 1.0
+    foot_touchdown_noise_density_m_rts: float = 2.0e-3
+    foot_settle_time_s: float = 0.0
     accel_vibration_gain: float = 0.5
     max_sample_interval_s: float = 0.005
     kinematics_noise_std_m: float = 2.0e-3
@@ -197,7 +205,7 @@ class EkfConfig:
 
     def __post_init__(self):
         for key, value in self.__dict__.items():
-            if key in ("foot_radius_m", "accel_vibration_gain"):
+            if key in ("foot_radius_m", "accel_vibration_gain", "foot_settle_time_s"):
                 if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                     raise ConfigError(key, f"must be finite and >= 0, got {value!r}")
                 continue
@@ -215,6 +223,9 @@ class EkfConfig:
             raise ConfigError("max_rejected_steps", "must be an int")
         if self.foot_swing_noise_density_m_rts < self.foot_stance_noise_density_m_rts:
             raise ConfigError("foot_swing_noise_density_m_rts",
+                              "must not be below foot_stance_noise_density_m_rts")
+        if self.foot_touchdown_noise_density_m_rts < self.foot_stance_noise_density_m_rts:
+            raise ConfigError("foot_touchdown_noise_density_m_rts",
                               "must not be below foot_stance_noise_density_m_rts")
 
 
@@ -415,6 +426,10 @@ class LegImuEkf:
         self._omega_B = [0.0, 0.0, 0.0]
         self._dt = 0.0
         self._roll_W = [[0.0, 0.0, 0.0] for _ in range(N_LEGS)]   # d_i (W), since touchdown
+        self._since_touchdown_s = [math.inf] * N_LEGS   # stance time of each foot (settled: inf)
+        self._settle_s = float(c.foot_settle_time_s)
+        self._q_stance2 = c.foot_stance_noise_density_m_rts ** 2
+        self._q_settle2 = c.foot_touchdown_noise_density_m_rts ** 2 - self._q_stance2
         self._R_B_foot_prev = [np.eye(3).tolist() for _ in range(N_LEGS)]
         self._stamp = math.nan
         self.initialized = False
@@ -511,6 +526,7 @@ class LegImuEkf:
                 P[:, fs] = 0.0
                 P[fs, fs] = c.initial_swing_foot_std_m ** 2 * np.eye(3)
         self._contact = list(contact)
+        self._since_touchdown_s = [math.inf] * N_LEGS   # a foot down at the start stands still
         heights = [float(x[ERR_FOOT[i]][2]) for i in range(N_LEGS) if contact[i]]
         self._ground_z = sum(heights) / len(heights) if heights else math.nan
         self._ground_y = [math.nan] * N_LEGS
@@ -693,9 +709,22 @@ class LegImuEkf:
         return q0 + k * k * excess * dt if excess > 0.0 else q0
 
     def _foot_density(self, i: int) -> float:
-        """Q_p's density of foot i (4.51): inflated while it is in the air."""
-        c = self.config
-        return c.foot_stance_noise_density_m_rts if self._contact[i] else c.foot_swing_noise_density_m_rts
+        """Q_p's density of foot i (4.51): inflated while it is in the air; on the ground
+        q(t)^2 = q_s^2 + (q_td^2 - q_s^2) exp(-t / tau) at t after its touchdown (EkfConfig's
+        foot_touchdown_noise_density_m_rts and foot_settle_time_s; tau 0: q_s).
+
+        Measured in the simulator (docs/BENCHMARKS.md, State estimation, session 21): a standing
+        foot does not move, and a stance noise small enough for the position covariance of
+        standing and walking to be honest let the landings of the hopping gaits move the feet
+        unseen (directional pronking drifted 13 times further); a noise large enough for the
+        landings made standing claim ten times less than it knew. The landing is when a foot
+        moves: the noise follows the time since it."""
+        if not self._contact[i]:
+            return self.config.foot_swing_noise_density_m_rts
+        t = self._since_touchdown_s[i]
+        if self._settle_s == 0.0 or t > 30.0 * self._settle_s:
+            return self.config.foot_stance_noise_density_m_rts
+        return math.sqrt(self._q_stance2 + self._q_settle2 * math.exp(-t / self._settle_s))
 
     def _kinematics(self, q: np.ndarray) -> None:
         self._s_meas, self._J = self._feet.compute(q)   # (4.56), (4.60)
@@ -743,10 +772,12 @@ class LegImuEkf:
         for i in range(N_LEGS):
             if c[i] and not self._contact[i]:
                 self._anchor_foot(i)   # touchdown
+                self._since_touchdown_s[i] = 0.0
                 if self._ground_z != self._ground_z:   # NaN: started in the air
                     self._ground_z = float(self._x[ERR_FOOT[i]][2])
             elif c[i]:
                 stance.append(i)
+                self._since_touchdown_s[i] += self._dt
         if self._rho > 0.0:
             if stance:
                 self._roll(stance)
@@ -944,6 +975,7 @@ class LegImuEkf:
             for i in legs:
                 if self._rejected_steps[i] > self.config.max_rejected_steps:
                     self._anchor_foot(i)   # the foot slipped: put it where the kinematics says
+                    self._since_touchdown_s[i] = 0.0   # and it may not be still yet
                     self._rejected_steps[i] = 0
                     # (its ground row, if any, measures the foot where it now is)
                     ground_y = [self._ground_z - float(self._x[_F0 + 3 * j + 2]) for j in ground]
