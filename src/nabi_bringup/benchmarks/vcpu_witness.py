@@ -6,7 +6,12 @@ beside the graph (e.g. while bench_graph_gaits.py runs) to tell a loop's own ove
 machine's.
 
     scripts/nabi dev python src/nabi_bringup/benchmarks/vcpu_witness.py [--seconds 60]
-        [--period-ms 1] [--late-ms 3] [--json out.json]
+        [--period-ms 1] [--late-ms 3] [--cpu-latency-us N] [--json out.json]
+
+Each CPU's wake-up lateness is also summed up whole (p50, p99, p99.9). --cpu-latency-us holds
+that PM QoS CPU-latency request during the run (nabi_model.realtime.CpuLatencyHold; 0: idle CPUs
+poll, as the start scripts' loops ask), to see what it does to a wake-up; without it the
+machine's idle states are whatever else asks for (a running graph holds 0).
 
 Nothing inside the machine delays a FIFO 99 thread that sleeps until its deadline by more than
 a few microseconds (../shared/reference/realtime.md) except (a) the hypervisor taking the vCPU
@@ -49,6 +54,7 @@ def probe(cpu: int, seconds: float, period_s: float, late_s: float, out: Path) -
     end = clock() + seconds
     due = clock() + period_s
     wakes = 0
+    lates = []
     with open(out, "w") as f:
         while due < end:
             wait = due - clock()
@@ -56,11 +62,16 @@ def probe(cpu: int, seconds: float, period_s: float, late_s: float, out: Path) -
                 time.sleep(wait)
             late = clock() - due
             wakes += 1
+            lates.append(late)
             if late >= late_s:
                 f.write(json.dumps({"t_due": due, "late_ms": late * 1e3}) + "\n")
                 due = clock()  # the next deadline counts from now: one stall is one record
             due += period_s
-        f.write(json.dumps({"wakes": wakes}) + "\n")
+        lates.sort()
+        n = len(lates)
+        f.write(json.dumps({"wakes": wakes, **{f"late_{name}_us": 1e6 * lates[min(n - 1, int(n * q))]
+                                              for name, q in (("p50", 0.5), ("p99", 0.99), ("p999", 0.999))}})
+                + "\n")
     return 0
 
 
@@ -84,7 +95,7 @@ def summary(rows: list[dict], seconds: float, watch: StealWatch, wakes: dict) ->
     per_cpu = {}
     for cpu in sorted(wakes):
         mine = [r for r in rows if r["cpu"] == cpu]
-        per_cpu[cpu] = {"wakes": wakes[cpu], "steal_s": watch.total_s()[cpu],
+        per_cpu[cpu] = {**wakes[cpu], "steal_s": watch.total_s()[cpu],
                         "host": stats([r for r in mine if r["host"]]),
                         "guest": stats([r for r in mine if not r["host"]])}
     return per_cpu
@@ -95,6 +106,8 @@ def main(argv=None) -> int:
     parser.add_argument("--seconds", type=float, default=60.0)
     parser.add_argument("--period-ms", type=float, default=1.0)
     parser.add_argument("--late-ms", type=float, default=3.0)
+    parser.add_argument("--cpu-latency-us", type=int, default=None,
+                        help="hold this PM QoS CPU-latency request during the run (0: idle CPUs poll)")
     parser.add_argument("--json", default=None)
     parser.add_argument("--probe", type=int, help=argparse.SUPPRESS)
     parser.add_argument("--out", help=argparse.SUPPRESS)
@@ -105,6 +118,14 @@ def main(argv=None) -> int:
         return probe(args.probe, args.seconds, args.period_ms * 1e-3, args.late_ms * 1e-3, Path(args.out))
     cpus = sorted(os.sched_getaffinity(0))
     tmp = Path(tempfile.mkdtemp(prefix="vcpu_witness_"))
+    hold = None
+    if args.cpu_latency_us is not None:
+        from nabi_model.realtime import CpuLatencyHold
+        try:
+            hold = CpuLatencyHold(args.cpu_latency_us)
+        except OSError as exc:
+            print(f"vcpu_witness: --cpu-latency-us refused: {exc}", file=sys.stderr)
+            return 2
     watch = StealWatch(period_s=0.01).start()
     procs = {}
     try:
@@ -120,7 +141,7 @@ def main(argv=None) -> int:
         rows, wakes = [], {}
         for cpu in cpus:
             lines = [json.loads(line) for line in (tmp / f"cpu{cpu}.jsonl").read_text().splitlines()]
-            wakes[cpu] = next(line["wakes"] for line in lines if "wakes" in line)
+            wakes[cpu] = next(line for line in lines if "wakes" in line)
             rows += classify([line for line in lines if "late_ms" in line], watch, cpu)
     finally:  # the probes (FIFO 99) never outlive this script, however it ends
         for p in procs.values():
@@ -129,18 +150,22 @@ def main(argv=None) -> int:
                 p.wait()
         watch.stop()
         shutil.rmtree(tmp, ignore_errors=True)
+        if hold is not None:
+            hold.close()
     per_cpu = summary(rows, args.seconds, watch, wakes)
-    print(f"| CPU | wake-ups | steal [s] | late >= {args.late_ms:g} ms with the vCPU stolen: count, "
-          "longest [ms] | late without steal: count, longest [ms] |")
-    print("|---|---|---|---|---|")
+    print(f"| CPU | wake-ups | late p50 / p99 / p99.9 [us] | steal [s] | late >= {args.late_ms:g} ms with "
+          "the vCPU stolen: count, longest [ms] | late without steal: count, longest [ms] |")
+    print("|---|---|---|---|---|---|")
     for cpu, s in per_cpu.items():
-        print(f"| {cpu} | {s['wakes']} | {s['steal_s']:.2f} | {s['host']['count']}, {s['host']['longest_ms']:.1f} | "
+        print(f"| {cpu} | {s['wakes']} | {s['late_p50_us']:.0f} / {s['late_p99_us']:.0f} / {s['late_p999_us']:.0f} | "
+              f"{s['steal_s']:.2f} | {s['host']['count']}, {s['host']['longest_ms']:.1f} | "
               f"{s['guest']['count']}, {s['guest']['longest_ms']:.1f} |")
     stalls = watch.stalls(0.05)
     print(f"\n{args.seconds:g} s, period {args.period_ms:g} ms; vCPU stalls >= 50 ms (steal counter): "
           f"{len(stalls)}, longest {max((s[3] for s in stalls), default=0.0) * 1e3:.0f} ms; "
           f"{platform.machine()}, {os.cpu_count()} CPUs, load {os.getloadavg()[0]:.2f}")
     result = {"seconds": args.seconds, "period_ms": args.period_ms, "late_ms": args.late_ms,
+              "cpu_latency_us": args.cpu_latency_us,
               "per_cpu": per_cpu, "late": rows,
               "stalls": [{"cpu": c, "t0": a, "t1": b, "stolen_ms": s * 1e3} for c, a, b, s in stalls]}
     if args.json:

@@ -28,6 +28,7 @@ import time
 from pathlib import Path
 
 from nabi_model.names import GAIT_NAMES
+from nabi_model.realtime import with_cpu_idle
 
 from nabi_bringup import start_robot, start_sim
 from nabi_bringup.start_sim import namespace_arg
@@ -86,7 +87,7 @@ def world_spec(args: argparse.Namespace, config_file: Path, report: Path | None)
     middleware at all (the ground truth goes to --truth; 39 % of a core against the node's 55 %
     serving one chain at 1 kHz); `--world ros` is the hil_world node, which also publishes
     sim/ground_truth, sim/contacts and diagnostics."""
-    realtime = WORLD_REALTIME if args.world_scheduling == "rt" else ""
+    realtime = with_cpu_idle(WORLD_REALTIME, args.cpu_idle) if args.world_scheduling == "rt" else ""
     truth = str(Path(args.truth).absolute()) if args.truth else ""
     if args.world == "plain":
         plain = ["--hardware-config", str(config_file), "--seed", str(args.seed)]
@@ -153,6 +154,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument("--scheduling", choices=("rt", "normal"), default="rt",
                         help="rt: the robot's real-time treatment (start_robot.REALTIME) and the "
                              "world at SCHED_FIFO; normal: ordinary processes")
+    start_sim.add_cpu_idle_arg(parser)
     parser.add_argument("--world", choices=("plain", "ros"), default="plain",
                         help="plain: the world process has no middleware (default; about 15 %% "
                              "of a core less than the node); ros: it also publishes "
@@ -214,7 +216,7 @@ def _run(args: argparse.Namespace, config_file: Path, port_dir: Path) -> int:
     supervisor = Supervisor(install)
     report = Path(args.report).absolute() if args.report else None
     world = world_spec(args, config_file, report)
-    robot = start_robot.graph(config_file, args.namespace, args.scheduling)
+    robot = start_robot.graph(config_file, args.namespace, args.scheduling, args.cpu_idle)
     specs = [world, *robot] + ([recorder_spec(args)] if args.record else [])
     present, missing = supervisor.available(specs)
     if missing:

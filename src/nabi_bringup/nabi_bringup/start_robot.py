@@ -20,7 +20,9 @@ from pathlib import Path
 
 from nabi_model.errors import ConfigError
 from nabi_model.names import LEG_NAMES
+from nabi_model.realtime import with_cpu_idle
 
+from nabi_bringup import start_sim
 from nabi_bringup.supervisor import STAGE_COMMAND, STAGE_ROBOT, NodeSpec, Supervisor
 
 def _spec(name: str, executable: str, module: str, ros_args: list[str]) -> NodeSpec:
@@ -56,7 +58,7 @@ REALTIME = {"bear_front": "fifo:80 cpus=0 cpu_latency_us=0", "bear_back": "fifo:
             "estimator": "fifo:20 python=other nice=-10"}
 
 
-def graph(config_file: Path, namespace: str, scheduling: str = "rt") -> list[NodeSpec]:
+def graph(config_file: Path, namespace: str, scheduling: str = "rt", cpu_idle: str = "poll") -> list[NodeSpec]:
     common = ["-r", f"__ns:={namespace}"] if namespace else []
     params = ["-p", f"config_file:={config_file}"]
     specs = [_spec(f"bear_{leg}", "bear_manager", "nabi_hw.nodes.bear_manager",
@@ -77,7 +79,8 @@ def graph(config_file: Path, namespace: str, scheduling: str = "rt") -> list[Nod
                           "issue 5 (gait state machine)", module="nabi_control.gait_controller_node",
                           stage=STAGE_COMMAND))
     if scheduling == "rt":
-        specs = [dataclasses.replace(spec, realtime=REALTIME.get(spec.name, "")) for spec in specs]
+        specs = [dataclasses.replace(spec, realtime=with_cpu_idle(REALTIME.get(spec.name, ""), cpu_idle))
+                 for spec in specs]
     return specs
 
 
@@ -89,6 +92,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument("--scheduling", choices=("rt", "normal"), default="rt",
                         help="rt: each process asks for real-time priority and a core (reported "
                              "in one line where refused; default); normal: ordinary processes")
+    start_sim.add_cpu_idle_arg(parser)
     return parser.parse_args(argv)
 
 
@@ -110,7 +114,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     install = Path(os.environ.get("NABI_WORKSPACE", ".")) / "install"
     supervisor = Supervisor(install)
-    present, missing = supervisor.available(graph(config_file, args.namespace, args.scheduling))
+    present, missing = supervisor.available(graph(config_file, args.namespace, args.scheduling, args.cpu_idle))
     if missing:
         names = ", ".join(f"{s.name} ({s.package}/{s.executable})" for s in missing)
         print(f"[nabi] robot: not built: {names}; run scripts/nabi build. Nothing started.",

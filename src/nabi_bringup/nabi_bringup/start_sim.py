@@ -22,6 +22,7 @@ import sys
 from pathlib import Path
 
 from nabi_model.names import GAIT_NAMES
+from nabi_model.realtime import CPU_IDLE_CHOICES, with_cpu_idle
 
 from nabi_bringup.supervisor import (EXIT_CONFIGURATION, STAGE_COMMAND, STAGE_OBSERVER, STAGE_ROBOT,
                                      NodeSpec, Supervisor)
@@ -208,8 +209,17 @@ def graph(args: argparse.Namespace, config_dir: Path) -> list[NodeSpec]:
                               "issue 7 (recording)", module="nabi_bringup.recorder",
                               stage=STAGE_OBSERVER, check_exit=True))
     if args.scheduling == "rt":
-        specs = [dataclasses.replace(spec, realtime=REALTIME.get(spec.name, "")) for spec in specs]
+        specs = [dataclasses.replace(spec, realtime=with_cpu_idle(REALTIME.get(spec.name, ""), args.cpu_idle))
+                 for spec in specs]
     return specs
+
+
+def add_cpu_idle_arg(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--cpu-idle", choices=CPU_IDLE_CHOICES, default="poll",
+                        help="with --scheduling rt: poll (default): while the 1 kHz loops run, "
+                             "idle CPUs poll instead of sleeping (a PM QoS CPU-latency request "
+                             "of 0 us), so a loop's wake-up does not wait for a CPU to come out "
+                             "of a sleep state; deep: they sleep (less power, later wake-ups)")
 
 
 def namespace_arg(text: str) -> str:
@@ -253,6 +263,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
                         help="rt: each node asks the OS for real-time priority, a core and "
                              "locked memory (reported in one line where refused; default); "
                              "normal: ordinary processes")
+    add_cpu_idle_arg(parser)
     parser.add_argument("--record", metavar="DIR", default=None,
                         help="record every topic into the rosbag2 bag directory DIR (must not exist)")
     parser.add_argument("--namespace", type=namespace_arg, default="", help="ROS namespace of the whole graph")

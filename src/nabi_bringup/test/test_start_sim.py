@@ -140,6 +140,28 @@ def test_every_node_gets_its_real_time_treatment_unless_scheduling_is_normal(tmp
     assert all(spec.realtime == "" for spec in normal.values())
 
 
+def test_the_loops_keep_the_cpus_polling_unless_deep_idle_is_asked_for(tmp_path):
+    from nabi_model.realtime import RealtimeRequest
+    from nabi_bringup import start_hil, start_robot
+    from nabi_hw.config import default_config_path
+    polling = specs([])
+    for name in ("sim", "gait_controller"):
+        assert RealtimeRequest.parse(polling[name].realtime).cpu_latency_us == 0
+    deep = specs(["--cpu-idle", "deep"])
+    for name, spec in deep.items():
+        request = RealtimeRequest.parse(spec.realtime)
+        assert request.cpu_latency_us is None
+        assert request == RealtimeRequest.parse(polling[name].realtime).__class__(
+            **{**RealtimeRequest.parse(polling[name].realtime).__dict__, "cpu_latency_us": None})
+    robot = start_robot.graph(default_config_path(), "", "rt", "deep")
+    assert all(RealtimeRequest.parse(s.realtime).cpu_latency_us is None for s in robot)
+    assert any(RealtimeRequest.parse(s.realtime).cpu_latency_us == 0
+               for s in start_robot.graph(default_config_path(), ""))
+    assert RealtimeRequest.parse(start_hil.WORLD_REALTIME).cpu_latency_us == 0
+    with pytest.raises(SystemExit):
+        start_sim.parse_args(["--cpu-idle", "sometimes"])
+
+
 def test_the_real_time_table_parses():
     from nabi_model.realtime import RealtimeRequest
     from nabi_bringup import start_robot

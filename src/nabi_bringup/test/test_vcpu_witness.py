@@ -40,7 +40,7 @@ def test_a_late_wake_up_is_the_hosts_only_with_its_own_cpus_steal(tmp_path):
     assert on_cpu1[0]["stolen_ms"] == pytest.approx(steps * tick_ms)
     on_cpu0 = vcpu_witness.classify(late[:1], watch, 0)  # the other CPU's lateness: not stolen
     assert on_cpu0[0]["host"] is False and on_cpu0[0]["stolen_ms"] == 0.0
-    per_cpu = vcpu_witness.summary(on_cpu1 + on_cpu0, 60.0, watch, {0: 100, 1: 100})
+    per_cpu = vcpu_witness.summary(on_cpu1 + on_cpu0, 60.0, watch, {0: {"wakes": 100}, 1: {"wakes": 100}})
     assert per_cpu[1]["host"]["count"] == 1 and per_cpu[1]["guest"]["count"] == 1
     assert per_cpu[0]["guest"]["longest_ms"] == 100.0
 
@@ -49,10 +49,13 @@ def test_a_late_wake_up_is_the_hosts_only_with_its_own_cpus_steal(tmp_path):
 def test_the_witness_runs_a_probe_on_every_cpu(tmp_path):
     out = tmp_path / "w.json"
     done = subprocess.run([sys.executable, str(BENCHMARKS / "vcpu_witness.py"), "--seconds", "0.5",
-                           "--json", str(out)], capture_output=True, text=True, timeout=60)
+                           "--cpu-latency-us", "0", "--json", str(out)], capture_output=True, text=True,
+                          timeout=60)
     assert done.returncode == 0, done.stderr
     result = json.loads(out.read_text())
     cpus = sorted(os.sched_getaffinity(0))
     assert sorted(int(c) for c in result["per_cpu"]) == cpus
     # every probe woke, never more than once a millisecond (its period; on a loaded machine fewer)
     assert all(1 <= s["wakes"] <= 500 for s in result["per_cpu"].values())
+    assert result["cpu_latency_us"] == 0
+    assert all(0 <= s["late_p50_us"] <= s["late_p99_us"] <= s["late_p999_us"] for s in result["per_cpu"].values())

@@ -6,7 +6,7 @@ and the loops' deadline figures from the recorded diagnostics (nabi_model.realti
 
     scripts/nabi dev python src/nabi_control/benchmarks/bench_graph_gaits.py
         [--scenarios stand,pronk,jump,tilt,walk,push] [--seeds 10] [--pronk-seconds 60]
-        [--clock lockstep|realtime] [--scheduling rt|normal] [--load N] [--max-rtf 0]
+        [--clock lockstep|realtime] [--scheduling rt|normal] [--cpu-idle poll|deep] [--load N] [--max-rtf 0]
         [--json out.json] [--keep DIR] [--operator-executor events|single]
 
   stand  --stand-seconds of balancing (seed 0): falls, largest tilt.
@@ -83,7 +83,7 @@ def DIE_WITH_PARENT():  # noqa: N802 - run in the child before exec: SIGTERM whe
 FOOT_RADIUS_M = 0.02
 RECORDED = ["sim/ground_truth", "sim/contacts", "gait/state", "cmd_vel", "odom", "diagnostics"]
 WALK_SPEED_M_S = 0.25
-SETTINGS = {"clock": "lockstep", "scheduling": "rt", "operator_executor": "events"}  # set in main()
+SETTINGS = {"clock": "lockstep", "scheduling": "rt", "cpu_idle": "poll", "operator_executor": "events"}  # set in main()
 PUSH_N, PUSH_S = 14.0, 0.1
 
 
@@ -192,7 +192,7 @@ def run_graph(workdir: Path, seed: int, duration_s: float, gait: str | None, max
     bag = workdir / "bag"
     cmd = [sys.executable, "-m", "nabi_bringup.start_sim", "--headless", "--duration", str(duration_s),
            "--seed", str(seed), "--record", str(bag), "--clock", SETTINGS["clock"],
-           "--scheduling", SETTINGS["scheduling"],
+           "--scheduling", SETTINGS["scheduling"], "--cpu-idle", SETTINGS["cpu_idle"],
            "--config-dir", str(config_dir(workdir, max_rtf, controller))]
     if gait:
         cmd += ["--gait", gait]
@@ -275,7 +275,7 @@ def deadlines(report: dict) -> dict:
     sim = next((v for k, v in d.items() if k.startswith("sim")), {})
     ctrl = next((v for k, v in d.items() if k.startswith("gait_controller")), {})
     est = next((v for k, v in d.items() if k.startswith("estimator")), {})
-    return {"clock": SETTINGS["clock"], "scheduling": SETTINGS["scheduling"],
+    return {"clock": SETTINGS["clock"], "scheduling": SETTINGS["scheduling"], "cpu_idle": SETTINGS["cpu_idle"],
             "s2c_p50_ms": sim.get("loop_latency_ms_p50"), "s2c_p99_ms": sim.get("loop_latency_ms_p99"),
             "s2c_max_ms": sim.get("loop_latency_ms_max"), "sim_overrun_pct": sim.get("loop_overrun_pct"),
             "unanswered_steps": sim.get("unanswered_steps"), "sim_steps": sim.get("loop_ticks"),
@@ -544,6 +544,8 @@ def main(argv=None) -> int:
     parser.add_argument("--clock", choices=("lockstep", "realtime"), default="lockstep")
     parser.add_argument("--scheduling", choices=("rt", "normal"), default="rt",
                         help="the start script's real-time treatment of the nodes")
+    parser.add_argument("--cpu-idle", choices=("poll", "deep"), default="poll",
+                        help="the start script's --cpu-idle (with --scheduling rt)")
     parser.add_argument("--load", type=int, default=0, metavar="N",
                         help="N CPU-bound processes at normal priority beside the graph")
     parser.add_argument("--stand-seconds", type=float, default=120.0)
@@ -566,7 +568,8 @@ def main(argv=None) -> int:
     if unknown:
         parser.error(f"unknown scenarios {sorted(unknown)}")
     root = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="bench_graph_gaits_"))
-    SETTINGS.update(clock=args.clock, scheduling=args.scheduling, operator_executor=args.operator_executor)
+    SETTINGS.update(clock=args.clock, scheduling=args.scheduling, cpu_idle=args.cpu_idle,
+                    operator_executor=args.operator_executor)
     results: dict = {"started": time.strftime("%Y-%m-%d %H:%M"), "load_1min": os.getloadavg()[0],
                      "max_rtf": args.max_rtf, "clock": args.clock, "scheduling": args.scheduling,
                      "cpu_hogs": args.load, "operator_executor": args.operator_executor}
@@ -598,7 +601,7 @@ def main(argv=None) -> int:
     results["wall_s"] = time.perf_counter() - t0
     print(markdown(results))
     print(f"wall {results['wall_s']:.0f} s, load at start {results['load_1min']:.1f}, clock {args.clock}, "
-          f"scheduling {args.scheduling}, {args.load} CPU hogs beside the graph")
+          f"scheduling {args.scheduling}, CPU idle {args.cpu_idle}, {args.load} CPU hogs beside the graph")
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=1) + "\n")
     return 0

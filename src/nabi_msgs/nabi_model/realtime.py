@@ -229,6 +229,20 @@ def apply(request: RealtimeRequest, middleware_below: int = 0) -> RealtimeReport
 
 _HELD: list["CpuLatencyHold"] = []
 
+CPU_IDLE_CHOICES = ("poll", "deep")
+
+
+def with_cpu_idle(text: str, cpu_idle: str) -> str:
+    """A NABI_RT text as the start scripts' --cpu-idle asks: 'poll' keeps its cpu_latency_us
+    (idle CPUs poll while the loops live), 'deep' drops it (idle CPUs sleep as the OS likes: less
+    power, later wake-ups). '' stays ''."""
+    if cpu_idle not in CPU_IDLE_CHOICES:
+        raise ConfigError("cpu_idle", f"{cpu_idle!r} is not one of {CPU_IDLE_CHOICES}")
+    if not text.strip() or cpu_idle == "poll":
+        return text
+    import dataclasses
+    return dataclasses.replace(RealtimeRequest.parse(text), cpu_latency_us=None).text()
+
 
 class CpuLatencyHold:
     """A power-management QoS request for the CPUs' wake-up latency, held until close() or the

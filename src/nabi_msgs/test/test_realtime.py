@@ -99,6 +99,14 @@ def test_a_cpu_latency_request_the_machine_cannot_hold_is_refused_and_said(tmp_p
     assert "REFUSED: cpu_latency_us 0" in report.line() and "running on without it" in report.line()
 
 
+def test_deep_cpu_idle_drops_the_cpu_latency_request_and_nothing_else():
+    assert realtime.with_cpu_idle("fifo:80 cpus=1 cpu_latency_us=0", "deep") == "fifo:80 cpus=1"
+    assert realtime.with_cpu_idle("fifo:80 cpus=1 cpu_latency_us=0", "poll") == "fifo:80 cpus=1 cpu_latency_us=0"
+    assert realtime.with_cpu_idle("", "deep") == ""
+    with pytest.raises(ConfigError):
+        realtime.with_cpu_idle("fifo:80", "never")
+
+
 def test_nice_is_applied_to_the_thread_that_asks():
     assert _apply_in_child("other nice=5")["nice"] == 5
 
