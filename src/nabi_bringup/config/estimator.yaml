@@ -7,3 +7,6 @@
     # the feet stand on a horizontal plane when in contact (the filters' ground-height
     # measurement); false on terrain that is not flat
     flat_ground: true
+    # the filters' noise figures: the simulator's own (its IMU, its exact kinematics), so that
+    # the covariance on odom is honest against sim/ground_truth; the robot keeps the defaults
+    noise_model: simulator

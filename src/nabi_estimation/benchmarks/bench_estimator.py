@@ -24,7 +24,10 @@ and yaw (yaw is unobservable from these sensors: its drift), the velocity; and f
 the NEES per block (position, velocity, attitude; 3 dof each) against the truth: its mean over
 the run and the share of 1 s windows whose mean NEES lies inside the two-sided 95 % chi-square
 interval of one 3-dof sample, [0.216, 9.35] (a window counts as one sample: within a second the
-errors are strongly correlated, a position error a random walk).
+errors are strongly correlated, a position error a random walk). The filters' noise figures are
+the simulator's own by default (``--noise-model simulator``: `ekf.SIMULATOR_NOISE`, with the
+priors of a start from the true pose), as the covariance can only be honest against data its
+model describes; ``--noise-model robot`` runs the robot's defaults.
 
     PYTHONPATH=src/nabi_msgs:src/nabi_sim:src/nabi_estimation:src/nabi_control \\
         .venv/bin/python src/nabi_estimation/benchmarks/bench_estimator.py [--quick]
@@ -168,6 +171,9 @@ def _stance_median(rec, times) -> float:
 
 
 NEES_LO, NEES_HI = 0.2158, 9.3484   # chi2.ppf(0.025, 3), chi2.ppf(0.975, 3)
+TRUTH_PRIORS = {"initial_position_std_m": 1e-5, "initial_attitude_std_rad": (1e-4, 1e-4, 1e-4)}
+"""The filters here start from the simulator's true pose (`replay`): its prior is that exact.
+(The estimator node starts from the IMU's attitude, whose error the robot's priors describe.)"""
 
 
 def nees_windows(t_s, err, P, window_s: float = 1.0) -> dict:
@@ -241,9 +247,14 @@ def main(argv=None) -> int:
                         help="contact source (gait: the controller's phase; falls back to the "
                              "detector for scripted scenarios)")
     parser.add_argument("--json", type=Path, default=None, help="also write the JSON here")
+    parser.add_argument("--noise-model", choices=("simulator", "robot"), default="simulator",
+                        help="the filters' noise figures (nabi_estimation.core.ekf.noise_model): "
+                             "simulator (default: the simulator's own, and the priors of an "
+                             "initialisation from the truth, TRUTH_PRIORS) or robot (EkfConfig's "
+                             "defaults, as the robot runs)")
     parser.add_argument("--ekf-config", default=None,
-                        help="EkfConfig fields as JSON, e.g. '{\"foot_stance_noise_density_m_rts\": 5e-4}' "
-                             "(both filters; default: the robot's defaults)")
+                        help="EkfConfig fields as JSON on top of the noise model, e.g. "
+                             "'{\"foot_stance_noise_density_m_rts\": 5e-4}' (both filters)")
     parser.add_argument("--stamp-jitter-us", type=float, default=50.0,
                         help="the step timing again with the IMU stamps jittered by +- this [us], "
                              "as a driver's system-clock stamps (default 50)")
@@ -253,7 +264,7 @@ def main(argv=None) -> int:
     from nabi_model.model import load_pinocchio
 
     kin = LegKinematics(load_pinocchio())
-    from nabi_estimation.core.ekf import EkfConfig
+    from nabi_estimation.core.ekf import EkfConfig, noise_model
     overrides = json.loads(args.ekf_config) if args.ekf_config else {}
     unknown = sorted(set(overrides) - set(EkfConfig.__dataclass_fields__))
     if unknown:
@@ -261,7 +272,8 @@ def main(argv=None) -> int:
     for key, value in overrides.items():   # (JSON has no tuples; EkfConfig checks the values)
         if isinstance(value, list):
             overrides[key] = tuple(value)
-    ekf_config = EkfConfig(**overrides)
+    base = TRUTH_PRIORS if args.noise_model == "simulator" else {}
+    ekf_config = noise_model(args.noise_model, **{**base, **overrides})
     table = scenarios(args.quick)
     names = args.scenarios.split(",") if args.scenarios else list(table)
     unknown = [n for n in names if n not in table]
@@ -375,7 +387,8 @@ def main(argv=None) -> int:
         print(f"\n- {note}")
     ekf_steps = [m["step_us_median"] for m in results if m["estimator"] == "ekf"]
     summary = {"python": platform.python_version(), "machine": platform.machine(),
-               "wall_s": time.perf_counter() - t_start, "quick": args.quick, "ekf_config": overrides,
+               "wall_s": time.perf_counter() - t_start, "quick": args.quick,
+               "noise_model": args.noise_model, "ekf_config": overrides,
                "control_period_s": CONTROL_PERIOD_S,
                "ekf_step_alone": timing, "invariant_ekf_step_alone": timing_inv,
                "ekf_step_alone_jittered_stamps": timing_jit,

@@ -45,7 +45,7 @@ from nabi_ros.cdr import (FootContactEncoder, JointStateDecoder, OdometryEncoder
                           encode_diagnostic_array, encode_estimator_status, split_stamp)
 
 from nabi_estimation.core.contact import ContactDetector
-from nabi_estimation.core.ekf import EkfConfig, LegImuEkf
+from nabi_estimation.core.ekf import NOISE_MODELS, LegImuEkf, noise_model
 from nabi_estimation.core.invariant_ekf import InvariantEkf
 from nabi_estimation.core.foot_kinematics import FootKinematics
 from nabi_estimation.core.kinematic_estimator import KinematicEstimator
@@ -88,6 +88,10 @@ class EstimatorNode(Node):
         self.flat_ground = param("flat_ground", True, "the feet stand on a horizontal plane when "
                                  "in contact (the EKF's ground-height measurement); false for "
                                  "terrain that is not flat")
+        self.noise_model = param("noise_model", "robot", "the filters' noise figures: robot (the "
+                                 "defaults, with margins for the real machine) or simulator (the "
+                                 "simulator's own: its IMU, its exact kinematics; "
+                                 "nabi_estimation.core.ekf.SIMULATOR_NOISE)")
         if self.kind not in ("kinematic", *FILTERS):
             raise NabiError(f"parameter estimator: {self.kind!r} is not ekf, invariant_ekf or kinematic")
         if self.contact_source not in ("proprioception", "ground_truth"):
@@ -97,7 +101,9 @@ class EstimatorNode(Node):
         # one pinocchio pass per sample, shared by the contact detector and the filter (both
         # evaluate the feet at the same joint angles)
         feet = FootKinematics(kinematics)
-        config = EkfConfig(flat_ground=bool(self.flat_ground))
+        if self.noise_model not in NOISE_MODELS:
+            raise NabiError(f"parameter noise_model: {self.noise_model!r} is not one of {NOISE_MODELS}")
+        config = noise_model(self.noise_model, flat_ground=bool(self.flat_ground))
         self.is_filter = self.kind in FILTERS   # the EKFs share one interface; the baseline has its own
         self.filter = (FILTERS[self.kind](kinematics, config, foot_kinematics=feet) if self.is_filter
                        else KinematicEstimator(kinematics, foot_kinematics=feet))

@@ -457,3 +457,37 @@ def test_the_accelerometer_noise_grows_with_what_the_hold_misses(kinematics, q_s
     off = LegImuEkf(kinematics, EkfConfig(foot_radius_m=0.0, accel_vibration_gain=0.0))
     off._accel_variance_density(dt, [0.0, 0.0, 9.81])
     assert off._accel_variance_density(dt, [3.0, 0.0, 15.0]) == q0
+
+
+def test_the_simulator_noise_model_has_the_simulators_imu_figures():
+    from nabi_sim.core.imu import ImuConfig
+    from nabi_estimation.core.ekf import SIMULATOR_NOISE, noise_model
+    imu = ImuConfig()
+    for key in ("accel_noise_density_m_s2_rthz", "gyro_noise_density_rad_s_rthz",
+                "accel_bias_random_walk_m_s3_rthz", "gyro_bias_random_walk_rad_s2_rthz"):
+        assert SIMULATOR_NOISE[key] == getattr(imu, key), key
+    assert SIMULATOR_NOISE["initial_accel_bias_std_m_s2"] == imu.accel_bias_initial_std_m_s2
+    assert SIMULATOR_NOISE["initial_gyro_bias_std_rad_s"] == imu.gyro_bias_initial_std_rad_s
+    assert noise_model("robot") == EkfConfig()
+    assert noise_model("simulator", flat_ground=False).flat_ground is False
+    with pytest.raises(ConfigError) as err:
+        noise_model("lab")
+    assert err.value.key == "noise_model"
+
+
+def test_a_hard_push_widens_the_stance_feet_and_the_kinematics(kinematics, q_stand):
+    """|a_W| = |R (f - b_f) - g| drives the load-driven terms; at rest they add nothing."""
+    config = EkfConfig(foot_radius_m=0.0, flat_ground=False, foot_stance_noise_density_m_rts=1e-4,
+                       foot_accel_noise_gain=2e-4, kinematics_accel_noise_gain=1e-4)
+    f = LegImuEkf(kinematics, config)
+    f.initialize(0.0, q_stand, BOTH, [0, 0, 0, 1], position_m=[0, 0, 0.72])
+    dt = 0.0025
+    f.predict(dt, np.zeros(3), [0.0, 0.0, 9.81])             # at rest
+    assert f._foot_density(0) ** 2 == pytest.approx(1e-8)
+    f.update(q_stand, BOTH)
+    f.predict(dt, np.zeros(3), [3.0, 0.0, 9.81 + 4.0])       # |a_W| = 5 m/s^2
+    assert f._foot_density(0) ** 2 == pytest.approx(1e-8 + (2e-4 * 5.0) ** 2)
+    b = f._make_buffers((0,), ())
+    f._measurement_noise(b)
+    assert b.Rm[0, 0] - config.encoder_noise_std_rad ** 2 * (f._J[0][0] @ f._J[0][0]) == pytest.approx(
+        config.kinematics_noise_std_m ** 2 + (1e-4 * 5.0) ** 2)

@@ -137,6 +137,14 @@ class EkfConfig:
         touchdown, q_s the stance density, q_td this one, tau the settle time (`_foot_density`).
         A foot that stands still gets the small q_s; one that just hit the ground the large
         q_td. foot_settle_time_s 0 (the default) turns it off: q_s throughout.
+    foot_accel_noise_gain: k_a, a stance foot's Q_p density grows by k_a |a_W| [m/sqrt(s) per
+        m/s^2], a_W = R (f - b_f) - g the base's acceleration in W from this sample: a foot on
+        the ground creeps and slides while the ground pushes the robot hard (a push, a hop's
+        stance), and stands still while nothing does. 0 (the default) turns it off.
+    kinematics_accel_noise_gain: k_k, the kinematic model error R_s grows to
+        R_s + k_k^2 |a_W|^2 [m per m/s^2]: under load the foot's contact compresses and rolls
+        away from the point foot of the model; at rest the model is as good as its geometry.
+        0 (the default) turns it off.
     kinematics_noise_std_m: R_s, kinematic model error of the foot position (4.55).
     encoder_noise_std_rad: R_alpha, joint-angle noise (4.57), mapped through J (4.61).
     initial_*_std: the prior covariance P0 at `initialize` and after a reset; the attitude
@@ -179,6 +187,8 @@ class EkfConfig:
     foot_swing_noise_density_m_rts: float = 1.0
     foot_touchdown_noise_density_m_rts: float = 2.0e-3
     foot_settle_time_s: float = 0.0
+    foot_accel_noise_gain: float = 0.0
+    kinematics_accel_noise_gain: float = 0.0
     accel_vibration_gain: float = 0.5
     max_sample_interval_s: float = 0.005
     kinematics_noise_std_m: float = 2.0e-3
@@ -205,7 +215,8 @@ class EkfConfig:
 
     def __post_init__(self):
         for key, value in self.__dict__.items():
-            if key in ("foot_radius_m", "accel_vibration_gain", "foot_settle_time_s"):
+            if key in ("foot_radius_m", "accel_vibration_gain", "foot_settle_time_s", "foot_accel_noise_gain",
+                       "kinematics_accel_noise_gain"):
                 if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                     raise ConfigError(key, f"must be finite and >= 0, got {value!r}")
                 continue
@@ -227,6 +238,46 @@ class EkfConfig:
         if self.foot_touchdown_noise_density_m_rts < self.foot_stance_noise_density_m_rts:
             raise ConfigError("foot_touchdown_noise_density_m_rts",
                               "must not be below foot_stance_noise_density_m_rts")
+
+
+SIMULATOR_NOISE = {
+    # the simulator's IMU (nabi_sim.core.imu.ImuConfig; a test checks they agree)
+    "accel_noise_density_m_s2_rthz": 1.4e-3, "gyro_noise_density_rad_s_rthz": 6.1e-5,
+    "accel_bias_random_walk_m_s3_rthz": 4.0e-4, "gyro_bias_random_walk_rad_s2_rthz": 2.0e-5,
+    "initial_accel_bias_std_m_s2": 5.0e-3, "initial_gyro_bias_std_rad_s": 5.0e-4,
+    # its kinematics are the model's own (model/nabi2.xml) and its encoders 18-bit: the point
+    # foot's error is what the contact does under load, the load-driven terms
+    "kinematics_noise_std_m": 1.0e-4, "encoder_noise_std_rad": 2.0e-5,
+    "kinematics_accel_noise_gain": 1.0e-4,
+    "foot_stance_noise_density_m_rts": 1.0e-4, "foot_accel_noise_gain": 2.0e-4,
+}
+"""EkfConfig fields of the filter that describes the simulator (`noise_model("simulator")`): a
+covariance is honest only where the filter's noise model is the data's. Measured offline
+(docs/BENCHMARKS.md, State estimation, session 21): position and velocity NEES inside the 95 %
+bounds in 90-100 % of the 1 s windows standing with pushes, pronking, directional pronking
+and walking, both filters, 3 seeds. The robot's defaults (EkfConfig()) keep margins for what
+the simulator does not have (link lengths, calibration, a rubber foot).
+
+A foot on the ground stands still in the simulator until the ground pushes the robot hard;
+then it creeps (a soft contact under tangential force) and its contact point moves under
+the point foot of the model. Both follow the base's acceleration |a_W|, which the filter has
+from every sample: Q_p density q_s + k_a |a_W| in quadrature, R_s + k_k^2 |a_W|^2. With the
+stance noise and kinematic error fixed instead, no one figure fitted both quiet standing
+(where any noise large enough for the landings made the covariance ten times too wide) and
+hopping (where one small enough for standing let directional pronking drift 13 times further
+and claim more than it knew)."""
+
+NOISE_MODELS = ("robot", "simulator")
+
+
+def noise_model(name: str, **overrides) -> "EkfConfig":
+    """The EkfConfig of a named noise model ("robot": the defaults; "simulator":
+    SIMULATOR_NOISE), with `overrides` on top. An unknown name raises ConfigError."""
+    if name not in NOISE_MODELS:
+        raise ConfigError("noise_model", f"{name!r} is not one of {NOISE_MODELS}")
+    fields = dict(SIMULATOR_NOISE) if name == "simulator" else {}
+    fields.update(overrides)
+    return EkfConfig(**fields)
 
 
 @dataclass
@@ -430,6 +481,10 @@ class LegImuEkf:
         self._settle_s = float(c.foot_settle_time_s)
         self._q_stance2 = c.foot_stance_noise_density_m_rts ** 2
         self._q_settle2 = c.foot_touchdown_noise_density_m_rts ** 2 - self._q_stance2
+        self._k_a2 = c.foot_accel_noise_gain ** 2
+        self._k_k2 = c.kinematics_accel_noise_gain ** 2
+        self._note_accel = bool(self._k_a2 or self._k_k2)
+        self._a_W2 = 0.0       # |a_W|^2 of the last sample (the foot noise's evidence)
         self._R_B_foot_prev = [np.eye(3).tolist() for _ in range(N_LEGS)]
         self._stamp = math.nan
         self.initialized = False
@@ -641,6 +696,8 @@ class LegImuEkf:
         self._dt = dt
         # (every step: on the robot the IMU's stamps jitter, so dt changes from sample to sample,
         # and while hopping the adaptive accelerometer noise does too)
+        if self._note_accel:
+            self._note_world_accel(fx, fy, fz)
         self._set_process_noise(dt, self._accel_variance_density(dt, f))
         Rl = R.ravel().tolist()
         ex = self._transition(dt, wx, wy, wz, fx, fy, fz, Rl)
@@ -708,23 +765,33 @@ class LegImuEkf:
         k = c.accel_vibration_gain
         return q0 + k * k * excess * dt if excess > 0.0 else q0
 
+    def _note_world_accel(self, fx: float, fy: float, fz: float) -> None:
+        """|a_W|^2 = |R f - g e_z|^2 of this sample (f bias-corrected), for `_foot_density`."""
+        r = self._R.ravel().tolist()
+        ax = r[0] * fx + r[1] * fy + r[2] * fz
+        ay = r[3] * fx + r[4] * fy + r[5] * fz
+        az = r[6] * fx + r[7] * fy + r[8] * fz - self._g
+        self._a_W2 = ax * ax + ay * ay + az * az
+
     def _foot_density(self, i: int) -> float:
         """Q_p's density of foot i (4.51): inflated while it is in the air; on the ground
-        q(t)^2 = q_s^2 + (q_td^2 - q_s^2) exp(-t / tau) at t after its touchdown (EkfConfig's
-        foot_touchdown_noise_density_m_rts and foot_settle_time_s; tau 0: q_s).
+        q^2 = q_s^2 + k_a^2 |a_W|^2 + (q_td^2 - q_s^2) exp(-t / tau), t the time since its
+        touchdown (EkfConfig's foot_stance_noise_density_m_rts, foot_accel_noise_gain,
+        foot_touchdown_noise_density_m_rts and foot_settle_time_s; k_a 0 or tau 0: that term off).
 
-        Measured in the simulator (docs/BENCHMARKS.md, State estimation, session 21): a standing
-        foot does not move, and a stance noise small enough for the position covariance of
-        standing and walking to be honest let the landings of the hopping gaits move the feet
-        unseen (directional pronking drifted 13 times further); a noise large enough for the
-        landings made standing claim ten times less than it knew. The landing is when a foot
-        moves: the noise follows the time since it."""
+        Measured in the simulator (docs/BENCHMARKS.md, State estimation, sessions 20 and 21): a
+        standing foot does not move, and a fixed stance noise small enough for the position
+        covariance of standing and walking to be honest let the hopping gaits move the feet
+        unseen (directional pronking drifted 13 times further); one large enough for hopping
+        made standing claim ten times less than it knew. A foot creeps while the ground pushes
+        the robot hard: the noise follows the base's acceleration."""
         if not self._contact[i]:
             return self.config.foot_swing_noise_density_m_rts
         t = self._since_touchdown_s[i]
-        if self._settle_s == 0.0 or t > 30.0 * self._settle_s:
-            return self.config.foot_stance_noise_density_m_rts
-        return math.sqrt(self._q_stance2 + self._q_settle2 * math.exp(-t / self._settle_s))
+        q2 = self._q_stance2 + self._k_a2 * self._a_W2
+        if self._settle_s != 0.0 and t < 30.0 * self._settle_s:
+            q2 += self._q_settle2 * math.exp(-t / self._settle_s)
+        return math.sqrt(q2)
 
     def _kinematics(self, q: np.ndarray) -> None:
         self._s_meas, self._J = self._feet.compute(q)   # (4.56), (4.60)
@@ -892,7 +959,7 @@ class LegImuEkf:
     def _measurement_noise(self, b: _UpdateBuffers) -> None:
         """R_i = R_s + J_i R_alpha J_i^T (4.61) into the block diagonal b.Rm, then the ground
         rows' variance on their diagonal."""
-        var_s, var_a = self._var_s, self._var_alpha
+        var_s, var_a = self._var_s + self._k_k2 * self._a_W2, self._var_alpha
         Js = self._J.tolist()
         n = b.Rm.shape[0]
         flat = [0.0] * (n * n)
@@ -1005,7 +1072,7 @@ class LegImuEkf:
         A[:, ERR_R] = np.eye(3)
         A[:, ERR_PHI] = -R @ skew(s)
         J = self._J[i]
-        Ri = self._Rs3 + self._var_alpha * J @ J.T
+        Ri = (self._var_s + self._k_k2 * self._a_W2) * np.eye(3) + self._var_alpha * J @ J.T
         row = A @ P
         Ppp = row @ A.T + R @ Ri @ R.T
         P[fs, :] = row

@@ -97,6 +97,8 @@ class InvariantEkf(LegImuEkf):
         self._omega_B = [wx, wy, wz]
         self._dt = dt
         self._q_c[3:6] = self._accel_variance_density(dt, f)
+        if self._note_accel:
+            self._note_world_accel(fx, fy, fz)
         self._transition_invariant(dt)
         # the mean, as the EKF's (4.48-4.50)
         a = R @ np.array((fx, fy, fz))
@@ -180,7 +182,7 @@ class InvariantEkf(LegImuEkf):
         R = self._R
         for k, i in enumerate(b.legs):
             J = self._J[i]
-            Ri = self._Rs3 + self._var_alpha * J @ J.T
+            Ri = (self._var_s + self._k_k2 * self._a_W2) * np.eye(3) + self._var_alpha * J @ J.T
             Rm[3 * k:3 * k + 3, 3 * k:3 * k + 3] = R @ Ri @ R.T
         Rm.flat[b.ground_diag] = self._var_g
 
@@ -205,7 +207,7 @@ class InvariantEkf(LegImuEkf):
         P, R = self._P, self._R
         fs = ERR_FOOT[i]
         J = self._J[i]
-        Ri = self._Rs3 + self._var_alpha * J @ J.T
+        Ri = (self._var_s + self._k_k2 * self._a_W2) * np.eye(3) + self._var_alpha * J @ J.T
         row = P[ERR_R, :].copy()
         Ppp = row[:, ERR_R] + R @ Ri @ R.T
         P[fs, :] = row
