@@ -54,7 +54,7 @@ import math
 import os
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -240,8 +240,7 @@ def with_cpu_idle(text: str, cpu_idle: str) -> str:
         raise ConfigError("cpu_idle", f"{cpu_idle!r} is not one of {CPU_IDLE_CHOICES}")
     if not text.strip() or cpu_idle == "poll":
         return text
-    import dataclasses
-    return dataclasses.replace(RealtimeRequest.parse(text), cpu_latency_us=None).text()
+    return replace(RealtimeRequest.parse(text), cpu_latency_us=None).text()
 
 
 class CpuLatencyHold:
