@@ -1,6 +1,7 @@
 """A parameter a node does not declare -- a misspelt key in a YAML file or on the command line --
 stops the node at start with one line naming it and exit status 2 (issue 19 item 4: rclpy ignores
-it silently, and with `clock_mdoe` the simulated robot ran on the default clock and fell); and
+it silently, and with `clock_mdoe` the simulated robot ran on the default clock and fell), as
+does a value the node does not accept (an unknown filter or noise model), naming it; and
 `scripts/nabi sim` refuses a wrong configuration directory, a missing or malformed YAML file and
 such a key, with exit status 2, starting nothing that could move the robot."""
 import subprocess
@@ -18,20 +19,37 @@ ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "src" / "nabi_bringup" / "config"
 
 
+def _start_with(module: str, key: str, value: str, tmp_path) -> subprocess.CompletedProcess:
+    """The node started with one parameter from a YAML file; it is expected to exit at once."""
+    env = isolated_env(claim_domain("unknown_parameters"))
+    params = tmp_path / "params.yaml"
+    params.write_text(f"/**:\n  ros__parameters:\n    {key}: {value}\n")
+    return subprocess.run([sys.executable, "-m", module, "--ros-args", "--params-file", str(params)],
+                          env=env, capture_output=True, text=True, timeout=120)
+
+
 @pytest.mark.parametrize("module, key", [
     ("nabi_sim.sim_node", "clock_mdoe"),
     ("nabi_control.gait_controller_node", "auto_stnad"),
     ("nabi_estimation.estimator_node", "drian_s"),
 ])
 def test_a_parameter_the_node_does_not_declare_exits_2_naming_it(module, key, tmp_path):
-    env = isolated_env(claim_domain("unknown_parameters"))
-    params = tmp_path / "params.yaml"
-    params.write_text(f"/**:\n  ros__parameters:\n    {key}: true\n")
-    out = subprocess.run([sys.executable, "-m", module, "--ros-args", "--params-file", str(params)],
-                         env=env, capture_output=True, text=True, timeout=120)
+    out = _start_with(module, key, "true", tmp_path)
     assert out.returncode == 2, out
     lines = [line for line in out.stderr.splitlines() if key in line]
     assert len(lines) == 1 and "not a parameter of" in lines[0], out.stderr
+    assert "Traceback" not in out.stderr + out.stdout
+
+
+@pytest.mark.parametrize("module, key, value", [
+    ("nabi_estimation.estimator_node", "noise_model", "lab"),
+    ("nabi_estimation.estimator_node", "estimator", "ukf"),
+])
+def test_a_value_the_node_does_not_accept_exits_2_naming_it(module, key, value, tmp_path):
+    out = _start_with(module, key, value, tmp_path)
+    assert out.returncode == 2, out
+    lines = [line for line in out.stderr.splitlines() if key in line and value in line]
+    assert len(lines) == 1, out.stderr
     assert "Traceback" not in out.stderr + out.stdout
 
 
