@@ -1,4 +1,5 @@
 """The start script's options and configuration, and the command lines of the other tools."""
+import dataclasses
 from pathlib import Path
 
 import pytest
@@ -148,11 +149,9 @@ def test_the_loops_keep_the_cpus_polling_unless_deep_idle_is_asked_for(tmp_path)
     for name in ("sim", "gait_controller"):
         assert RealtimeRequest.parse(polling[name].realtime).cpu_latency_us == 0
     deep = specs(["--cpu-idle", "deep"])
-    for name, spec in deep.items():
-        request = RealtimeRequest.parse(spec.realtime)
-        assert request.cpu_latency_us is None
-        assert request == RealtimeRequest.parse(polling[name].realtime).__class__(
-            **{**RealtimeRequest.parse(polling[name].realtime).__dict__, "cpu_latency_us": None})
+    for name, spec in deep.items():   # the same treatment but for the request
+        assert RealtimeRequest.parse(spec.realtime) == dataclasses.replace(
+            RealtimeRequest.parse(polling[name].realtime), cpu_latency_us=None)
     robot = start_robot.graph(default_config_path(), "", "rt", "deep")
     assert all(RealtimeRequest.parse(s.realtime).cpu_latency_us is None for s in robot)
     assert any(RealtimeRequest.parse(s.realtime).cpu_latency_us == 0

@@ -544,7 +544,7 @@ def main(argv=None) -> int:
     parser.add_argument("--clock", choices=("lockstep", "realtime"), default="lockstep")
     parser.add_argument("--scheduling", choices=("rt", "normal"), default="rt",
                         help="the start script's real-time treatment of the nodes")
-    parser.add_argument("--cpu-idle", choices=("poll", "deep"), default="poll",
+    parser.add_argument("--cpu-idle", choices=realtime.CPU_IDLE_CHOICES, default="poll",
                         help="the start script's --cpu-idle (with --scheduling rt)")
     parser.add_argument("--load", type=int, default=0, metavar="N",
                         help="N CPU-bound processes at normal priority beside the graph")

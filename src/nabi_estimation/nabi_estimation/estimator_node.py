@@ -45,7 +45,7 @@ from nabi_ros.cdr import (FootContactEncoder, JointStateDecoder, OdometryEncoder
                           encode_diagnostic_array, encode_estimator_status, split_stamp)
 
 from nabi_estimation.core.contact import ContactDetector
-from nabi_estimation.core.ekf import NOISE_MODELS, LegImuEkf, noise_model
+from nabi_estimation.core.ekf import LegImuEkf, noise_model
 from nabi_estimation.core.invariant_ekf import InvariantEkf
 from nabi_estimation.core.foot_kinematics import FootKinematics
 from nabi_estimation.core.kinematic_estimator import KinematicEstimator
@@ -101,9 +101,7 @@ class EstimatorNode(Node):
         # one pinocchio pass per sample, shared by the contact detector and the filter (both
         # evaluate the feet at the same joint angles)
         feet = FootKinematics(kinematics)
-        if self.noise_model not in NOISE_MODELS:
-            raise NabiError(f"parameter noise_model: {self.noise_model!r} is not one of {NOISE_MODELS}")
-        config = noise_model(self.noise_model, flat_ground=bool(self.flat_ground))
+        config = noise_model(self.noise_model, flat_ground=bool(self.flat_ground))  # ConfigError: a NabiError
         self.is_filter = self.kind in FILTERS   # the EKFs share one interface; the baseline has its own
         self.filter = (FILTERS[self.kind](kinematics, config, foot_kinematics=feet) if self.is_filter
                        else KinematicEstimator(kinematics, foot_kinematics=feet))

@@ -131,43 +131,6 @@ def test_a_foot_in_the_air_gets_the_inflated_process_noise(ekf, q_stand):
         0.0025 * c.foot_stance_noise_density_m_rts ** 2)
 
 
-@pytest.mark.parametrize("cls", ["ekf", "invariant_ekf"])
-def test_a_landed_foot_s_noise_settles_from_the_touchdown_figure_to_the_stance_one(kinematics, q_stand, cls):
-    from nabi_estimation.core.invariant_ekf import InvariantEkf
-    config = EkfConfig(foot_radius_m=0.0, foot_stance_noise_density_m_rts=1e-4,
-                       foot_touchdown_noise_density_m_rts=3e-3, foot_settle_time_s=0.02)
-    f = (LegImuEkf if cls == "ekf" else InvariantEkf)(kinematics, config)
-    f.initialize(0.0, q_stand, BOTH, [0, 0, 0, 1], position_m=[0, 0, 0.72])
-    dt, g = 0.0025, np.array([0.0, 0.0, 9.81])
-
-    def foot_q(i):   # the foot block of Q_d in the last prediction, per dt
-        return f._foot_density(i) ** 2
-
-    assert foot_q(0) == pytest.approx(1e-8)          # down from the start: standing still
-    f.update(q_stand, (False, True))                 # foot 0 lifts off
-    assert foot_q(0) == pytest.approx(1.0)
-    f.update(q_stand, BOTH)                          # and lands
-    assert foot_q(0) == pytest.approx(9e-6)          # the touchdown figure
-    assert foot_q(1) == pytest.approx(1e-8)
-    t = 0.0
-    for _ in range(8):
-        f.predict(dt, np.zeros(3), g)
-        f.update(q_stand, BOTH)
-        t += dt
-    assert foot_q(0) == pytest.approx(1e-8 + (9e-6 - 1e-8) * math.exp(-t / 0.02))
-    Q = f.process_noise(dt)
-    assert np.trace(Q[ERR_FOOT[0], ERR_FOOT[0]]) > np.trace(Q[ERR_FOOT[1], ERR_FOOT[1]])
-    for _ in range(400):                             # a second later it stands still again
-        f.predict(dt, np.zeros(3), g)
-        f.update(q_stand, BOTH)
-    assert foot_q(0) == pytest.approx(1e-8, rel=1e-6)
-    off = LegImuEkf(kinematics, EkfConfig(foot_radius_m=0.0, foot_stance_noise_density_m_rts=1e-4,
-                                          foot_touchdown_noise_density_m_rts=3e-3))
-    off.initialize(0.0, q_stand, (False, True), [0, 0, 0, 1], position_m=[0, 0, 0.72])
-    off.update(q_stand, BOTH)
-    assert off._foot_density(0) ** 2 == pytest.approx(1e-8)   # settle time 0: off
-
-
 @pytest.mark.parametrize("joseph", [False, True])
 def test_stacked_update_matches_filterpy(kinematics, q_stand, joseph):
     """One 6-row update equals filterpy's Joseph-form `update` on the error state."""
@@ -420,8 +383,7 @@ def test_step_before_initialize_raises(kinematics, q_stand):
                                        ("nis_gate", math.nan), ("joseph_form", 1),
                                        ("initial_attitude_std_rad", (0.1, 0.1)),
                                        ("foot_swing_noise_density_m_rts", 1e-4),
-                                       ("foot_touchdown_noise_density_m_rts", 1e-4),
-                                       ("foot_settle_time_s", -0.1),
+                                       ("foot_accel_noise_gain", -1e-4),
                                        ("foot_radius_m", -0.01)])
 def test_config_rejects_bad_values_naming_the_key(key, value):
     with pytest.raises(ConfigError) as err:
@@ -483,10 +445,10 @@ def test_a_hard_push_widens_the_stance_feet_and_the_kinematics(kinematics, q_sta
     f.initialize(0.0, q_stand, BOTH, [0, 0, 0, 1], position_m=[0, 0, 0.72])
     dt = 0.0025
     f.predict(dt, np.zeros(3), [0.0, 0.0, 9.81])             # at rest
-    assert f._foot_density(0) ** 2 == pytest.approx(1e-8)
+    assert f._foot_variance_density(0) == pytest.approx(1e-8)
     f.update(q_stand, BOTH)
     f.predict(dt, np.zeros(3), [3.0, 0.0, 9.81 + 4.0])       # |a_W| = 5 m/s^2
-    assert f._foot_density(0) ** 2 == pytest.approx(1e-8 + (2e-4 * 5.0) ** 2)
+    assert f._foot_variance_density(0) == pytest.approx(1e-8 + (2e-4 * 5.0) ** 2)
     b = f._make_buffers((0,), ())
     f._measurement_noise(b)
     assert b.Rm[0, 0] - config.encoder_noise_std_rad ** 2 * (f._J[0][0] @ f._J[0][0]) == pytest.approx(

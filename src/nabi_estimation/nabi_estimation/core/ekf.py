@@ -131,12 +131,6 @@ class EkfConfig:
     foot_stance_noise_density_m_rts: Q_p of a foot on the ground, m/sqrt(s): slip, the rolling
         of the foot capsule and the contact compliance, none of which the point-foot model has.
     foot_swing_noise_density_m_rts: Q_p while the foot is in the air (inflated).
-    foot_touchdown_noise_density_m_rts, foot_settle_time_s: a foot that has just landed is not
-        yet still (the contact's compression, the capsule rolling in, a slide of the impact):
-        its Q_p density is q(t)^2 = q_s^2 + (q_td^2 - q_s^2) exp(-t / tau), t the time since
-        touchdown, q_s the stance density, q_td this one, tau the settle time (`_foot_density`).
-        A foot that stands still gets the small q_s; one that just hit the ground the large
-        q_td. foot_settle_time_s 0 (the default) turns it off: q_s throughout.
     foot_accel_noise_gain: k_a, a stance foot's Q_p density grows by k_a |a_W| [m/sqrt(s) per
         m/s^2], a_W = R (f - b_f) - g the base's acceleration in W from this sample: a foot on
         the ground creeps and slides while the ground pushes the robot hard (a push, a hop's
@@ -185,8 +179,6 @@ class EkfConfig:
     gyro_bias_random_walk_rad_s2_rthz: float = 4.0e-5
     foot_stance_noise_density_m_rts: float = 2.0e-3
     foot_swing_noise_density_m_rts: float = 1.0
-    foot_touchdown_noise_density_m_rts: float = 2.0e-3
-    foot_settle_time_s: float = 0.0
     foot_accel_noise_gain: float = 0.0
     kinematics_accel_noise_gain: float = 0.0
     accel_vibration_gain: float = 0.5
@@ -215,7 +207,7 @@ class EkfConfig:
 
     def __post_init__(self):
         for key, value in self.__dict__.items():
-            if key in ("foot_radius_m", "accel_vibration_gain", "foot_settle_time_s", "foot_accel_noise_gain",
+            if key in ("foot_radius_m", "accel_vibration_gain", "foot_accel_noise_gain",
                        "kinematics_accel_noise_gain"):
                 if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                     raise ConfigError(key, f"must be finite and >= 0, got {value!r}")
@@ -234,9 +226,6 @@ class EkfConfig:
             raise ConfigError("max_rejected_steps", "must be an int")
         if self.foot_swing_noise_density_m_rts < self.foot_stance_noise_density_m_rts:
             raise ConfigError("foot_swing_noise_density_m_rts",
-                              "must not be below foot_stance_noise_density_m_rts")
-        if self.foot_touchdown_noise_density_m_rts < self.foot_stance_noise_density_m_rts:
-            raise ConfigError("foot_touchdown_noise_density_m_rts",
                               "must not be below foot_stance_noise_density_m_rts")
 
 
@@ -442,7 +431,6 @@ class LegImuEkf:
         self._g = float(c.gravity_m_s2)
         self._var_s = c.kinematics_noise_std_m ** 2
         self._var_alpha = c.encoder_noise_std_rad ** 2
-        self._Rs3 = self._var_s * np.eye(3)
         self._x = np.zeros(N_ERR)   # r, v, (unused phi slot), feet, b_f, b_w
         self._R = np.eye(3)
         self._R_tmp = np.empty((3, 3))
@@ -477,10 +465,8 @@ class LegImuEkf:
         self._omega_B = [0.0, 0.0, 0.0]
         self._dt = 0.0
         self._roll_W = [[0.0, 0.0, 0.0] for _ in range(N_LEGS)]   # d_i (W), since touchdown
-        self._since_touchdown_s = [math.inf] * N_LEGS   # stance time of each foot (settled: inf)
-        self._settle_s = float(c.foot_settle_time_s)
         self._q_stance2 = c.foot_stance_noise_density_m_rts ** 2
-        self._q_settle2 = c.foot_touchdown_noise_density_m_rts ** 2 - self._q_stance2
+        self._q_swing2 = c.foot_swing_noise_density_m_rts ** 2
         self._k_a2 = c.foot_accel_noise_gain ** 2
         self._k_k2 = c.kinematics_accel_noise_gain ** 2
         self._note_accel = bool(self._k_a2 or self._k_k2)
@@ -581,7 +567,6 @@ class LegImuEkf:
                 P[:, fs] = 0.0
                 P[fs, fs] = c.initial_swing_foot_std_m ** 2 * np.eye(3)
         self._contact = list(contact)
-        self._since_touchdown_s = [math.inf] * N_LEGS   # a foot down at the start stands still
         heights = [float(x[ERR_FOOT[i]][2]) for i in range(N_LEGS) if contact[i]]
         self._ground_z = sum(heights) / len(heights) if heights else math.nan
         self._ground_y = [math.nan] * N_LEGS
@@ -696,15 +681,15 @@ class LegImuEkf:
         self._dt = dt
         # (every step: on the robot the IMU's stamps jitter, so dt changes from sample to sample,
         # and while hopping the adaptive accelerometer noise does too)
-        if self._note_accel:
-            self._note_world_accel(fx, fy, fz)
-        self._set_process_noise(dt, self._accel_variance_density(dt, f))
         Rl = R.ravel().tolist()
-        ex = self._transition(dt, wx, wy, wz, fx, fy, fz, Rl)
-        # nominal state (4.48-4.50); R before this step in a, as in F
+        # a_W = R f - g (R before this step, as in F): the nominal state's and the load terms'
         ax = Rl[0] * fx + Rl[1] * fy + Rl[2] * fz
         ay = Rl[3] * fx + Rl[4] * fy + Rl[5] * fz
         az = Rl[6] * fx + Rl[7] * fy + Rl[8] * fz - self._g
+        self._a_W2 = ax * ax + ay * ay + az * az
+        self._set_process_noise(dt, self._accel_variance_density(dt, f))
+        ex = self._transition(dt, wx, wy, wz, fx, fy, fz, Rl)
+        # nominal state (4.48-4.50)
         h = 0.5 * dt * dt
         x[0:6] = [r0 + dt * v0 + h * ax, r1 + dt * v1 + h * ay, r2 + dt * v2 + h * az,
                   v0 + dt * ax, v1 + dt * ay, v2 + dt * az]
@@ -729,7 +714,7 @@ class LegImuEkf:
             q_a = c.accel_noise_density_m_s2_rthz ** 2
         rr, rv, vv = dt ** 3 / 3.0 * q_a, dt ** 2 / 2.0 * q_a, dt * q_a
         g = dt * c.gyro_noise_density_rad_s_rthz ** 2
-        feet = [v for i in range(N_LEGS) for v in (dt * self._foot_density(i) ** 2,) * 3]
+        feet = [v for i in range(N_LEGS) for v in (dt * self._foot_variance_density(i),) * 3]
         bf = dt * c.accel_bias_random_walk_m_s3_rthz ** 2
         bw = dt * c.gyro_bias_random_walk_rad_s2_rthz ** 2
         self._Q.flat[self._Q_idx] = ([rr, rr, rr, rv, rv, rv, rv, rv, rv, vv, vv, vv, g, g, g]
@@ -766,32 +751,34 @@ class LegImuEkf:
         return q0 + k * k * excess * dt if excess > 0.0 else q0
 
     def _note_world_accel(self, fx: float, fy: float, fz: float) -> None:
-        """|a_W|^2 = |R f - g e_z|^2 of this sample (f bias-corrected), for `_foot_density`."""
+        """|a_W|^2 = |R f - g e_z|^2 of this sample (f bias-corrected), for the load-driven
+        terms (`_foot_variance_density`, `_kinematic_variance`); the EKF's prediction has a_W
+        already and sets it itself."""
         r = self._R.ravel().tolist()
         ax = r[0] * fx + r[1] * fy + r[2] * fz
         ay = r[3] * fx + r[4] * fy + r[5] * fz
         az = r[6] * fx + r[7] * fy + r[8] * fz - self._g
         self._a_W2 = ax * ax + ay * ay + az * az
 
-    def _foot_density(self, i: int) -> float:
-        """Q_p's density of foot i (4.51): inflated while it is in the air; on the ground
-        q^2 = q_s^2 + k_a^2 |a_W|^2 + (q_td^2 - q_s^2) exp(-t / tau), t the time since its
-        touchdown (EkfConfig's foot_stance_noise_density_m_rts, foot_accel_noise_gain,
-        foot_touchdown_noise_density_m_rts and foot_settle_time_s; k_a 0 or tau 0: that term off).
+    def _foot_variance_density(self, i: int) -> float:
+        """Q_p's variance density q^2 of foot i (4.51) [m^2/s]: inflated while it is in the air;
+        on the ground q^2 = q_s^2 + k_a^2 |a_W|^2 (EkfConfig's foot_stance_noise_density_m_rts
+        and foot_accel_noise_gain; k_a 0: q_s^2).
 
         Measured in the simulator (docs/BENCHMARKS.md, State estimation, sessions 20 and 21): a
         standing foot does not move, and a fixed stance noise small enough for the position
         covariance of standing and walking to be honest let the hopping gaits move the feet
         unseen (directional pronking drifted 13 times further); one large enough for hopping
         made standing claim ten times less than it knew. A foot creeps while the ground pushes
-        the robot hard: the noise follows the base's acceleration."""
+        the robot hard: the noise follows the base's acceleration. (A noise decaying with the
+        time since touchdown was tried too and fitted no better: session 21.)"""
         if not self._contact[i]:
-            return self.config.foot_swing_noise_density_m_rts
-        t = self._since_touchdown_s[i]
-        q2 = self._q_stance2 + self._k_a2 * self._a_W2
-        if self._settle_s != 0.0 and t < 30.0 * self._settle_s:
-            q2 += self._q_settle2 * math.exp(-t / self._settle_s)
-        return math.sqrt(q2)
+            return self._q_swing2
+        return self._q_stance2 + self._k_a2 * self._a_W2
+
+    def _kinematic_variance(self) -> float:
+        """R_s's variance now [m^2]: R_s + k_k^2 |a_W|^2 (kinematics_accel_noise_gain)."""
+        return self._var_s + self._k_k2 * self._a_W2
 
     def _kinematics(self, q: np.ndarray) -> None:
         self._s_meas, self._J = self._feet.compute(q)   # (4.56), (4.60)
@@ -839,12 +826,10 @@ class LegImuEkf:
         for i in range(N_LEGS):
             if c[i] and not self._contact[i]:
                 self._anchor_foot(i)   # touchdown
-                self._since_touchdown_s[i] = 0.0
                 if self._ground_z != self._ground_z:   # NaN: started in the air
                     self._ground_z = float(self._x[ERR_FOOT[i]][2])
             elif c[i]:
                 stance.append(i)
-                self._since_touchdown_s[i] += self._dt
         if self._rho > 0.0:
             if stance:
                 self._roll(stance)
@@ -959,7 +944,7 @@ class LegImuEkf:
     def _measurement_noise(self, b: _UpdateBuffers) -> None:
         """R_i = R_s + J_i R_alpha J_i^T (4.61) into the block diagonal b.Rm, then the ground
         rows' variance on their diagonal."""
-        var_s, var_a = self._var_s + self._k_k2 * self._a_W2, self._var_alpha
+        var_s, var_a = self._kinematic_variance(), self._var_alpha
         Js = self._J.tolist()
         n = b.Rm.shape[0]
         flat = [0.0] * (n * n)
@@ -1042,7 +1027,6 @@ class LegImuEkf:
             for i in legs:
                 if self._rejected_steps[i] > self.config.max_rejected_steps:
                     self._anchor_foot(i)   # the foot slipped: put it where the kinematics says
-                    self._since_touchdown_s[i] = 0.0   # and it may not be still yet
                     self._rejected_steps[i] = 0
                     # (its ground row, if any, measures the foot where it now is)
                     ground_y = [self._ground_z - float(self._x[_F0 + 3 * j + 2]) for j in ground]
@@ -1072,7 +1056,8 @@ class LegImuEkf:
         A[:, ERR_R] = np.eye(3)
         A[:, ERR_PHI] = -R @ skew(s)
         J = self._J[i]
-        Ri = (self._var_s + self._k_k2 * self._a_W2) * np.eye(3) + self._var_alpha * J @ J.T
+        Ri = self._var_alpha * J @ J.T
+        Ri.flat[::4] += self._kinematic_variance()
         row = A @ P
         Ppp = row @ A.T + R @ Ri @ R.T
         P[fs, :] = row

@@ -133,7 +133,7 @@ class InvariantEkf(LegImuEkf):
         G[ERR_V, 3:6] = -R
         for i in range(N_LEGS):
             G[ERR_FOOT[i], 6 + 3 * i:9 + 3 * i] = R
-            self._q_c[6 + 3 * i:9 + 3 * i] = self._foot_density(i) ** 2
+            self._q_c[6 + 3 * i:9 + 3 * i] = self._foot_variance_density(i)
         k = 6 + 3 * N_LEGS
         G[ERR_BF, k:k + 3] = np.eye(3)
         G[ERR_BW, k + 3:k + 6] = np.eye(3)
@@ -180,9 +180,11 @@ class InvariantEkf(LegImuEkf):
         Rm = b.Rm
         Rm[:] = 0.0
         R = self._R
+        var_s = self._kinematic_variance()
         for k, i in enumerate(b.legs):
             J = self._J[i]
-            Ri = (self._var_s + self._k_k2 * self._a_W2) * np.eye(3) + self._var_alpha * J @ J.T
+            Ri = self._var_alpha * J @ J.T
+            Ri.flat[::4] += var_s
             Rm[3 * k:3 * k + 3, 3 * k:3 * k + 3] = R @ Ri @ R.T
         Rm.flat[b.ground_diag] = self._var_g
 
@@ -207,7 +209,8 @@ class InvariantEkf(LegImuEkf):
         P, R = self._P, self._R
         fs = ERR_FOOT[i]
         J = self._J[i]
-        Ri = (self._var_s + self._k_k2 * self._a_W2) * np.eye(3) + self._var_alpha * J @ J.T
+        Ri = self._var_alpha * J @ J.T
+        Ri.flat[::4] += self._kinematic_variance()
         row = P[ERR_R, :].copy()
         Ppp = row[:, ERR_R] + R @ Ri @ R.T
         P[fs, :] = row
