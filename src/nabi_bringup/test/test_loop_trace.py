@@ -72,3 +72,28 @@ def test_the_hook_does_nothing_without_its_variable(tmp_path):
     out = subprocess.run([sys.executable, str(probe)], capture_output=True, text=True, env=env,
                          cwd=tmp_path, timeout=60, check=True)
     assert out.stdout.split() == ["None", "False"]
+
+
+def test_an_overrun_is_laid_on_the_thread_outside_the_graph_that_held_its_cpu():
+    """A loop on CPU 1 (process 100) ticking every 1 ms; a kernel thread (pid 7) runs 1.1 ms on
+    CPU 1 across the due time of the tick after 50, which comes 1.6 ms late; the tick after 90
+    comes late with only the graph's own threads (process 100, 300) and an outsider on another
+    CPU running; the tick after 130 is late outside the scheduler trace's span."""
+    from sched_trace import Run
+    ticks = [(k * MS + (0.6 * MS if k in (51, 91, 131) else 0.0), 0.0) for k in range(200)]
+    ticks = [(t, t + 0.3 * MS) for t, _ in ticks]
+    runs = [Run("[0001]", "loop[100]", 0.0, 0.12, 0.0),
+            Run("[0001]", "kdamond.0[7]", 50.5 * MS, 51.6 * MS, 0.0),
+            Run("[0001]", "dds.shm[101/100]", 90.5 * MS, 91.6 * MS, 0.0),
+            Run("[0001]", "python[300]", 91.0 * MS, 91.5 * MS, 0.0),
+            Run("[0000]", "kworker/0:1-mm_[9]", 90.5 * MS, 91.6 * MS, 0.0)]
+    bad = loop_trace.overruns(ticks)
+    assert [ticks[i][0] for i in bad] == pytest.approx([50 * MS, 90 * MS, 130 * MS])
+    causes = loop_trace.machine_causes(ticks, bad, runs, graph_pids={100, 300}, cpus={"[0001]"})
+    assert causes == {"kdamond.0": 1, "nothing outside the graph": 1, "outside the scheduler trace": 1}
+    # the controller watches both loops' CPUs: the kworker on CPU 0 is then named
+    both = loop_trace.machine_causes(ticks, bad, runs, graph_pids={100, 300}, cpus={"[0000]", "[0001]"})
+    assert both["kworker"] == 1
+    assert loop_trace.loop_cpu(runs, 100) == "[0001]"
+    assert loop_trace.thread_ids("dds.shm[101/100]") == (101, 100)
+    assert loop_trace.thread_ids("<idle>") == (0, 0)
