@@ -5,7 +5,7 @@ sim` (simulator, estimator, gait controller, recorder) with this script as the o
 and the loops' deadline figures from the recorded diagnostics (nabi_model.realtime.LoopStats).
 
     scripts/nabi dev python src/nabi_control/benchmarks/bench_graph_gaits.py
-        [--scenarios stand,pronk,jump,tilt,walk,push] [--seeds 10] [--pronk-seconds 60]
+        [--scenarios stand,pronk,jump,tilt,walk,push,turn,circle] [--seeds 10] [--pronk-seconds 60]
         [--clock lockstep|realtime] [--scheduling rt|normal] [--cpu-idle poll|deep] [--load N] [--max-rtf 0]
         [--json out.json] [--keep DIR] [--operator-executor events|single]
 
@@ -19,6 +19,11 @@ and the loops' deadline figures from the recorded diagnostics (nabi_model.realti
   jump   directional pronking with cmd_vel +0.4, 0, -0.4, 0 m/s (--segment-seconds each, after
          4 s in place): mean base velocity over the last half of each segment (the controller
          acts on the estimator's velocity, so this also measures the EKF in flight).
+  turn   (issue 15) in-place pronking with cmd_vel.angular.z +0.5, 0, -0.5, 0 rad/s
+         (--turn-seconds each), --seeds runs from --first-seed: the true mean yaw rate over
+         the last 10 s of each segment.
+  circle (issue 15) directional pronking at 0.3 m/s and 0.5 rad/s, seeds 0 and 1: the true
+         path's fitted circle over --laps whole turns (radius, distance off it), laps closed.
   tilt   a sudden +0.5 and -0.5 rad ground tilt while balancing: largest body pitch, and when it
          is last outside 0.05 rad.
   push   a lateral 14 N x 0.1 s push while balancing, with and without the roll controller
@@ -83,6 +88,9 @@ def DIE_WITH_PARENT():  # noqa: N802 - run in the child before exec: SIGTERM whe
 FOOT_RADIUS_M = 0.02
 RECORDED = ["sim/ground_truth", "sim/contacts", "gait/state", "cmd_vel", "odom", "diagnostics"]
 WALK_SPEED_M_S = 0.25
+TURN_RATE_RAD_S = 0.5     # issue 15: turning in place and on the circle
+CIRCLE_SPEED_M_S = 0.3    # issue 15: the circle of radius 0.6 m
+TURNING_ON = {"max_yaw_rate_rad_s": 0.6}   # the turning is off by default (it falls, issue 15)
 SETTINGS = {"clock": "lockstep", "scheduling": "rt", "cpu_idle": "poll", "operator_executor": "events"}  # set in main()
 PUSH_N, PUSH_S = 14.0, 0.1
 
@@ -113,13 +121,14 @@ class Operator:
         self.first_seen.setdefault(f"{msg.gait}/{msg.phase}", self.t_s)
         self.first_seen.setdefault(msg.gait, self.t_s)
 
-    def command(self, vx_m_s: float) -> None:
+    def command(self, vx_m_s: float, wz_rad_s: float = 0.0) -> None:
         """cmd_vel, sent again every 0.05 s of sim time (the controller zeroes a stale one)."""
-        if vx_m_s != self._cmd_vx or self.t_s - self._cmd_sent_s >= 0.05:
+        if (vx_m_s, wz_rad_s) != self._cmd_vx or self.t_s - self._cmd_sent_s >= 0.05:
             msg = Twist()
             msg.linear.x = float(vx_m_s)
+            msg.angular.z = float(wz_rad_s)
             self.cmd_pub.publish(msg)
-            self._cmd_vx, self._cmd_sent_s = vx_m_s, self.t_s
+            self._cmd_vx, self._cmd_sent_s = (vx_m_s, wz_rad_s), self.t_s
 
     def call(self, srv_type, name: str, request, executor, what: str) -> None:
         client = self.node.create_client(srv_type, name)
@@ -301,6 +310,14 @@ def nominal_pronk_base_z_m() -> float:
     return float(-GaitController().stances.pronk[1] + FOOT_RADIUS_M)
 
 
+def first_time_phase(gait_s, gait: str, phase: str) -> float:
+    """When gait/state first said this gait in this phase (an error if never)."""
+    k = next((i for i, (g, p) in enumerate(zip(gait_s.gait, gait_s.phase)) if g == gait and p == phase), None)
+    if k is None:
+        raise RuntimeError(f"the controller never reached {gait}/{phase}")
+    return float(gait_s.t_s[k])
+
+
 def first_time(gait_s, name: str) -> float:
     """When gait/state first said this gait; a run that never got there is an error."""
     if gait_s is None:
@@ -337,17 +354,25 @@ def pronk_run(workdir, seed, seconds, max_rtf):
             "wall_s": wall, "sim_per_wall": float(truth.t_s[-1] / wall), **deadlines(report)}
 
 
-def jump_run(workdir, seed, segment_s, max_rtf):
-    plan = [("in place", 0.0, 4.0), ("forward", 0.4, segment_s), ("stop", 0.0, segment_s),
-            ("backward", -0.4, segment_s), ("stop again", 0.0, segment_s)]
+def plan_script(plan, started: str, command):
+    """A run's operator script for a plan of (name, value, seconds) segments timed from when
+    gait/state first said `started`: command(op, value) each call. Returns the segments' edges
+    (s from `started`) and the script."""
     edges = np.cumsum([0.0] + [d for _, _, d in plan])
 
     def script(op, executor):
-        t_jump = op.first_seen.get("jump")
-        if t_jump is None:
+        t0 = op.first_seen.get(started)
+        if t0 is None:
             return
-        k = int(np.searchsorted(edges, op.t_s - t_jump, side="right")) - 1
-        op.command(plan[min(max(k, 0), len(plan) - 1)][1])
+        k = int(np.searchsorted(edges, op.t_s - t0, side="right")) - 1
+        command(op, plan[min(max(k, 0), len(plan) - 1)][1])
+    return edges, script
+
+
+def jump_run(workdir, seed, segment_s, max_rtf):
+    plan = [("in place", 0.0, 4.0), ("forward", 0.4, segment_s), ("stop", 0.0, segment_s),
+            ("backward", -0.4, segment_s), ("stop again", 0.0, segment_s)]
+    edges, script = plan_script(plan, "jump", lambda op, vx: op.command(vx))
 
     bag_dir, op, wall = run_graph(workdir, seed, 8.0 + edges[-1], "jump", max_rtf, {}, script)
     bag, truth, gait_s = read_run(bag_dir)
@@ -364,6 +389,80 @@ def jump_run(workdir, seed, segment_s, max_rtf):
     report = build_report(bag, ReportOptions())
     return {"seed": seed, "segments": out, "falls": report["falls"]["count"], "wall_s": wall,
             **deadlines(report)}
+
+
+def true_yaw_rad(truth) -> np.ndarray:
+    """The base's true yaw, unwrapped (continuous over whole turns)."""
+    return np.unwrap(metrics.roll_pitch_yaw(truth.q_xyzw)[:, 2])
+
+
+def turn_run(workdir, seed, segment_s, max_rtf):
+    """Issue 15: pronking in place with cmd_vel.angular.z +0.5, 0, -0.5, 0 rad/s (segment_s
+    each, after 4 s in place): the true mean yaw rate over the last 10 s (at most the segment's
+    last two thirds) of each segment."""
+    plan = [("in place", 0.0, 4.0), ("left", TURN_RATE_RAD_S, segment_s), ("stop", 0.0, segment_s),
+            ("right", -TURN_RATE_RAD_S, segment_s), ("stop again", 0.0, segment_s)]
+    edges, script = plan_script(plan, "pronk/flight", lambda op, wz: op.command(0.0, wz))
+
+    bag_dir, op, wall = run_graph(workdir, seed, 10.0 + edges[-1], "pronk", max_rtf, TURNING_ON, script)
+    bag, truth, gait_s = read_run(bag_dir)
+    t_pronk = first_time_phase(gait_s, "pronk", "flight")
+    yaw = true_yaw_rad(truth)
+    out = []
+    for (name, wz, _), t_a, t_b in zip(plan, t_pronk + edges[:-1], t_pronk + edges[1:]):
+        inside = (truth.t_s >= max(t_b - 10.0, t_a + (t_b - t_a) / 3.0)) & (truth.t_s <= t_b)
+        if inside.sum() < 10:
+            out.append({"segment": name, "cmd_rad_s": wz, "mean_yaw_rate_rad_s": math.nan})
+            continue
+        t, y = truth.t_s[inside], yaw[inside]
+        rate = float((y[-1] - y[0]) / (t[-1] - t[0]))
+        out.append({"segment": name, "cmd_rad_s": wz, "mean_yaw_rate_rad_s": rate, "error_rad_s": rate - wz,
+                    "over_s": float(t[-1] - t[0])})
+    report = build_report(bag, ReportOptions())
+    return {"seed": seed, "segments": out, "falls": report["falls"]["count"], "wall_s": wall,
+            **deadlines(report)}
+
+
+def fit_circle(xy: np.ndarray) -> tuple[float, float, float, float]:
+    """Least-squares circle through the points (Kasa's fit): centre x, y, radius, and the RMS of
+    the points' distance from it."""
+    x, y = xy[:, 0], xy[:, 1]
+    a = np.column_stack((x, y, np.ones_like(x)))
+    c, *_ = np.linalg.lstsq(a, x * x + y * y, rcond=None)
+    cx, cy = 0.5 * c[0], 0.5 * c[1]
+    r = math.sqrt(max(c[2] + cx * cx + cy * cy, 0.0))
+    return cx, cy, r, float(np.sqrt(np.mean((np.hypot(x - cx, y - cy) - r) ** 2)))
+
+
+def circle_run(workdir, seed, laps, max_rtf):
+    """Issue 15: directional pronking at cmd_vel (CIRCLE_SPEED_M_S, TURN_RATE_RAD_S), a circle
+    of radius v / omega: from 4 s after the spread stance is reached (the speed ramps) until the
+    body has turned `laps` whole turns more; the true path's fitted radius, how far it strays
+    from the circle, and whether it closed (turned 2 pi per lap)."""
+    lap_s = 2.0 * math.pi / TURN_RATE_RAD_S
+    settle_s = 6.0
+    duration = 8.0 + settle_s + laps * lap_s * 1.4
+
+    def script(op, executor):
+        if op.first_seen.get("jump") is not None:
+            op.command(CIRCLE_SPEED_M_S, TURN_RATE_RAD_S)
+
+    bag_dir, op, wall = run_graph(workdir, seed, duration, "jump", max_rtf, TURNING_ON, script)
+    bag, truth, gait_s = read_run(bag_dir)
+    t_jump = first_time(gait_s, "jump")
+    yaw = true_yaw_rad(truth)
+    after = truth.t_s >= t_jump + settle_s
+    turned = yaw[after] - yaw[after][0]
+    closed = int(np.floor(abs(turned[-1]) / (2.0 * math.pi))) if after.any() else 0
+    within = after.copy()
+    within[after] = np.abs(turned) <= laps * 2.0 * math.pi
+    cx, cy, r, stray = fit_circle(truth.p_m[within, :2]) if within.sum() > 10 else (math.nan,) * 4
+    t = truth.t_s[within]
+    report = build_report(bag, ReportOptions())
+    return {"seed": seed, "laps_closed": closed, "radius_m": r, "radius_target_m": CIRCLE_SPEED_M_S / TURN_RATE_RAD_S,
+            "stray_rms_m": stray, "centre_m": [cx, cy], "over_s": float(t[-1] - t[0]) if len(t) else 0.0,
+            "mean_yaw_rate_rad_s": float(turned[within[after]][-1] / (t[-1] - t[0])) if len(t) > 1 else math.nan,
+            "falls": report["falls"]["count"], "wall_s": wall, **deadlines(report)}
 
 
 def balance_script(action):
@@ -521,6 +620,23 @@ def markdown(results: dict) -> str:
                 f"{s['cmd_m_s']:+.1f} -> {s['mean_v_m_s']:+.3f}" for s in r["segments"]) + f" | {r['falls']} | "
                 f"{z_error_cell(r)} | {drift_cell(r)} | {deadline_cells(r)} |")
         lines.append("")
+    if "turn" in results:
+        lines += ["| seed | " + " | ".join(f"{g['segment']} ({g['cmd_rad_s']:+.1f} rad/s)"
+                                           for g in results["turn"][0]["segments"])
+                  + " | falls | " + DEADLINE_HEAD + " |",
+                  "|---|" + "---|" * (len(results["turn"][0]["segments"]) + 1) + DEADLINE_SEP]
+        for r in results["turn"]:
+            lines.append(f"| {r['seed']} | " + " | ".join(f"{g['mean_yaw_rate_rad_s']:+.3f}" for g in r["segments"])
+                         + f" | {r['falls']} | {deadline_cells(r)} |")
+        lines += ["", "turning in place: mean true yaw rate [rad/s] over the last 10 s of each segment", ""]
+    if "circle" in results:
+        lines += [f"| seed | laps closed | radius [m] (target {results['circle'][0]['radius_target_m']:.2f}) | "
+                  "off the circle rms [m] | mean yaw rate [rad/s] | falls | " + DEADLINE_HEAD + " |",
+                  "|" + "---|" * 6 + DEADLINE_SEP]
+        for r in results["circle"]:
+            lines.append(f"| {r['seed']} | {r['laps_closed']} | {r['radius_m']:.3f} | {r['stray_rms_m']:.3f} | "
+                         f"{r['mean_yaw_rate_rad_s']:+.3f} | {r['falls']} | {deadline_cells(r)} |")
+        lines.append("")
     if "tilt" in results:
         lines += ["| seed | tilt [rad] | max pitch [rad] | last outside 0.05 rad [s] | falls | " + DEADLINE_HEAD + " |",
                   "|" + "---|" * 5 + DEADLINE_SEP]
@@ -554,6 +670,8 @@ def main(argv=None) -> int:
     parser.add_argument("--first-seed", type=int, default=0, metavar="F", help="pronk: the first seed")
     parser.add_argument("--pronk-seconds", type=float, default=60.0)
     parser.add_argument("--segment-seconds", type=float, default=8.0, help="jump: each cmd_vel segment")
+    parser.add_argument("--turn-seconds", type=float, default=15.0, help="turn: each cmd_vel segment")
+    parser.add_argument("--laps", type=int, default=2, help="circle: whole turns measured")
     parser.add_argument("--max-rtf", type=float, default=0.0, help="sim lockstep pacing (0 = unpaced)")
     parser.add_argument("--json", default=None)
     parser.add_argument("--keep", default=None, metavar="DIR", help="keep the bags and logs here")
@@ -564,7 +682,7 @@ def main(argv=None) -> int:
     global DOMAIN_ID
     DOMAIN_ID = claim_domain("bench_graph_gaits")  # never shared with a test or another run
     scenarios = args.scenarios.split(",")
-    unknown = set(scenarios) - {"stand", "pronk", "jump", "tilt", "walk", "push"}
+    unknown = set(scenarios) - {"stand", "pronk", "jump", "tilt", "walk", "push", "turn", "circle"}
     if unknown:
         parser.error(f"unknown scenarios {sorted(unknown)}")
     root = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="bench_graph_gaits_"))
@@ -579,6 +697,9 @@ def main(argv=None) -> int:
             "pronk": [(f"pronk_{s}", pronk_run, s, args.pronk_seconds)
                       for s in range(args.first_seed, args.first_seed + args.seeds)],
             "jump": [(f"jump_{s}", jump_run, s, args.segment_seconds) for s in (0, 1)],
+            "turn": [(f"turn_{s}", turn_run, s, args.turn_seconds)
+                     for s in range(args.first_seed, args.first_seed + args.seeds)],
+            "circle": [(f"circle_{s}", circle_run, s, args.laps) for s in (0, 1)],
             "tilt": [(f"tilt_{s}_{i}", tilt_run, s, tilt) for s in (0, 1) for i, tilt in enumerate((0.5, -0.5))],
             "push": [(f"push_{s}_{on}", push_run, s, on) for s in (0, 1, 2) for on in (False, True)]}
     # SIGTERM (timeout's default) ends the runs through the finally below: the hogs are stopped

@@ -94,11 +94,15 @@ class GaitControllerNode(Node):
         roll_controller = param("roll_controller", True, "the roll controller of section 3.4.1 "
                                 "(eq 3.7 and the recovery step); false only for experiments like "
                                 "Fig 3.7b's push without it")
+        max_yaw_rate = param("max_yaw_rate_rad_s", 0.0, "cmd_vel.angular.z is clamped to this; "
+                             "the hopping gaits follow it with the hip yaw joints. 0 (the "
+                             "default) turns the turning off: it is experimental, the robot "
+                             "falls sideways within seconds of turning (issue 15) [rad/s]", 0.0, 3.0)
         if self.estimate_source not in ("odom", "ground_truth"):
             raise NabiError(f"parameter estimate_source: {self.estimate_source!r} is not odom or ground_truth")
         if self.initial_gait and self.initial_gait not in GAIT_NAMES:
             raise NabiError(f"parameter initial_gait: {self.initial_gait!r} is not one of {GAIT_NAMES}")
-        config = GaitControllerConfig(control_period_s=1.0 / self.rate_hz)
+        config = GaitControllerConfig(control_period_s=1.0 / self.rate_hz, max_yaw_rate_rad_s=max_yaw_rate)
         config = dataclasses.replace(config, balance=dataclasses.replace(config.balance,
                                                                          roll_controller=roll_controller))
         self.controller = GaitController(config)
@@ -349,7 +353,8 @@ class GaitControllerNode(Node):
         self.pub_state.publish(encode_gait_state(  # (from the tick: rclpy's message took 0.2 ms)
             split_stamp(t_s), s.gait, s.phase, s.last_event, split_stamp(s.last_event_stamp_s),
             s.event_count, (float(s.cmd_vel[0]), 0.0, 0.0), (0.0, 0.0, float(s.cmd_vel[1])),
-            s.fault, s.fault_reason))
+            s.fault, s.fault_reason, yaw_rate_rad_s=float(s.yaw_rate_rad_s),
+            hop_yaw_rate_rad_s=float(s.hop_yaw_rate_rad_s)))
 
     def _publish_diagnostics(self) -> None:
         s = self.controller.state()

@@ -36,15 +36,22 @@ def pitch_roll_of(q_xyzw) -> tuple[float, float]:
     return pitch, roll
 
 
+def yaw_of(q_xyzw) -> float:
+    x, y, z, w = q_xyzw
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
 @dataclass
 class Trace:
     """Ground truth and controller state, one row per control period."""
     t: list = field(default_factory=list)
     x: list = field(default_factory=list)
+    y: list = field(default_factory=list)
     z: list = field(default_factory=list)
     vx: list = field(default_factory=list)
     pitch: list = field(default_factory=list)
     roll: list = field(default_factory=list)
+    yaw: list = field(default_factory=list)   # wrapped to (-pi, pi]; np.unwrap to follow turns
     gait: list = field(default_factory=list)
     phase: list = field(default_factory=list)
     tick_s: list = field(default_factory=list)
@@ -101,10 +108,12 @@ class ClosedLoop:
             pitch, roll = pitch_roll_of(gt.orientation_world_xyzw)
             tr.t.append(gt.stamp_s)
             tr.x.append(float(gt.position_world_m[0]))
+            tr.y.append(float(gt.position_world_m[1]))
             tr.z.append(float(gt.position_world_m[2]))
             tr.vx.append(float(gt.linear_velocity_world_m_s[0]))
             tr.pitch.append(pitch)
             tr.roll.append(roll)
+            tr.yaw.append(yaw_of(gt.orientation_world_xyzw))
             st = ctrl._state
             tr.gait.append(st.gait)
             tr.phase.append(st.phase)

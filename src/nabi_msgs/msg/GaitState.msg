@@ -9,3 +9,8 @@ geometry_msgs/Twist cmd_vel # velocity command in use after clamping and stalene
                             # (linear.x [m/s], angular.z [rad/s])
 bool fault                  # true while in damping because of a fault
 string fault_reason         # why, when fault is true
+float64 yaw_rate_rad_s      # the body's yaw rate the controller sees (the IMU's gyro, else the
+                            # estimate's) [rad/s]
+float64 hop_yaw_rate_rad_s  # while hopping (pronk, jump): the mean yaw rate of the last hop,
+                            # touchdown to touchdown, which the turning follows; NaN in the other
+                            # gaits [rad/s]

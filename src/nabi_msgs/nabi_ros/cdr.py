@@ -405,7 +405,8 @@ def encode_actuator_status(stamp: tuple[int, int], names: Sequence[str], torque_
 def encode_gait_state(stamp: tuple[int, int], gait: str, phase: str, last_event: str,
                       last_event_stamp: tuple[int, int], event_count: int,
                       cmd_vel_linear: Sequence[float], cmd_vel_angular: Sequence[float],
-                      fault: bool, fault_reason: str, frame_id: str = "") -> bytes:
+                      fault: bool, fault_reason: str, frame_id: str = "", yaw_rate_rad_s: float = 0.0,
+                      hop_yaw_rate_rad_s: float = math.nan) -> bytes:
     """nabi_msgs/GaitState (from the controller's tick, on every change of phase or event)."""
     w = CdrWriter()
     w.header(stamp, frame_id)
@@ -418,6 +419,8 @@ def encode_gait_state(stamp: tuple[int, int], gait: str, phase: str, last_event:
         w.f64(value)
     w.boolean(fault)
     w.string(fault_reason)
+    w.f64(yaw_rate_rad_s)
+    w.f64(hop_yaw_rate_rad_s)
     return w.bytes()
 
 

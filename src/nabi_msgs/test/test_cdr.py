@@ -272,6 +272,7 @@ def test_estimator_status_gait_state_and_actuator_status(seed):
     state = dict(gait=text(), phase=text(), last_event=text(), event_count=rng.randrange(0, 2**32),
                  fault=rng.random() < 0.5, fault_reason=text())
     linear, angular = floats(3), floats(3)
+    state.update(yaw_rate_rad_s=floats(1)[0], hop_yaw_rate_rad_s=floats(1)[0])
     got = deserialize_message(encode_gait_state(stamp, last_event_stamp=event_stamp, cmd_vel_linear=linear,
                                                 cmd_vel_angular=angular, frame_id=frame_id, **state), GaitState)
     expected = GaitState(**state)

@@ -132,7 +132,8 @@ def hold(t_cmd: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndarray:
 def tracking_error(t_cmd: np.ndarray, vx_cmd: np.ndarray, wz_cmd: np.ndarray, t_s: np.ndarray,
                    forward_m_s: np.ndarray, yaw_rate_rad_s: np.ndarray, settle_s: float = 1.0) -> dict:
     """Error statistics of speed and yaw rate against the held command over the commanded span;
-    `settled`: the same, leaving out settle_s after each change of command."""
+    `settled`: the same, leaving out settle_s after each change of command; `segments`: per span
+    of one held command, the settled mean speed and yaw rate and their error statistics."""
     inside = (t_s >= t_cmd[0]) & (t_s <= t_cmd[-1])
     if not inside.any():
         return {"samples": 0}
@@ -150,11 +151,26 @@ def tracking_error(t_cmd: np.ndarray, vx_cmd: np.ndarray, wz_cmd: np.ndarray, t_
             return None
         return {"rms": float(np.sqrt(np.mean(e ** 2))), "mean": float(np.mean(e)), "max_abs": float(np.max(np.abs(e)))}
 
+    # per segment of one held command: the settled means of speed and yaw rate and their errors
+    segment_of = np.clip(np.searchsorted(changes, t, side="right") - 1, 0, None)
+    segments = []
+    for k, start in enumerate(changes):
+        rows = (segment_of == k) & settled
+        mine = segment_of == k
+        if not mine.any():
+            continue
+        end = float(changes[k + 1]) if k + 1 < len(changes) else float(t[-1])
+        vx_k, wz_k = float(hold(t_cmd, vx_cmd, np.array([start]))[0]), float(hold(t_cmd, wz_cmd, np.array([start]))[0])
+        segments.append({"t_start_s": float(start), "t_end_s": end, "command_linear_x_m_s": vx_k,
+                         "command_angular_z_rad_s": wz_k, "settled_samples": int(rows.sum()),
+                         "mean_linear_x_m_s": float(np.mean(forward_m_s[inside][rows])) if rows.any() else None,
+                         "mean_angular_z_rad_s": float(np.mean(yaw_rate_rad_s[inside][rows])) if rows.any() else None,
+                         "linear_x_m_s": stats(e_v[rows]), "angular_z_rad_s": stats(e_w[rows])})
     return {"samples": int(t.size), "span_s": float(t[-1] - t[0]),
             "mean_command_linear_x_m_s": float(np.mean(hold(t_cmd, vx_cmd, t))),
             "linear_x_m_s": stats(e_v), "angular_z_rad_s": stats(e_w),
             "settled_linear_x_m_s": stats(e_v[settled]), "settled_angular_z_rad_s": stats(e_w[settled]),
-            "settle_s": settle_s}
+            "settle_s": settle_s, "segments": segments}
 
 
 # --- falls ------------------------------------------------------------------------------------

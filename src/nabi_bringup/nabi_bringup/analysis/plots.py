@@ -9,6 +9,7 @@
   continuous phases (FL flight, ST stance, TH thrust) as shaded bands.
 - `contacts.png`: foot contacts per leg, true (`sim/contacts`) and estimated (`contacts`), and
   the gait and its phase over time.
+- `path_xy.png`: the base's path seen from above (x, y; true and estimated), equal axes.
 A panel whose data is not in the bag says so in the figure instead of failing.
 No ROS import.
 """
@@ -168,7 +169,33 @@ def contacts_figure(bag: Bag, data: dict) -> plt.Figure:
     return fig
 
 
-FIGURES = {"estimate_vs_truth.png": estimate_figure, "knee.png": knee_figure, "contacts.png": contacts_figure}
+def path_figure(bag: Bag, data: dict) -> plt.Figure:
+    """The path seen from above: the base's x, y (true and estimated), equal axes, start and end
+    marked (the turning of issue 15 draws arcs and circles here)."""
+    truth, odom = odom_series(data["sim/ground_truth"]), odom_series(data["odom"])
+    fig, ax = plt.subplots(figsize=(7, 7))
+    fig.suptitle("path of the base, seen from above")
+    if truth is None and odom is None:
+        no_data(ax, "neither odom nor sim/ground_truth in the bag")
+        return fig
+    for series, label in ((truth, "ground truth (world)"), (odom, "estimate (odom)")):
+        if series is None:
+            continue
+        xy = series.p_m[:, :2]
+        line, = ax.plot(xy[:, 0], xy[:, 1], label=label)
+        ax.plot(xy[0, 0], xy[0, 1], "o", color=line.get_color())
+        ax.plot(xy[-1, 0], xy[-1, 1], "s", color=line.get_color())
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, title="o start, ■ end", title_fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+FIGURES = {"estimate_vs_truth.png": estimate_figure, "knee.png": knee_figure, "contacts.png": contacts_figure,
+           "path_xy.png": path_figure}
 
 
 def write_figures(bag: Bag, out_dir: str | Path, dpi: int = 110) -> list[Path]:

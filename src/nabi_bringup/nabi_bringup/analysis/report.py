@@ -242,6 +242,14 @@ def format_text(report: dict) -> str:
                 label = ("settled " if prefix else "") + key.split("_")[0] + "." + key.split("_")[1]
                 lines.append(f"  {label:20s} rms {_fmt(s and s['rms'], unit)}  mean {_fmt(s and s['mean'], unit)}"
                              f"  max |e| {_fmt(s and s['max_abs'], unit)}")
+        if len(t.get("segments", [])) > 1:
+            lines.append(f"  per command segment (settled: from {t['settle_s']:g} s after each change):")
+            for g in t["segments"]:
+                ev, ew = g["linear_x_m_s"], g["angular_z_rad_s"]
+                lines.append(f"    {g['t_start_s']:8.2f}-{g['t_end_s']:8.2f} s  command {g['command_linear_x_m_s']:+.3f} m/s "
+                             f"{g['command_angular_z_rad_s']:+.3f} rad/s: mean {_fmt(g['mean_linear_x_m_s'], 'm/s')} "
+                             f"{_fmt(g['mean_angular_z_rad_s'], 'rad/s')}; error rms {_fmt(ev and ev['rms'], 'm/s')} "
+                             f"{_fmt(ew and ew['rms'], 'rad/s')}")
     f = report["falls"]
     if section("falls", f):
         lines.append(f"  {f['count']} falls (base below {f['min_height_m']} m or roll/pitch past "

@@ -233,6 +233,21 @@ class HopConfig(Validated):
                  liftoff_tolerance_m (eq 5.57's "the legs have reached the new setpoint"), or
                  after thrust_timeout_s.
     max_leg_reach_m: the height setpoint never asks a leg to reach farther from its hip.
+    Turning (issue 15, beyond the dissertation; the derivation is in nabi_control's README,
+    "Turning while pronking"): the hip yaw joints turn the foot pair about z against the body
+    in flight and back while the feet are planted, which turns the body. In flight both feet
+    move sideways in opposite senses, front foot by +dy_turn and back foot by -dy_turn (the
+    pair's line turns by ~2 dy_turn / L against the body, L the feet's distance apart); from
+    touchdown the stance sweeps them to -dy_turn / +dy_turn over turn_sweep_s (minimum jerk),
+    the feet stay where they landed, and the body turns by ~4 dy_turn / L.
+      turn_efficiency: the share of that sweep the body keeps over a hop (the legs' reaction
+        in flight turns it back a little, the capsules slip a little); feed-forward
+        dy_turn = (L / 4) (omega_d T / turn_efficiency + I), T the last hop's period.
+      k_turn_i: I grows by k_turn_i (omega_d T - Delta psi) at each touchdown, Delta psi the
+        yaw turned over the hop (the gyro's yaw rate integrated), at most max_turn_i_rad.
+      max_turn_dy_m: at most this each foot; the flight's roll levelling (the same hip yaw
+        joints) has priority: dy_turn gives way so that |dy_roll| + |dy_turn| stays within
+        the hip yaw's reach, d sin(TURN_HIP_YAW_LIMIT_RAD), d the foot's distance from its hip.
     """
     _prefix = "hop"
     nominal_stance: Stance | None = None
@@ -269,9 +284,19 @@ class HopConfig(Validated):
     flight_timeout_s: float = 1.0
     joint_damping_nm_s_per_rad: float = 0.2
     max_leg_reach_m: float = 0.69
+    turn_sweep_s: float = 0.12
+    turn_efficiency: float = 0.8
+    k_turn_i: float = 0.5
+    max_turn_i_rad: float = 0.15
+    max_turn_dy_m: float = 0.06
 
     def _validate(self, p):
         check_stance(p, "nominal_stance", self.nominal_stance)
+        check_number(p, "turn_sweep_s", self.turn_sweep_s, 0.01, 1.0)
+        check_number(p, "turn_efficiency", self.turn_efficiency, 0.1, 2.0)
+        check_number(p, "k_turn_i", self.k_turn_i, 0.0, 2.0)
+        check_number(p, "max_turn_i_rad", self.max_turn_i_rad, 0.0, 1.0)
+        check_number(p, "max_turn_dy_m", self.max_turn_dy_m, 0.0, 0.1)
         check_number(p, "thrust_extension_m", self.thrust_extension_m, 0.0, 0.25)
         for key in ("kp_flight_n_per_m", "kd_flight_n_s_per_m", "kp_stance_n_per_m",
                     "kd_stance_n_s_per_m", "kp_thrust_n_per_m", "kd_thrust_n_s_per_m"):
@@ -406,7 +431,11 @@ class GaitControllerConfig(Validated):
 
     control_period_s: the nominal tick (for rate-dependent filters only; the controller uses the
     measured time between ticks). max_forward/backward_speed_m_s, max_yaw_rate_rad_s: cmd_vel is
-    clamped to these. jump_transition_hops: hops over which the stance blends between the
+    clamped to these (the yaw rate is followed while pronking, in place and directional; the
+    other gaits hold it at zero). max_yaw_rate_rad_s is 0 by default, which turns the turning
+    off: it turns the body the commanded way, but the robot falls sideways within about two
+    seconds of turning at any rate tried (issue 15, open; docs/BENCHMARKS.md, "Turning").
+    jump_transition_hops: hops over which the stance blends between the
     in-place and the directional pronking stance (the feet can only move apart in flight).
     """
     _prefix = ""

@@ -39,6 +39,8 @@ from nabi_control.core.walking import prepare as prepare_walk
 
 IMU_SILENT_TICKS = 3
 """Ticks in a row with a stale IMU sample before the controller damps (see FallConfig)."""
+TURNING_GAITS = ("pronk", "jump")
+"""The gaits that follow cmd_vel.angular.z (issue 15); the others hold it at zero."""
 
 TRANSITIONS = {
     "passive": ("stand",),
@@ -54,7 +56,10 @@ TRANSITIONS = {
 @dataclass
 class GaitStatus:
     """What nabi_msgs/GaitState carries. cmd_vel: (linear.x m/s, angular.z rad/s) in use after
-    clamping; last_event_stamp_s: controller time of last_event (nan when none)."""
+    clamping (angular.z zero in the gaits that do not turn); last_event_stamp_s: controller time
+    of last_event (nan when none); yaw_rate_rad_s: the body's yaw rate the controller sees (the
+    IMU's gyro, else the estimate's), hop_yaw_rate_rad_s: while hopping, the mean yaw rate of
+    the last hop (touchdown to touchdown), which the turning follows; nan in the other gaits."""
     gait: str
     phase: str
     last_event: str
@@ -64,6 +69,8 @@ class GaitStatus:
     fault: bool
     fault_reason: str
     target_gait: str
+    yaw_rate_rad_s: float = 0.0
+    hop_yaw_rate_rad_s: float = float("nan")
 
 
 def _stances(pin_model, kinematics, config: GaitControllerConfig) -> Stances:
@@ -214,8 +221,8 @@ class GaitController:
             self.unhealthy_estimate_ticks += 1
         vx = min(cfg.max_forward_speed_m_s, max(-cfg.max_backward_speed_m_s, vx))
         wz = min(cfg.max_yaw_rate_rad_s, max(-cfg.max_yaw_rate_rad_s, wz))
-        self._cmd_vel = (vx, wz)
         ctx.cmd_vx_m_s = vx
+        ctx.cmd_wz_rad_s = wz
 
         robot = self.robot
         if not (np.all(np.isfinite(measurements.position_rad))
@@ -244,6 +251,7 @@ class GaitController:
                 self._path.pop(0)
             ctx.target = self._path[0] if self._path else None
         self._state = state
+        self._cmd_vel = (vx, wz if state.gait in TURNING_GAITS else 0.0)
         if state.gait != self._reported_gait:
             self._reported_gait = state.gait
             self._event_count = 0
@@ -294,7 +302,9 @@ class GaitController:
                           last_event_stamp_s=self._last_event_s, event_count=self._event_count,
                           cmd_vel=self._cmd_vel, fault=s.fault is not None,
                           fault_reason=s.fault or "",
-                          target_gait=self._path[-1] if self._path else s.gait)
+                          target_gait=self._path[-1] if self._path else s.gait,
+                          yaw_rate_rad_s=self.robot.yaw_rate,
+                          hop_yaw_rate_rad_s=getattr(s, "hop_yaw_rate", float("nan")))
 
     @property
     def gait(self) -> str:

@@ -30,6 +30,10 @@ from nabi_control.core.virtual_robot import N_LEGS, VirtualRobot
 from nabi_control.core.walking import WALK_GAITS, enter_walk
 
 FALLS_NONE, FALLS_TILT, FALLS_ALL = 0, 1, 2
+# the hip yaw joints' reach the turning and the flight's roll levelling share (the joints'
+# range is +-0.5 rad in nabi2.xml; a margin keeps the lateral spring off the limit stops)
+TURN_HIP_YAW_LIMIT_RAD = 0.45
+HOP_PERIOD_GUESS_S = 0.5   # a hop's period before the first one is measured
 
 
 @dataclass
@@ -54,6 +58,7 @@ class Context:
     now_s: float = 0.0
     dt_s: float = 0.001
     cmd_vx_m_s: float = 0.0
+    cmd_wz_rad_s: float = 0.0   # the commanded yaw rate (followed by the hopping gaits)
     target: str | None = None
     events: list = field(default_factory=list)  # (name, stamp_s) detected this tick
     cache: dict = field(default_factory=dict)  # per-controller objects states build once
@@ -120,12 +125,14 @@ class DoubleSupport:
                 roll_threshold_rad: float, pivot: bool,
                 weight: float = 1.0, height_rate_m_s: float | None = None,
                 max_reach_m: float | None = None, x_d=None, vx_d=(0.0, 0.0),
-                dz=(0.0, 0.0), y_d=(0.0, 0.0), max_roll_force_n: float = 150.0) -> None:
+                dz=(0.0, 0.0), y_d=(0.0, 0.0), max_roll_force_n: float = 150.0,
+                vy_d=(0.0, 0.0)) -> None:
         """Command both legs.
 
         x_m, z_target_m: stance of the front foot in H (eqs 3.4-3.5's p_d); x_d: per-leg x
         setpoints instead of ``mirror * x_m``; vx_d: per-leg x velocity setpoints; dz: per-leg
-        offsets of the z setpoint. pivot: the z_avg pivot of section 3.4.1 for unknown terrain.
+        offsets of the z setpoint; y_d, vy_d: per-leg sideways setpoints (the foot's offset from
+        its leg plane, see VirtualRobot.ee_pd) and their rates. pivot: the z_avg pivot of section 3.4.1 for unknown terrain.
         weight: fraction of m g to carry (eqs 3.2-3.3). height_rate_m_s: slew of the height
         setpoint toward z_target_m (None: jump to it). max_reach_m: never ask a leg to reach
         farther than this from its hip (the height setpoint rises instead).
@@ -174,7 +181,7 @@ class DoubleSupport:
             m = robot.mirror[i]
             xd = m * x_m if x_d is None else x_d[i]
             p_d = (xd, y_d[i], z_d + dz[i])
-            v_d = (vx_d[i], 0.0, 0.0)
+            v_d = (vx_d[i], vy_d[i], 0.0)
             p_used = (p[i][0], p[i][1], z_avg) if pivot else p[i]
             if pivot:
                 vi = v[i]
@@ -536,6 +543,18 @@ class HopState(State):
         self.hops = 0
         # the IMU's roll while the capsule feet stand flat on the ground (see step)
         self.roll_ref = robot.roll
+        # turning (HopConfig, "Turning"): the flight's sideways turn offset of the front foot
+        # (the back foot's is its opposite), the one the feet landed with, the yaw turned since
+        # the last touchdown, the last hop's period, the yaw rate it was asked for and turned
+        self.turn_dy_asked = 0.0   # from the last liftoff
+        self.turn_dy = 0.0         # in the flight, within the room the roll levelling leaves
+        self.turn_dy_td = 0.0
+        self.turn_i = 0.0
+        self.yaw_hop = 0.0
+        self.t_hop = HOP_PERIOD_GUESS_S
+        self.wz_hop = 0.0          # the yaw rate the flight's turn offset was made for
+        self.wz_td = None          # ... and the landing's (None: no sweep to measure yet)
+        self.hop_yaw_rate = 0.0    # the last hop's yaw turned over its period
         self._enter(phase, robot, ctx)
 
     def _blend(self, ctx) -> HopConfig:
@@ -560,7 +579,10 @@ class HopState(State):
             self.armed = False
             self.t_first_down = None
         elif phase == "stance":
+            self._hop_turned(ctx)
             self.t_td = ctx.now_s
+            self.turn_dy_td = self.turn_dy
+            self.wz_td = self.wz_hop
             self.bottomed = False
             self.x_td = [p[0] for p in robot.p_H_list]
             self.y_td = [p[1] for p in robot.p_B_list]
@@ -569,10 +591,44 @@ class HopState(State):
     def _leading(self) -> int:
         return 0 if self.vd >= 0.0 else 1
 
+    def _hop_turned(self, ctx) -> None:
+        """At touchdown: the hop that ends here (from the last touchdown, whose stance swept the
+        feet it landed with) turned the body by yaw_hop over t_hop; the integral of the turning
+        takes the shortfall against the yaw rate that landing was made for (HopConfig,
+        k_turn_i)."""
+        hop = self.params
+        if self.wz_td is not None and ctx.config.max_yaw_rate_rad_s > 0.0:
+            self.t_hop = min(2.0, max(0.1, ctx.now_s - self.t_td))
+            self.hop_yaw_rate = self.yaw_hop / self.t_hop
+            if not self.stopping:
+                self.turn_i = _clamp(self.turn_i + hop.k_turn_i * (self.wz_td * self.t_hop - self.yaw_hop),
+                                     hop.max_turn_i_rad)
+        self.yaw_hop = 0.0
+
+    def _turn_offset(self, robot, ctx) -> float:
+        """At liftoff: the front foot's sideways turn offset for the coming flight (the back
+        foot's is its opposite), ``dy = (L / 4) (omega_d T / eta + I)`` (HopConfig, "Turning";
+        the derivation in nabi_control's README), at most max_turn_dy_m; none when stopping or
+        when turning is off (GaitControllerConfig.max_yaw_rate_rad_s 0, the default)."""
+        hop = self.params
+        self.wz_hop = 0.0 if self.stopping else ctx.cmd_wz_rad_s
+        if self.stopping or ctx.config.max_yaw_rate_rad_s <= 0.0:
+            return 0.0
+        spread = robot.p_H_list[0][0] - robot.p_H_list[1][0]   # L, the feet's distance apart
+        angle = self.wz_hop * self.t_hop / hop.turn_efficiency + self.turn_i
+        return _clamp(0.25 * spread * angle, hop.max_turn_dy_m)
+
+    def _turn_room(self, robot, dy_common: float) -> float:
+        """How far each foot may move sideways to turn, given the common sideways offset (the
+        roll levelling's, which has priority): within the hip yaw's reach d sin(limit)."""
+        d = min(abs(robot.p_B_list[i][0] - robot.hip_B[i][0]) for i in range(N_LEGS))
+        return max(0.0, d * math.sin(TURN_HIP_YAW_LIMIT_RAD) - abs(dy_common))
+
     def step(self, robot, ctx):
         cfg = ctx.config
         hop = self.params
         t = ctx.now_s - self.t_phase
+        self.yaw_hop += robot.yaw_rate * ctx.dt_s   # the yaw turned since the last touchdown
         # gait requests: to jump, back to pronk, or land for stand (via pronk)
         target = self.alpha_target
         if ctx.target == "jump":
@@ -620,8 +676,12 @@ class HopState(State):
                          hop.max_dz_pitch_flight_m)
             # each foot's height setpoint: the nominal one, moved by the pitch levelling
             z_set = [z0 - robot.mirror[i] * dzp for i in range(N_LEGS)]
+            # turning: the foot pair turned against the body about z, front foot sideways by
+            # +turn, back foot by -turn, within what the roll levelling leaves of the hip yaw
+            turn = self.turn_dy = _clamp(self.turn_dy_asked, self._turn_room(robot, dy))
             for i in range(N_LEGS):
-                robot.ee_pd_at_actuator(i, (robot.mirror[i] * x0 + dx, dy, z_set[i]),
+                robot.ee_pd_at_actuator(i, (robot.mirror[i] * x0 + dx, dy + robot.mirror[i] * turn,
+                                            z_set[i]),
                                         hop.kp_flight_n_per_m, hop.kd_flight_n_s_per_m)
             robot.joint_damping(hop.joint_damping_nm_s_per_rad)
             # touchdown: the feet pushed up off their setpoint, moving up fast, or a knee torque
@@ -660,11 +720,19 @@ class HopState(State):
         self.roll_ref += min(1.0, ctx.dt_s / hop.roll_reference_time_constant_s) * \
             (robot.roll - self.roll_ref)
         fade = max(0.0, 1.0 - t_st / hop.lateral_recenter_s)
-        y_d = [fade * y for y in self.y_td]
+        # turning: the feet stay where they landed while the hip yaw joints sweep them from
+        # +turn to -turn against the body (front; the back foot the opposite), which turns the
+        # body by ~4 turn / L; the rest of the landing's sideways offset fades slowly
+        sweep, sweep_rate = min_jerk(t_st / hop.turn_sweep_s)
+        turn = self.turn_dy_td * (1.0 - 2.0 * sweep)
+        turn_rate = -2.0 * self.turn_dy_td * sweep_rate / hop.turn_sweep_s
+        y_d = [fade * (self.y_td[i] - robot.mirror[i] * self.turn_dy_td) + robot.mirror[i] * turn
+               for i in range(N_LEGS)]
+        vy_d = [robot.mirror[i] * turn_rate for i in range(N_LEGS)]
         if self.phase == "stance":
             x_d = [self.x_td[i] - vd * t_st for i in range(N_LEGS)]
             self._double_support(robot, ctx, hop.kp_stance_n_per_m, hop.kd_stance_n_s_per_m,
-                                 x_d, (-vd, -vd), (0.0, 0.0), z0, y_d)
+                                 x_d, (-vd, -vd), (0.0, 0.0), z0, y_d, vy_d)
             vz = 0.5 * (robot.v_H_list[0][2] + robot.v_H_list[1][2])
             if t >= hop.min_stance_s and vz <= hop.nadir_velocity_m_s:
                 self.bottomed = True
@@ -690,13 +758,14 @@ class HopState(State):
         # the thrust pushes them back by Delta x_th more (eqs 5.54-5.55 about the stance)
         x_d = [self.x_td[i] - vd * t_st + dx for i in range(N_LEGS)]
         self._double_support(robot, ctx, hop.kp_thrust_n_per_m, hop.kd_thrust_n_s_per_m,
-                             x_d, (-vd, -vd), dz, z0, y_d)
+                             x_d, (-vd, -vd), dz, z0, y_d, vy_d)
         # the extended setpoint as commanded: within the legs' reach (max_leg_reach_m)
         z_ext = self.ds.z_d_m - hop.thrust_extension_m
         z_avg = 0.5 * (p[0][2] + p[1][2])
         if z_avg <= z_ext + hop.liftoff_tolerance_m or t > hop.thrust_timeout_s:
             ctx.event("liftoff")
             self.hops += 1
+            self.turn_dy_asked = self._turn_offset(robot, ctx)
             if self.alpha != self.alpha_target:
                 step = 1.0 / cfg.jump_transition_hops
                 self.alpha = min(self.alpha_target, self.alpha + step) if \
@@ -705,7 +774,7 @@ class HopState(State):
             self._enter("flight", robot, ctx)
         return self
 
-    def _double_support(self, robot, ctx, kp, kd, x_d, vx_d, dz, z0, y_d):
+    def _double_support(self, robot, ctx, kp, kd, x_d, vx_d, dz, z0, y_d, vy_d=(0.0, 0.0)):
         hop = self.params
         bal = ctx.config.balance
         self.ds.command(
@@ -714,5 +783,5 @@ class HopState(State):
             kp_roll=hop.kp_roll_n_per_rad if bal.roll_controller else 0.0,
             kd_roll=hop.kd_roll_n_s_per_rad if bal.roll_controller else 0.0,
             roll_threshold_rad=hop.roll_threshold_rad,
-            pivot=True, x_d=x_d, vx_d=vx_d, dz=dz, y_d=y_d, max_reach_m=hop.max_leg_reach_m)
+            pivot=True, x_d=x_d, vx_d=vx_d, dz=dz, y_d=y_d, vy_d=vy_d, max_reach_m=hop.max_leg_reach_m)
         robot.joint_damping(hop.joint_damping_nm_s_per_rad)

@@ -123,7 +123,7 @@ class VirtualRobot:
         self.dq = np.zeros(N_JOINTS)
         self.tau_meas = np.zeros(N_JOINTS)
         self.roll = self.pitch = self.yaw = 0.0
-        self.roll_rate = self.pitch_rate = 0.0
+        self.roll_rate = self.pitch_rate = self.yaw_rate = 0.0
         self.omega_B = np.zeros(3)
         self.R_HB = np.eye(3)
         self.p_B = [np.zeros(3) for _ in LEG_NAMES]
@@ -190,6 +190,7 @@ class VirtualRobot:
         tp = sp / cp if abs(cp) > 1e-6 else 0.0
         self.roll_rate = wx + (sr * wy + cr * wz) * tp
         self.pitch_rate = cr * wy - sr * wz
+        self.yaw_rate = (sr * wy + cr * wz) / cp if abs(cp) > 1e-6 else 0.0
         # R_HB = Ry(pitch) Rx(roll)
         R = np.array(((cp, sp * sr, sp * cr), (0.0, cr, -sr), (-sp, cp * sr, cp * cr)))
         self.R_HB = R

@@ -1,0 +1,72 @@
+"""Closed loop on the simulation core (no ROS): turning while pronking with the hip yaw joints
+(issue 15; nabi_control's README, "Turning while pronking"), measured from the ground truth.
+
+The turning is off by default (GaitControllerConfig.max_yaw_rate_rad_s 0): switched on, it turns
+the body the commanded way, but the robot falls sideways within about two seconds at every rate
+tried (docs/BENCHMARKS.md, "Turning"). These tests hold what works: the default does not turn,
+and the mechanism turns the commanded way over its first hops. The sustained-turning acceptance
+(5 seeds, the circle) is benchmarks/bench_graph_gaits.py's `turn` and `circle` scenarios."""
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from closed_loop import ClosedLoop
+from nabi_control.core.config import GaitControllerConfig
+
+RATE_RAD_S = 0.5
+
+
+def yaw_turned_rad(cl, n0) -> float:
+    """The true yaw turned from trace index n0 to the end."""
+    yaw = np.unwrap(np.asarray(cl.trace.yaw[n0:]))
+    return float(yaw[-1] - yaw[0])
+
+
+def pronk_then_turn(wz_rad_s: float, seconds: float, max_yaw_rate_rad_s: float):
+    """stand -> pronk, 3 s in place, then cmd_vel.angular.z = wz_rad_s for `seconds`."""
+    config = dataclasses.replace(GaitControllerConfig(), max_yaw_rate_rad_s=max_yaw_rate_rad_s)
+    cl = ClosedLoop("stand", seed=0, config=config)
+    cl.stand_up()
+    assert cl.ctrl.request_gait("pronk")[0]
+    cl.run(3.0)
+    cl.cmd_vel = (0.0, wz_rad_s)
+    n0 = len(cl.trace.t)
+    cl.run(seconds, until=lambda c: c.ctrl.gait == "passive")
+    return cl, n0
+
+
+def test_turning_is_off_by_default():
+    cl, n0 = pronk_then_turn(RATE_RAD_S, 3.0, GaitControllerConfig().max_yaw_rate_rad_s)
+    assert cl.ctrl.gait == "pronk", cl.ctrl.state().fault_reason
+    assert cl.ctrl.state().cmd_vel == (0.0, 0.0)
+    assert abs(yaw_turned_rad(cl, n0)) < 0.05
+    assert np.max(np.abs(cl.trace.roll[n0:])) < 0.1
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_switched_on_the_first_hops_turn_the_commanded_way(sign):
+    """Over the first 1.5 s (about three hops) the body turns by at least 0.2 rad the way it
+    was told, and gait/state says the command in use and the hops' yaw rate; it is the
+    turning beyond this that tips the robot over (issue 15)."""
+    cl, n0 = pronk_then_turn(sign * RATE_RAD_S, 1.5, 0.6)
+    assert cl.ctrl.gait == "pronk", cl.ctrl.state().fault_reason
+    assert sign * yaw_turned_rad(cl, n0) >= 0.2, yaw_turned_rad(cl, n0)
+    st = cl.ctrl.state()
+    assert st.cmd_vel == (0.0, sign * RATE_RAD_S)
+    assert sign * st.hop_yaw_rate_rad_s > 0.0, st.hop_yaw_rate_rad_s
+    assert math.isfinite(st.yaw_rate_rad_s)
+
+
+def test_a_gait_that_does_not_turn_reports_no_yaw_rate_in_use():
+    config = dataclasses.replace(GaitControllerConfig(), max_yaw_rate_rad_s=0.6)
+    cl = ClosedLoop("stand", seed=0, config=config)
+    cl.stand_up()
+    cl.cmd_vel = (0.0, RATE_RAD_S)
+    n0 = len(cl.trace.t)
+    cl.run(0.5)
+    st = cl.ctrl.state()
+    assert st.gait == "stand" and st.cmd_vel == (0.0, 0.0)
+    assert math.isnan(st.hop_yaw_rate_rad_s)
+    assert abs(yaw_turned_rad(cl, n0)) < 0.01
