@@ -2,7 +2,7 @@
 the estimate, lockstep by construction).
 
     scripts/nabi dev python src/nabi_control/benchmarks/probe_turn.py [--rate 0.5] [--seconds 10]
-        [--seed 0] [--hop '{"turn_sweep_s": 0.25}'] [--forces T0 T1]
+        [--seed 0] [--hop '{"turn_sweep_s": 0.25}'] [--forces T0 T1] [--jump VX]
 
 Stands up, pronks 3 s in place with the turning switched on (max_yaw_rate_rad_s 0.6), then
 commands cmd_vel.angular.z = --rate. At every touchdown it prints the true yaw, roll, pitch, the
@@ -11,7 +11,8 @@ midpoint; at the end the true mean yaw rate over the last 6 s (or less), the lar
 whether the robot fell. --forces T0 T1 prints, every 10 ms of sim time between T0 and T1, the
 phase, yaw rate, roll, sideways velocity and each foot's ground force (heading frame), which is
 how docs/BENCHMARKS.md's "Turning" figures were taken. --hop overrides HopConfig fields of both
-pronking gaits (JSON).
+pronking gaits (JSON). --jump VX: directional pronking (`jump`, entered after the 3 s in
+place and given 3 s more to spread its stance) at cmd_vel.linear.x = VX while turning.
 """
 from __future__ import annotations
 
@@ -60,6 +61,7 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--hop", default="{}", help="HopConfig overrides (JSON)")
     ap.add_argument("--forces", type=float, nargs=2, metavar=("T0", "T1"), default=None)
+    ap.add_argument("--jump", type=float, default=None, metavar="VX", help="directional pronking at VX m/s")
     a = ap.parse_args()
     over = json.loads(a.hop)
     cfg = GaitControllerConfig(max_yaw_rate_rad_s=0.6)
@@ -69,10 +71,13 @@ def main() -> int:
     cl.stand_up()
     assert cl.ctrl.request_gait("pronk")[0]
     cl.run(3.0)
+    if a.jump is not None:
+        assert cl.ctrl.request_gait("jump")[0]
+        cl.run(3.0)
     m, d = cl.sim.model, cl.sim.data
     sites = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, n) for n in FEET]
     foot_bodies = [m.site_bodyid[s] for s in sites]
-    cl.cmd_vel = (0.0, a.rate)
+    cl.cmd_vel = (a.jump or 0.0, a.rate)
     n0, t_end = len(cl.trace.t), d.time + a.seconds
     prev, fell, n = None, None, 0
     while d.time < t_end:
@@ -101,6 +106,13 @@ def main() -> int:
     yaw = np.unwrap(np.asarray(cl.trace.yaw[n0:]))
     k = int(np.searchsorted(t, t[-1] - min(a.seconds, 6.0)))
     rate = (yaw[-1] - yaw[k]) / max(t[-1] - t[k], 1e-9)
+    if a.jump is not None:
+        xy = np.column_stack((cl.trace.x[n0:], cl.trace.y[n0:]))
+        c = np.column_stack((xy, np.ones(len(xy))))
+        sol, *_ = np.linalg.lstsq(c, (xy ** 2).sum(axis=1), rcond=None)
+        r = math.sqrt(max(sol[2] + (sol[0] / 2) ** 2 + (sol[1] / 2) ** 2, 0.0))
+        print(f"path: {len(xy)} rows, fitted circle radius {r:.3f} m (v / omega "
+              f"{(a.jump / a.rate) if a.rate else math.inf:.3f} m)")
     print(f"commanded {a.rate:+.2f} rad/s: true mean yaw rate {rate:+.3f} rad/s over the last "
           f"{t[-1] - t[k]:.1f} s, largest |roll| {np.max(np.abs(cl.trace.roll[n0:])):.3f} rad; "
           f"{fell or 'no fall'}")

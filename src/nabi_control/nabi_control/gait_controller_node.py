@@ -96,8 +96,9 @@ class GaitControllerNode(Node):
                                 "Fig 3.7b's push without it")
         max_yaw_rate = param("max_yaw_rate_rad_s", 0.0, "cmd_vel.angular.z is clamped to this; "
                              "the hopping gaits follow it with the hip yaw joints. 0 (the "
-                             "default) turns the turning off: it is experimental, the robot "
-                             "falls sideways within seconds of turning (issue 15) [rad/s]", 0.0, 3.0)
+                             "default) turns the turning off: it is experimental, it turns at "
+                             "up to about 0.35 rad/s and in some runs the robot falls sideways "
+                             "after seconds of turning (issue 15) [rad/s]", 0.0, 3.0)
         if self.estimate_source not in ("odom", "ground_truth"):
             raise NabiError(f"parameter estimate_source: {self.estimate_source!r} is not odom or ground_truth")
         if self.initial_gait and self.initial_gait not in GAIT_NAMES:

@@ -2,10 +2,11 @@
 (issue 15; nabi_control's README, "Turning while pronking"), measured from the ground truth.
 
 The turning is off by default (GaitControllerConfig.max_yaw_rate_rad_s 0): switched on, it turns
-the body the commanded way, but the robot falls sideways within about two seconds at every rate
-tried (docs/BENCHMARKS.md, "Turning"). These tests hold what works: the default does not turn,
-and the mechanism turns the commanded way over its first hops. The sustained-turning acceptance
-(5 seeds, the circle) is benchmarks/bench_graph_gaits.py's `turn` and `circle` scenarios."""
+at up to about 0.35 rad/s, and in some seeds the robot still falls sideways after 5-20 s of
+turning (docs/BENCHMARKS.md, "Turning"). These tests hold what works: the default does not turn,
+the first hops turn the commanded way, and seed 0 turns steadily at 0.3 rad/s and stops on a
+zero command. The acceptance runs (5 seeds, the circle) are benchmarks/bench_graph_gaits.py's
+`turn` and `circle` scenarios."""
 import dataclasses
 import math
 
@@ -48,8 +49,7 @@ def test_turning_is_off_by_default():
 @pytest.mark.parametrize("sign", [1.0, -1.0])
 def test_switched_on_the_first_hops_turn_the_commanded_way(sign):
     """Over the first 1.5 s (about three hops) the body turns by at least 0.2 rad the way it
-    was told, and gait/state says the command in use and the hops' yaw rate; it is the
-    turning beyond this that tips the robot over (issue 15)."""
+    was told, and gait/state says the command in use and the hops' yaw rate."""
     cl, n0 = pronk_then_turn(sign * RATE_RAD_S, 1.5, 0.6)
     assert cl.ctrl.gait == "pronk", cl.ctrl.state().fault_reason
     assert sign * yaw_turned_rad(cl, n0) >= 0.2, yaw_turned_rad(cl, n0)
@@ -57,6 +57,29 @@ def test_switched_on_the_first_hops_turn_the_commanded_way(sign):
     assert st.cmd_vel == (0.0, sign * RATE_RAD_S)
     assert sign * st.hop_yaw_rate_rad_s > 0.0, st.hop_yaw_rate_rad_s
     assert math.isfinite(st.yaw_rate_rad_s)
+
+
+def mean_yaw_rate_rad_s(cl, n0, n1, last_s) -> float:
+    """The true mean yaw rate over the last last_s of trace rows n0..n1."""
+    t = np.asarray(cl.trace.t[n0:n1])
+    yaw = np.unwrap(np.asarray(cl.trace.yaw[n0:n1]))
+    k = int(np.searchsorted(t, t[-1] - last_s))
+    return float((yaw[-1] - yaw[k]) / (t[-1] - t[k]))
+
+
+def test_switched_on_it_follows_a_steady_yaw_rate_and_stops_on_zero():
+    """Seed 0: 8 s at 0.3 rad/s (the mean over the last 5 s within 0.05 rad/s), the roll held
+    (the stance's velocity damping and the hold after the sweep), then 4 s of a zero command:
+    back to no rotation."""
+    cl, n0 = pronk_then_turn(0.3, 8.0, 0.6)
+    assert cl.ctrl.gait == "pronk", cl.ctrl.state().fault_reason
+    n1 = len(cl.trace.t)
+    assert abs(mean_yaw_rate_rad_s(cl, n0, n1, 5.0) - 0.3) <= 0.05
+    assert np.max(np.abs(cl.trace.roll[n0:])) < 0.1
+    cl.cmd_vel = (0.0, 0.0)
+    cl.run(4.0, until=lambda c: c.ctrl.gait == "passive")
+    assert cl.ctrl.gait == "pronk", cl.ctrl.state().fault_reason
+    assert abs(mean_yaw_rate_rad_s(cl, n1, len(cl.trace.t), 2.0)) <= 0.05
 
 
 def test_a_gait_that_does_not_turn_reports_no_yaw_rate_in_use():

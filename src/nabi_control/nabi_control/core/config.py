@@ -248,6 +248,13 @@ class HopConfig(Validated):
       max_turn_dy_m: at most this each foot; the flight's roll levelling (the same hip yaw
         joints) has priority: dy_turn gives way so that |dy_roll| + |dy_turn| stays within
         the hip yaw's reach, d sin(TURN_HIP_YAW_LIMIT_RAD), d the foot's distance from its hip.
+        0.05 m: ~0.2 rad of turn a hop (~0.35 rad/s); at 0.06 the hip yaw joints reached their
+        0.5 rad stops in flight and the robot fell more often.
+      kd_turn_stance_x/y_n_s_per_m, max_turn_stance_force_n: while turning is on, in stance
+        and thrust each foot adds the ground force kd (v - v_d) / 2 (at most the cap), v the
+        base's velocity over the ground from the planted legs: the sweep's push on the ground
+        damped as it builds up (the body cannot slide over its planted feet, so an unbalanced
+        sideways force rolls the whole robot over its narrow feet; nabi_control's README).
     """
     _prefix = "hop"
     nominal_stance: Stance | None = None
@@ -288,7 +295,10 @@ class HopConfig(Validated):
     turn_efficiency: float = 0.8
     k_turn_i: float = 0.5
     max_turn_i_rad: float = 0.15
-    max_turn_dy_m: float = 0.06
+    max_turn_dy_m: float = 0.05
+    kd_turn_stance_x_n_s_per_m: float = 300.0
+    kd_turn_stance_y_n_s_per_m: float = 1000.0
+    max_turn_stance_force_n: float = 15.0
 
     def _validate(self, p):
         check_stance(p, "nominal_stance", self.nominal_stance)
@@ -297,6 +307,9 @@ class HopConfig(Validated):
         check_number(p, "k_turn_i", self.k_turn_i, 0.0, 2.0)
         check_number(p, "max_turn_i_rad", self.max_turn_i_rad, 0.0, 1.0)
         check_number(p, "max_turn_dy_m", self.max_turn_dy_m, 0.0, 0.1)
+        check_number(p, "kd_turn_stance_x_n_s_per_m", self.kd_turn_stance_x_n_s_per_m, 0.0, 5000.0)
+        check_number(p, "kd_turn_stance_y_n_s_per_m", self.kd_turn_stance_y_n_s_per_m, 0.0, 5000.0)
+        check_number(p, "max_turn_stance_force_n", self.max_turn_stance_force_n, 0.0, 50.0)
         check_number(p, "thrust_extension_m", self.thrust_extension_m, 0.0, 0.25)
         for key in ("kp_flight_n_per_m", "kd_flight_n_s_per_m", "kp_stance_n_per_m",
                     "kd_stance_n_s_per_m", "kp_thrust_n_per_m", "kd_thrust_n_s_per_m"):
@@ -433,8 +446,8 @@ class GaitControllerConfig(Validated):
     measured time between ticks). max_forward/backward_speed_m_s, max_yaw_rate_rad_s: cmd_vel is
     clamped to these (the yaw rate is followed while pronking, in place and directional; the
     other gaits hold it at zero). max_yaw_rate_rad_s is 0 by default, which turns the turning
-    off: it turns the body the commanded way, but the robot falls sideways within about two
-    seconds of turning at any rate tried (issue 15, open; docs/BENCHMARKS.md, "Turning").
+    off: switched on, the pronking turns at up to about 0.35 rad/s, and in some runs the robot
+    still falls sideways after 5-20 s of turning (issue 15, open; docs/BENCHMARKS.md, "Turning").
     jump_transition_hops: hops over which the stance blends between the
     in-place and the directional pronking stance (the feet can only move apart in flight).
     """

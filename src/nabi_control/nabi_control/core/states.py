@@ -549,6 +549,7 @@ class HopState(State):
         self.turn_dy_asked = 0.0   # from the last liftoff
         self.turn_dy = 0.0         # in the flight, within the room the roll levelling leaves
         self.turn_dy_td = 0.0
+        self.y_swept = None
         self.turn_i = 0.0
         self.yaw_hop = 0.0
         self.t_hop = HOP_PERIOD_GUESS_S
@@ -582,6 +583,7 @@ class HopState(State):
             self._hop_turned(ctx)
             self.t_td = ctx.now_s
             self.turn_dy_td = self.turn_dy
+            self.y_swept = None
             self.wz_td = self.wz_hop
             self.bottomed = False
             self.x_td = [p[0] for p in robot.p_H_list]
@@ -611,7 +613,11 @@ class HopState(State):
         the derivation in nabi_control's README), at most max_turn_dy_m; none when stopping or
         when turning is off (GaitControllerConfig.max_yaw_rate_rad_s 0, the default)."""
         hop = self.params
-        self.wz_hop = 0.0 if self.stopping else ctx.cmd_wz_rad_s
+        wz = 0.0 if self.stopping else ctx.cmd_wz_rad_s
+        if (wz > 0.0) != (self.wz_hop > 0.0) or (wz < 0.0) != (self.wz_hop < 0.0):
+            self.turn_i = 0.0   # the integral is the shortfall of one command: a new sense (or
+            # none) starts it over, instead of turning on for hops on a zero command
+        self.wz_hop = wz
         if self.stopping or ctx.config.max_yaw_rate_rad_s <= 0.0:
             return 0.0
         spread = robot.p_H_list[0][0] - robot.p_H_list[1][0]   # L, the feet's distance apart
@@ -729,6 +735,16 @@ class HopState(State):
         y_d = [fade * (self.y_td[i] - robot.mirror[i] * self.turn_dy_td) + robot.mirror[i] * turn
                for i in range(N_LEGS)]
         vy_d = [robot.mirror[i] * turn_rate for i in range(N_LEGS)]
+        if self.turn_dy_td != 0.0 and t_st >= hop.turn_sweep_s:
+            # swept: the feet are held where the sweep left them, not pulled on toward its
+            # setpoints. The planted capsules' friction locks the body's sideways motion over
+            # them (the hip yaw is the legs' only sideways joint, and the feet stand d out from
+            # it), so a few millimetres of the sweep's tracking error left on the stiff spring
+            # push on the ground as a whole, tipping the robot sideways on its narrow feet
+            # (nabi_control's README, "Turning while pronking")
+            if self.y_swept is None:
+                self.y_swept = [robot.p_B_list[i][1] for i in range(N_LEGS)]
+            y_d, vy_d = self.y_swept, (0.0, 0.0)
         if self.phase == "stance":
             x_d = [self.x_td[i] - vd * t_st for i in range(N_LEGS)]
             self._double_support(robot, ctx, hop.kp_stance_n_per_m, hop.kd_stance_n_s_per_m,
@@ -777,6 +793,17 @@ class HopState(State):
     def _double_support(self, robot, ctx, kp, kd, x_d, vx_d, dz, z0, y_d, vy_d=(0.0, 0.0)):
         hop = self.params
         bal = ctx.config.balance
+        if ctx.config.max_yaw_rate_rad_s > 0.0:
+            # turning on: the body's velocity over the ground damped through the planted feet
+            # (HopConfig, kd_turn_stance_x/y), against the sideways and fore-aft push the sweeps
+            # leave. The velocity is the legs' own (a planted foot's velocity seen from the base
+            # is minus the base's: v_H includes omega x p), this tick's, not the estimate's
+            vf, vb = robot.v_H_list
+            cap = hop.max_turn_stance_force_n
+            fx = _clamp(-0.25 * hop.kd_turn_stance_x_n_s_per_m * (vf[0] + vb[0] + 2.0 * self.vd), cap)
+            fy = _clamp(-0.25 * hop.kd_turn_stance_y_n_s_per_m * (vf[1] + vb[1]), cap)
+            for i in range(N_LEGS):
+                robot.add_foot_force(i, fx, fy, 0.0)
         self.ds.command(
             robot, ctx, x_m=0.0, z_target_m=z0, kp_ee=kp, kd_ee=kd,
             kp_pitch=hop.kp_pitch_n_per_rad, kd_pitch=hop.kd_pitch_n_s_per_rad,
