@@ -2,7 +2,7 @@
 the estimate, lockstep by construction).
 
     scripts/nabi dev python src/nabi_control/benchmarks/probe_turn.py [--rate 0.5] [--seconds 10]
-        [--seed 0] [--hop '{"turn_sweep_s": 0.25}'] [--forces T0 T1] [--jump VX]
+        [--seed 0] [--hop '{"turn_sweep_s": 0.25}'] [--forces T0 T1] [--jump VX] [--sequence]
 
 Stands up, pronks 3 s in place with the turning switched on (max_yaw_rate_rad_s 0.6), then
 commands cmd_vel.angular.z = --rate. At every touchdown it prints the true yaw, roll, pitch, the
@@ -13,6 +13,8 @@ phase, yaw rate, roll, sideways velocity and each foot's ground force (heading f
 how docs/BENCHMARKS.md's "Turning" figures were taken. --hop overrides HopConfig fields of both
 pronking gaits (JSON). --jump VX: directional pronking (`jump`, entered after the 3 s in
 place and given 3 s more to spread its stance) at cmd_vel.linear.x = VX while turning.
+--sequence: instead, +rate for 15 s, 0 for 15 s, -rate for 15 s, 0 for 10 s (the graph's `turn`
+scenario on the core), the true mean yaw rate over each segment's last 10 s.
 """
 from __future__ import annotations
 
@@ -54,6 +56,26 @@ def feet_ground_forces_world(model, data, foot_bodies) -> list[np.ndarray]:
     return out
 
 
+def sequence(cl, rate: float) -> int:
+    """+rate, 0, -rate, 0 (15, 15, 15, 10 s): each segment's true mean yaw rate over its last
+    10 s, until a fall."""
+    out = []
+    for name, wz, seconds in (("left", rate, 15.0), ("stop", 0.0, 15.0), ("right", -rate, 15.0),
+                              ("stop again", 0.0, 10.0)):
+        cl.cmd_vel = (0.0, wz)
+        n0 = len(cl.trace.t)
+        cl.run(seconds, until=lambda c: c.ctrl.gait == "passive")
+        t = np.asarray(cl.trace.t[n0:])
+        yaw = np.unwrap(np.asarray(cl.trace.yaw[n0:]))
+        k = int(np.searchsorted(t, t[-1] - 10.0))
+        out.append(f"{name} {(yaw[-1] - yaw[k]) / max(t[-1] - t[k], 1e-9):+.3f}")
+        if cl.ctrl.gait == "passive":
+            out.append(f"(fell {t[-1] - t[0]:.1f} s into {name})")
+            break
+    print("true mean yaw rate [rad/s]: " + ", ".join(out))
+    return 0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--rate", type=float, default=0.5, help="cmd_vel.angular.z [rad/s]")
@@ -62,6 +84,7 @@ def main() -> int:
     ap.add_argument("--hop", default="{}", help="HopConfig overrides (JSON)")
     ap.add_argument("--forces", type=float, nargs=2, metavar=("T0", "T1"), default=None)
     ap.add_argument("--jump", type=float, default=None, metavar="VX", help="directional pronking at VX m/s")
+    ap.add_argument("--sequence", action="store_true", help="left, stop, right, stop")
     a = ap.parse_args()
     over = json.loads(a.hop)
     cfg = GaitControllerConfig(max_yaw_rate_rad_s=0.6)
@@ -74,6 +97,8 @@ def main() -> int:
     if a.jump is not None:
         assert cl.ctrl.request_gait("jump")[0]
         cl.run(3.0)
+    if a.sequence:
+        return sequence(cl, a.rate)
     m, d = cl.sim.model, cl.sim.data
     sites = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, n) for n in FEET]
     foot_bodies = [m.site_bodyid[s] for s in sites]

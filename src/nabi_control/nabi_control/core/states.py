@@ -613,11 +613,7 @@ class HopState(State):
         the derivation in nabi_control's README), at most max_turn_dy_m; none when stopping or
         when turning is off (GaitControllerConfig.max_yaw_rate_rad_s 0, the default)."""
         hop = self.params
-        wz = 0.0 if self.stopping else ctx.cmd_wz_rad_s
-        if (wz > 0.0) != (self.wz_hop > 0.0) or (wz < 0.0) != (self.wz_hop < 0.0):
-            self.turn_i = 0.0   # the integral is the shortfall of one command: a new sense (or
-            # none) starts it over, instead of turning on for hops on a zero command
-        self.wz_hop = wz
+        self.wz_hop = 0.0 if self.stopping else ctx.cmd_wz_rad_s
         if self.stopping or ctx.config.max_yaw_rate_rad_s <= 0.0:
             return 0.0
         spread = robot.p_H_list[0][0] - robot.p_H_list[1][0]   # L, the feet's distance apart
