@@ -4,28 +4,16 @@ filters: the position and velocity NEES inside the 95 % bounds of one 3-dof samp
 90 % of the 1 s windows, as bench_estimator.py measures it. And why the load-driven terms are
 there: the same figures without them (a fixed stance-foot noise and kinematic error) are
 inside in too few windows in at least one of the two runs."""
-import sys
-from pathlib import Path
 
 import pytest
 
-BENCHMARKS = Path(__file__).resolve().parents[1] / "src" / "nabi_estimation" / "benchmarks"
-sys.path.insert(0, str(BENCHMARKS))
+from bench_estimator import TRUTH_PRIORS, ControllerDriver, nees_windows, scenarios
+from scenarios import GaitScenario, record, replay
 
-from bench_estimator import TRUTH_PRIORS, ControllerDriver, nees_windows, scenarios  # noqa: E402
-from scenarios import GaitScenario, record, replay  # noqa: E402
-
-from nabi_estimation.core.ekf import noise_model  # noqa: E402
-from nabi_model.kinematics import LegKinematics  # noqa: E402
-from nabi_model.model import load_pinocchio  # noqa: E402
+from nabi_estimation.core.ekf import noise_model
 
 WINDOWS_INSIDE = 0.9
 PRONK_S = 12.0
-
-
-@pytest.fixture(scope="module")
-def kinematics():
-    return LegKinematics(load_pinocchio())
 
 
 @pytest.fixture(scope="module")

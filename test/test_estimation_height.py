@@ -5,30 +5,18 @@ height is only relative to the feet, and each landing anchors them at the drifte
 the height wander off by more than the 5 cm the issue allows; with the flat-ground measurement
 both filters hold it. And the covariance while pronking: honest with the adaptive accelerometer
 noise, ten times overconfident in velocity without it."""
-import sys
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-BENCHMARKS = Path(__file__).resolve().parents[1] / "src" / "nabi_estimation" / "benchmarks"
-sys.path.insert(0, str(BENCHMARKS))
+from bench_estimator import ControllerDriver
+from scenarios import GaitScenario, record, replay
 
-from bench_estimator import ControllerDriver  # noqa: E402
-from scenarios import GaitScenario, record, replay  # noqa: E402
-
-from nabi_estimation.core.ekf import EkfConfig  # noqa: E402
-from nabi_model.kinematics import LegKinematics  # noqa: E402
-from nabi_model.model import load_pinocchio  # noqa: E402
+from nabi_estimation.core.ekf import EkfConfig
 
 SECONDS = 20.0
 BOUND_M = 0.05
-
-
-@pytest.fixture(scope="module")
-def kinematics():
-    return LegKinematics(load_pinocchio())
 
 
 @pytest.fixture(scope="module")

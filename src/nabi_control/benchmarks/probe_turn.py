@@ -131,13 +131,6 @@ def main() -> int:
     yaw = np.unwrap(np.asarray(cl.trace.yaw[n0:]))
     k = int(np.searchsorted(t, t[-1] - min(a.seconds, 6.0)))
     rate = (yaw[-1] - yaw[k]) / max(t[-1] - t[k], 1e-9)
-    if a.jump is not None:
-        xy = np.column_stack((cl.trace.x[n0:], cl.trace.y[n0:]))
-        c = np.column_stack((xy, np.ones(len(xy))))
-        sol, *_ = np.linalg.lstsq(c, (xy ** 2).sum(axis=1), rcond=None)
-        r = math.sqrt(max(sol[2] + (sol[0] / 2) ** 2 + (sol[1] / 2) ** 2, 0.0))
-        print(f"path: {len(xy)} rows, fitted circle radius {r:.3f} m (v / omega "
-              f"{(a.jump / a.rate) if a.rate else math.inf:.3f} m)")
     print(f"commanded {a.rate:+.2f} rad/s: true mean yaw rate {rate:+.3f} rad/s over the last "
           f"{t[-1] - t[k]:.1f} s, largest |roll| {np.max(np.abs(cl.trace.roll[n0:])):.3f} rad; "
           f"{fell or 'no fall'}")

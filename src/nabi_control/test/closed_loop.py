@@ -26,6 +26,7 @@ import numpy as np
 from nabi_control.core.config import GaitControllerConfig
 from nabi_control.core.estimate import estimate_from_ground_truth
 from nabi_control.core.gait_controller import GaitController
+from nabi_control.core.virtual_robot import roll_pitch_yaw_from_xyzw
 from nabi_sim.core.simulation import SimConfig, Simulation
 
 
@@ -34,11 +35,6 @@ def pitch_roll_of(q_xyzw) -> tuple[float, float]:
     roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
     pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
     return pitch, roll
-
-
-def yaw_of(q_xyzw) -> float:
-    x, y, z, w = q_xyzw
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
 @dataclass
@@ -113,7 +109,7 @@ class ClosedLoop:
             tr.vx.append(float(gt.linear_velocity_world_m_s[0]))
             tr.pitch.append(pitch)
             tr.roll.append(roll)
-            tr.yaw.append(yaw_of(gt.orientation_world_xyzw))
+            tr.yaw.append(roll_pitch_yaw_from_xyzw(gt.orientation_world_xyzw)[2])
             st = ctrl._state
             tr.gait.append(st.gait)
             tr.phase.append(st.phase)

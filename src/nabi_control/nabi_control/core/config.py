@@ -468,6 +468,11 @@ class GaitControllerConfig(Validated):
     walk_dual_impedance: DualImpedanceConfig = field(default_factory=DualImpedanceConfig)
     walk_zmp: WalkZmpConfig = field(default_factory=WalkZmpConfig)
 
+    @property
+    def turning(self) -> bool:
+        """Whether the hopping gaits turn (max_yaw_rate_rad_s above 0)."""
+        return self.max_yaw_rate_rad_s > 0.0
+
     def _validate(self, p):
         check_number(p, "control_period_s", self.control_period_s, 1e-4, 0.02)
         check_number(p, "max_forward_speed_m_s", self.max_forward_speed_m_s, 0.0, 2.0)
