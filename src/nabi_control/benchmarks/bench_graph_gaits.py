@@ -5,7 +5,8 @@ sim` (simulator, estimator, gait controller, recorder) with this script as the o
 and the loops' deadline figures from the recorded diagnostics (nabi_model.realtime.LoopStats).
 
     scripts/nabi dev python src/nabi_control/benchmarks/bench_graph_gaits.py
-        [--scenarios stand,pronk,jump,tilt,walk,push,turn,circle] [--seeds 10] [--pronk-seconds 60]
+        [--scenarios stand,pronk,jump,tilt,walk,push,turn,circle,walk_turn,walk_arc] [--seeds 10]
+        [--pronk-seconds 60]
         [--clock lockstep|realtime] [--scheduling rt|normal] [--cpu-idle poll|deep] [--load N] [--max-rtf 0]
         [--json out.json] [--keep DIR] [--operator-executor events|single]
 
@@ -24,6 +25,12 @@ and the loops' deadline figures from the recorded diagnostics (nabi_model.realti
          the last 10 s of each segment.
   circle (issue 15) directional pronking at 0.3 m/s and 0.5 rad/s, seeds 0 and 1: the true
          path's fitted circle over --laps whole turns (radius, distance off it), laps closed.
+  walk_turn (issue 15) walking in place: cmd_vel.angular.z +WALK_TURN_RATE_RAD_S for a quarter
+         turn's time, zero until the walk stands, then the same to the right, --seeds runs
+         from --first-seed: the true yaw turned by each (target +-90 deg), whether it stood.
+  walk_arc (issue 15) walking at cmd_vel (WALK_ARC_SPEED_M_S, WALK_TURN_RATE_RAD_S) for
+         --arc-seconds, seeds 0 and 1: steps, the true yaw turned against the command's, the
+         path's fitted circle (radius, distance off it).
   tilt   a sudden +0.5 and -0.5 rad ground tilt while balancing: largest body pitch, and when it
          is last outside 0.05 rad.
   push   a lateral 14 N x 0.1 s push while balancing, with and without the roll controller
@@ -91,6 +98,8 @@ WALK_SPEED_M_S = 0.25
 TURN_RATE_RAD_S = 0.5     # issue 15: turning in place and on the circle
 CIRCLE_SPEED_M_S = 0.3    # issue 15: the circle of radius 0.6 m
 TURNING_ON = {"max_yaw_rate_rad_s": 0.6}   # the turning is off by default (it falls, issue 15)
+WALK_TURN_RATE_RAD_S = 0.1   # issue 15: walking turns (what the steps follow, vcos "Turning")
+WALK_ARC_SPEED_M_S = 0.1
 SETTINGS = {"clock": "lockstep", "scheduling": "rt", "cpu_idle": "poll", "operator_executor": "events"}  # set in main()
 PUSH_N, PUSH_S = 14.0, 0.1
 
@@ -465,6 +474,62 @@ def circle_run(workdir, seed, laps, max_rtf):
             "falls": report["falls"]["count"], "wall_s": wall, **deadlines(report)}
 
 
+def standing_after(gait_s, t_a: float, t_b: float) -> bool:
+    """Whether gait/state said walk/standing between t_a and t_b (sim s)."""
+    return any(g == "walk" and p == "standing" and t_a <= t <= t_b
+               for g, p, t in zip(gait_s.gait, gait_s.phase, gait_s.t_s))
+
+
+def walk_turn_run(workdir, seed, hold_s, max_rtf):
+    """Issue 15: walking in place, a quarter turn left on cmd_vel.angular.z at
+    WALK_TURN_RATE_RAD_S, zero for hold_s (the walk finishes its steps and stands), the same to
+    the right: the true yaw each turned from its command's start to its hold's end."""
+    quarter_s = 0.5 * math.pi / WALK_TURN_RATE_RAD_S
+    plan = [("settle", 0.0, 2.0), ("left", WALK_TURN_RATE_RAD_S, quarter_s), ("hold", 0.0, hold_s),
+            ("right", -WALK_TURN_RATE_RAD_S, quarter_s), ("hold again", 0.0, hold_s)]
+    edges, script = plan_script(plan, "walk", lambda op, wz: op.command(0.0, wz))
+    bag_dir, op, wall = run_graph(workdir, seed, 10.0 + edges[-1], "walk", max_rtf, TURNING_ON, script)
+    bag, truth, gait_s = read_run(bag_dir)
+    t_walk = first_time(gait_s, "walk")
+    yaw = true_yaw_rad(truth)
+    out = []
+    for k in (1, 3):
+        t_a, t_b = t_walk + edges[k], t_walk + edges[k + 2]
+        a, b = np.searchsorted(truth.t_s, (t_a, t_b))
+        b = min(b, len(yaw) - 1)
+        turned = math.degrees(yaw[b] - yaw[a]) if b > a else math.nan
+        out.append({"segment": plan[k][0], "cmd_deg": math.degrees(plan[k][1] * quarter_s),
+                    "turned_deg": turned, "stood": standing_after(gait_s, t_walk + edges[k + 1], t_b),
+                    "drift_m": float(np.hypot(*(truth.p_m[b, :2] - truth.p_m[a, :2]))) if b > a else math.nan})
+    report = build_report(bag, ReportOptions())
+    return {"seed": seed, "segments": out, "falls": report["falls"]["count"], "wall_s": wall,
+            **deadlines(report)}
+
+
+def walk_arc_run(workdir, seed, arc_s, max_rtf):
+    """Issue 15: walking at cmd_vel (WALK_ARC_SPEED_M_S, WALK_TURN_RATE_RAD_S) for arc_s from 2 s
+    after the walk began, then zero: the steps taken meanwhile, the true yaw turned by the
+    walk's end against the command's, and the path's fitted circle over the command."""
+    plan = [("settle", (0.0, 0.0), 2.0), ("arc", (WALK_ARC_SPEED_M_S, WALK_TURN_RATE_RAD_S), arc_s),
+            ("stop", (0.0, 0.0), 15.0)]
+    edges, script = plan_script(plan, "walk", lambda op, cmd: op.command(*cmd))
+    bag_dir, op, wall = run_graph(workdir, seed, 10.0 + edges[-1], "walk", max_rtf, TURNING_ON, script)
+    bag, truth, gait_s = read_run(bag_dir)
+    t_walk = first_time(gait_s, "walk")
+    t_a, t_b, t_end = t_walk + edges[1], t_walk + edges[2], t_walk + edges[3]
+    ends = {(round(float(t), 4), e) for g, e, t in zip(gait_s.gait, gait_s.last_event, gait_s.last_event_t_s)
+            if g == "walk" and e in ("touchdown", "timeout") and t_a < t <= t_b}
+    yaw = true_yaw_rad(truth)
+    a, b, c = (min(int(i), len(yaw) - 1) for i in np.searchsorted(truth.t_s, (t_a, t_b, t_end)))
+    cx, cy, r, stray = fit_circle(truth.p_m[a:b, :2]) if b - a > 10 else (math.nan,) * 4
+    report = build_report(bag, ReportOptions())
+    return {"seed": seed, "steps": len(ends), "cmd_deg": math.degrees(WALK_TURN_RATE_RAD_S * arc_s),
+            "turned_deg": math.degrees(yaw[c] - yaw[a]), "radius_m": r,
+            "radius_cmd_m": WALK_ARC_SPEED_M_S / WALK_TURN_RATE_RAD_S, "stray_rms_m": stray,
+            "stood": standing_after(gait_s, t_b, t_end), "falls": report["falls"]["count"], "wall_s": wall,
+            **deadlines(report)}
+
+
 def balance_script(action):
     """Once the robot has balanced for 1 s of sim time: action(op, executor), once."""
     done = [False]
@@ -637,6 +702,26 @@ def markdown(results: dict) -> str:
             lines.append(f"| {r['seed']} | {r['laps_closed']} | {r['radius_m']:.3f} | {r['stray_rms_m']:.3f} | "
                          f"{r['mean_yaw_rate_rad_s']:+.3f} | {r['falls']} | {deadline_cells(r)} |")
         lines.append("")
+    if "walk_turn" in results:
+        lines += ["| seed | " + " | ".join(f"{g['segment']} ({g['cmd_deg']:+.0f} deg): turned [deg], stood, "
+                                           "drift [m]" for g in results["walk_turn"][0]["segments"])
+                  + " | falls | " + DEADLINE_HEAD + " |",
+                  "|---|" + "---|" * (len(results["walk_turn"][0]["segments"]) + 1) + DEADLINE_SEP]
+        for r in results["walk_turn"]:
+            lines.append(f"| {r['seed']} | " + " | ".join(
+                f"{g['turned_deg']:+.1f}, {'yes' if g['stood'] else 'no'}, {g['drift_m']:.2f}" for g in r["segments"])
+                + f" | {r['falls']} | {deadline_cells(r)} |")
+        lines.append("")
+    if "walk_arc" in results:
+        r0 = results["walk_arc"][0]
+        lines += [f"| seed | steps | turned [deg] (commanded {r0['cmd_deg']:.0f}) | radius [m] (v / omega "
+                  f"{r0['radius_cmd_m']:.2f}) | off the circle rms [m] | stood | falls | " + DEADLINE_HEAD + " |",
+                  "|" + "---|" * 7 + DEADLINE_SEP]
+        for r in results["walk_arc"]:
+            lines.append(f"| {r['seed']} | {r['steps']} | {r['turned_deg']:+.1f} | {r['radius_m']:.3f} | "
+                         f"{r['stray_rms_m']:.3f} | {'yes' if r['stood'] else 'no'} | {r['falls']} | "
+                         f"{deadline_cells(r)} |")
+        lines.append("")
     if "tilt" in results:
         lines += ["| seed | tilt [rad] | max pitch [rad] | last outside 0.05 rad [s] | falls | " + DEADLINE_HEAD + " |",
                   "|" + "---|" * 5 + DEADLINE_SEP]
@@ -672,6 +757,9 @@ def main(argv=None) -> int:
     parser.add_argument("--segment-seconds", type=float, default=8.0, help="jump: each cmd_vel segment")
     parser.add_argument("--turn-seconds", type=float, default=15.0, help="turn: each cmd_vel segment")
     parser.add_argument("--laps", type=int, default=2, help="circle: whole turns measured")
+    parser.add_argument("--hold-seconds", type=float, default=20.0,
+                        help="walk_turn: the zero command after each quarter turn")
+    parser.add_argument("--arc-seconds", type=float, default=15.0, help="walk_arc: the command")
     parser.add_argument("--max-rtf", type=float, default=0.0, help="sim lockstep pacing (0 = unpaced)")
     parser.add_argument("--json", default=None)
     parser.add_argument("--keep", default=None, metavar="DIR", help="keep the bags and logs here")
@@ -682,7 +770,8 @@ def main(argv=None) -> int:
     global DOMAIN_ID
     DOMAIN_ID = claim_domain("bench_graph_gaits")  # never shared with a test or another run
     scenarios = args.scenarios.split(",")
-    unknown = set(scenarios) - {"stand", "pronk", "jump", "tilt", "walk", "push", "turn", "circle"}
+    unknown = set(scenarios) - {"stand", "pronk", "jump", "tilt", "walk", "push", "turn", "circle",
+                                "walk_turn", "walk_arc"}
     if unknown:
         parser.error(f"unknown scenarios {sorted(unknown)}")
     root = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="bench_graph_gaits_"))
@@ -700,6 +789,9 @@ def main(argv=None) -> int:
             "turn": [(f"turn_{s}", turn_run, s, args.turn_seconds)
                      for s in range(args.first_seed, args.first_seed + args.seeds)],
             "circle": [(f"circle_{s}", circle_run, s, args.laps) for s in (0, 1)],
+            "walk_turn": [(f"walk_turn_{s}", walk_turn_run, s, args.hold_seconds)
+                          for s in range(args.first_seed, args.first_seed + args.seeds)],
+            "walk_arc": [(f"walk_arc_{s}", walk_arc_run, s, args.arc_seconds) for s in (0, 1)],
             "tilt": [(f"tilt_{s}_{i}", tilt_run, s, tilt) for s in (0, 1) for i, tilt in enumerate((0.5, -0.5))],
             "push": [(f"push_{s}_{on}", push_run, s, on) for s in (0, 1, 2) for on in (False, True)]}
     # SIGTERM (timeout's default) ends the runs through the finally below: the hogs are stopped

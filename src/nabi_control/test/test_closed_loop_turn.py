@@ -1,5 +1,6 @@
-"""Closed loop on the simulation core (no ROS): turning while pronking with the hip yaw joints
-(issue 15; nabi_control's README, "Turning while pronking"), measured from the ground truth.
+"""Closed loop on the simulation core (no ROS): turning with the hip yaw joints while pronking
+(issue 15; nabi_control's README, "Turning while pronking") and while walking (`vcos`,
+"Turning"), measured from the ground truth.
 
 The turning is off by default (GaitControllerConfig.max_yaw_rate_rad_s 0): switched on, it turns
 at up to about 0.35 rad/s, and in some seeds the robot still falls sideways after 5-20 s of
@@ -93,3 +94,70 @@ def test_a_gait_that_does_not_turn_reports_no_yaw_rate_in_use():
     assert st.gait == "stand" and st.cmd_vel == (0.0, 0.0)
     assert math.isnan(st.hop_yaw_rate_rad_s)
     assert abs(yaw_turned_rad(cl, n0)) < 0.01
+
+
+WALK_TURN_RATE_RAD_S = 0.1
+
+
+def walk_then_turn(vx_m_s: float, wz_rad_s: float, seconds: float, max_yaw_rate_rad_s: float = 0.6,
+                   seed: int = 0):
+    """stand -> walk with cmd_vel (vx_m_s, wz_rad_s) for `seconds`, then a zero command until
+    the walk stands again (or falls). Returns the loop, the first row of the command and the
+    number of steps taken (touchdowns and timeouts, eqs 5.50-5.51)."""
+    config = dataclasses.replace(GaitControllerConfig(), max_yaw_rate_rad_s=max_yaw_rate_rad_s)
+    cl = ClosedLoop("stand", seed=seed, config=config)
+    cl.stand_up()
+    assert cl.ctrl.request_gait("walk")[0]
+    cl.cmd_vel = (vx_m_s, wz_rad_s)
+    n0 = len(cl.trace.t)
+    steps, seen = [0], [None]
+
+    def watch(c):
+        st = c.ctrl.state()
+        if st.event_count and st.last_event_stamp_s != seen[0]:
+            seen[0] = st.last_event_stamp_s
+            steps[0] += st.last_event in ("touchdown", "timeout")
+        return c.ctrl.gait == "passive"
+
+    cl.run(seconds, until=watch)
+    cl.cmd_vel = (0.0, 0.0)
+    cl.run(20.0, until=lambda c: watch(c) or c.ctrl.state().phase == "standing")
+    return cl, n0, steps[0]
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_walking_turns_90_degrees_in_place_on_command(sign):
+    """0.1 rad/s for the time of a quarter turn, then zero: the steps turn the body a quarter
+    turn (within 5 deg; the issue asks 10) on the spot and stand, the hip yaws square."""
+    cl, n0, steps = walk_then_turn(0.0, sign * WALK_TURN_RATE_RAD_S,
+                                   0.5 * math.pi / WALK_TURN_RATE_RAD_S)
+    st = cl.ctrl.state()
+    assert (st.gait, st.phase) == ("walk", "standing"), st.fault_reason
+    assert steps >= 10
+    assert abs(math.degrees(sign * yaw_turned_rad(cl, n0)) - 90.0) <= 5.0, yaw_turned_rad(cl, n0)
+    assert np.max(np.abs(cl.trace.roll[n0:])) < 0.05
+    drift_m = math.hypot(cl.trace.x[-1] - cl.trace.x[n0], cl.trace.y[-1] - cl.trace.y[n0])
+    assert drift_m < 0.25, drift_m
+    q = cl.sim.joint_measurements().position_rad
+    assert abs(q[0]) < 0.03 and abs(q[3]) < 0.03, q
+
+
+def test_walking_follows_an_arc():
+    """0.1 m/s and 0.1 rad/s for 12 s: at least 10 steps, the heading turns the commanded way
+    by about what was asked (within 0.2 rad of 1.2 rad), the path bends left."""
+    cl, n0, steps = walk_then_turn(0.1, WALK_TURN_RATE_RAD_S, 12.0)
+    st = cl.ctrl.state()
+    assert (st.gait, st.phase) == ("walk", "standing"), st.fault_reason
+    assert steps >= 10
+    turned = yaw_turned_rad(cl, n0)
+    assert abs(turned - 1.2) <= 0.2, turned
+    assert cl.trace.y[-1] - cl.trace.y[n0] > 0.3
+    assert np.max(np.abs(cl.trace.roll[n0:])) < 0.05
+
+
+def test_walking_does_not_turn_with_the_turning_off():
+    cl, n0, steps = walk_then_turn(0.1, WALK_TURN_RATE_RAD_S, 6.0,
+                                   max_yaw_rate_rad_s=GaitControllerConfig().max_yaw_rate_rad_s)
+    assert cl.ctrl.gait == "walk", cl.ctrl.state().fault_reason
+    assert steps >= 4
+    assert abs(yaw_turned_rad(cl, n0)) < 0.05

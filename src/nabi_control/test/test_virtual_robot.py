@@ -275,3 +275,42 @@ def test_foot_force_from_measured_torque_inverts_eq_3_1(kin):
     robot.update(measurements(q, tau=tau), imu(0.05, -0.1), None)
     for i in range(2):
         assert np.allclose(robot.foot_force_H(i), f)
+
+
+@pytest.mark.parametrize("leg", [0, 1])
+def test_yaw_inertia_without_a_leg_agrees_with_mujoco(kin, leg):
+    """What the turning walk turns about a planted leg (vcos, "Turning"): the mass, centre and
+    yaw inertia of the robot less that leg's links, from pinocchio, against MuJoCo's bodies at
+    the same joint angles (level base: H is the base frame)."""
+    import mujoco
+    from nabi_model.model import model_path
+
+    m = mujoco.MjModel.from_xml_path(str(model_path()))
+    d = mujoco.MjData(m)
+    rng = np.random.default_rng(leg)
+    q = rng.uniform(-0.4, 0.4, N)
+    for k, name in enumerate(JOINT_NAMES):
+        d.qpos[m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)]] = q[k]
+    d.qpos[3:7] = (1.0, 0.0, 0.0, 0.0)
+    d.qpos[:3] = 0.0
+    mujoco.mj_kinematics(m, d)
+    prefix = LEG_NAMES[leg] + "_"
+    base = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "base_link")
+    bodies = [b for b in range(m.nbody) if b == base or (m.body_rootid[b] == base and b != base
+              and not mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b).startswith(prefix))]
+    mass = sum(m.body_mass[b] for b in bodies)
+    com = sum(m.body_mass[b] * d.xipos[b] for b in bodies) / mass
+    izz = 0.0
+    for b in bodies:
+        R = d.ximat[b].reshape(3, 3)
+        I_world = R @ np.diag(m.body_inertia[b]) @ R.T
+        r = d.xipos[b] - com
+        izz += I_world[2, 2] + m.body_mass[b] * (r[0] ** 2 + r[1] ** 2)
+
+    robot = VirtualRobot(kin, RobotConfig())
+    robot.update(measurements(q), imu(0.0, 0.0), None)
+    mass_p, com_p, izz_p = robot.yaw_inertia_without_leg(leg)
+    assert mass_p == pytest.approx(mass, rel=1e-9)
+    assert np.allclose(com_p, com[:2], atol=1e-9)
+    assert izz_p == pytest.approx(izz, rel=1e-6)
+    assert mass_p < robot.mass_kg - 1.0   # a leg is about a tenth of the robot

@@ -34,6 +34,38 @@ widening step. Below min_speed_m_s, or when another gait is requested, the walk 
 wide stance is narrowed by one more step, the leading leg steps out to the balance stance,
 the body is centred, and the state stands ("standing") or returns to balance.
 
+Turning (issue 15; an addition: the dissertation's walking is planar, its hip yaw joints held at
+zero). With GaitControllerConfig.turning on, ``cmd_vel.angular.z`` turns the walk, in place (no
+speed: steps on the spot) or along an arc. A planted leg cannot turn (its foot holds it), so its
+plane's heading, the body's yaw plus its hip yaw ``psi + q_i``, stays put while the hip yaw
+joint turns the rest of the robot about the hip: the single support's stance hip yaw turns the
+body by ``-Delta q``. Each step aims the *new* stance leg's heading at the commanded heading
+``psi_d`` (the commanded yaw rate integrated, kept within max_heading_lead_rad of the stance
+leg's heading, so that a command beyond what the steps can turn does not wind up), half a step
+period ahead: with ``h = psi + q_stance`` at liftoff,
+
+    G = sat(psi_d + omega_d T_step / 2 - h, max_turn_step_rad),
+    stance hip yaw  q_s -> -G / 2,      swing hip yaw  q_w -> +G / 2   (landing angle),
+
+so the new leg's heading is ``h + (q_w - q_s) = h + G`` and, step after step, the stance sweeps
+from ``+G / 2`` to ``-G / 2`` (minimum jerk over turn_stance_fraction of the single support) and
+the body turns G a step; the swing leg brings its foot round in the air (turn_swing_fraction).
+The heading feedback is ``h`` itself, from the gyro's yaw rate integrated and the joint angles:
+what the feet slip is made up by the next steps. In double support both hip yaw joints hold the
+angles they landed with (the lateral spring of eq 5.8 about the landed offsets; with the feet
+under the hips its lever is too short to hold the joints, so a joint impedance does).
+
+What the foot can hold bounds the sweep. Turning the rest of the robot (mass m, centre c, yaw
+inertia I_c: `VirtualRobot.yaw_inertia_without_leg`) about the stance hip P at yaw acceleration
+alpha takes, from the hip yaw joint, ``alpha (I_c + m |c - P|^2)`` (fed forward along the
+profile), and from the planted foot F a torsion ``alpha (I_c + m (c - P).(c - F))`` (moments about
+F of the force that swings c round P), which the capsule's friction (two contacts 6 cm apart)
+must hold. Least with the foot under the hip, much more with a stance foot far out past its hip
+(the wide stance of walking forward): the sweep of each step is limited so that the minimum-jerk
+profile's peak acceleration keeps the torsion within max_turn_foot_torque_nm; the rest of G is
+left to the next steps. A step that ends the walk (no speed, no yaw rate, the heading reached
+within heading_tolerance_rad) lands square: both hip yaws go to zero.
+
 Cycloid (eqs 5.47-5.49). As printed, ``p_x(t) = Delta x_l / 2 (t - sin t)`` reaches
 ``pi Delta x_l`` at ``t = 2 pi``; the step length is meant, so here ``Delta x_l / (2 pi)``.
 Eqs 5.45-5.46 print ``K_d (p_r - pdot)``; the velocity error ``K_d (pdot_r - pdot)`` is meant,
@@ -47,11 +79,22 @@ from __future__ import annotations
 
 import math
 
-from nabi_control.core.states import FALLS_ALL, BalanceState, Context, DoubleSupport, State
+from nabi_control.core.states import (FALLS_ALL, BalanceState, Context, DoubleSupport, State,
+                                      _clamp, min_jerk)
 from nabi_control.core.virtual_robot import N_LEGS, VirtualRobot
 from nabi_control.core.walking import TWO_PI, cycloid
 
 HIP_YAW_JOINTS = (0, 3)
+MIN_JERK_PEAK_ACCELERATION = 10.0 / math.sqrt(3.0)
+"""The peak of `min_jerk_acceleration` (at s = (3 -/+ sqrt 3) / 6)."""
+
+
+def min_jerk_acceleration(s: float) -> float:
+    """Second derivative of `min_jerk`'s profile per unit of s squared, s in [0, 1]."""
+    if s <= 0.0 or s >= 1.0:
+        return 0.0
+    return 60.0 * s * (1.0 - 3.0 * s + 2.0 * s * s)
+
 
 
 def _osc(ctx: Context):
@@ -85,14 +128,56 @@ class VcosWalkState(State):
         self.width = "balance"  # the stance now: "balance", "nominal" or "wide" (Fig 5.3)
         self.steps = 0
         self.finishing = False
+        # turning (module docstring, "Turning"): the yaw the gyro has measured since the walk
+        # began, the heading the command has asked for (None until the first stance is known),
+        # and the hip yaw plan of the step (stance from, to; swing from, to)
+        self.heading_rad = 0.0
+        self.heading_d_rad = None
+        self.turn_step = False
+        self.yaw_plan = (0.0, 0.0, 0.0, 0.0)
+        self.turn_inertia = 0.0
         self._begin_double_support(robot, ctx)
+        self.heading_d_rad = self._leg_heading(robot)
 
     # --- bookkeeping ---------------------------------------------------------------------------
     def _leading(self) -> int:
         """The leg in front in the walking direction (0 front, 1 back)."""
         return 0 if self.direction > 0.0 else 1
 
-    def _plan_next_step(self, ctx: Context) -> None:
+    def _leg_heading(self, robot) -> float:
+        """The heading of the (next) stance leg's plane, rad: the body's yaw plus that leg's hip
+        yaw. A planted leg does not turn, so this is the heading the body will have once that
+        hip yaw is back at zero, whatever the body does meanwhile."""
+        return self.heading_rad + float(robot.q[HIP_YAW_JOINTS[self.stance]])
+
+    def _track_heading(self, robot, ctx) -> None:
+        """Integrate the gyro's yaw rate and the commanded yaw rate (one tick), the command's
+        heading kept within max_heading_lead_rad of the stance leg's."""
+        cfg = ctx.config.walk
+        self.heading_rad += robot.yaw_rate * ctx.dt_s
+        if self.heading_d_rad is None:
+            return
+        h = self._leg_heading(robot)
+        if not ctx.config.turning:
+            self.heading_d_rad = h
+            return
+        wz = ctx.cmd_wz_rad_s if ctx.target in (None, "walk") else 0.0
+        self.heading_d_rad = h + _clamp(self.heading_d_rad + wz * ctx.dt_s - h,
+                                        cfg.max_heading_lead_rad)
+
+    def _wants_steps(self, robot, ctx) -> bool:
+        """Whether the command asks for steps: a speed, a yaw rate, or a heading not reached."""
+        cfg = ctx.config.walk
+        if ctx.target not in (None, "walk"):
+            return False
+        if abs(ctx.cmd_vx_m_s) >= cfg.min_speed_m_s:
+            return True
+        if not ctx.config.turning or self.heading_d_rad is None:
+            return False
+        return abs(ctx.cmd_wz_rad_s) >= cfg.min_yaw_rate_rad_s or \
+            abs(self.heading_d_rad - self._leg_heading(robot)) > cfg.heading_tolerance_rad
+
+    def _plan_next_step(self, robot, ctx: Context) -> None:
         """Which leg swings next, to which stance width, and which foot stands (Fig 5.3).
 
         From the balance stance the trailing leg steps in to the nominal width; from the
@@ -103,10 +188,14 @@ class VcosWalkState(State):
         """
         cfg = ctx.config.walk
         v = ctx.cmd_vx_m_s
-        walking = ctx.target in (None, "walk") and abs(v) >= cfg.min_speed_m_s
+        walking = self._wants_steps(robot, ctx)
         if self.width in ("balance", "nominal") and walking:
-            self.direction = 1.0 if v > 0.0 else -1.0  # direction changes only here
-            self.step_length_m = min(cfg.max_step_length_m, abs(v) * cfg.step_period_s)
+            if abs(v) >= cfg.min_speed_m_s:
+                self.direction = 1.0 if v > 0.0 else -1.0  # direction changes only here
+                self.step_length_m = min(cfg.max_step_length_m, abs(v) * cfg.step_period_s)
+            else:
+                self.step_length_m = 0.0  # turning in place: steps on the spot
+        self.turn_step = walking
         self.finishing = self.width == "balance" and not walking
         if self.width == "nominal":
             self.swing = self._leading()  # widening: the leading leg steps out
@@ -124,11 +213,16 @@ class VcosWalkState(State):
         self.phase = "double_support"
         self.t_phase = ctx.now_s
         self.x0 = [p[0] for p in robot.p_H_list]  # eq 5.11's r_BP,0: where the feet landed
-        self._plan_next_step(ctx)
+        # the feet's offsets from their leg planes as they landed: turned hip yaw joints are
+        # held where they are, not pulled square against the ground
+        self.y0 = tuple(p[1] for p in robot.p_B_list) if ctx.config.turning else (0.0, 0.0)
+        self.q_yaw0 = tuple(float(robot.q[j]) for j in HIP_YAW_JOINTS)
+        self._plan_next_step(robot, ctx)
         self.ds.z_cmd_m = -robot.base_height_above_feet_m()
 
     # --- the loop ------------------------------------------------------------------------------
     def step(self, robot, ctx):
+        self._track_heading(robot, ctx)
         if self.phase == "single_support":
             return self._single_support(robot, ctx)
         return self._double_support(robot, ctx)  # double_support, standing
@@ -158,14 +252,19 @@ class VcosWalkState(State):
             kd_roll=bal.kd_roll_n_s_per_rad if bal.roll_controller else 0.0,
             roll_threshold_rad=bal.roll_threshold_rad, pivot=False, x_d=x_d,
             height_rate_m_s=bal.height_rate_m_s, max_reach_m=bal.max_leg_reach_m,
-            max_roll_force_n=bal.max_roll_force_n)
+            max_roll_force_n=bal.max_roll_force_n, y_d=self.y0)
+        if ctx.config.turning:
+            # with the feet under the hips the lateral spring hardly reaches the hip yaw (its
+            # lever is short): the joints are held at the angles they landed with
+            for j, q in zip(HIP_YAW_JOINTS, self.q_yaw0):
+                robot.add_joint_impedance(j, q, cfg.kp_yaw_nm_per_rad, cfg.kd_yaw_nm_s_per_rad)
         robot.joint_damping(cfg.joint_damping_nm_s_per_rad)
 
         if self.finishing:
             if self.phase == "standing":
                 if ctx.target not in (None, "walk"):
                     return BalanceState(robot, ctx)
-                if abs(ctx.cmd_vx_m_s) >= cfg.min_speed_m_s:
+                if self._wants_steps(robot, ctx):
                     self._begin_double_support(robot, ctx)  # walk again
             elif abs(robot.p_H_list[0][0] + robot.p_H_list[1][0]) < 0.02 and \
                     abs(robot.base_velocity_H[0]) < 0.05:
@@ -209,6 +308,31 @@ class VcosWalkState(State):
         theta, _ = self.osc.state_from_joints(st, robot.q, robot.dq, robot.pitch,
                                               robot.pitch_rate)
         self.z0_m = float(theta[1])
+        self._plan_turn(robot, ctx)
+
+    def _plan_turn(self, robot, ctx) -> None:
+        """The hip yaw joints' goals for this step (module docstring, "Turning")."""
+        cfg = ctx.config.walk
+        st = self.stance
+        q_st0 = float(robot.q[HIP_YAW_JOINTS[st]])
+        q_sw0 = float(robot.q[HIP_YAW_JOINTS[self.swing]])
+        gain = 0.0
+        if self.turn_step:
+            lead = self.heading_d_rad + ctx.cmd_wz_rad_s * 0.5 * cfg.step_period_s
+            gain = _clamp(lead - self._leg_heading(robot), cfg.max_turn_step_rad)
+        # what the planted foot must hold: turning the rest of the robot (mass m, centre c,
+        # inertia I_c) about the stance hip P at yaw acceleration alpha asks of the foot F a
+        # torsion alpha (I_c + m (c - P).(c - F)) and of the hip yaw joint alpha (I_c + m |c - P|^2)
+        m, c, i_c = robot.yaw_inertia_without_leg(st)
+        cp = c - robot.hip_H[st][:2]
+        cf = c - robot.p_H[st][:2]
+        i_foot = max(i_c, i_c + m * float(cp @ cf))
+        self.turn_inertia = i_c + m * float(cp @ cp)
+        ts = cfg.turn_stance_fraction * cfg.single_support_s
+        sweep_max = cfg.max_turn_foot_torque_nm * ts * ts / (MIN_JERK_PEAK_ACCELERATION * i_foot)
+        lim = cfg.max_turn_hip_yaw_rad
+        q_st1 = _clamp(q_st0 + _clamp(-0.5 * gain - q_st0, sweep_max), lim)
+        self.yaw_plan = (q_st0, q_st1, q_sw0, _clamp(0.5 * gain, lim))
 
     def _single_support(self, robot, ctx):
         cfg = ctx.config.walk
@@ -249,8 +373,11 @@ class VcosWalkState(State):
         tau_nm = result.tau_nm
         for i in range(N_LEGS):
             robot.add_joint_torque(i, (0.0, float(tau_nm[2 * i]), float(tau_nm[2 * i + 1])))
-        for j in HIP_YAW_JOINTS:
-            robot.hold_joint(j, 0.0, cfg.kp_yaw_nm_per_rad, cfg.kd_yaw_nm_s_per_rad)
+        if ctx.config.turning:
+            self._turn(robot, ctx, t)
+        else:
+            for j in HIP_YAW_JOINTS:
+                robot.hold_joint(j, 0.0, cfg.kp_yaw_nm_per_rad, cfg.kd_yaw_nm_s_per_rad)
 
         # eq 5.50: touchdown, the swing foot pushed off its reference (armed on the way down)
         dev = math.hypot(xt[2] - ref[0], xt[3] - ref[1])
@@ -262,6 +389,28 @@ class VcosWalkState(State):
             ctx.event("timeout")
             return self._end_step(robot, ctx)
         return self
+
+    def _turn(self, robot, ctx, t: float) -> None:
+        """Single support's hip yaw joints along the step's plan: the stance one turns the
+        body over the planted foot, the swing one brings its foot to the landing angle."""
+        cfg = ctx.config.walk
+        T = cfg.single_support_s
+        q_st0, q_st1, q_sw0, q_sw1 = self.yaw_plan
+        for leg, q0, q1, duration, kp, kd, inertia in (
+                (self.stance, q_st0, q_st1, cfg.turn_stance_fraction * T,
+                 cfg.kp_turn_stance_nm_per_rad, cfg.kd_turn_stance_nm_s_per_rad,
+                 self.turn_inertia),
+                (self.swing, q_sw0, q_sw1, cfg.turn_swing_fraction * T,
+                 cfg.kp_yaw_nm_per_rad, cfg.kd_yaw_nm_s_per_rad, 0.0)):
+            s = t / duration
+            p, dp = min_jerk(s)
+            dq_goal = (q1 - q0) * dp / duration if s < 1.0 else 0.0
+            robot.hold_joint(HIP_YAW_JOINTS[leg], q0 + (q1 - q0) * p, kp, kd, dq_goal)
+            if inertia:
+                # the torque that turns the rest of the robot along the profile (the body
+                # turns by -q: tau = I qddot)
+                tau = inertia * (q1 - q0) * min_jerk_acceleration(s) / (duration * duration)
+                robot.add_joint_torque(leg, (tau, 0.0, 0.0))
 
     def _end_step(self, robot, ctx):
         self.steps += 1

@@ -223,6 +223,25 @@ class VirtualRobot:
             self.hip_H[i] = R @ self.hip_B[i]
         self._reset_command()
 
+    def yaw_inertia_without_leg(self, i: int) -> tuple[float, np.ndarray, float]:
+        """What turns about z when leg i is planted and its hip yaw joint turns the rest: the
+        body and the other leg, at this tick's joint angles (the model's masses and inertias).
+
+        Returns (mass kg, centre of mass (x, y) in H m, yaw inertia about the vertical through
+        that centre kg m^2).
+        """
+        model, data = self._model, self._data
+        leg_joints = {jid for jid in range(1, model.njoints)
+                      if model.joints[jid].idx_v in self._v_idx[i]}
+        total = model.inertias[0].copy()   # the base, merged into the universe
+        for jid in range(1, model.njoints):
+            if jid not in leg_joints:
+                total += data.oMi[jid].act(model.inertias[jid])
+        R = self.R_HB
+        c_H = R @ total.lever
+        I_H = R @ total.inertia @ R.T
+        return float(total.mass), c_H[:2].copy(), float(I_H[2, 2])
+
     def q_leg(self, i: int) -> np.ndarray:
         """Joint angles of leg i (hip yaw, hip pitch, knee), rad, (3,)."""
         return self.q[self._leg_slices[i]]
@@ -409,6 +428,12 @@ class VirtualRobot:
             self._qd_goal[j] = (kd0 * self._qd_goal[j] + kd * qd_goal) / kd1
         self._kp[j], self._kd[j] = kp1, kd1
 
+    def add_joint_impedance(self, j: int, q_goal_rad: float, kp: float, kd: float,
+                            qd_goal_rad_s: float = 0.0) -> None:
+        """Add a joint spring-damper to the single joint j (JOINT_NAMES index), run by the
+        actuator, on top of any other commanded on it (see `_add_joint_impedance`)."""
+        self._add_joint_impedance(j, float(q_goal_rad), float(qd_goal_rad_s), kp, kd)
+
     def joint_impedance(self, i: int, q_goal, kp: float, kd: float, qd_goal=(0.0, 0.0, 0.0),
                         tau_ff=(0.0, 0.0, 0.0)) -> None:
         """Joint impedance on leg i, run by the actuator at its own rate (BEAR impedance mode):
@@ -429,11 +454,12 @@ class VirtualRobot:
         for k, j in enumerate(range(sl.start, sl.stop)):
             self._tau_ff[j] += float(tau_nm[k])
 
-    def hold_joint(self, j: int, q_goal_rad: float, kp: float, kd: float) -> None:
+    def hold_joint(self, j: int, q_goal_rad: float, kp: float, kd: float,
+                   qd_goal_rad_s: float = 0.0) -> None:
         """Joint impedance on the single joint j (JOINT_NAMES index), run by the actuator:
-        ``tau = kp (q_goal - q) - kd qd`` added to any feed-forward."""
+        ``tau = kp (q_goal - q) + kd (qd_goal - qd)`` added to any feed-forward."""
         self._q_goal[j] = float(q_goal_rad)
-        self._qd_goal[j] = 0.0
+        self._qd_goal[j] = float(qd_goal_rad_s)
         self._kp[j] = kp
         self._kd[j] = kd
 

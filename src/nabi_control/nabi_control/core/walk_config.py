@@ -43,7 +43,19 @@ class VcosConfig(Validated):
     once touchdown_arm_fraction of the cycloid has passed (the foot is on its way down);
     timeout (eq 5.51) at single_support_s. touchdown_depth_m: the cycloid ends this far below
     where the swing foot lifted off, so it is pressed onto the ground at the end.
-    kp/kd_yaw: joint impedance holding the hip yaw joints at zero (planar walking).
+    kp/kd_yaw: joint impedance holding the hip yaw joints at zero (planar walking; with the
+    turning on, at their landing angles in double support and along the swing's turn).
+    Turning (with GaitControllerConfig.turning; `nabi_control.core.vcos`, "Turning"): steps
+    go on while |cmd_vel.angular.z| >= min_yaw_rate_rad_s or the commanded heading is more
+    than heading_tolerance_rad from the stance leg's (the commanded heading stays within
+    max_heading_lead_rad of it); each step turns the new stance leg's heading by at most
+    max_turn_step_rad, the hip yaw joints within +/-max_turn_hip_yaw_rad; the stance's sweep
+    takes turn_stance_fraction of single_support_s (joint impedance kp/kd_turn_stance plus the
+    feed-forward that turns the body), limited so that the planted foot is asked for at most
+    max_turn_foot_torque_nm of torsion; the swing leg reaches its landing angle in
+    turn_swing_fraction of single_support_s. 0.1 rad/s is followed in place and along an arc;
+    at 0.15 rad/s in place the steps turn slightly less than asked (docs/BENCHMARKS.md,
+    "Turning").
     """
     _prefix = "walk"
     stance: tuple | None = (0.15, -0.66)
@@ -72,6 +84,16 @@ class VcosConfig(Validated):
     kp_yaw_nm_per_rad: float = 20.0
     kd_yaw_nm_s_per_rad: float = 0.5
     joint_damping_nm_s_per_rad: float = 0.3
+    min_yaw_rate_rad_s: float = 0.02
+    heading_tolerance_rad: float = 0.03
+    max_heading_lead_rad: float = 0.3
+    max_turn_step_rad: float = 0.12
+    max_turn_hip_yaw_rad: float = 0.3
+    turn_stance_fraction: float = 0.8
+    turn_swing_fraction: float = 0.7
+    kp_turn_stance_nm_per_rad: float = 40.0
+    kd_turn_stance_nm_s_per_rad: float = 3.0
+    max_turn_foot_torque_nm: float = 2.0
 
     def _validate(self, p):
         check_stance(p, "stance", self.stance)
@@ -79,8 +101,18 @@ class VcosConfig(Validated):
             check_gain3(p, key, getattr(self, key))
         for key in ("kp_ds_pitch_n_per_rad", "kd_ds_pitch_n_s_per_rad", "kp_z_s2", "kd_z_s",
                     "kp_pitch_s2", "kd_pitch_s", "kp_yaw_nm_per_rad", "kd_yaw_nm_s_per_rad",
-                    "joint_damping_nm_s_per_rad"):
+                    "joint_damping_nm_s_per_rad", "kp_turn_stance_nm_per_rad",
+                    "kd_turn_stance_nm_s_per_rad"):
             check_number(p, key, getattr(self, key), 0.0)
+        check_number(p, "min_yaw_rate_rad_s", self.min_yaw_rate_rad_s, 0.0, 1.0)
+        check_number(p, "heading_tolerance_rad", self.heading_tolerance_rad, 0.0, 0.5,
+                     lo_open=True)
+        check_number(p, "max_heading_lead_rad", self.max_heading_lead_rad, 0.0, 3.2)
+        check_number(p, "max_turn_step_rad", self.max_turn_step_rad, 0.0, 0.4)
+        check_number(p, "max_turn_hip_yaw_rad", self.max_turn_hip_yaw_rad, 0.0, 0.45)
+        check_number(p, "max_turn_foot_torque_nm", self.max_turn_foot_torque_nm, 0.0, 10.0)
+        for key in ("turn_stance_fraction", "turn_swing_fraction"):
+            check_number(p, key, getattr(self, key), 0.1, 1.0)
         check_number(p, "ds_overshoot_m", self.ds_overshoot_m, 0.0, 0.3)
         check_number(p, "liftoff_distance_m", self.liftoff_distance_m, 0.0, 0.3)
         check_number(p, "min_double_support_s", self.min_double_support_s, 0.0, 1.0)
