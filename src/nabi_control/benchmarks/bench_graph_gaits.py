@@ -97,7 +97,8 @@ RECORDED = ["sim/ground_truth", "sim/contacts", "gait/state", "cmd_vel", "odom",
 WALK_SPEED_M_S = 0.25
 TURN_RATE_RAD_S = 0.5     # issue 15: turning in place and on the circle
 CIRCLE_SPEED_M_S = 0.3    # issue 15: the circle of radius 0.6 m
-TURNING_ON = {"max_yaw_rate_rad_s": 0.6}   # the turning is off by default (it falls, issue 15)
+# the pronking gaits' turning is off by default (it falls, issue 15); the walk's is on
+TURNING_ON = {"max_yaw_rate_rad_s": 0.6, "turning_gaits": "walk,pronk,jump"}
 WALK_TURN_RATE_RAD_S = 0.1   # issue 15: walking turns (what the steps follow, vcos "Turning")
 WALK_ARC_SPEED_M_S = 0.1
 SETTINGS = {"clock": "lockstep", "scheduling": "rt", "cpu_idle": "poll", "operator_executor": "events"}  # set in main()

@@ -4,7 +4,8 @@ the estimate, lockstep by construction).
     scripts/nabi dev python src/nabi_control/benchmarks/probe_turn.py [--rate 0.5] [--seconds 10]
         [--seed 0] [--hop '{"turn_sweep_s": 0.25}'] [--forces T0 T1] [--jump VX] [--sequence]
 
-Stands up, pronks 3 s in place with the turning switched on (max_yaw_rate_rad_s 0.6), then
+Stands up, pronks 3 s in place with the turning switched on (max_yaw_rate_rad_s 0.6, the
+pronking gaits in turning_gaits), then
 commands cmd_vel.angular.z = --rate. At every touchdown it prints the true yaw, roll, pitch, the
 base velocity in the heading frame and the whole robot's centre of mass against the feet's
 midpoint; at the end the true mean yaw rate over the last 6 s (or less), the largest roll and
@@ -87,7 +88,7 @@ def main() -> int:
     ap.add_argument("--sequence", action="store_true", help="left, stop, right, stop")
     a = ap.parse_args()
     over = json.loads(a.hop)
-    cfg = GaitControllerConfig(max_yaw_rate_rad_s=0.6)
+    cfg = GaitControllerConfig(max_yaw_rate_rad_s=0.6, turning_gaits=("walk", "pronk", "jump"))
     cfg = dataclasses.replace(cfg, pronk=dataclasses.replace(cfg.pronk, **over),
                               jump=dataclasses.replace(cfg.jump, **over))
     cl = ClosedLoop("stand", seed=a.seed, config=cfg)

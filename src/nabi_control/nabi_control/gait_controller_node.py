@@ -41,7 +41,7 @@ from nabi_ros import (LATEST_QOS, STATE_QOS, declare_parameter, decode_or_deseri
 from nabi_ros.cdr import (JointCommandEncoder, JointStateDecoder, decode_estimator_health, decode_imu,
                           decode_odometry, encode_diagnostic_array, encode_gait_state, split_stamp)
 
-from nabi_control.core.config import GaitControllerConfig
+from nabi_control.core.config import TURNABLE_GAITS, GaitControllerConfig
 from nabi_control.core.gait_controller import GaitController, shown
 
 N = len(JOINT_NAMES)
@@ -94,16 +94,23 @@ class GaitControllerNode(Node):
         roll_controller = param("roll_controller", True, "the roll controller of section 3.4.1 "
                                 "(eq 3.7 and the recovery step); false only for experiments like "
                                 "Fig 3.7b's push without it")
-        max_yaw_rate = param("max_yaw_rate_rad_s", 0.0, "cmd_vel.angular.z is clamped to this; "
-                             "the hopping gaits follow it with the hip yaw joints. 0 (the "
-                             "default) turns the turning off: it is experimental, it turns at "
-                             "up to about 0.35 rad/s and in some runs the robot falls sideways "
-                             "after seconds of turning (issue 15) [rad/s]", 0.0, 3.0)
+        max_yaw_rate = param("max_yaw_rate_rad_s", 0.5, "cmd_vel.angular.z is clamped to this "
+                             "[rad/s]; 0 turns every gait's turning off", 0.0, 3.0)
+        turning = param("turning_gaits", "walk", "the gaits that follow cmd_vel.angular.z with "
+                        "the hip yaw joints, comma-separated, of " + ", ".join(TURNABLE_GAITS) +
+                        " ('' none). The walk turns at up to 0.15 rad/s in place and along arcs; "
+                        "the pronking gaits are an experiment: in some runs the robot falls "
+                        "sideways after seconds of turning (issue 15)")
+        turning_gaits = tuple(g.strip() for g in turning.split(",") if g.strip())
+        for g in turning_gaits:
+            if g not in TURNABLE_GAITS:
+                raise NabiError(f"parameter turning_gaits: {g!r} is not one of {TURNABLE_GAITS}")
         if self.estimate_source not in ("odom", "ground_truth"):
             raise NabiError(f"parameter estimate_source: {self.estimate_source!r} is not odom or ground_truth")
         if self.initial_gait and self.initial_gait not in GAIT_NAMES:
             raise NabiError(f"parameter initial_gait: {self.initial_gait!r} is not one of {GAIT_NAMES}")
-        config = GaitControllerConfig(control_period_s=1.0 / self.rate_hz, max_yaw_rate_rad_s=max_yaw_rate)
+        config = GaitControllerConfig(control_period_s=1.0 / self.rate_hz, max_yaw_rate_rad_s=max_yaw_rate,
+                                      turning_gaits=turning_gaits)
         config = dataclasses.replace(config, balance=dataclasses.replace(config.balance,
                                                                          roll_controller=roll_controller))
         self.controller = GaitController(config)

@@ -2,8 +2,8 @@
 (issue 15; nabi_control's README, "Turning while pronking") and while walking (`vcos`,
 "Turning"), measured from the ground truth.
 
-The turning is off by default (GaitControllerConfig.max_yaw_rate_rad_s 0): switched on, it turns
-at up to about 0.35 rad/s, and in some seeds the robot still falls sideways after 5-20 s of
+The pronking gaits' turning is off by default (GaitControllerConfig.turning_gaits holds only the
+walk): switched on, it turns at up to about 0.35 rad/s, and in some seeds the robot still falls sideways after 5-20 s of
 turning (docs/BENCHMARKS.md, "Turning"). These tests hold what works: the default does not turn,
 the first hops turn the commanded way, and seed 0 turns steadily at 0.3 rad/s and stops on a
 zero command. The acceptance runs (5 seeds, the circle) are benchmarks/bench_graph_gaits.py's
@@ -26,9 +26,13 @@ def yaw_turned_rad(cl, n0) -> float:
     return float(yaw[-1] - yaw[0])
 
 
-def pronk_then_turn(wz_rad_s: float, seconds: float, max_yaw_rate_rad_s: float):
+ALL_TURNING = ("walk", "pronk", "jump")
+
+
+def pronk_then_turn(wz_rad_s: float, seconds: float, turning_gaits=ALL_TURNING):
     """stand -> pronk, 3 s in place, then cmd_vel.angular.z = wz_rad_s for `seconds`."""
-    config = dataclasses.replace(GaitControllerConfig(), max_yaw_rate_rad_s=max_yaw_rate_rad_s)
+    config = dataclasses.replace(GaitControllerConfig(), max_yaw_rate_rad_s=0.6,
+                                 turning_gaits=turning_gaits)
     cl = ClosedLoop("stand", seed=0, config=config)
     cl.stand_up()
     assert cl.ctrl.request_gait("pronk")[0]
@@ -40,7 +44,7 @@ def pronk_then_turn(wz_rad_s: float, seconds: float, max_yaw_rate_rad_s: float):
 
 
 def test_turning_is_off_by_default():
-    cl, n0 = pronk_then_turn(RATE_RAD_S, 3.0, GaitControllerConfig().max_yaw_rate_rad_s)
+    cl, n0 = pronk_then_turn(RATE_RAD_S, 3.0, GaitControllerConfig().turning_gaits)
     assert cl.ctrl.gait == "pronk", cl.ctrl.state().fault_reason
     assert cl.ctrl.state().cmd_vel == (0.0, 0.0)
     assert abs(yaw_turned_rad(cl, n0)) < 0.05
@@ -51,7 +55,7 @@ def test_turning_is_off_by_default():
 def test_switched_on_the_first_hops_turn_the_commanded_way(sign):
     """Over the first 1.5 s (about three hops) the body turns by at least 0.2 rad the way it
     was told, and gait/state says the command in use and the hops' yaw rate."""
-    cl, n0 = pronk_then_turn(sign * RATE_RAD_S, 1.5, 0.6)
+    cl, n0 = pronk_then_turn(sign * RATE_RAD_S, 1.5)
     assert cl.ctrl.gait == "pronk", cl.ctrl.state().fault_reason
     assert sign * yaw_turned_rad(cl, n0) >= 0.2, yaw_turned_rad(cl, n0)
     st = cl.ctrl.state()
@@ -72,7 +76,7 @@ def test_switched_on_it_follows_a_steady_yaw_rate_and_stops_on_zero():
     """Seed 0: 8 s at 0.3 rad/s (the mean over the last 5 s within 0.05 rad/s), the roll held
     (the stance's velocity damping and the hold after the sweep), then 4 s of a zero command:
     back to no rotation."""
-    cl, n0 = pronk_then_turn(0.3, 8.0, 0.6)
+    cl, n0 = pronk_then_turn(0.3, 8.0)
     assert cl.ctrl.gait == "pronk", cl.ctrl.state().fault_reason
     n1 = len(cl.trace.t)
     assert abs(mean_yaw_rate_rad_s(cl, n0, n1, 5.0) - 0.3) <= 0.05
@@ -84,7 +88,8 @@ def test_switched_on_it_follows_a_steady_yaw_rate_and_stops_on_zero():
 
 
 def test_a_gait_that_does_not_turn_reports_no_yaw_rate_in_use():
-    config = dataclasses.replace(GaitControllerConfig(), max_yaw_rate_rad_s=0.6)
+    config = dataclasses.replace(GaitControllerConfig(), max_yaw_rate_rad_s=0.6,
+                                 turning_gaits=ALL_TURNING)
     cl = ClosedLoop("stand", seed=0, config=config)
     cl.stand_up()
     cl.cmd_vel = (0.0, RATE_RAD_S)
@@ -99,12 +104,12 @@ def test_a_gait_that_does_not_turn_reports_no_yaw_rate_in_use():
 WALK_TURN_RATE_RAD_S = 0.1
 
 
-def walk_then_turn(vx_m_s: float, wz_rad_s: float, seconds: float, max_yaw_rate_rad_s: float = 0.6,
+def walk_then_turn(vx_m_s: float, wz_rad_s: float, seconds: float, turning_gaits=("walk",),
                    seed: int = 0):
     """stand -> walk with cmd_vel (vx_m_s, wz_rad_s) for `seconds`, then a zero command until
     the walk stands again (or falls). Returns the loop, the first row of the command and the
     number of steps taken (touchdowns and timeouts, eqs 5.50-5.51)."""
-    config = dataclasses.replace(GaitControllerConfig(), max_yaw_rate_rad_s=max_yaw_rate_rad_s)
+    config = dataclasses.replace(GaitControllerConfig(), turning_gaits=turning_gaits)
     cl = ClosedLoop("stand", seed=seed, config=config)
     cl.stand_up()
     assert cl.ctrl.request_gait("walk")[0]
@@ -155,9 +160,22 @@ def test_walking_follows_an_arc():
     assert np.max(np.abs(cl.trace.roll[n0:])) < 0.05
 
 
-def test_walking_does_not_turn_with_the_turning_off():
-    cl, n0, steps = walk_then_turn(0.1, WALK_TURN_RATE_RAD_S, 6.0,
-                                   max_yaw_rate_rad_s=GaitControllerConfig().max_yaw_rate_rad_s)
+def test_walking_turns_by_default_and_not_with_the_turning_off():
+    assert GaitControllerConfig().turns("walk")
+    assert not GaitControllerConfig().turns("pronk") and not GaitControllerConfig().turns("jump")
+    cl, n0, steps = walk_then_turn(0.1, WALK_TURN_RATE_RAD_S, 6.0, turning_gaits=())
     assert cl.ctrl.gait == "walk", cl.ctrl.state().fault_reason
     assert steps >= 4
     assert abs(yaw_turned_rad(cl, n0)) < 0.05
+
+
+def test_the_walk_reports_the_yaw_rate_it_follows():
+    """A command beyond what the steps turn is followed at walk.max_yaw_rate_rad_s, and
+    gait/state's cmd_vel in use says so."""
+    config = GaitControllerConfig()
+    cl = ClosedLoop("stand", seed=0, config=config)
+    cl.stand_up()
+    assert cl.ctrl.request_gait("walk")[0]
+    cl.cmd_vel = (0.0, 0.4)
+    cl.run(1.0)
+    assert cl.ctrl.state().cmd_vel == (0.0, config.walk.max_yaw_rate_rad_s)

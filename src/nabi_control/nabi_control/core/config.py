@@ -437,6 +437,10 @@ def _default_jump() -> HopConfig:
                      kp_pitch_flight_m_per_rad=0.2, kd_pitch_flight_m_s_per_rad=0.04)
 
 
+TURNABLE_GAITS = ("walk", "pronk", "jump")
+"""The gaits that can follow cmd_vel.angular.z (GaitControllerConfig.turning_gaits)."""
+
+
 @dataclass(frozen=True)
 class GaitControllerConfig(Validated):
     """Everything the gait controller needs. Nested dataclasses; `from_dict` builds it from a
@@ -444,10 +448,12 @@ class GaitControllerConfig(Validated):
 
     control_period_s: the nominal tick (for rate-dependent filters only; the controller uses the
     measured time between ticks). max_forward/backward_speed_m_s, max_yaw_rate_rad_s: cmd_vel is
-    clamped to these (the yaw rate is followed while pronking, in place and directional; the
-    other gaits hold it at zero). max_yaw_rate_rad_s is 0 by default, which turns the turning
-    off: switched on, the pronking turns at up to about 0.35 rad/s, and in some runs the robot
-    still falls sideways after 5-20 s of turning (issue 15, open; docs/BENCHMARKS.md, "Turning").
+    clamped to these. turning_gaits: the gaits that follow the yaw rate (of "walk", "pronk",
+    "jump"; the others hold it at zero; max_yaw_rate_rad_s 0 turns every one off). By default
+    only the walk turns (at up to walk.max_yaw_rate_rad_s: in place and along arcs, every run
+    so far without a fall); the pronking gaits turn at up to about 0.35 rad/s, and in some runs
+    the robot still falls sideways after 5-20 s of turning, so they are an experiment to switch
+    on (issue 15, open; docs/BENCHMARKS.md, "Turning").
     jump_transition_hops: hops over which the stance blends between the
     in-place and the directional pronking stance (the feet can only move apart in flight).
     """
@@ -455,7 +461,8 @@ class GaitControllerConfig(Validated):
     control_period_s: float = 0.001
     max_forward_speed_m_s: float = 0.5
     max_backward_speed_m_s: float = 0.5
-    max_yaw_rate_rad_s: float = 0.0
+    max_yaw_rate_rad_s: float = 0.5
+    turning_gaits: tuple = ("walk",)
     jump_transition_hops: int = 4
     robot: RobotConfig = field(default_factory=RobotConfig)
     balance: BalanceConfig = field(default_factory=BalanceConfig)
@@ -468,16 +475,19 @@ class GaitControllerConfig(Validated):
     walk_dual_impedance: DualImpedanceConfig = field(default_factory=DualImpedanceConfig)
     walk_zmp: WalkZmpConfig = field(default_factory=WalkZmpConfig)
 
-    @property
-    def turning(self) -> bool:
-        """Whether the hopping gaits turn (max_yaw_rate_rad_s above 0)."""
-        return self.max_yaw_rate_rad_s > 0.0
+    def turns(self, gait: str) -> bool:
+        """Whether gait follows cmd_vel.angular.z (in turning_gaits, max_yaw_rate_rad_s above 0)."""
+        return self.max_yaw_rate_rad_s > 0.0 and gait in self.turning_gaits
 
     def _validate(self, p):
         check_number(p, "control_period_s", self.control_period_s, 1e-4, 0.02)
         check_number(p, "max_forward_speed_m_s", self.max_forward_speed_m_s, 0.0, 2.0)
         check_number(p, "max_backward_speed_m_s", self.max_backward_speed_m_s, 0.0, 2.0)
         check_number(p, "max_yaw_rate_rad_s", self.max_yaw_rate_rad_s, 0.0, 3.0)
+        if not isinstance(self.turning_gaits, tuple) or \
+                not set(self.turning_gaits) <= set(TURNABLE_GAITS):
+            raise ConfigError("turning_gaits", f"must be a tuple of gaits from {TURNABLE_GAITS}, "
+                                               f"got {self.turning_gaits!r}")
         if not isinstance(self.jump_transition_hops, int) or not 1 <= self.jump_transition_hops <= 20:
             raise ConfigError("jump_transition_hops",
                               f"must be an integer in [1, 20], got {self.jump_transition_hops!r}")

@@ -39,7 +39,6 @@ from nabi_control.core.walking import prepare as prepare_walk
 
 IMU_SILENT_TICKS = 3
 """Ticks in a row with a stale IMU sample before the controller damps (see FallConfig)."""
-TURNING_GAITS = ("pronk", "jump", "walk")
 """The gaits that follow cmd_vel.angular.z (issue 15); the others hold it at zero."""
 
 TRANSITIONS = {
@@ -251,7 +250,7 @@ class GaitController:
                 self._path.pop(0)
             ctx.target = self._path[0] if self._path else None
         self._state = state
-        self._cmd_vel = (vx, wz if state.gait in TURNING_GAITS else 0.0)
+        self._cmd_vel = (vx, self._yaw_rate_in_use(state.gait, wz))
         if state.gait != self._reported_gait:
             self._reported_gait = state.gait
             self._event_count = 0
@@ -259,6 +258,17 @@ class GaitController:
             self._last_event, self._last_event_s = name, stamp
             self._event_count += 1
         return robot.finish()
+
+    def _yaw_rate_in_use(self, gait: str, wz: float) -> float:
+        """The yaw rate gait follows of the (clamped) command: none unless it turns
+        (GaitControllerConfig.turning_gaits), the walk at most walk.max_yaw_rate_rad_s."""
+        cfg = self.config
+        if not cfg.turns(gait):
+            return 0.0
+        if gait == "walk":
+            limit = cfg.walk.max_yaw_rate_rad_s
+            return min(limit, max(-limit, wz))
+        return wz
 
     def _fault(self, reason: str) -> None:
         self._state = PassiveState(reason)

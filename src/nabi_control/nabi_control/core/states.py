@@ -602,7 +602,7 @@ class HopState(State):
         if self.wz_td is not None:
             self.t_hop = min(2.0, max(0.1, ctx.now_s - self.t_td))
             self.hop_yaw_rate = self.yaw_hop / self.t_hop
-            if ctx.config.turning and not self.stopping:
+            if ctx.config.turns(self.gait) and not self.stopping:
                 self.turn_i = _clamp(self.turn_i + hop.k_turn_i * (self.wz_td * self.t_hop - self.yaw_hop),
                                      hop.max_turn_i_rad)
         self.yaw_hop = 0.0
@@ -611,10 +611,10 @@ class HopState(State):
         """At liftoff: the front foot's sideways turn offset for the coming flight (the back
         foot's is its opposite), ``dy = (L / 4) (omega_d T / eta + I)`` (HopConfig, "Turning";
         the derivation in nabi_control's README), at most max_turn_dy_m; none when stopping or
-        when turning is off (GaitControllerConfig.max_yaw_rate_rad_s 0, the default)."""
+        when the gait does not turn (GaitControllerConfig.turning_gaits, by default without it)."""
         hop = self.params
         self.wz_hop = 0.0 if self.stopping else ctx.cmd_wz_rad_s
-        if self.stopping or not ctx.config.turning:
+        if self.stopping or not ctx.config.turns(self.gait):
             return 0.0
         spread = robot.p_H_list[0][0] - robot.p_H_list[1][0]   # L, the feet's distance apart
         angle = self.wz_hop * self.t_hop / hop.turn_efficiency + self.turn_i
@@ -789,7 +789,7 @@ class HopState(State):
     def _double_support(self, robot, ctx, kp, kd, x_d, vx_d, dz, z0, y_d, vy_d=(0.0, 0.0)):
         hop = self.params
         bal = ctx.config.balance
-        if ctx.config.turning:
+        if ctx.config.turns(self.gait):
             # turning on: the body's velocity over the ground damped through the planted feet
             # (HopConfig, kd_turn_stance_x/y), against the sideways and fore-aft push the sweeps
             # leave. The velocity is the legs' own (a planted foot's velocity seen from the base

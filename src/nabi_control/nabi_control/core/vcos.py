@@ -35,7 +35,8 @@ wide stance is narrowed by one more step, the leading leg steps out to the balan
 the body is centred, and the state stands ("standing") or returns to balance.
 
 Turning (issue 15; an addition: the dissertation's walking is planar, its hip yaw joints held at
-zero). With GaitControllerConfig.turning on, ``cmd_vel.angular.z`` turns the walk, in place (no
+zero). With "walk" in GaitControllerConfig.turning_gaits (the default), ``cmd_vel.angular.z``
+(at most walk.max_yaw_rate_rad_s) turns the walk, in place (no
 speed: steps on the spot) or along an arc. A planted leg cannot turn (its foot holds it), so its
 plane's heading, the body's yaw plus its hip yaw ``psi + q_i``, stays put while the hip yaw
 joint turns the rest of the robot about the hip: the single support's stance hip yaw turns the
@@ -60,10 +61,10 @@ inertia I_c: `VirtualRobot.yaw_inertia_without_leg`) about the stance hip P at y
 alpha takes, from the hip yaw joint, ``alpha (I_c + m |c - P|^2)`` (fed forward along the
 profile), and from the planted foot F a torsion ``alpha (I_c + m (c - P).(c - F))`` (moments about
 F of the force that swings c round P), which the capsule's friction (two contacts 6 cm apart)
-must hold. Least with the foot under the hip, much more with a stance foot far out past its hip
-(the wide stance of walking forward): the sweep of each step is limited so that the minimum-jerk
-profile's peak acceleration keeps the torsion within max_turn_foot_torque_nm; the rest of G is
-left to the next steps. A step that ends the walk (no speed, no yaw rate, the heading reached
+must hold (a foot that twists turns its leg with the body instead of under it). The sweep of
+each step is limited so that the minimum-jerk profile's peak acceleration keeps that torsion
+within max_turn_foot_torque_nm; the rest of G is left to the next steps (the derivation and
+the figures: nabi_control's README, "Turning while walking"). A step that ends the walk (no speed, no yaw rate, the heading reached
 within heading_tolerance_rad) lands square: both hip yaws go to zero.
 
 Cycloid (eqs 5.47-5.49). As printed, ``p_x(t) = Delta x_l / 2 (t - sin t)`` reaches
@@ -150,6 +151,11 @@ class VcosWalkState(State):
         hip yaw is back at zero, whatever the body does meanwhile."""
         return self.heading_rad + float(robot.q[HIP_YAW_JOINTS[self.stance]])
 
+    @staticmethod
+    def _yaw_rate(ctx) -> float:
+        """The commanded yaw rate, within what the walk turns (walk.max_yaw_rate_rad_s)."""
+        return _clamp(ctx.cmd_wz_rad_s, ctx.config.walk.max_yaw_rate_rad_s)
+
     def _track_heading(self, robot, ctx) -> None:
         """Integrate the gyro's yaw rate and the commanded yaw rate (one tick), the command's
         heading kept within max_heading_lead_rad of the stance leg's."""
@@ -158,12 +164,16 @@ class VcosWalkState(State):
         if self.heading_d_rad is None:
             return
         h = self._leg_heading(robot)
-        if not ctx.config.turning:
+        if not ctx.config.turns("walk"):
             self.heading_d_rad = h
             return
-        wz = ctx.cmd_wz_rad_s if ctx.target in (None, "walk") else 0.0
-        self.heading_d_rad = h + _clamp(self.heading_d_rad + wz * ctx.dt_s - h,
-                                        cfg.max_heading_lead_rad)
+        wz = self._yaw_rate(ctx) if ctx.target in (None, "walk") else 0.0
+        error = _clamp(self.heading_d_rad + wz * ctx.dt_s - h, cfg.max_heading_lead_rad)
+        if abs(wz) < cfg.min_yaw_rate_rad_s and abs(error) <= cfg.heading_tolerance_rad:
+            # no yaw command and the heading reached: the target follows the stance leg, so
+            # that the gyro's bias, integrated while the walk stands, cannot start it again
+            error = 0.0
+        self.heading_d_rad = h + error
 
     def _wants_steps(self, robot, ctx) -> bool:
         """Whether the command asks for steps: a speed, a yaw rate, or a heading not reached."""
@@ -172,9 +182,9 @@ class VcosWalkState(State):
             return False
         if abs(ctx.cmd_vx_m_s) >= cfg.min_speed_m_s:
             return True
-        if not ctx.config.turning or self.heading_d_rad is None:
+        if not ctx.config.turns("walk") or self.heading_d_rad is None:
             return False
-        return abs(ctx.cmd_wz_rad_s) >= cfg.min_yaw_rate_rad_s or \
+        return abs(self._yaw_rate(ctx)) >= cfg.min_yaw_rate_rad_s or \
             abs(self.heading_d_rad - self._leg_heading(robot)) > cfg.heading_tolerance_rad
 
     def _plan_next_step(self, robot, ctx: Context) -> None:
@@ -215,7 +225,7 @@ class VcosWalkState(State):
         self.x0 = [p[0] for p in robot.p_H_list]  # eq 5.11's r_BP,0: where the feet landed
         # the feet's offsets from their leg planes as they landed: turned hip yaw joints are
         # held where they are, not pulled square against the ground
-        self.y0 = tuple(p[1] for p in robot.p_B_list) if ctx.config.turning else (0.0, 0.0)
+        self.y0 = tuple(p[1] for p in robot.p_B_list) if ctx.config.turns("walk") else (0.0, 0.0)
         self.q_yaw0 = tuple(float(robot.q[j]) for j in HIP_YAW_JOINTS)
         self._plan_next_step(robot, ctx)
         self.ds.z_cmd_m = -robot.base_height_above_feet_m()
@@ -253,7 +263,7 @@ class VcosWalkState(State):
             roll_threshold_rad=bal.roll_threshold_rad, pivot=False, x_d=x_d,
             height_rate_m_s=bal.height_rate_m_s, max_reach_m=bal.max_leg_reach_m,
             max_roll_force_n=bal.max_roll_force_n, y_d=self.y0)
-        if ctx.config.turning:
+        if ctx.config.turns("walk"):
             # with the feet under the hips the lateral spring hardly reaches the hip yaw (its
             # lever is short): the joints are held at the angles they landed with
             for j, q in zip(HIP_YAW_JOINTS, self.q_yaw0):
@@ -318,7 +328,7 @@ class VcosWalkState(State):
         q_sw0 = float(robot.q[HIP_YAW_JOINTS[self.swing]])
         gain = 0.0
         if self.turn_step:
-            lead = self.heading_d_rad + ctx.cmd_wz_rad_s * 0.5 * cfg.step_period_s
+            lead = self.heading_d_rad + self._yaw_rate(ctx) * 0.5 * cfg.step_period_s
             gain = _clamp(lead - self._leg_heading(robot), cfg.max_turn_step_rad)
         # what the planted foot must hold: turning the rest of the robot (mass m, centre c,
         # inertia I_c) about the stance hip P at yaw acceleration alpha asks of the foot F a
@@ -373,7 +383,7 @@ class VcosWalkState(State):
         tau_nm = result.tau_nm
         for i in range(N_LEGS):
             robot.add_joint_torque(i, (0.0, float(tau_nm[2 * i]), float(tau_nm[2 * i + 1])))
-        if ctx.config.turning:
+        if ctx.config.turns("walk"):
             self._turn(robot, ctx, t)
         else:
             for j in HIP_YAW_JOINTS:

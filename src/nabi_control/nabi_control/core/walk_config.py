@@ -45,8 +45,10 @@ class VcosConfig(Validated):
     where the swing foot lifted off, so it is pressed onto the ground at the end.
     kp/kd_yaw: joint impedance holding the hip yaw joints at zero (planar walking; with the
     turning on, at their landing angles in double support and along the swing's turn).
-    Turning (with GaitControllerConfig.turning; `nabi_control.core.vcos`, "Turning"): steps
-    go on while |cmd_vel.angular.z| >= min_yaw_rate_rad_s or the commanded heading is more
+    Turning (with "walk" in GaitControllerConfig.turning_gaits, the default;
+    `nabi_control.core.vcos`, "Turning"): the yaw rate followed is at most max_yaw_rate_rad_s
+    (what the steps turn: 0.15 rad/s in place); steps go on while
+    |cmd_vel.angular.z| >= min_yaw_rate_rad_s or the commanded heading is more
     than heading_tolerance_rad from the stance leg's (the commanded heading stays within
     max_heading_lead_rad of it); each step turns the new stance leg's heading by at most
     max_turn_step_rad, the hip yaw joints within +/-max_turn_hip_yaw_rad; the stance's sweep
@@ -84,6 +86,7 @@ class VcosConfig(Validated):
     kp_yaw_nm_per_rad: float = 20.0
     kd_yaw_nm_s_per_rad: float = 0.5
     joint_damping_nm_s_per_rad: float = 0.3
+    max_yaw_rate_rad_s: float = 0.15
     min_yaw_rate_rad_s: float = 0.02
     heading_tolerance_rad: float = 0.03
     max_heading_lead_rad: float = 0.3
@@ -104,6 +107,7 @@ class VcosConfig(Validated):
                     "joint_damping_nm_s_per_rad", "kp_turn_stance_nm_per_rad",
                     "kd_turn_stance_nm_s_per_rad"):
             check_number(p, key, getattr(self, key), 0.0)
+        check_number(p, "max_yaw_rate_rad_s", self.max_yaw_rate_rad_s, 0.0, 1.0)
         check_number(p, "min_yaw_rate_rad_s", self.min_yaw_rate_rad_s, 0.0, 1.0)
         check_number(p, "heading_tolerance_rad", self.heading_tolerance_rad, 0.0, 0.5,
                      lo_open=True)
