@@ -281,3 +281,48 @@ def test_gait_events_and_phases_for_fig_3_9(run_bag):
     assert [plots.abbreviation(n) for _, n in events[:3]] == ["LO", "TD", "NA"]
     phases = [p for _, _, p in plots.phase_intervals(gait)]
     assert phases[:4] == ["stance", "flight", "stance", "thrust"]
+
+
+def hopping_gait(n_hops: int, period_s: float = 0.5):
+    """A GaitSeries of n_hops hops at 100 Hz, each: liftoff, touchdown a third later, nadir."""
+    from nabi_bringup.analysis.bag import GaitSeries
+    t = np.arange(0.0, n_hops * period_s, 0.01)
+    events = []
+    for ti in t:
+        k, frac = divmod(ti, period_s)
+        name, at = ("liftoff", k * period_s) if frac < period_s / 3 else (
+            ("touchdown", (k + 1 / 3) * period_s) if frac < period_s / 2 else ("nadir", (k + 0.5) * period_s))
+        events.append((name, at))
+    return GaitSeries(t, ["pronk"] * len(t), ["flight"] * len(t), [e for e, _ in events],
+                      np.array([a for _, a in events]), np.zeros((len(t), 2)))
+
+
+def test_the_event_figures_show_a_few_cycles_of_a_long_run():
+    """80 hops (a 40 s run, as issue 18's unreadable Fig 3.9 had): the default window spans
+    CYCLES hops from the middle, liftoff to liftoff with a little either side; a short run is
+    shown whole; the window cuts every series."""
+    gait = hopping_gait(80)
+    t0, t1 = plots.default_window(gait)
+    assert t1 - t0 == pytest.approx(plots.CYCLES * 0.5 + 2 * 0.1 * 0.5)   # a tenth of a hop either side
+    lifts = [t for t, n in plots.gait_events(gait) if n == "liftoff" and t0 <= t <= t1]
+    assert len(lifts) == plots.CYCLES + 1
+    assert 15.0 <= t0 <= 25.0    # from the middle of the run
+    assert plots.default_window(hopping_gait(plots.CYCLES)) is None
+    cut = plots.within(gait, (t0, t1))
+    assert cut.t_s[0] >= t0 and cut.t_s[-1] <= t1 and len(cut.gait) == len(cut.t_s) == len(cut.cmd)
+    assert plots.within(gait, (100.0, 101.0)) is None
+
+
+def test_plot_cli_window(run_bag, tmp_path, capsys):
+    """--from/--to put every figure on that window; a window without data is refused in one line."""
+    data = Bag.open(run_bag).read(["sim/ground_truth", "odom", "joint_states", "actuator_status",
+                                   "gait/state", "sim/contacts", "contacts"])
+    fig = plots.knee_figure(None, data, (0.5, 1.5))
+    assert fig.axes[0].get_xlim() == pytest.approx((0.5, 1.5))
+    assert "0.50 to 1.50 s" in fig._suptitle.get_text()
+    plots.plt.close(fig)
+    assert plot_cli.main([str(run_bag), "--out", str(tmp_path / "w"), "--dpi", "40", "--from", "0.5"]) == 0
+    assert plot_cli.main([str(run_bag), "--out", str(tmp_path / "x"), "--from", "500", "--to", "600"]) == 1
+    assert "holds no data" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        plot_cli.main([str(run_bag), "--from", "2", "--to", "1"])
