@@ -208,10 +208,41 @@ def graph(args: argparse.Namespace, config_dir: Path) -> list[NodeSpec]:
                               tuple(common + params("recorder") + ["-p", f"output_dir:={args.record}"]),
                               "issue 7 (recording)", module="nabi_bringup.recorder",
                               stage=STAGE_OBSERVER, check_exit=True))
+    if args.video:
+        specs = [dataclasses.replace(spec, ros_args=spec.ros_args + ("-p", f"render_path:={args.video}"))
+                 if spec.name == "sim" else spec for spec in specs]
+    # --param NODE:NAME:=VALUE last: it wins over the files and the options above
+    for node, name, value in args.param:
+        specs = [dataclasses.replace(spec, ros_args=spec.ros_args + ("-p", f"{name}:={value}"))
+                 if spec.name == node else spec for spec in specs]
     if args.scheduling == "rt":
         specs = [dataclasses.replace(spec, realtime=with_cpu_idle(REALTIME.get(spec.name, ""), args.cpu_idle))
                  for spec in specs]
     return specs
+
+
+def param_override(text: str) -> tuple[str, str, str]:
+    """--param NODE:NAME:=VALUE -> (node, name, value); the node and the name are checked later
+    (the node against the graph, the name by the node itself: one it does not declare stops it
+    with one line naming it)."""
+    node, sep, rest = text.partition(":")
+    name, sep2, value = rest.partition(":=")
+    if not (sep and sep2 and node and name and value) or not name.replace(".", "_").replace("_", "a").isalnum():
+        raise argparse.ArgumentTypeError(f"{text!r} is not NODE:NAME:=VALUE (e.g. gait_controller:auto_stand:=false)")
+    return node, name, value
+
+
+def video_path(parser: argparse.ArgumentParser, text: str) -> str:
+    """--video PATH as an absolute path: a .gif or .mp4 file in an existing directory, not there
+    yet (parser.error: exit 2)."""
+    path = Path(text).expanduser().absolute()
+    if path.suffix.lower() not in (".gif", ".mp4"):
+        parser.error(f"--video {text}: must end in .gif or .mp4")
+    if not path.parent.is_dir():
+        parser.error(f"--video {text}: {path.parent} is not a directory")
+    if path.exists():
+        parser.error(f"--video {text}: exists (a video is never overwritten)")
+    return str(path)
 
 
 def add_cpu_idle_arg(parser: argparse.ArgumentParser) -> None:
@@ -275,6 +306,14 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument("--damping-grace", type=float, default=1.0, metavar="SECONDS",
                         help="when a node dies: how long damping is commanded before the robot "
                              "side is stopped (wall time)")
+    parser.add_argument("--video", metavar="PATH", default=None,
+                        help="render the run off-screen into PATH (.gif or .mp4, at the simulator's "
+                             "render_fps of simulated time), written as the simulator stops")
+    parser.add_argument("--param", type=param_override, action="append", default=[],
+                        metavar="NODE:NAME:=VALUE",
+                        help="one node parameter, over the config files and the options above "
+                             "(repeatable; NODE: sim, estimator, gait_controller, hold_peer, "
+                             "recorder), e.g. gait_controller:turning_gaits:=walk,pronk")
     args = parser.parse_args(argv)
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
         parser.error("--duration must be a positive number of seconds")
@@ -284,6 +323,14 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         parser.error("--damping-grace must be in [0, 60] seconds")
     if args.record:
         args.record = record_dir(parser, args.record)
+    if args.video:
+        args.video = video_path(parser, args.video)
+    nodes = [spec.name for spec in graph(argparse.Namespace(**{**vars(args), "param": []}),
+                                         args.config_dir or default_config_dir())]
+    for node, name, _ in args.param:
+        if node not in nodes:
+            parser.error(f"--param {node}:{name}: {node!r} is not a node of this graph "
+                         f"(its nodes: {', '.join(nodes)})")
     return args
 
 

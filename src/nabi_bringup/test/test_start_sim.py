@@ -195,3 +195,25 @@ def test_the_world_is_held_only_for_topics_the_recorder_takes(tmp_path):
     held = param(specs(["--headless", "--record", str(tmp_path / "bag3"), "--namespace", "robot1"],
                        config)["sim"], "start_recorded_topics")
     assert held == "[odom, gait/state]"
+
+
+def test_param_and_video_reach_their_node_last(tmp_path):
+    """--param NODE:NAME:=VALUE wins over the files and the options; --video sets the
+    simulator's render_path; a node not in the graph, a malformed override and a video that is
+    not .gif/.mp4 or already exists are refused (exit 2) before anything starts."""
+    video = tmp_path / "run.gif"
+    graph = specs(["--gait", "walk", "--param", "gait_controller:initial_gait:=stand",
+                   "--param", "gait_controller:turning_gaits:=walk,pronk", "--param", "sim:seed:=3",
+                   "--video", str(video)])
+    assert param(graph["gait_controller"], "initial_gait") == "stand"
+    assert param(graph["gait_controller"], "turning_gaits") == "walk,pronk"
+    assert param(graph["sim"], "seed") == "3"
+    assert param(graph["sim"], "render_path") == str(video)
+    assert param(graph["estimator"], "seed") is None
+    (tmp_path / "old.mp4").write_bytes(b"")
+    for argv in (["--param", "recorder:topics:=[]"], ["--param", "gait_controller:auto_stand"],
+                 ["--param", "nobody:x:=1"], ["--video", str(tmp_path / "run.avi")],
+                 ["--video", str(tmp_path / "old.mp4")], ["--video", str(tmp_path / "no" / "run.gif")]):
+        with pytest.raises(SystemExit) as exit_info:
+            start_sim.parse_args(argv)
+        assert exit_info.value.code == 2, argv
