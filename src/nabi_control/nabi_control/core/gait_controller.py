@@ -39,7 +39,6 @@ from nabi_control.core.walking import prepare as prepare_walk
 
 IMU_SILENT_TICKS = 3
 """Ticks in a row with a stale IMU sample before the controller damps (see FallConfig)."""
-"""The gaits that follow cmd_vel.angular.z (issue 15); the others hold it at zero."""
 
 TRANSITIONS = {
     "passive": ("stand",),

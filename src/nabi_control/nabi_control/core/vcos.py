@@ -64,8 +64,9 @@ F of the force that swings c round P), which the capsule's friction (two contact
 must hold (a foot that twists turns its leg with the body instead of under it). The sweep of
 each step is limited so that the minimum-jerk profile's peak acceleration keeps that torsion
 within max_turn_foot_torque_nm; the rest of G is left to the next steps (the derivation and
-the figures: nabi_control's README, "Turning while walking"). A step that ends the walk (no speed, no yaw rate, the heading reached
-within heading_tolerance_rad) lands square: both hip yaws go to zero.
+the figures: nabi_control's README, "Turning while walking"). A step that ends the walk (no
+speed, no yaw rate, the heading reached within heading_tolerance_rad) lands square: both hip
+yaws go back to zero (the stance's within the same torsion limit).
 
 Cycloid (eqs 5.47-5.49). As printed, ``p_x(t) = Delta x_l / 2 (t - sin t)`` reaches
 ``pi Delta x_l`` at ``t = 2 pi``; the step length is meant, so here ``Delta x_l / (2 pi)``.
@@ -169,9 +170,11 @@ class VcosWalkState(State):
             return
         wz = self._yaw_rate(ctx) if ctx.target in (None, "walk") else 0.0
         error = _clamp(self.heading_d_rad + wz * ctx.dt_s - h, cfg.max_heading_lead_rad)
-        if abs(wz) < cfg.min_yaw_rate_rad_s and abs(error) <= cfg.heading_tolerance_rad:
-            # no yaw command and the heading reached: the target follows the stance leg, so
-            # that the gyro's bias, integrated while the walk stands, cannot start it again
+        if self.phase == "standing" and abs(wz) < cfg.min_yaw_rate_rad_s and \
+                abs(error) <= cfg.heading_tolerance_rad:
+            # standing, no yaw command, the heading reached: the target follows the stance
+            # leg, so that the gyro's bias, integrated while the walk stands, cannot start it
+            # again (while it steps, the target stays put until a step ends within tolerance)
             error = 0.0
         self.heading_d_rad = h + error
 
