@@ -22,35 +22,19 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))
-from closed_loop import ClosedLoop  # noqa: E402
 from nabi_control.core.config import GaitControllerConfig  # noqa: E402
+from walking_runs import walk_and_turn  # noqa: E402
 
 
 def run(seed: int, vx: float, rate: float, angle_deg: float, walk: dict) -> dict:
     cfg = GaitControllerConfig()
     cfg = dataclasses.replace(cfg, walk=dataclasses.replace(cfg.walk, **walk))
-    cl = ClosedLoop("stand", seed=seed, config=cfg)
-    cl.stand_up()
-    ok, msg = cl.ctrl.request_gait("walk")
-    assert ok, msg
-    steps, seen = [0], [None]
-
-    def watch(c):
-        st = c.ctrl.state()
-        if st.event_count and st.last_event_stamp_s != seen[0]:
-            seen[0] = st.last_event_stamp_s
-            steps[0] += st.last_event in ("touchdown", "timeout")
-        return c.ctrl.gait == "passive"
-
-    n0 = len(cl.trace.t)
-    cl.cmd_vel = (vx, rate)
-    cl.run(math.radians(angle_deg) / abs(rate) if rate else 10.0, until=watch)
-    cl.cmd_vel = (0.0, 0.0)
-    cl.run(15.0, until=lambda c: watch(c) or c.ctrl.state().phase == "standing")
+    seconds = math.radians(angle_deg) / abs(rate) if rate else 10.0
+    cl, n0, steps = walk_and_turn(vx, rate, seconds, config=cfg, seed=seed, settle_s=15.0)
     yaw = np.unwrap(np.asarray(cl.trace.yaw[n0:]))
     st = cl.ctrl.state()
     return {"seed": seed, "vx_m_s": vx, "rate_rad_s": rate, "cmd_deg": math.copysign(angle_deg, rate),
-            "turned_deg": math.degrees(yaw[-1] - yaw[0]), "steps": steps[0],
+            "turned_deg": math.degrees(yaw[-1] - yaw[0]), "steps": steps,
             "fell": cl.ctrl.gait == "passive", "fault": st.fault_reason, "phase": st.phase,
             "max_abs_roll_rad": float(np.max(np.abs(cl.trace.roll[n0:]))),
             "max_abs_pitch_rad": float(np.max(np.abs(cl.trace.pitch[n0:]))),

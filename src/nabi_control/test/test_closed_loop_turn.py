@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from closed_loop import ClosedLoop
+from walking_runs import walk_and_turn
 from nabi_control.core.config import GaitControllerConfig
 
 RATE_RAD_S = 0.5
@@ -106,28 +107,9 @@ WALK_TURN_RATE_RAD_S = 0.1
 
 def walk_then_turn(vx_m_s: float, wz_rad_s: float, seconds: float, turning_gaits=("walk",),
                    seed: int = 0):
-    """stand -> walk with cmd_vel (vx_m_s, wz_rad_s) for `seconds`, then a zero command until
-    the walk stands again (or falls). Returns the loop, the first row of the command and the
-    number of steps taken (touchdowns and timeouts, eqs 5.50-5.51)."""
+    """walking_runs.walk_and_turn with the walk's turning as given (on, by default)."""
     config = dataclasses.replace(GaitControllerConfig(), turning_gaits=turning_gaits)
-    cl = ClosedLoop("stand", seed=seed, config=config)
-    cl.stand_up()
-    assert cl.ctrl.request_gait("walk")[0]
-    cl.cmd_vel = (vx_m_s, wz_rad_s)
-    n0 = len(cl.trace.t)
-    steps, seen = [0], [None]
-
-    def watch(c):
-        st = c.ctrl.state()
-        if st.event_count and st.last_event_stamp_s != seen[0]:
-            seen[0] = st.last_event_stamp_s
-            steps[0] += st.last_event in ("touchdown", "timeout")
-        return c.ctrl.gait == "passive"
-
-    cl.run(seconds, until=watch)
-    cl.cmd_vel = (0.0, 0.0)
-    cl.run(20.0, until=lambda c: watch(c) or c.ctrl.state().phase == "standing")
-    return cl, n0, steps[0]
+    return walk_and_turn(vx_m_s, wz_rad_s, seconds, config=config, seed=seed)
 
 
 @pytest.mark.parametrize("sign", [1.0, -1.0])

@@ -90,3 +90,30 @@ def gait_run(gait: str, seed: int, duration_s: float, vx_m_s: float = 0.2):
     cl.run(duration_s, until=watch)
     cl.contacts = np.asarray(contacts)
     return cl, n0, events
+
+
+def walk_and_turn(vx_m_s: float, wz_rad_s: float, seconds: float, config=None, seed: int = 0,
+                  settle_s: float = 20.0):
+    """stand -> walk with cmd_vel (vx_m_s, wz_rad_s) for `seconds`, then a zero command until
+    the walk stands again (or falls, or settle_s passes). Returns the loop, the first trace row
+    of the command and the number of steps taken (touchdowns and timeouts, eqs 5.50-5.51).
+    Shared by the walking-turn tests and ``benchmarks/probe_walk_turn.py``."""
+    cl = ClosedLoop("stand", seed=seed, config=config)
+    cl.stand_up()
+    ok, msg = cl.ctrl.request_gait("walk")
+    assert ok, msg
+    cl.cmd_vel = (vx_m_s, wz_rad_s)
+    n0 = len(cl.trace.t)
+    steps, seen = [0], [None]
+
+    def watch(c):
+        st = c.ctrl.state()
+        if st.event_count and st.last_event_stamp_s != seen[0]:
+            seen[0] = st.last_event_stamp_s
+            steps[0] += st.last_event in ("touchdown", "timeout")
+        return c.ctrl.gait == "passive"
+
+    cl.run(seconds, until=watch)
+    cl.cmd_vel = (0.0, 0.0)
+    cl.run(settle_s, until=lambda c: watch(c) or c.ctrl.state().phase == "standing")
+    return cl, n0, steps[0]
