@@ -46,6 +46,7 @@ from nabi_control.core.gait_controller import GaitController, shown
 
 N = len(JOINT_NAMES)
 HEALTH_LOG_PERIOD_S = 2.0  # the shortest interval between log lines on the estimator's verdict
+CMD_VEL_WARN_PERIOD_S = 1.0  # the shortest interval between warnings of cmd_vel not used as given
 
 
 class JointSample(NamedTuple):
@@ -148,6 +149,8 @@ class GaitControllerNode(Node):
         self._health_log_pending = False  # a change not in the log yet
         self._health_logged_wall = -math.inf
         self._last_tick_wall = -math.inf
+        self._cmd_vel_warned = (0, 0, 0, 0)  # cmd_vel_counts at the last warning about them
+        self._cmd_vel_warned_wall = -math.inf
         self._oldest_estimate_s = 0.0    # the largest such age
         self._index = None
         self._cmd_cdr = JointCommandEncoder(JOINT_NAMES)
@@ -265,6 +268,33 @@ class GaitControllerNode(Node):
             self._health_log_pending
             and time.monotonic() - self._health_logged_wall >= HEALTH_LOG_PERIOD_S)
 
+    def _cmd_vel_count_values(self) -> tuple[int, int, int, int]:
+        c = self.controller.cmd_vel_counts
+        return c.nonfinite_linear_x, c.nonfinite_angular_z, c.clamped_linear_x, c.clamped_angular_z
+
+    def cmd_vel_warning_due(self) -> bool:
+        """Whether the core has not used cmd_vel as given (not finite, or clamped) since the last
+        warning, and that was at least CMD_VEL_WARN_PERIOD_S ago."""
+        return (self._cmd_vel_count_values() != self._cmd_vel_warned
+                and time.monotonic() - self._cmd_vel_warned_wall >= CMD_VEL_WARN_PERIOD_S)
+
+    def warn_cmd_vel(self) -> None:
+        """One warning: the ticks since the last one whose cmd_vel was not finite (used as 0) or
+        clamped, per axis, and the last command so changed as given. From the loop's idle time
+        after a tick, at most every CMD_VEL_WARN_PERIOD_S (a command repeated at 1 kHz would
+        otherwise write a line per tick); the counts of the whole run are on diagnostics."""
+        values = self._cmd_vel_count_values()
+        new = [now - before for now, before in zip(values, self._cmd_vel_warned)]
+        self._cmd_vel_warned, self._cmd_vel_warned_wall = values, time.monotonic()
+        cfg = self.controller.config
+        what = ("linear.x not finite (used as 0)", "angular.z not finite (used as 0)",
+                f"linear.x clamped to [{-cfg.max_backward_speed_m_s:g}, {cfg.max_forward_speed_m_s:g}] m/s",
+                f"angular.z clamped to [{-cfg.max_yaw_rate_rad_s:g}, {cfg.max_yaw_rate_rad_s:g}] rad/s")
+        said = "; ".join(f"{label} in {n} ticks" for label, n in zip(what, new) if n)
+        given = self.controller.cmd_vel_counts.last_given
+        self.get_logger().warning(f"cmd_vel (linear.x {given[0]:g}, angular.z {given[1]:g}) not used "
+                                  f"as given: {said} (cmd_vel_* counts on diagnostics)")
+
     def _on_twist(self, msg: Twist) -> None:
         self._cmd_vel = (msg.linear.x, msg.angular.z)
         self._cmd_rx_s = self._now_s()
@@ -376,6 +406,9 @@ class GaitControllerNode(Node):
                   ("estimate_healthy", str(self._estimate_healthy)),
                   ("estimate_health_reason", self._estimate_health_reason),
                   ("unhealthy_estimate_ticks", self.controller.unhealthy_estimate_ticks),
+                  *zip(("cmd_vel_nonfinite_linear_x_ticks", "cmd_vel_nonfinite_angular_z_ticks",
+                        "cmd_vel_clamped_linear_x_ticks", "cmd_vel_clamped_angular_z_ticks"),
+                       self._cmd_vel_count_values()),
                   ("roll_controller", "on" if self.controller.config.balance.roll_controller else "OFF"),
                   ("realtime", self.realtime_line), ("gc_collections", self.idle_collector.collections),
                   ("gc_longest_ms", f"{self.idle_collector.longest_s * 1e3:.3f}"),
@@ -389,10 +422,12 @@ class GaitControllerNode(Node):
             split_stamp(self.get_clock().now().nanoseconds * 1e-9), [status]))
 
     def close(self) -> None:
-        """The estimator's last verdict into the log if it is not there yet, and the whole run's
-        diagnostics once more, as the node stops."""
+        """The estimator's last verdict and the last cmd_vel not used as given into the log if
+        they are not there yet, and the whole run's diagnostics once more, as the node stops."""
         if self._health_log_pending:
             self._log_health(time.monotonic())
+        if self._cmd_vel_count_values() != self._cmd_vel_warned:
+            self.warn_cmd_vel()
         publish_final(self._publish_diagnostics)
 
     def run(self, executor) -> int:
@@ -414,6 +449,8 @@ class GaitControllerNode(Node):
                     if self.health_report_waiting():
                         self._last_diag_wall = time.monotonic()
                         self.report_health()
+                    elif self.cmd_vel_warning_due():
+                        self.warn_cmd_vel()
                     elif time.monotonic() - self._last_diag_wall > 1.0:
                         self._last_diag_wall = time.monotonic()
                         self._publish_diagnostics()

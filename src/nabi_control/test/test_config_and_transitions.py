@@ -105,6 +105,41 @@ def test_cmd_vel_is_clamped_and_non_finite_measurements_fault():
     assert np.all(cmd.mode == 4)  # damping
 
 
+def test_non_finite_and_clamped_cmd_vel_are_counted_per_axis():
+    """A NaN or infinite cmd_vel axis is used as 0 and a value beyond the limits is clamped to
+    them, as before, and now each is counted per axis (per tick, as the controller sees it)."""
+    cfg = dataclasses.replace(GaitControllerConfig(), max_forward_speed_m_s=0.5,
+                              max_yaw_rate_rad_s=0.3)
+    ctrl = GaitController(cfg)
+    from test_virtual_robot import measurements
+    q = np.array([0.0, -0.49, 0.71, 0.0, 0.49, -0.71])
+    ticks = iter(range(100))
+
+    def tick(cmd_vel):
+        t = next(ticks) * 0.001
+        ctrl.tick(measurements(q, stamp=t), None, None, cmd_vel, t)
+        return ctrl.cmd_vel_counts
+
+    counts = tick((0.2, -0.1))  # within the limits: nothing to count
+    assert (counts.nonfinite_linear_x, counts.nonfinite_angular_z, counts.clamped_linear_x,
+            counts.clamped_angular_z, counts.last_given) == (0, 0, 0, 0, None)
+    counts = tick((float("nan"), 0.0))
+    assert ctrl.state().cmd_vel == (0.0, 0.0)
+    assert (counts.nonfinite_linear_x, counts.nonfinite_angular_z) == (1, 0)
+    assert counts.last_given[0] != counts.last_given[0]  # the NaN as given
+    tick((1e9, 0.0))
+    tick((1e9, 0.0))
+    assert ctrl.state().cmd_vel[0] == 0.5
+    assert (counts.clamped_linear_x, counts.clamped_angular_z, counts.last_given) == (2, 0, (1e9, 0.0))
+    tick((0.0, float("-inf")))
+    tick((-3.0, 2.0))  # both axes beyond: each counted
+    assert (counts.nonfinite_linear_x, counts.nonfinite_angular_z) == (1, 1)
+    assert (counts.clamped_linear_x, counts.clamped_angular_z) == (3, 1)
+    tick(None)  # no command (stale): nothing given, nothing counted
+    assert (counts.nonfinite_linear_x + counts.nonfinite_angular_z,
+            counts.clamped_linear_x + counts.clamped_angular_z) == (2, 4)
+
+
 def test_walking_gaits_build_their_models_before_they_are_entered(controller):
     """The OSC model and the ZMP preview gains (tens of ms) are built by `prepare` (called by
     request_gait, outside the control loop), once per controller, never in a tick."""

@@ -8,35 +8,17 @@ import pytest
 rclpy = pytest.importorskip("rclpy")
 
 from nabi_control import gait_controller_node  # noqa: E402
-from nabi_control.gait_controller_node import GaitControllerNode  # noqa: E402
 from nabi_ros.cdr import encode_estimator_status, split_stamp  # noqa: E402
-
-
-class Logger:
-    def __init__(self):
-        self.lines = []
-
-    def info(self, text):
-        self.lines.append(("info", text))
-
-    def warning(self, text):
-        self.lines.append(("warning", text))
+from node_in_process import gait_controller_in_process  # noqa: E402
 
 
 @pytest.fixture()
 def node():
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    n = GaitControllerNode(context=context)
-    logger = Logger()
-    n.get_logger = lambda: logger
-    n.published = []
-    n._publish_diagnostics = lambda: n.published.append(
-        ("diagnostics", n._estimate_healthy, n._estimate_health_reason))
-    n.lines = logger.lines
-    yield n
-    n.destroy_node()
-    rclpy.shutdown(context=context)
+    with gait_controller_in_process() as n:
+        n.published = []
+        n._publish_diagnostics = lambda: n.published.append(
+            ("diagnostics", n._estimate_healthy, n._estimate_health_reason))
+        yield n
 
 
 def give_status(node, healthy: bool, reason: str = "", stamp_s: float = 1.0) -> None:

@@ -21,6 +21,7 @@ over the feet -> passive damping, with the reason kept as the fault until the ne
 """
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass
 
@@ -70,6 +71,44 @@ class GaitStatus:
     target_gait: str
     yaw_rate_rad_s: float = 0.0
     hop_yaw_rate_rad_s: float = float("nan")
+
+
+@dataclass
+class CmdVelCounts:
+    """Control ticks whose cmd_vel was not used as given, over the whole run, per axis
+    (linear.x, angular.z): a value that was not finite (used as 0) and one beyond the configured
+    limits (clamped to them; with max_yaw_rate_rad_s 0 any angular.z). Counted per tick, as the
+    controller sees the command (a message that stays the latest counts at every tick until the
+    next one or the timeout). last_given: the command as given at the last tick that changed it
+    (None before one did)."""
+    nonfinite_linear_x: int = 0
+    nonfinite_angular_z: int = 0
+    clamped_linear_x: int = 0
+    clamped_angular_z: int = 0
+    last_given: tuple | None = None
+
+    def finite(self, vx: float, wz: float) -> tuple[float, float]:
+        """(vx, wz) with a non-finite value replaced by 0, counted."""
+        if math.isfinite(vx) and math.isfinite(wz):
+            return vx, wz
+        self.last_given = (vx, wz)
+        if not math.isfinite(vx):
+            self.nonfinite_linear_x += 1
+            vx = 0.0
+        if not math.isfinite(wz):
+            self.nonfinite_angular_z += 1
+            wz = 0.0
+        return vx, wz
+
+    def clamped(self, vx: float, wz: float, config: GaitControllerConfig) -> tuple[float, float]:
+        """(vx, wz) clamped to the configuration's speed and yaw-rate limits, counted."""
+        x = min(config.max_forward_speed_m_s, max(-config.max_backward_speed_m_s, vx))
+        w = min(config.max_yaw_rate_rad_s, max(-config.max_yaw_rate_rad_s, wz))
+        if x != vx or w != wz:
+            self.last_given = (vx, wz)
+            self.clamped_linear_x += x != vx
+            self.clamped_angular_z += w != wz
+        return x, w
 
 
 def _stances(pin_model, kinematics, config: GaitControllerConfig) -> Stances:
@@ -146,6 +185,7 @@ class GaitController:
         self._imu: ImuSample | None = None
         self._imu_silent_ticks = 0
         self.unhealthy_estimate_ticks = 0   # ticks whose estimate was not healthy (speed held at 0)
+        self.cmd_vel_counts = CmdVelCounts()  # ticks whose cmd_vel was not finite or was clamped
 
     # --- requests --------------------------------------------------------------------------------
     def request_gait(self, name: str) -> tuple[bool, str]:
@@ -195,7 +235,8 @@ class GaitController:
                 for the velocity feedback, the best there is, but no speed is commanded on it:
                 cmd_vel counts as zero until it is healthy again (`unhealthy_estimate_ticks`).
             cmd_vel: (linear.x m/s, angular.z rad/s), or None for zero (the node passes None
-                when the command is stale). Clamped to the configured limits.
+                when the command is stale). A non-finite value counts as zero; the command is
+                clamped to the configured limits; both counted (`cmd_vel_counts`).
             now_s: controller time, s; default the measurements' stamp.
 
         Returns:
@@ -211,15 +252,11 @@ class GaitController:
             self._imu = imu
         cfg = self.config
         vx, wz = (0.0, 0.0) if cmd_vel is None else (float(cmd_vel[0]), float(cmd_vel[1]))
-        if not np.isfinite(vx):
-            vx = 0.0
-        if not np.isfinite(wz):
-            wz = 0.0
+        vx, wz = self.cmd_vel_counts.finite(vx, wz)
         if estimate is not None and not estimate.healthy:
             vx = wz = 0.0   # no speed on an estimate its own estimator does not trust
             self.unhealthy_estimate_ticks += 1
-        vx = min(cfg.max_forward_speed_m_s, max(-cfg.max_backward_speed_m_s, vx))
-        wz = min(cfg.max_yaw_rate_rad_s, max(-cfg.max_yaw_rate_rad_s, wz))
+        vx, wz = self.cmd_vel_counts.clamped(vx, wz, cfg)
         ctx.cmd_vx_m_s = vx
         ctx.cmd_wz_rad_s = wz
 
