@@ -86,15 +86,24 @@ def check_entry_points(package_dir: Path) -> list[str]:
     for section, key in (("develop", "script_dir"), ("install", "install_scripts")):
         if cfg.get(section, key, fallback="") != f"$base/lib/{name}":
             problems.append(f"setup.cfg [{section}] {key} must be $base/lib/{name}")
+    for script, module, attr in console_scripts(package_dir):
+        target = f"{module}:{attr}"
+        try:
+            if not callable(getattr(importlib.import_module(module), attr)):
+                problems.append(f"entry point {script}: {target} is not callable")
+        except (ImportError, AttributeError) as exc:
+            problems.append(f"entry point {script}: {target} does not resolve: {exc}")
+    return problems
+
+
+def console_scripts(package_dir: Path) -> list[tuple[str, str, str]]:
+    """(script, module, function) of every console script in the package's setup.py."""
+    scripts = []
     tree = ast.parse((package_dir / "setup.py").read_text())
     for node in ast.walk(tree):
         if isinstance(node, ast.Constant) and isinstance(node.value, str) and "=" in node.value \
                 and ":" in node.value and node.value.count("=") == 1:
             script, target = (s.strip() for s in node.value.split("="))
             module, _, attr = target.partition(":")
-            try:
-                if not callable(getattr(importlib.import_module(module), attr)):
-                    problems.append(f"entry point {script}: {target} is not callable")
-            except (ImportError, AttributeError) as exc:
-                problems.append(f"entry point {script}: {target} does not resolve: {exc}")
-    return problems
+            scripts.append((script, module, attr))
+    return scripts

@@ -50,17 +50,16 @@ from datetime import datetime
 from pathlib import Path
 
 import rclpy
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import NameValidationException, ParameterException
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
 from nabi_bringup.core.bag import BagError, BagWriter, qos_profile_dict
 from nabi_bringup.core.msgdefs import MessageDefinitionError, MessageDefinitions
 from nabi_model.errors import ConfigError, NabiError
+from nabi_ros.parameters import declare_parameters
 
 _STOP = object()  # end-of-stream marker on the writer's queue
 
@@ -123,7 +122,7 @@ class WriterThread(threading.Thread):
 
 class Recorder(Node):
     PARAMS = {
-        # name: (default, description, range)
+        # name: (default, description, range) -- nabi_ros.parameters
         "output_dir": ("", "bag directory to create; '' = nabi_<date>-<time> in the working directory", None),
         "topics": ([], "topics to record; empty = every topic of the graph (discovered periodically)", None),
         "include_hidden": (False, "also record hidden topics (a name part starting with '_') when recording all", None),
@@ -138,7 +137,10 @@ class Recorder(Node):
 
     def __init__(self):
         super().__init__("recorder")
-        self.p = {name: self._declare(name, *spec) for name, spec in self.PARAMS.items()}
+        self.p = declare_parameters(self, self.PARAMS)
+        for topic in self.p["topics"]:
+            if not re.fullmatch(r"~?/?[A-Za-z_][\w/]*", topic):
+                raise ConfigError("recorder.topics", f"{topic!r} is not a valid topic name")
         path = Path(self.p["output_dir"] or default_bag_name()).expanduser()
         self.definitions = MessageDefinitions()
         self.bag = BagWriter(path, chunk_size_bytes=int(self.p["chunk_size_bytes"]))
@@ -158,25 +160,6 @@ class Recorder(Node):
         self.get_logger().info(
             f"recording {'every topic' if not self.wanted else ', '.join(self.wanted)} to {path}")
         self.discover()
-
-    def _declare(self, name, default, description, bounds):
-        descriptor = ParameterDescriptor(description=description, read_only=True)
-        if name == "topics":
-            descriptor.type = ParameterType.PARAMETER_STRING_ARRAY
-            value = self.declare_parameter(name, Parameter.Type.STRING_ARRAY, descriptor).value
-            value = [str(t) for t in (value or []) if str(t)]
-            for topic in value:
-                if not re.fullmatch(r"~?/?[A-Za-z_][\w/]*", topic):
-                    raise ConfigError(f"recorder.{name}", f"{topic!r} is not a valid topic name")
-            return value
-        if isinstance(bounds, tuple) and isinstance(default, float):
-            descriptor.floating_point_range = [FloatingPointRange(from_value=bounds[0], to_value=bounds[1])]
-        elif isinstance(bounds, tuple) and isinstance(default, int) and not isinstance(default, bool):
-            descriptor.integer_range = [IntegerRange(from_value=bounds[0], to_value=bounds[1], step=1)]
-        value = self.declare_parameter(name, default, descriptor).value
-        if isinstance(bounds, tuple) and not bounds[0] <= value <= bounds[1]:
-            raise ConfigError(f"recorder.{name}", f"{value} is outside [{bounds[0]}, {bounds[1]}]")
-        return value
 
     # --- discovery (a timer, on the executor's thread) ------------------------------------
     def discover(self) -> None:
@@ -298,6 +281,9 @@ def spin_until_stopped(node: Recorder, executor, stop: StopFlag) -> None:
 
 
 def main(args=None) -> int:
+    from nabi_ros.parameters import print_help_if_asked, reject_undocumented_parameters
+    if print_help_if_asked("recorder", Recorder, sys.argv if args is None else args):
+        return 0
     stop = StopFlag()
     # Our own handlers: rclpy's would shut the context down at once, before the bag is finished.
     signal.signal(signal.SIGINT, stop)
@@ -314,6 +300,7 @@ def main(args=None) -> int:
     try:
         node = Recorder()
         reject_undeclared_overrides(node)
+        reject_undocumented_parameters(node, Recorder.PARAMS)
         raise_loop_thread("recorder", realtime)
         from rclpy.experimental import EventsExecutor
         executor = EventsExecutor()

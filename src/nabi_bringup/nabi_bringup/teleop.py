@@ -23,7 +23,6 @@ import tty
 
 import rclpy
 from geometry_msgs.msg import Twist, TwistStamped
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.exceptions import NameValidationException, ParameterException
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -32,6 +31,7 @@ from rclpy.signals import SignalHandlerOptions
 from nabi_bringup.core.teleop import KeyDecoder, KeyTeleop, TeleopLimits
 from nabi_model.errors import NabiError
 from nabi_msgs.srv import SetGait
+from nabi_ros.parameters import declare_parameters, parameters_text
 
 KEY_POLL_PERIOD_S = 0.01
 
@@ -54,6 +54,7 @@ class Screen:
 
 class TeleopNode(Node):
     PARAMS = {
+        # name: (default, description, range or choices) -- nabi_ros.parameters
         "rate_hz": (20.0, "cmd_vel publish rate [Hz]", (1.0, 200.0)),
         "max_linear_m_s": (0.5, "largest forward/backward speed command [m/s]", (0.01, 5.0)),
         "max_angular_rad_s": (1.0, "largest yaw rate command [rad/s]", (0.01, 10.0)),
@@ -64,12 +65,7 @@ class TeleopNode(Node):
 
     def __init__(self, input_fd: int, screen: Screen):
         super().__init__("teleop")
-        p = {}
-        for name, (default, description, bounds) in self.PARAMS.items():
-            descriptor = ParameterDescriptor(description=description, read_only=True)
-            if bounds is not None:
-                descriptor.floating_point_range = [FloatingPointRange(from_value=bounds[0], to_value=bounds[1])]
-            p[name] = self.declare_parameter(name, default, descriptor).value
+        p = declare_parameters(self, self.PARAMS)
         self.keys = KeyTeleop(TeleopLimits(p["max_linear_m_s"], p["max_angular_rad_s"],
                                            p["linear_step_m_s"], p["angular_step_rad_s"]))
         self.stamped = bool(p["stamped"])
@@ -158,7 +154,9 @@ def ros_arguments(argv: list[str]) -> list[str]:
         ours, passthrough = argv[:split], argv[split + 1:]
     else:
         ours, passthrough = argv, []
-    parser = argparse.ArgumentParser(prog="nabi teleop", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="nabi teleop", description=__doc__.split("\n\n")[0],
+                                     formatter_class=argparse.RawDescriptionHelpFormatter,
+                                     epilog="ROS " + parameters_text(TeleopNode.PARAMS))
     parser.add_argument("--namespace", default="", help="ROS namespace of the graph")
     parser.add_argument("--rate-hz", type=float, help="cmd_vel publish rate [Hz] (default 20)")
     parser.add_argument("--max-linear", type=float, metavar="M_PER_S", help="speed limit (default 0.5)")
@@ -196,7 +194,9 @@ def main(argv: list[str] | None = None) -> int:
         tty.setraw(fd, termios.TCSANOW)
         node = TeleopNode(fd, Screen(out_fd))
         from nabi_ros import reject_undeclared_overrides
+        from nabi_ros.parameters import reject_undocumented_parameters
         reject_undeclared_overrides(node)
+        reject_undocumented_parameters(node, TeleopNode.PARAMS)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         while not node.done and not stop:

@@ -25,7 +25,6 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState
 
@@ -35,9 +34,10 @@ from nabi_model.realtime import IdleCollector, LoopStats
 from nabi_model.robot_interface import ImuSample, JointMeasurements, StateEstimate
 from nabi_msgs.msg import ActuatorStatus, EstimatorStatus, GaitState, JointCommand
 from nabi_msgs.srv import SetGait
-from nabi_ros import (LATEST_QOS, STATE_QOS, declare_parameter, decode_or_deserialize,
-                      estimator_health_fields, imu_fields, joint_state_fields, odometry_fields,
-                      publish_final, run_node, running)
+from nabi_ros import (LATEST_QOS, STATE_QOS, decode_or_deserialize, estimator_health_fields,
+                      imu_fields, joint_state_fields, odometry_fields, publish_final, run_node,
+                      running)
+from nabi_ros.parameters import declare_parameters
 from nabi_ros.cdr import (JointCommandEncoder, JointStateDecoder, decode_estimator_health, decode_imu,
                           decode_odometry, encode_diagnostic_array, encode_gait_state, split_stamp)
 
@@ -68,48 +68,51 @@ class OdometrySample(NamedTuple):
 
 
 class GaitControllerNode(Node):
+    PARAMS = {
+        # name: (default, description, range or choices) -- nabi_ros.parameters
+        "control_rate_hz": (1000.0, "most ticks per second [Hz]", (50.0, 2000.0)),
+        "joint_state_rate_hz": (0.0, "joint states per second the robot delivers (its bus rate; "
+                                     "the loop ticks at the lower of this and control_rate_hz, the "
+                                     "period of its deadline accounting) [Hz]; 0: control_rate_hz",
+                                (0.0, 10000.0)),
+        "cmd_vel_timeout_s": (0.5, "older cmd_vel counts as zero [s]", (0.01, 10.0)),
+        "estimate_timeout_s": (0.1, "estimates received longer ago, or stamped longer before the "
+                                    "joint state a tick answers, are ignored [s]", (0.001, 5.0)),
+        "state_rate_hz": (200.0, "gait/state rate between events [Hz]", (1.0, 2000.0)),
+        "estimate_source": ("odom", "odom (the estimator) or ground_truth (sim/ground_truth, for "
+                                    "tests)", ("odom", "ground_truth")),
+        "initial_gait": ("", "gait to enter once standing ('' = stay passive unless auto_stand)",
+                         ("", *GAIT_NAMES)),
+        "auto_stand": (False, "request stand at start", None),
+        "roll_controller": (True, "the roll controller of section 3.4.1 (eq 3.7 and the recovery "
+                                  "step); false only for experiments like Fig 3.7b's push without it",
+                            None),
+        "max_yaw_rate_rad_s": (0.5, "cmd_vel.angular.z is clamped to this [rad/s]; 0 turns every "
+                                    "gait's turning off", (0.0, 3.0)),
+        "turning_gaits": ("walk", "the gaits that follow cmd_vel.angular.z with the hip yaw joints, "
+                                  "comma-separated, of " + ", ".join(TURNABLE_GAITS) + " ('' none). "
+                                  "The walk turns at up to 0.15 rad/s in place and along arcs; the "
+                                  "pronking gaits are an experiment: in some runs the robot falls "
+                                  "sideways after seconds of turning (issue 15)", None),
+    }
+
     def __init__(self, **node_kwargs):
         super().__init__("gait_controller", **node_kwargs)
-
-        def param(name, default, description, low=None, high=None):
-            d = ParameterDescriptor(description=description, read_only=True)
-            if low is not None:
-                d.floating_point_range = [FloatingPointRange(from_value=low, to_value=high)]
-            return declare_parameter(self, name, default, d)
-
-        self.rate_hz = param("control_rate_hz", 1000.0, "most ticks per second [Hz]", 50.0, 2000.0)
-        state_rate_hz = param("joint_state_rate_hz", 0.0, "joint states per second the robot "
-                              "delivers (its bus rate; the loop ticks at the lower of this and "
-                              "control_rate_hz, the period of its deadline accounting) [Hz]; "
-                              "0: control_rate_hz", 0.0, 10000.0)
-        self.cmd_timeout_s = param("cmd_vel_timeout_s", 0.5, "older cmd_vel counts as zero [s]", 0.01, 10.0)
-        self.estimate_timeout_s = param("estimate_timeout_s", 0.1, "estimates received longer ago, or "
-                                        "stamped longer before the joint state a tick answers, are "
-                                        "ignored [s]", 0.001, 5.0)
-        self.state_rate_hz = param("state_rate_hz", 200.0, "gait/state rate between events [Hz]", 1.0, 2000.0)
-        self.estimate_source = param("estimate_source", "odom",
-                                     "odom (the estimator) or ground_truth (sim/ground_truth, for tests)")
-        self.initial_gait = param("initial_gait", "", "gait to enter once standing ('' = stay passive "
-                                  "unless auto_stand)")
-        self.auto_stand = param("auto_stand", False, "request stand at start")
-        roll_controller = param("roll_controller", True, "the roll controller of section 3.4.1 "
-                                "(eq 3.7 and the recovery step); false only for experiments like "
-                                "Fig 3.7b's push without it")
-        max_yaw_rate = param("max_yaw_rate_rad_s", 0.5, "cmd_vel.angular.z is clamped to this "
-                             "[rad/s]; 0 turns every gait's turning off", 0.0, 3.0)
-        turning = param("turning_gaits", "walk", "the gaits that follow cmd_vel.angular.z with "
-                        "the hip yaw joints, comma-separated, of " + ", ".join(TURNABLE_GAITS) +
-                        " ('' none). The walk turns at up to 0.15 rad/s in place and along arcs; "
-                        "the pronking gaits are an experiment: in some runs the robot falls "
-                        "sideways after seconds of turning (issue 15)")
-        turning_gaits = tuple(g.strip() for g in turning.split(",") if g.strip())
+        p = declare_parameters(self, self.PARAMS)
+        self.rate_hz = p["control_rate_hz"]
+        state_rate_hz = p["joint_state_rate_hz"]
+        self.cmd_timeout_s = p["cmd_vel_timeout_s"]
+        self.estimate_timeout_s = p["estimate_timeout_s"]
+        self.state_rate_hz = p["state_rate_hz"]
+        self.estimate_source = p["estimate_source"]
+        self.initial_gait = p["initial_gait"]
+        self.auto_stand = p["auto_stand"]
+        roll_controller = p["roll_controller"]
+        max_yaw_rate = p["max_yaw_rate_rad_s"]
+        turning_gaits = tuple(g.strip() for g in p["turning_gaits"].split(",") if g.strip())
         for g in turning_gaits:
             if g not in TURNABLE_GAITS:
                 raise NabiError(f"parameter turning_gaits: {g!r} is not one of {TURNABLE_GAITS}")
-        if self.estimate_source not in ("odom", "ground_truth"):
-            raise NabiError(f"parameter estimate_source: {self.estimate_source!r} is not odom or ground_truth")
-        if self.initial_gait and self.initial_gait not in GAIT_NAMES:
-            raise NabiError(f"parameter initial_gait: {self.initial_gait!r} is not one of {GAIT_NAMES}")
         config = GaitControllerConfig(control_period_s=1.0 / self.rate_hz, max_yaw_rate_rad_s=max_yaw_rate,
                                       turning_gaits=turning_gaits)
         config = dataclasses.replace(config, balance=dataclasses.replace(config.balance,

@@ -27,25 +27,24 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, JointState
 
-from nabi_model.errors import NabiError
 from nabi_model.kinematics import LegKinematics
 from nabi_model.model import load_pinocchio
 from nabi_model.names import JOINT_NAMES, LEG_NAMES
 from nabi_model.realtime import IdleCollector, LogHistogram, LoopStats
 from nabi_model.robot_interface import ImuSample
 from nabi_msgs.msg import EstimatorStatus, FootContact
-from nabi_ros import (declare_parameter, decode_or_deserialize, imu_fields, joint_state_fields,
-                      publish_final, run_node, running, take_messages)
+from nabi_ros import (decode_or_deserialize, imu_fields, joint_state_fields, publish_final,
+                      run_node, running, take_messages)
+from nabi_ros.parameters import declare_parameters
 from nabi_ros.cdr import (FootContactEncoder, JointStateDecoder, OdometryEncoder, decode_imu,
                           encode_diagnostic_array, encode_estimator_status, split_stamp)
 
 from nabi_estimation.core.contact import ContactDetector
-from nabi_estimation.core.ekf import LegImuEkf, noise_model
+from nabi_estimation.core.ekf import NOISE_MODELS, LegImuEkf, noise_model
 from nabi_estimation.core.invariant_ekf import InvariantEkf
 from nabi_estimation.core.foot_kinematics import FootKinematics
 from nabi_estimation.core.kinematic_estimator import KinematicEstimator
@@ -63,40 +62,40 @@ FILTERS = {"ekf": LegImuEkf, "invariant_ekf": InvariantEkf}
 
 
 class EstimatorNode(Node):
+    PARAMS = {
+        # name: (default, description, range or choices) -- nabi_ros.parameters
+        "estimator": ("ekf", "ekf (Bloesch 2012, chapter 4.5), invariant_ekf (Hartley et al. 2020, "
+                             "on the same inputs) or kinematic (4.6)", (*FILTERS, "kinematic")),
+        "contact_source": ("proprioception", "proprioception (ContactDetector) or ground_truth "
+                                             "(sim/contacts)", ("proprioception", "ground_truth")),
+        "status_rate_hz": (50.0, "estimator/status rate [Hz]", (1.0, 1000.0)),
+        "joint_timeout_s": (0.05, "older joint states: no foot update [s]", (0.001, 1.0)),
+        "imu_rate_hz": (400.0, "the IMU's sample rate, the period of this node's deadline "
+                               "accounting [Hz]", (10.0, 2000.0)),
+        "max_lag_s": (0.01, "a backlog of IMU samples longer than this is fused in batches until "
+                            "the node has caught up [s]", (0.0, 1.0)),
+        "max_batch_s": (0.02, "the longest interval one catch-up step fuses [s] (below the "
+                              "filter's IMU gap limit, 0.05 s)", (0.0, 0.045)),
+        "flat_ground": (True, "the feet stand on a horizontal plane when in contact (the EKF's "
+                              "ground-height measurement); false for terrain that is not flat", None),
+        "noise_model": ("robot", "the filters' noise figures: robot (the defaults, with margins for "
+                                 "the real machine) or simulator (the simulator's own: its IMU, its "
+                                 "exact kinematics; nabi_estimation.core.ekf.SIMULATOR_NOISE)",
+                        NOISE_MODELS),
+    }
+
     def __init__(self, **node_kwargs):
         super().__init__("estimator", **node_kwargs)
-
-        def param(name, default, description, low=None, high=None):
-            d = ParameterDescriptor(description=description, read_only=True)
-            if low is not None:
-                d.floating_point_range = [FloatingPointRange(from_value=low, to_value=high)]
-            return declare_parameter(self, name, default, d)
-
-        self.kind = param("estimator", "ekf", "ekf (Bloesch 2012, chapter 4.5), invariant_ekf (Hartley "
-                          "et al. 2020, on the same inputs) or kinematic (4.6)")
-        self.contact_source = param("contact_source", "proprioception",
-                                    "proprioception (ContactDetector) or ground_truth (sim/contacts)")
-        self.status_rate_hz = param("status_rate_hz", 50.0, "estimator/status rate [Hz]", 1.0, 1000.0)
-        self.joint_timeout_s = param("joint_timeout_s", 0.05, "older joint states: no foot update [s]",
-                                     0.001, 1.0)
-        imu_rate_hz = param("imu_rate_hz", 400.0, "the IMU's sample rate, the period of this node's "
-                            "deadline accounting [Hz]", 10.0, 2000.0)
-        self.max_lag_s = param("max_lag_s", 0.01, "a backlog of IMU samples longer than this is "
-                               "fused in batches until the node has caught up [s]", 0.0, 1.0)
-        self.max_batch_s = param("max_batch_s", 0.02, "the longest interval one catch-up step "
-                                 "fuses [s] (below the filter's IMU gap limit, 0.05 s)", 0.0, 0.045)
-        self.flat_ground = param("flat_ground", True, "the feet stand on a horizontal plane when "
-                                 "in contact (the EKF's ground-height measurement); false for "
-                                 "terrain that is not flat")
-        self.noise_model = param("noise_model", "robot", "the filters' noise figures: robot (the "
-                                 "defaults, with margins for the real machine) or simulator (the "
-                                 "simulator's own: its IMU, its exact kinematics; "
-                                 "nabi_estimation.core.ekf.SIMULATOR_NOISE)")
-        if self.kind not in ("kinematic", *FILTERS):
-            raise NabiError(f"parameter estimator: {self.kind!r} is not ekf, invariant_ekf or kinematic")
-        if self.contact_source not in ("proprioception", "ground_truth"):
-            raise NabiError(f"parameter contact_source: {self.contact_source!r} is not "
-                            "proprioception or ground_truth")
+        p = declare_parameters(self, self.PARAMS)
+        self.kind = p["estimator"]
+        self.contact_source = p["contact_source"]
+        self.status_rate_hz = p["status_rate_hz"]
+        self.joint_timeout_s = p["joint_timeout_s"]
+        imu_rate_hz = p["imu_rate_hz"]
+        self.max_lag_s = p["max_lag_s"]
+        self.max_batch_s = p["max_batch_s"]
+        self.flat_ground = p["flat_ground"]
+        self.noise_model = p["noise_model"]
         kinematics = LegKinematics(load_pinocchio())
         # one pinocchio pass per sample, shared by the contact detector and the filter (both
         # evaluate the feet at the same joint angles)

@@ -355,14 +355,20 @@ def run_node(node_factory, label: str, args=None) -> int:
     `idle_collector` (nabi_model.realtime.IdleCollector) has it started once it is built: the
     garbage collector is then off except when the node's loop calls it in idle time.
 
-    node_factory() builds the node; node.run(executor) is its loop (callbacks store, the loop
-    computes) and returns the exit status; node.close(), if present, runs before the node is
-    destroyed. Ctrl-C or an external shutdown exit 0; a NabiError or ValueError from the node
-    (bad parameters, bad configuration) is printed in one line and exits 2, and so is a
-    parameter the node was given but does not declare (reject_undeclared_overrides), before
-    the node's loop runs. SIGINT and SIGTERM end the loop through `running()`
-    (on_stop_signal), never by an exception raised inside a callback.
+    node_factory() builds the node (a node class: its PARAMS table, nabi_ros.parameters, is
+    what it declares); node.run(executor) is its loop (callbacks store, the loop computes) and
+    returns the exit status; node.close(), if present, runs before the node is destroyed.
+    `-h`/`--help` among the arguments (outside --ros-args) prints the node's parameters from
+    that table and exits 0 before anything starts. Ctrl-C or an external shutdown exit 0; a
+    NabiError or ValueError from the node (bad parameters, bad configuration) is printed in one
+    line and exits 2, and so is a parameter the node was given but does not declare
+    (reject_undeclared_overrides) or one it declares outside its table, before the node's loop
+    runs. SIGINT and SIGTERM end the loop through `running()` (on_stop_signal), never by an
+    exception raised inside a callback.
     """
+    from nabi_ros.parameters import print_help_if_asked, reject_undocumented_parameters
+    if print_help_if_asked(label, node_factory, sys.argv if args is None else args):
+        return 0
     try:
         report = apply_realtime_from_environment(label)
     except ConfigError as exc:
@@ -374,6 +380,7 @@ def run_node(node_factory, label: str, args=None) -> int:
     try:
         node = node_factory()
         reject_undeclared_overrides(node)
+        reject_undocumented_parameters(node, getattr(node_factory, "PARAMS", {}))
         node.realtime_line = raise_loop_thread(label, report).line()
         if report.request.policy != "other":
             # the middleware may start its writer thread later (first re-send): look again
@@ -392,13 +399,16 @@ def run_node(node_factory, label: str, args=None) -> int:
         print(f"{label}: {exc}", file=sys.stderr)
         code = 2
     finally:
-        if node is not None:
-            collector = getattr(node, "idle_collector", None)
-            if collector is not None:
-                collector.stop()
-            close = getattr(node, "close", None)
-            if close is not None:
-                close()
-            node.destroy_node()
-        rclpy.try_shutdown()
+        try:
+            if node is not None:
+                collector = getattr(node, "idle_collector", None)
+                if collector is not None:
+                    collector.stop()
+                close = getattr(node, "close", None)
+                if close is not None:
+                    close()
+        finally:  # (whatever close raised: the node and the context still go)
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
     return code

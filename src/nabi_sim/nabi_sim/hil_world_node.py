@@ -29,47 +29,53 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
 from nabi_model.errors import ConfigError
 from nabi_model.names import KEYFRAME_NAMES, LEG_NAMES
 from nabi_model.realtime import IdleCollector, LoopStats
 from nabi_msgs.msg import FootContact
-from nabi_ros import STATE_QOS, declare_parameter, run_node, running
+from nabi_ros import STATE_QOS, run_node, running
+from nabi_ros.parameters import declare_parameters
 from nabi_ros.cdr import FootContactEncoder, OdometryEncoder, encode_diagnostic_array, split_stamp
 
 from nabi_sim.core.hil_world import HilWorld, TruthLog, statistics, world_from_hardware
 
 
 class HilWorldNode(Node):
+    PARAMS = {
+        # name: (default, description, range or choices) -- nabi_ros.parameters
+        "hardware_config": ("", "hardware YAML whose ports the world serves (required)", None),
+        "seed": (0, "seed of every noise source", None),
+        "keyframe": ("stand", "initial keyframe of the model (as sim_node: the robot drops into "
+                              "damping and the controller stands it up)", KEYFRAME_NAMES),
+        "duration_s": (0.0, "stop after this much wall time, 0 = never [s]", None),
+        "faults": ([], "scripted faults, KIND[:TARGET]@START[+DURATION]", None),
+        "force_gain_unit": ("", "how the emulated BEARs read p/d_gain_force (the robot's truth); "
+                                "'' = as hardware_config says", None),
+        "turnaround_us": (20.0, "BEAR reply turnaround [us]", None),
+        "ground_truth_rate_hz": (100.0, "sim/ground_truth and sim/contacts rate [Hz]; the "
+                                        "full-rate truth goes to truth_file", (0.001, 2000.0)),
+        "report_file": ("", "JSON report written at the end ('' = none)", None),
+        "truth_file": ("", "ground truth at 500 Hz written at the end as .npz (no middleware in "
+                           "the world's loop; '' = none)", None),
+    }
+
     def __init__(self):
         super().__init__("hil_world")
-
-        def param(name, default, description):
-            return declare_parameter(self, name, default, ParameterDescriptor(description=description))
-
-        config_file = param("hardware_config", "", "hardware YAML whose ports the world serves")
+        p = declare_parameters(self, self.PARAMS)
+        config_file = p["hardware_config"]
         if not config_file:
             raise ConfigError("hardware_config", "must name the hardware YAML the managers read")
-        self.seed = int(param("seed", 0, "seed of every noise source"))
-        keyframe = param("keyframe", "stand", "initial keyframe of the model (as sim_node: the robot "
-                                              "drops into damping and the controller stands it up)")
-        if keyframe not in KEYFRAME_NAMES:
-            raise ConfigError("keyframe", f"{keyframe!r} is not one of {KEYFRAME_NAMES}")
-        self.duration_s = float(param("duration_s", 0.0, "stop after this much wall time, 0 = never [s]"))
-        faults = [f for f in param("faults", [""], "scripted faults, KIND[:TARGET]@START[+DURATION]") if f]
-        unit = param("force_gain_unit", "", "how the emulated BEARs read p/d_gain_force (the "
-                                            "robot's truth); '' = as hardware_config says")
-        turnaround_us = float(param("turnaround_us", 20.0, "BEAR reply turnaround [us]"))
-        truth_rate_hz = float(param("ground_truth_rate_hz", 100.0, "sim/ground_truth and sim/contacts "
-                                    "rate [Hz]; the full-rate truth goes to truth_file"))
-        self.report_file = param("report_file", "", "JSON report written at the end ('' = none)")
-        self.truth_file = param("truth_file", "", "ground truth at 500 Hz written at the end as .npz "
-                                                  "(no middleware in the world's loop; '' = none)")
-        if not 0 < truth_rate_hz <= 2000:
-            raise ConfigError("ground_truth_rate_hz", f"must be in (0, 2000], got {truth_rate_hz}")
-
+        self.seed = int(p["seed"])
+        keyframe = p["keyframe"]
+        self.duration_s = float(p["duration_s"])
+        faults = p["faults"]
+        unit = p["force_gain_unit"]
+        turnaround_us = float(p["turnaround_us"])
+        truth_rate_hz = float(p["ground_truth_rate_hz"])
+        self.report_file = p["report_file"]
+        self.truth_file = p["truth_file"]
         self.world, hw = world_from_hardware(config_file, seed=self.seed, keyframe=keyframe,
                                              force_gain_unit=unit, turnaround_us=turnaround_us,
                                              faults=faults)

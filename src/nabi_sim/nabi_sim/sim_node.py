@@ -46,7 +46,6 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
@@ -58,8 +57,9 @@ from nabi_model.robot_interface import CommandError, JointCommandArrays, command
 from nabi_model.safety import SafetyLimits, fault_kind, make_safe
 from nabi_msgs.msg import ActuatorStatus, FootContact, JointCommand
 from nabi_msgs.srv import ApplyPush, ResetSim, SetGroundTilt
-from nabi_ros import (LATEST_QOS, STATE_QOS, actuator_status_bytes, declare_parameter,
-                      decode_or_deserialize, joint_command_fields, publish_final, run_node, running)
+from nabi_ros import (LATEST_QOS, STATE_QOS, actuator_status_bytes, decode_or_deserialize,
+                      joint_command_fields, publish_final, run_node, running)
+from nabi_ros.parameters import declare_parameters
 from nabi_ros.cdr import (ClockEncoder, FootContactEncoder, ImuEncoder, JointCommandDecoder,
                           JointCommandEncoder, JointStateEncoder, OdometryEncoder,
                           encode_diagnostic_array, split_stamp)
@@ -92,7 +92,7 @@ def robot_limits(hardware_config: str) -> SafetyLimits:
 
 class SimNode(Node):
     PARAMS = {
-        # name: (default, description, range or choices)
+        # name: (default, description, range or choices) -- nabi_ros.parameters
         "control_period_s": (0.001, "control period: state published, command latched [s]", (0.0005, 0.02)),
         "imu_rate_hz": (400.0, "IMU output rate (VN-100: 800 Hz / divisor) [Hz]", (400.0, 800.0)),
         "clock_mode": ("realtime", "realtime (wall-clock paced) or lockstep", ("realtime", "lockstep")),
@@ -135,7 +135,10 @@ class SimNode(Node):
 
     def __init__(self):
         super().__init__("sim")
-        self.p = {name: self._declare(name, *spec) for name, spec in self.PARAMS.items()}
+        self.p = declare_parameters(self, self.PARAMS)
+        self.p["start_recorded_topics"] = [self.resolve_topic_name(t) for t in self.p["start_recorded_topics"]]
+        if self.p["imu_rate_hz"] not in (400.0, 800.0):
+            raise NabiError(f"parameter imu_rate_hz: {self.p['imu_rate_hz']} is not 400 or 800 (800 Hz / divisor)")
         if self.get_parameter("use_sim_time").value:
             # the simulator is the clock; it must not wait for /clock itself
             self.set_parameters([rclpy.parameter.Parameter("use_sim_time", value=False)])
@@ -213,23 +216,6 @@ class SimNode(Node):
             f"simulating NABi-2 from keyframe '{config.keyframe}', seed {config.seed}, "
             f"{self.p['clock_mode']} clock, control period {config.control_period_s * 1e3:.2f} ms, "
             f"physics {self.sim.physics_dt_s * 1e3:.2f} ms; actuators start in damping")
-
-    def _declare(self, name, default, description, bounds):
-        descriptor = ParameterDescriptor(description=description, read_only=True)
-        if isinstance(default, list):  # a string array (an empty default names no type)
-            descriptor.type = ParameterType.PARAMETER_STRING_ARRAY
-            value = declare_parameter(self, name, rclpy.Parameter.Type.STRING_ARRAY, descriptor)
-            return [self.resolve_topic_name(str(t)) for t in (value or []) if str(t)]
-        if isinstance(bounds, tuple) and isinstance(default, float):
-            descriptor.floating_point_range = [FloatingPointRange(from_value=bounds[0], to_value=bounds[1])]
-        elif isinstance(bounds, tuple) and isinstance(default, int) and not isinstance(default, bool):
-            descriptor.integer_range = [IntegerRange(from_value=bounds[0], to_value=bounds[1], step=1)]
-        value = declare_parameter(self, name, default, descriptor)
-        if isinstance(bounds, tuple) and isinstance(default, str) and value not in bounds:
-            raise NabiError(f"parameter {name}: {value!r} is not one of {bounds}")
-        if name == "imu_rate_hz" and value not in (400.0, 800.0):
-            raise NabiError(f"parameter imu_rate_hz: {value} is not 400 or 800 (800 Hz / divisor)")
-        return value
 
     def _open_viewer(self):
         try:

@@ -78,29 +78,35 @@ from nabi_model.safety import fault_kind, make_safe
 from nabi_msgs.msg import ActuatorStatus, JointCommand
 from nabi_ros import (COMMAND_QOS, actuator_status_msg, decode_or_deserialize, joint_command_fields,
                       joint_state_fields, publish_final)
+from nabi_ros.parameters import declare_parameters
 from nabi_ros.cdr import (JointCommandDecoder, JointCommandEncoder, JointStateDecoder,
                           JointStateEncoder, split_stamp)
 
 from nabi_hw.bear_backend import BearChainBackend, safety_limits
 from nabi_hw.config import load_hardware_config
 from nabi_hw.merge import HalfMerger
-from nabi_hw.nodes.common import (STATE_QOS, HardwareNode, declare_string, diagnostic_status, diagnostics_bytes,
+from nabi_hw.nodes.common import (STATE_QOS, HardwareNode, diagnostic_status, diagnostics_bytes,
                                   require_system_clock, run_node,
                                   stamp_msg, stamp_s)
 
 
 class BearManager(HardwareNode):
+    PARAMS = {
+        # name: (default, description, range or choices) -- nabi_ros.parameters
+        "chain": ("", f"limb chain this process owns (required): {' or '.join(LEG_NAMES)}", None),
+        "config_file": ("", "hardware YAML (ports, IDs, polarity, offsets, limits, rates); "
+                            "empty: nabi_hw/config/hardware.yaml", None),
+    }
+
     def __init__(self):
         super().__init__("bear_manager")
         require_system_clock(self)
-        chain = declare_string(self, "chain", "", "limb chain this process owns: front or back")
+        p = declare_parameters(self, self.PARAMS)
+        chain = p["chain"]
         if chain not in LEG_NAMES:
             raise ConfigError("chain", f"parameter chain must be one of {LEG_NAMES}, "
                                        f"got {chain!r}")
-        path = declare_string(self, "config_file", "",
-                              "hardware YAML (ports, IDs, polarity, offsets, limits, rates); "
-                              "empty: nabi_hw/config/hardware.yaml")
-        hw = load_hardware_config(path or None)
+        hw = load_hardware_config(p["config_file"] or None)
         self.chain = chain
         self.hw = hw
         self.cfg = hw.chains[chain]

@@ -1,8 +1,9 @@
-"""Pieces the hardware manager nodes share: QoS, stamps, declared parameters, diagnostics.
+"""Pieces the hardware manager nodes share: QoS, stamps, the system clock, diagnostics.
 
 Same conventions as the simulator node (nabi_sim.sim_node): state topics nabi_ros.STATE_QOS
 (reliable, depth 1000),
-parameters typed, described and read-only, one DiagnosticStatus per loop.
+parameters from one PARAMS table per node (nabi_ros.parameters: typed, described, read-only), one
+DiagnosticStatus per loop.
 """
 from __future__ import annotations
 
@@ -10,27 +11,16 @@ import sys
 from collections.abc import Callable, Iterable
 
 from diagnostic_msgs.msg import DiagnosticStatus
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
 from nabi_model.errors import NabiError
 from nabi_ros import run_node as _run_node
 from nabi_ros import running
 from nabi_ros.cdr import encode_diagnostic_array, split_stamp
-from nabi_ros import STATE_QOS, declare_parameter, stamp_msg, stamp_s  # noqa: F401  (re-exported for the nodes)
+from nabi_ros import STATE_QOS, stamp_msg, stamp_s  # noqa: F401  (re-exported for the nodes)
 
 LEVEL_NAMES = {DiagnosticStatus.OK: "OK", DiagnosticStatus.WARN: "WARN",
                DiagnosticStatus.ERROR: "ERROR", DiagnosticStatus.STALE: "STALE"}
-
-
-def declare_string(node: Node, name: str, default: str, description: str,
-                   choices: tuple[str, ...] | None = None) -> str:
-    """A read-only string parameter; ``choices`` are checked (NabiError naming it)."""
-    descriptor = ParameterDescriptor(description=description, read_only=True)
-    value = declare_parameter(node, name, default, descriptor)
-    if choices is not None and value not in choices:
-        raise NabiError(f"parameter {name}: {value!r} is not one of {choices}")
-    return value
 
 
 def require_system_clock(node: Node) -> None:

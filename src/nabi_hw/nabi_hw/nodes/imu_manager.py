@@ -31,6 +31,7 @@ from sensor_msgs.msg import Imu
 
 from nabi_model.realtime import IdleCollector, LoopStats
 from nabi_ros import publish_final
+from nabi_ros.parameters import declare_parameters
 from nabi_ros.cdr import ImuEncoder
 
 from nabi_hw.config import load_hardware_config
@@ -38,7 +39,7 @@ from nabi_hw.core.vn100_protocol import BinaryOutputConfig, Vn100TimeoutError, t
 from nabi_hw.drivers.vn100 import Vn100
 
 OPEN_PATIENCE_S = 2.0
-from nabi_hw.nodes.common import (STATE_QOS, HardwareNode, declare_string, diagnostic_status, diagnostics_bytes,
+from nabi_hw.nodes.common import (STATE_QOS, HardwareNode, diagnostic_status, diagnostics_bytes,
                                   require_system_clock, run_node)
 
 
@@ -47,13 +48,16 @@ def diagonal(variances) -> list[float]:
 
 
 class ImuManager(HardwareNode):
+    PARAMS = {
+        # name: (default, description, range or choices) -- nabi_ros.parameters
+        "config_file": ("", "hardware YAML (imu section: port, baud, rate, frame, noise); "
+                            "empty: nabi_hw/config/hardware.yaml", None),
+    }
+
     def __init__(self):
         super().__init__("imu_manager")
         require_system_clock(self)
-        path = declare_string(self, "config_file", "",
-                              "hardware YAML (imu section: port, baud, rate, frame, noise); "
-                              "empty: nabi_hw/config/hardware.yaml")
-        self.cfg = load_hardware_config(path or None).imu
+        self.cfg = load_hardware_config(declare_parameters(self, self.PARAMS)["config_file"] or None).imu
         cfg = self.cfg
         self.imu = Vn100(cfg.port, baudrate=cfg.baudrate,
                          output=BinaryOutputConfig(rate_hz=cfg.rate_hz),

@@ -14,19 +14,27 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from nabi_model import model as nabi_model
-from nabi_model.names import JOINT_NAMES
+from nabi_model.errors import NabiError
+from nabi_model.names import JOINT_NAMES, KEYFRAME_NAMES
 from nabi_model.robot_interface import MODE_IMPEDANCE
 from nabi_msgs.msg import JointCommand
 from nabi_ros import init_with_stop_signals, running
+from nabi_ros.parameters import declare_parameters, print_help_if_asked
 from nabi_sim.sim_node import STATE_QOS
 
 
 class HoldPeer(Node):
+    PARAMS = {
+        # name: (default, description, range or choices) -- nabi_ros.parameters
+        "keyframe": ("stand", "the keyframe of the model whose joint angles it holds", KEYFRAME_NAMES),
+        "kp_nm_per_rad": (200.0, "joint stiffness of the hold [N m/rad]", (0.0, 1000.0)),
+        "kd_nm_s_per_rad": (3.0, "joint damping of the hold [N m s/rad]", (0.0, 100.0)),
+    }
+
     def __init__(self):
         super().__init__("hold_peer")
-        keyframe = self.declare_parameter("keyframe", "stand").value
-        kp = float(self.declare_parameter("kp_nm_per_rad", 200.0).value)
-        kd = float(self.declare_parameter("kd_nm_s_per_rad", 3.0).value)
+        p = declare_parameters(self, self.PARAMS)
+        keyframe, kp, kd = p["keyframe"], p["kp_nm_per_rad"], p["kd_nm_s_per_rad"]
         q_goal = nabi_model.keyframe_qpos(nabi_model.load_mujoco(), keyframe)[7:13].tolist()
         n = len(JOINT_NAMES)
         self.cmd = JointCommand(name=list(JOINT_NAMES), mode=[MODE_IMPEDANCE] * n, position_rad=q_goal,
@@ -44,25 +52,32 @@ class HoldPeer(Node):
 
 
 def main(args=None) -> int:
+    if print_help_if_asked("hold_peer", HoldPeer, sys.argv if args is None else args):
+        return 0
     # stopped as the nodes under nabi_ros.run_node are: a signal ends the loop, never raises
     # inside a callback
     init_with_stop_signals(args)
-    node = HoldPeer()
-    # the same executor and loop as the gait controller (rclpy.spin with the events executor
-    # does not return on shutdown in this rclpy; spin_once does)
-    from rclpy.experimental import EventsExecutor
-    executor = EventsExecutor()
-    executor.add_node(node)
+    node = None
+    code = 0
     try:
+        node = HoldPeer()
+        # the same executor and loop as the gait controller (rclpy.spin with the events
+        # executor does not return on shutdown in this rclpy; spin_once does)
+        from rclpy.experimental import EventsExecutor
+        executor = EventsExecutor()
+        executor.add_node(node)
         while running():
             executor.spin_once(timeout_sec=0.05)
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         pass
+    except NabiError as exc:  # a parameter it does not accept, named
+        print(f"hold_peer: {exc}", file=sys.stderr)
+        code = 2
     finally:
-        node.destroy_node()
+        if node is not None:
+            node.destroy_node()
         rclpy.try_shutdown()
-    return 0
-
+    return code
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -1,0 +1,76 @@
+"""`--help` and `-h` on every installed executable (what `ros2 run PACKAGE EXECUTABLE --help`
+runs) print its usage and exit 0 by themselves, starting nothing: no middleware (no log line of
+rclpy), no simulation (`ros2 run nabi_sim sim_node --help` used to start one, a second /clock
+beside a running graph). A node lists each parameter of its PARAMS table -- the table it declares
+from, which run_node holds it to at every start -- with type, default, range or choices and
+description; the flag is found before the `--ros-args ...` that `ros2 run` appends."""
+import importlib
+import inspect
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from graph_processes import claim_domain, isolated_env  # noqa: E402
+from package_check import console_scripts  # noqa: E402
+
+rclpy = pytest.importorskip("rclpy")
+from ament_index_python.packages import get_package_prefix  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+
+from nabi_ros.parameters import type_name  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPTS = [(package_dir.name, *script) for package_dir in sorted((ROOT / "src").glob("*/"))
+           if (package_dir / "setup.py").exists() for script in console_scripts(package_dir)]
+NOT_NODES = {"nabi_bear_emulator", "nabi_vn100_emulator", "hil_world_plain"}  # argparse programs
+
+
+def node_class(module_name: str):
+    """The node class a module defines with a PARAMS table, or None (not a ROS node)."""
+    module = importlib.import_module(module_name)
+    classes = [c for c in vars(module).values() if inspect.isclass(c) and issubclass(c, Node)
+               and c.__module__ == module.__name__ and "PARAMS" in vars(c)]
+    assert len(classes) <= 1, classes
+    return classes[0] if classes else None
+
+
+def test_every_node_entry_point_is_covered():
+    names = {script for _, script, _, _ in SCRIPTS}
+    assert {"sim_node", "hil_world", "hold_peer", "gait_controller", "estimator_node",
+            "bear_manager", "imu_manager", "recorder", "teleop"} | NOT_NODES <= names, names
+    for _, script, module, _ in SCRIPTS:
+        assert (node_class(module) is None) == (script in NOT_NODES), script
+
+
+def shown(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    return repr(value) if isinstance(value, str) else str(value)
+
+
+@pytest.mark.parametrize("package, script, module", [s[:3] for s in SCRIPTS],
+                         ids=[s[1] for s in SCRIPTS])
+def test_help_prints_the_parameters_and_exits_0_starting_nothing(package, script, module):
+    executable = Path(get_package_prefix(package)) / "lib" / package / script
+    assert executable.exists(), f"{executable}: not installed where ros2 run looks"
+    env = isolated_env(claim_domain("node_help"))
+    cls = node_class(module)
+    for args in (["--help"], ["-h", "--ros-args", "-p", "use_sim_time:=true"]):
+        # a node that started instead would not end by itself: the timeout fails the test
+        out = subprocess.run([str(executable), *args], env=env, capture_output=True, text=True,
+                             timeout=120)
+        assert out.returncode == 0, (args, out.stderr)
+        assert out.stdout.startswith("usage:"), out.stdout[:300]
+        assert "Traceback" not in out.stderr and "[INFO]" not in out.stderr + out.stdout, out.stderr
+        if cls is None:
+            continue
+        lines = out.stdout.splitlines()
+        for name, (default, description, _) in cls.PARAMS.items():
+            head = [i for i, line in enumerate(lines) if line.startswith(f"  {name}  ")]
+            assert len(head) == 1, f"{script} --help: {name} listed {len(head)} times"
+            entry = " ".join(" ".join(lines[head[0]:head[0] + 6]).split())
+            assert f"{type_name(default)}, default {shown(default)}" in entry, entry
+            assert " ".join(description.split()[:4]) in entry, entry
