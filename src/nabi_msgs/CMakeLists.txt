@@ -34,5 +34,16 @@ if(BUILD_TESTING)
     TIMEOUT 600)
 endif()
 
+# The underlay of ROS 2 PyPI wheels this package is built against, for install/setup.* to
+# bring in (env-hooks/ros_wheels_underlay.sh.in): the prefix holding the std_msgs found above,
+# when it has no setup script of its own (a wheel's Python prefix; a full ROS install has one,
+# and colcon's setup scripts chain it already: then the hook is left empty).
+get_filename_component(NABI_ROS_WHEELS_PREFIX "${std_msgs_DIR}/../../.." ABSOLUTE)
+if(EXISTS "${NABI_ROS_WHEELS_PREFIX}/local_setup.sh"
+   OR NOT EXISTS "${NABI_ROS_WHEELS_PREFIX}/share/ament_index/resource_index/packages/rclpy")
+  set(NABI_ROS_WHEELS_PREFIX "")
+endif()
+ament_environment_hooks("${CMAKE_CURRENT_SOURCE_DIR}/env-hooks/ros_wheels_underlay.sh.in")
+
 ament_export_dependencies(rosidl_default_runtime)
 ament_package()
