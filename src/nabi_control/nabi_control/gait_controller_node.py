@@ -25,7 +25,6 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState
 
@@ -35,9 +34,10 @@ from nabi_model.realtime import IdleCollector, LoopStats
 from nabi_model.robot_interface import ImuSample, JointMeasurements, StateEstimate
 from nabi_msgs.msg import ActuatorStatus, EstimatorStatus, GaitState, JointCommand
 from nabi_msgs.srv import SetGait
-from nabi_ros import (LATEST_QOS, STATE_QOS, declare_parameter, decode_or_deserialize,
-                      estimator_health_fields, imu_fields, joint_state_fields, odometry_fields,
-                      publish_final, run_node, running)
+from nabi_ros import (LATEST_QOS, STATE_QOS, decode_or_deserialize, estimator_health_fields,
+                      imu_fields, joint_state_fields, odometry_fields, publish_final, run_node,
+                      running)
+from nabi_ros.parameters import declare_parameters
 from nabi_ros.cdr import (JointCommandEncoder, JointStateDecoder, decode_estimator_health, decode_imu,
                           decode_odometry, encode_diagnostic_array, encode_gait_state, split_stamp)
 
@@ -46,6 +46,7 @@ from nabi_control.core.gait_controller import GaitController, shown
 
 N = len(JOINT_NAMES)
 HEALTH_LOG_PERIOD_S = 2.0  # the shortest interval between log lines on the estimator's verdict
+CMD_VEL_WARN_PERIOD_S = 1.0  # the shortest interval between warnings of cmd_vel not used as given
 
 
 class JointSample(NamedTuple):
@@ -67,48 +68,51 @@ class OdometrySample(NamedTuple):
 
 
 class GaitControllerNode(Node):
+    PARAMS = {
+        # name: (default, description, range or choices) -- nabi_ros.parameters
+        "control_rate_hz": (1000.0, "most ticks per second [Hz]", (50.0, 2000.0)),
+        "joint_state_rate_hz": (0.0, "joint states per second the robot delivers (its bus rate; "
+                                     "the loop ticks at the lower of this and control_rate_hz, the "
+                                     "period of its deadline accounting) [Hz]; 0: control_rate_hz",
+                                (0.0, 10000.0)),
+        "cmd_vel_timeout_s": (0.5, "older cmd_vel counts as zero [s]", (0.01, 10.0)),
+        "estimate_timeout_s": (0.1, "estimates received longer ago, or stamped longer before the "
+                                    "joint state a tick answers, are ignored [s]", (0.001, 5.0)),
+        "state_rate_hz": (200.0, "gait/state rate between events [Hz]", (1.0, 2000.0)),
+        "estimate_source": ("odom", "odom (the estimator) or ground_truth (sim/ground_truth, for "
+                                    "tests)", ("odom", "ground_truth")),
+        "initial_gait": ("", "gait to enter once standing ('' = stay passive unless auto_stand)",
+                         ("", *GAIT_NAMES)),
+        "auto_stand": (False, "request stand at start", None),
+        "roll_controller": (True, "the roll controller of section 3.4.1 (eq 3.7 and the recovery "
+                                  "step); false only for experiments like Fig 3.7b's push without it",
+                            None),
+        "max_yaw_rate_rad_s": (0.5, "cmd_vel.angular.z is clamped to this [rad/s]; 0 turns every "
+                                    "gait's turning off", (0.0, 3.0)),
+        "turning_gaits": ("walk", "the gaits that follow cmd_vel.angular.z with the hip yaw joints, "
+                                  "comma-separated, of " + ", ".join(TURNABLE_GAITS) + " ('' none). "
+                                  "The walk turns at up to 0.15 rad/s in place and along arcs; the "
+                                  "pronking gaits are an experiment: in some runs the robot falls "
+                                  "sideways after seconds of turning (issue 15)", None),
+    }
+
     def __init__(self, **node_kwargs):
         super().__init__("gait_controller", **node_kwargs)
-
-        def param(name, default, description, low=None, high=None):
-            d = ParameterDescriptor(description=description, read_only=True)
-            if low is not None:
-                d.floating_point_range = [FloatingPointRange(from_value=low, to_value=high)]
-            return declare_parameter(self, name, default, d)
-
-        self.rate_hz = param("control_rate_hz", 1000.0, "most ticks per second [Hz]", 50.0, 2000.0)
-        state_rate_hz = param("joint_state_rate_hz", 0.0, "joint states per second the robot "
-                              "delivers (its bus rate; the loop ticks at the lower of this and "
-                              "control_rate_hz, the period of its deadline accounting) [Hz]; "
-                              "0: control_rate_hz", 0.0, 10000.0)
-        self.cmd_timeout_s = param("cmd_vel_timeout_s", 0.5, "older cmd_vel counts as zero [s]", 0.01, 10.0)
-        self.estimate_timeout_s = param("estimate_timeout_s", 0.1, "estimates received longer ago, or "
-                                        "stamped longer before the joint state a tick answers, are "
-                                        "ignored [s]", 0.001, 5.0)
-        self.state_rate_hz = param("state_rate_hz", 200.0, "gait/state rate between events [Hz]", 1.0, 2000.0)
-        self.estimate_source = param("estimate_source", "odom",
-                                     "odom (the estimator) or ground_truth (sim/ground_truth, for tests)")
-        self.initial_gait = param("initial_gait", "", "gait to enter once standing ('' = stay passive "
-                                  "unless auto_stand)")
-        self.auto_stand = param("auto_stand", False, "request stand at start")
-        roll_controller = param("roll_controller", True, "the roll controller of section 3.4.1 "
-                                "(eq 3.7 and the recovery step); false only for experiments like "
-                                "Fig 3.7b's push without it")
-        max_yaw_rate = param("max_yaw_rate_rad_s", 0.5, "cmd_vel.angular.z is clamped to this "
-                             "[rad/s]; 0 turns every gait's turning off", 0.0, 3.0)
-        turning = param("turning_gaits", "walk", "the gaits that follow cmd_vel.angular.z with "
-                        "the hip yaw joints, comma-separated, of " + ", ".join(TURNABLE_GAITS) +
-                        " ('' none). The walk turns at up to 0.15 rad/s in place and along arcs; "
-                        "the pronking gaits are an experiment: in some runs the robot falls "
-                        "sideways after seconds of turning (issue 15)")
-        turning_gaits = tuple(g.strip() for g in turning.split(",") if g.strip())
+        p = declare_parameters(self, self.PARAMS)
+        self.rate_hz = p["control_rate_hz"]
+        state_rate_hz = p["joint_state_rate_hz"]
+        self.cmd_timeout_s = p["cmd_vel_timeout_s"]
+        self.estimate_timeout_s = p["estimate_timeout_s"]
+        self.state_rate_hz = p["state_rate_hz"]
+        self.estimate_source = p["estimate_source"]
+        self.initial_gait = p["initial_gait"]
+        self.auto_stand = p["auto_stand"]
+        roll_controller = p["roll_controller"]
+        max_yaw_rate = p["max_yaw_rate_rad_s"]
+        turning_gaits = tuple(g.strip() for g in p["turning_gaits"].split(",") if g.strip())
         for g in turning_gaits:
             if g not in TURNABLE_GAITS:
                 raise NabiError(f"parameter turning_gaits: {g!r} is not one of {TURNABLE_GAITS}")
-        if self.estimate_source not in ("odom", "ground_truth"):
-            raise NabiError(f"parameter estimate_source: {self.estimate_source!r} is not odom or ground_truth")
-        if self.initial_gait and self.initial_gait not in GAIT_NAMES:
-            raise NabiError(f"parameter initial_gait: {self.initial_gait!r} is not one of {GAIT_NAMES}")
         config = GaitControllerConfig(control_period_s=1.0 / self.rate_hz, max_yaw_rate_rad_s=max_yaw_rate,
                                       turning_gaits=turning_gaits)
         config = dataclasses.replace(config, balance=dataclasses.replace(config.balance,
@@ -148,6 +152,8 @@ class GaitControllerNode(Node):
         self._health_log_pending = False  # a change not in the log yet
         self._health_logged_wall = -math.inf
         self._last_tick_wall = -math.inf
+        self._cmd_vel_warned = (0, 0, 0, 0)  # cmd_vel_counts at the last warning about them
+        self._cmd_vel_warned_wall = -math.inf
         self._oldest_estimate_s = 0.0    # the largest such age
         self._index = None
         self._cmd_cdr = JointCommandEncoder(JOINT_NAMES)
@@ -265,6 +271,33 @@ class GaitControllerNode(Node):
             self._health_log_pending
             and time.monotonic() - self._health_logged_wall >= HEALTH_LOG_PERIOD_S)
 
+    def _cmd_vel_count_values(self) -> tuple[int, int, int, int]:
+        c = self.controller.cmd_vel_counts
+        return c.nonfinite_linear_x, c.nonfinite_angular_z, c.clamped_linear_x, c.clamped_angular_z
+
+    def cmd_vel_warning_due(self) -> bool:
+        """Whether the core has not used cmd_vel as given (not finite, or clamped) since the last
+        warning, and that was at least CMD_VEL_WARN_PERIOD_S ago."""
+        return (self._cmd_vel_count_values() != self._cmd_vel_warned
+                and time.monotonic() - self._cmd_vel_warned_wall >= CMD_VEL_WARN_PERIOD_S)
+
+    def warn_cmd_vel(self) -> None:
+        """One warning: the ticks since the last one whose cmd_vel was not finite (used as 0) or
+        clamped, per axis, and the last command so changed as given. From the loop's idle time
+        after a tick, at most every CMD_VEL_WARN_PERIOD_S (a command repeated at 1 kHz would
+        otherwise write a line per tick); the counts of the whole run are on diagnostics."""
+        values = self._cmd_vel_count_values()
+        new = [now - before for now, before in zip(values, self._cmd_vel_warned)]
+        self._cmd_vel_warned, self._cmd_vel_warned_wall = values, time.monotonic()
+        cfg = self.controller.config
+        what = ("linear.x not finite (used as 0)", "angular.z not finite (used as 0)",
+                f"linear.x clamped to [{-cfg.max_backward_speed_m_s:g}, {cfg.max_forward_speed_m_s:g}] m/s",
+                f"angular.z clamped to [{-cfg.max_yaw_rate_rad_s:g}, {cfg.max_yaw_rate_rad_s:g}] rad/s")
+        said = "; ".join(f"{label} in {n} ticks" for label, n in zip(what, new) if n)
+        given = self.controller.cmd_vel_counts.last_given
+        self.get_logger().warning(f"cmd_vel (linear.x {given[0]:g}, angular.z {given[1]:g}) not used "
+                                  f"as given: {said} (cmd_vel_* counts on diagnostics)")
+
     def _on_twist(self, msg: Twist) -> None:
         self._cmd_vel = (msg.linear.x, msg.angular.z)
         self._cmd_rx_s = self._now_s()
@@ -376,6 +409,9 @@ class GaitControllerNode(Node):
                   ("estimate_healthy", str(self._estimate_healthy)),
                   ("estimate_health_reason", self._estimate_health_reason),
                   ("unhealthy_estimate_ticks", self.controller.unhealthy_estimate_ticks),
+                  *zip(("cmd_vel_nonfinite_linear_x_ticks", "cmd_vel_nonfinite_angular_z_ticks",
+                        "cmd_vel_clamped_linear_x_ticks", "cmd_vel_clamped_angular_z_ticks"),
+                       self._cmd_vel_count_values()),
                   ("roll_controller", "on" if self.controller.config.balance.roll_controller else "OFF"),
                   ("realtime", self.realtime_line), ("gc_collections", self.idle_collector.collections),
                   ("gc_longest_ms", f"{self.idle_collector.longest_s * 1e3:.3f}"),
@@ -389,10 +425,12 @@ class GaitControllerNode(Node):
             split_stamp(self.get_clock().now().nanoseconds * 1e-9), [status]))
 
     def close(self) -> None:
-        """The estimator's last verdict into the log if it is not there yet, and the whole run's
-        diagnostics once more, as the node stops."""
+        """The estimator's last verdict and the last cmd_vel not used as given into the log if
+        they are not there yet, and the whole run's diagnostics once more, as the node stops."""
         if self._health_log_pending:
             self._log_health(time.monotonic())
+        if self._cmd_vel_count_values() != self._cmd_vel_warned:
+            self.warn_cmd_vel()
         publish_final(self._publish_diagnostics)
 
     def run(self, executor) -> int:
@@ -414,6 +452,8 @@ class GaitControllerNode(Node):
                     if self.health_report_waiting():
                         self._last_diag_wall = time.monotonic()
                         self.report_health()
+                    elif self.cmd_vel_warning_due():
+                        self.warn_cmd_vel()
                     elif time.monotonic() - self._last_diag_wall > 1.0:
                         self._last_diag_wall = time.monotonic()
                         self._publish_diagnostics()
