@@ -9,4 +9,4 @@
     discovery_max_period_s: 8.0  # doubling after each search that finds nothing new, up to [s]
     queue_depth: 10000         # per-subscription queue: 10 s at 1 kHz [messages]
     chunk_size_bytes: 1048576  # uncompressed MCAP chunk before zstd [bytes]
-    drain_s: 0.5               # on stop, serve what already arrived for at most this long [s]
+    drain_s: 2.0               # on stop, drain at most this long: until the simulator's last messages are held [s]

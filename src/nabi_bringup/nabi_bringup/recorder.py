@@ -32,17 +32,24 @@ Hidden topics (a name part starting with `_`) are skipped unless named.
 
 Stopping: SIGINT or SIGTERM (or `duration_s` of wall time) ends the recording cleanly. The
 signal handlers only set a flag; the main loop then stops discovering, serves what DDS already
-holds (for at most `drain_s`, less once nothing more arrives), lets the writer thread empty the
-queue, and finishes the MCAP file and metadata.yaml. A second signal skips the draining, never
-the finishing.
+holds, lets the writer thread empty the queue, and finishes the MCAP file and metadata.yaml. A
+second signal skips the draining, never the finishing. How long it drains (`Tails`): the
+simulator's last diagnostics, published as it stops, say the stamp of the last message it
+published on each topic; the recorder drains until it holds every one of them (for at most
+`drain_s`), and says which ends it lacks if it gives up. Without a simulator in the graph (none
+of its diagnostics seen) it drains until nothing has arrived for a tenth of `drain_s`. (A gap
+of 50 ms once ended the draining under load with the last 86 ms of joint_states still on their
+way: the end of a run, a fall, is what people look at.)
 """
 from __future__ import annotations
 
 import importlib
+import json
 import math
 import re
 import signal
 import sys
+import struct
 import threading
 import time
 from collections import deque
@@ -75,6 +82,76 @@ def message_class(type_name: str):
 
 def is_hidden(topic: str) -> bool:
     return any(part.startswith("_") for part in topic.split("/") if part)
+
+
+STAMPED_FIRST_FIELDS = ("std_msgs/Header", "Header", "builtin_interfaces/Time")
+"""A message whose first field is one of these starts (after the 4-byte CDR encapsulation) with
+its stamp's int32 sec and uint32 nanosec."""
+SIMULATION_STATUS_SUFFIX = ": simulation"   # sim_node's diagnostics status name ends so
+PROMISE_KEY = "published_last_stamps"       # ... and its last one carries this key
+
+
+def first_field_is_stamp(schema_text: str) -> bool:
+    """Whether a ros2msg schema's top-level message begins with a header or a time stamp (its
+    first field: constants, `type NAME=value`, take no place in the serialized bytes)."""
+    for line in schema_text.splitlines():
+        line = line.split("#", 1)[0].strip()
+        if line.startswith("=") or line.startswith("MSG:"):
+            return False   # the top-level message ended without a field
+        parts = line.split()
+        if len(parts) >= 2 and "=" not in line:
+            return parts[0] in STAMPED_FIRST_FIELDS
+    return False
+
+
+def cdr_stamp_s(data: bytes) -> float | None:
+    """The leading stamp of a serialized message that starts with one (see STAMPED_FIRST_FIELDS),
+    s; None for bytes too short or not little-endian CDR."""
+    if len(data) < 12 or data[1] not in (0x01, 0x03):   # CDR_LE, PL_CDR_LE
+        return None
+    sec, nanosec = struct.unpack_from("<iI", data, 4)
+    return sec + nanosec * 1e-9
+
+
+class Tails:
+    """What the recorder holds of each topic's end, against what the simulator says it published.
+
+    `newest[topic]`: the newest stamp received on a stamped topic; `promised[topic]`: the stamp
+    of the simulator's last message on it (its final diagnostics' published_last_stamps);
+    `expect_promise`: a simulator's diagnostics were seen, so a promise is coming."""
+
+    def __init__(self):
+        self.newest: dict[str, float] = {}
+        self.promised: dict[str, float] = {}
+        self.expect_promise = False
+
+    def stamp(self, topic: str, data: bytes) -> None:
+        t = cdr_stamp_s(data)
+        if t is not None and t > self.newest.get(topic, -math.inf):
+            self.newest[topic] = t
+
+    def diagnostics(self, statuses) -> None:
+        """Take a DiagnosticArray's statuses: a simulator's, and its promise when it carries one."""
+        for status in statuses:
+            if not status.name.endswith(SIMULATION_STATUS_SUFFIX):
+                continue
+            self.expect_promise = True
+            for kv in status.values:
+                if kv.key == PROMISE_KEY:
+                    try:
+                        promise = json.loads(kv.value)
+                    except ValueError:
+                        continue
+                    self.promised.update({str(k): float(v) for k, v in promise.items()})
+
+    def missing(self, recorded) -> dict[str, tuple[float | None, float]]:
+        """Topics of the promise that are recorded and whose end has not arrived: topic ->
+        (newest stamp held or None, the promised one)."""
+        return {topic: (self.newest.get(topic), t) for topic, t in self.promised.items()
+                if topic in recorded and self.newest.get(topic, -math.inf) < t - 1e-6}
+
+    def settled(self, recorded) -> bool:
+        return bool(self.promised) and not self.missing(recorded)
 
 
 def default_bag_name() -> str:
@@ -132,7 +209,9 @@ class Recorder(Node):
         "queue_depth": (10000, "depth of each subscription's queue (10 s at 1 kHz) [messages]", (10, 1000000)),
         "chunk_size_bytes": (1 << 20, "uncompressed MCAP chunk size before zstd compression [bytes]", (1024, 1 << 30)),
         "duration_s": (0.0, "stop after this much wall time, 0 = until SIGINT/SIGTERM [s]", (0.0, 1e7)),
-        "drain_s": (0.5, "on stop, serve what has arrived for at most this long (until quiet for a tenth of it) [s]", (0.0, 10.0)),
+        "drain_s": (2.0, "on stop, serve what has arrived for at most this long: until the simulator's "
+                    "last message on each topic is held, or without a simulator until quiet for a tenth of it [s]",
+                    (0.0, 10.0)),
     }
 
     def __init__(self):
@@ -150,6 +229,7 @@ class Recorder(Node):
         self._recording: dict[str, object] = {}
         self._refused: set[str] = set()  # topics that cannot be recorded; said once
         self.received = 0
+        self.tails = Tails()
         self.wanted = [self.resolve_topic_name(t) for t in self.p["topics"]]
         self._discovery_period_s = float(self.p["discovery_period_s"])
         self._next_discovery_s = -math.inf
@@ -218,16 +298,39 @@ class Recorder(Node):
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=int(self.p["queue_depth"]),
                          reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
-        put, now_ns = self._put, time.time_ns
+        put, now_ns, tails = self._put, time.time_ns, self.tails
 
         def on_message(data: bytes, channel=channel) -> None:
             # callbacks store: stamp the receive time and hand the bytes to the writer thread
             put((channel, data, now_ns()))
             self.received += 1
 
-        self._recording[topic] = self.create_subscription(cls, topic, on_message, qos, raw=True)
+        if first_field_is_stamp(schema):
+            def on_stamped(data: bytes, channel=channel, topic=topic) -> None:
+                on_message(data, channel)
+                tails.stamp(topic, data)   # the newest stamp held (Tails: how long to drain)
+            callback = on_stamped
+        else:
+            callback = on_message
+        if type_name in ("diagnostic_msgs/msg/DiagnosticArray", "diagnostic_msgs/DiagnosticArray"):
+            from rclpy.serialization import deserialize_message
+
+            def on_diagnostics(data: bytes, channel=channel) -> None:
+                callback(data, channel)
+                try:   # (a few messages a second: the simulator's, with its final stamps)
+                    tails.diagnostics(deserialize_message(data, cls).status)
+                except Exception:  # noqa: BLE001 - bytes it cannot read are recorded all the same
+                    pass
+            handler = on_diagnostics
+        else:
+            handler = callback
+
+        self._recording[topic] = self.create_subscription(cls, topic, handler, qos, raw=True)
         self.get_logger().info(f"recording {topic} ({type_name}, "
                                f"{'reliable' if reliable else 'best effort'})")
+
+    def recorded_topics(self) -> set[str]:
+        return set(self._recording)
 
     # --- stopping ---------------------------------------------------------------------------
     def stop_subscriptions(self) -> None:
@@ -266,18 +369,41 @@ def spin_until_stopped(node: Recorder, executor, stop: StopFlag) -> None:
     deadline = time.monotonic() + duration if duration > 0 else math.inf
     while not stop and time.monotonic() < deadline and node.writer.error is None:
         executor.spin_once(timeout_sec=0.1)
-    # drain: serve what DDS already holds (the last messages of a node that just ended) until
-    # nothing has arrived for a tenth of drain_s, for at most drain_s
+    # drain: serve what DDS already holds (the last messages of a node that just ended), for at
+    # most drain_s: until every end the simulator promised is held (Tails), or, with no
+    # simulator in the graph, until nothing has arrived for a tenth of drain_s
     drain_s = float(node.p["drain_s"])
     quiet_s = drain_s / 10
     started = quiet_since = time.monotonic()
     last = node.received
+    tails, recorded = node.tails, node.recorded_topics
     while stop.count < 2 and time.monotonic() - started < drain_s:
-        executor.spin_once(timeout_sec=quiet_s)
+        if tails.settled(recorded()):
+            break
+        executor.spin_once(timeout_sec=min(quiet_s, 0.01) if tails.expect_promise else quiet_s)
         if node.received != last:
             quiet_since, last = time.monotonic(), node.received
-        elif time.monotonic() - quiet_since >= quiet_s:
+        elif not tails.expect_promise and time.monotonic() - quiet_since >= quiet_s:
             break
+    report_tails(node, time.monotonic() - started)
+
+
+def report_tails(node: Recorder, drained_s: float) -> None:
+    """Say, in one line, which ends of the run the bag lacks after draining."""
+    tails = node.tails
+    if tails.expect_promise and not tails.promised:
+        node.get_logger().warning(f"no final stamps from the simulator within {drained_s:.2f} s of "
+                                  "draining: the bag may lack the run's last messages")
+        return
+    missing = tails.missing(node.recorded_topics())
+    if tails.promised and not missing:
+        node.get_logger().info(f"drained {drained_s:.3f} s: the simulator's last message on each "
+                               f"of {len(tails.promised)} topics is in the bag")
+    elif missing:
+        node.get_logger().warning(
+            f"after {drained_s:.2f} s of draining the bag lacks the end of {len(missing)} topics: "
+            + ", ".join(f"{topic} to {'nothing' if held is None else f'{held:.3f}'} of {want:.3f} s"
+                        for topic, (held, want) in sorted(missing.items())))
 
 
 def main(args=None) -> int:

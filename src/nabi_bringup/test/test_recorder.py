@@ -161,3 +161,43 @@ def test_a_realtime_recorder_consumes_at_its_middleware_priority_and_writes_at_n
     assert main == os.SCHED_FIFO
     middleware = [p for name, policies in classes.items() if name.startswith("dds.ev.") for p in policies]
     assert middleware == [os.SCHED_FIFO], classes
+
+
+def test_tails_hold_the_drain_until_the_simulators_last_stamps_are_in():
+    """The recorder's drain (issue 18 item 5): the newest stamp of each stamped topic from its
+    serialized bytes, the simulator's promise from its final diagnostics, what is missing."""
+    from builtin_interfaces.msg import Time
+    from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+    from nabi_bringup.core.msgdefs import MessageDefinitions
+    from nabi_bringup.recorder import PROMISE_KEY, Tails, cdr_stamp_s, first_field_is_stamp
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState
+
+    defs = MessageDefinitions()
+    assert first_field_is_stamp(defs.schema_text("sensor_msgs/msg/JointState"))
+    assert first_field_is_stamp(defs.schema_text("rosgraph_msgs/msg/Clock"))
+    assert first_field_is_stamp(defs.schema_text("nabi_msgs/msg/ActuatorStatus"))  # constants first
+    assert not first_field_is_stamp(defs.schema_text("geometry_msgs/msg/Twist"))
+    msg = JointState()
+    msg.header.stamp = Time(sec=9, nanosec=999_000_000)
+    data = serialize_message(msg)
+    assert cdr_stamp_s(data) == pytest.approx(9.999)
+    assert cdr_stamp_s(b"\x00\x01") is None
+
+    tails = Tails()
+    recorded = {"/ns/joint_states", "/ns/imu/data"}
+    other = DiagnosticStatus(name="estimator: filter")
+    tails.diagnostics([other])
+    assert not tails.expect_promise and not tails.settled(recorded)
+    tails.diagnostics([DiagnosticStatus(name="sim: simulation", values=[KeyValue(key="steps", value="1")])])
+    assert tails.expect_promise and not tails.settled(recorded)   # a promise is coming
+    final = DiagnosticStatus(name="sim: simulation", values=[KeyValue(
+        key=PROMISE_KEY, value='{"/ns/joint_states": 9.999, "/ns/imu/data": 9.99875, "/ns/not_recorded": 3.0}')])
+    tails.diagnostics([final])
+    msg.header.stamp = Time(sec=9, nanosec=914_000_000)
+    tails.stamp("/ns/joint_states", serialize_message(msg))
+    assert tails.missing(recorded) == {"/ns/joint_states": (pytest.approx(9.914), 9.999),
+                                       "/ns/imu/data": (None, 9.99875)}
+    tails.stamp("/ns/joint_states", data)
+    tails.stamp("/ns/imu/data", data)
+    assert tails.missing(recorded) == {} and tails.settled(recorded)

@@ -38,6 +38,7 @@ rclpy's per-message conversion was most of this loop's cost. Subscribers see ord
 """
 from __future__ import annotations
 
+import json
 import math
 import sys
 import time
@@ -200,6 +201,7 @@ class SimNode(Node):
                                for leg in LEG_NAMES}
         self._applied = JointCommandArrays.damping()
         # sensor-to-command latency: wall time each state went out, matched by the answer's stamp
+        self._last_sent: dict = {}  # publisher -> (sec, nanosec) of its last message
         self._published_wall: dict[int, float] = {}
         # deadline accounting of the stepping loop (wall clock): ticks are steps, latency is
         # state-to-command; unanswered: steps taken before the state they follow was answered
@@ -268,6 +270,7 @@ class SimNode(Node):
             return response
         self._command, self._command_rx_sim_s = None, -math.inf
         self._published_wall.clear()
+        self._last_sent.clear()   # (a reset starts the stamps again)
         self._pacing_reset = True  # the loop re-anchors its clock: no sprint to the old time
         self.publish_state()
         response.success = True
@@ -337,15 +340,19 @@ class SimNode(Node):
         self._state_stamp_ns = stamp[0] * 1_000_000_000 + stamp[1]
         self._answered = False
         self.pub_joint.publish(self._joint_cdr.encode(stamp, *sim.joint_state()))
+        sent = self._last_sent
+        sent[self.pub_joint] = stamp
         published = self._published_wall
         published[stamp[0] * 1_000_000_000 + stamp[1]] = time.perf_counter()
         if len(published) > 256:
             del published[next(iter(published))]
         if self._steps % self._clock_every == 0:
             self.pub_clock.publish(self._clock_cdr.encode(stamp))
+            sent[self.pub_clock] = stamp
         for sample in sim.take_imu_samples():
+            sent[self.pub_imu] = imu_stamp = split_stamp(sample.stamp_s)
             self.pub_imu.publish(self._imu_cdr.encode(
-                split_stamp(sample.stamp_s), sample.orientation_xyzw.tolist(),
+                imu_stamp, sample.orientation_xyzw.tolist(),
                 sample.orientation_covariance.tolist(), sample.angular_velocity_rad_s.tolist(),
                 sample.angular_velocity_covariance.tolist(), sample.linear_acceleration_m_s2.tolist(),
                 sample.linear_acceleration_covariance.tolist()))
@@ -354,22 +361,33 @@ class SimNode(Node):
             self.pub_truth.publish(self._truth_cdr.encode(
                 stamp, gt.position_world_m.tolist(), gt.orientation_world_xyzw.tolist(),
                 gt.linear_velocity_base_m_s.tolist(), gt.angular_velocity_base_rad_s.tolist()))
+            sent[self.pub_truth] = stamp
         if self._steps % self._contacts_every == 0:
             contacts = sim.foot_contacts()
             in_contact = contacts.in_contact.tolist()
             self.pub_contacts.publish(self._contacts_cdr.encode(
                 stamp, in_contact, [float(c) for c in in_contact], contacts.normal_force_n.tolist()))
+            sent[self.pub_contacts] = stamp
         if self._steps % self._status_every == 0:
             self.pub_status.publish(actuator_status_bytes(JOINT_NAMES, sim.joint_measurements(), stamp))
+            sent[self.pub_status] = stamp
             a = self._applied
             for leg, idx in self._applied_index.items():
                 self.pub_applied[leg].publish(self._applied_cdr[leg].encode(
                     stamp, a.mode[idx].astype(np.uint8).tolist(), a.position_rad[idx].tolist(),
                     a.velocity_rad_s[idx].tolist(), a.effort_nm[idx].tolist(),
                     a.kp_nm_per_rad[idx].tolist(), a.kd_nm_s_per_rad[idx].tolist()))
+                sent[self.pub_applied[leg]] = stamp
 
-    def publish_diagnostics(self) -> None:
+    def publish_diagnostics(self, final: bool = False) -> None:
+        """The simulation's diagnostics; the final one (as the node stops) also says the stamp
+        of the last message it published on each stamped topic (`published_last_stamps`, JSON
+        {topic: seconds}), so that a recorder can drain until it holds each one."""
         fault = self._applied_fault
+        last = ()
+        if final:
+            last = (("published_last_stamps", json.dumps(
+                {pub.topic_name: sec + nsec * 1e-9 for pub, (sec, nsec) in self._last_sent.items()})),)
         status = (
             DiagnosticStatus.WARN if fault else DiagnosticStatus.OK,
             f"{self.get_name()}: simulation", f"damping: {fault}" if fault else "running", "mujoco",
@@ -381,13 +399,13 @@ class SimNode(Node):
                 ("realtime", self.realtime_line),
                 ("gc_collections", self.idle_collector.collections),
                 ("gc_longest_ms", f"{self.idle_collector.longest_s * 1e3:.3f}"),
-                *self.loop_stats.values().items()))
+                *self.loop_stats.values().items(), *last))
         self.pub_diag.publish(encode_diagnostic_array(split_stamp(self.sim.time_s), [status]))
 
     def close(self) -> None:
         """The whole run's diagnostics once more; write the headless rendering, if one was
         asked for."""
-        publish_final(self.publish_diagnostics)
+        publish_final(lambda: self.publish_diagnostics(final=True))
         if self.renderer is not None and self.renderer.frame_count:
             print(f"sim_node: wrote {self.renderer.close()}", file=sys.stderr)
 
