@@ -33,11 +33,13 @@ Hidden topics (a name part starting with `_`) are skipped unless named.
 Stopping: SIGINT or SIGTERM (or `duration_s` of wall time) ends the recording cleanly. The
 signal handlers only set a flag; the main loop then stops discovering, serves what DDS already
 holds, lets the writer thread empty the queue, and finishes the MCAP file and metadata.yaml. A
-second signal skips the draining, never the finishing. How long it drains (`Tails`): the
+second signal skips the draining, never the finishing. How long it drains (`Tails`): with
+`await_simulator_end` (the start scripts stop the recorder after the simulator), the
 simulator's last diagnostics, published as it stops, say the stamp of the last message it
-published on each topic; the recorder drains until it holds every one of them (for at most
-`drain_s`), and says which ends it lacks if it gives up. Without a simulator in the graph (none
-of its diagnostics seen) it drains until nothing has arrived for a tenth of `drain_s`. (A gap
+published on each topic, and the recorder drains until it holds every one of them (for at most
+`drain_s`), saying which ends it lacks if it gives up. Otherwise (no simulator seen, or `nabi
+record` stopped while the graph runs on) it drains until nothing has arrived for a tenth of
+`drain_s`. (A gap
 of 50 ms once ended the draining under load with the last 86 ms of joint_states still on their
 way: the end of a run, a fall, is what people look at.)
 """
@@ -118,11 +120,14 @@ class Tails:
 
     `newest[topic]`: the newest stamp received on a stamped topic; `promised[topic]`: the stamp
     of the simulator's last message on it (its final diagnostics' published_last_stamps);
-    `expect_promise`: a simulator's diagnostics were seen, so a promise is coming."""
+    `expect_promise`: a simulator's diagnostics were seen and the recorder is stopped only after
+    the simulator (await_simulator_end), so a promise is coming. (A recording stopped while the
+    simulator runs on, `nabi record` and Ctrl-C, ends where it was stopped.)"""
 
-    def __init__(self):
+    def __init__(self, await_simulator_end: bool = True):
         self.newest: dict[str, float] = {}
         self.promised: dict[str, float] = {}
+        self.await_simulator_end = await_simulator_end
         self.expect_promise = False
 
     def stamp(self, topic: str, data: bytes) -> None:
@@ -135,7 +140,7 @@ class Tails:
         for status in statuses:
             if not status.name.endswith(SIMULATION_STATUS_SUFFIX):
                 continue
-            self.expect_promise = True
+            self.expect_promise = self.await_simulator_end
             for kv in status.values:
                 if kv.key == PROMISE_KEY:
                     try:
@@ -209,9 +214,12 @@ class Recorder(Node):
         "queue_depth": (10000, "depth of each subscription's queue (10 s at 1 kHz) [messages]", (10, 1000000)),
         "chunk_size_bytes": (1 << 20, "uncompressed MCAP chunk size before zstd compression [bytes]", (1024, 1 << 30)),
         "duration_s": (0.0, "stop after this much wall time, 0 = until SIGINT/SIGTERM [s]", (0.0, 1e7)),
-        "drain_s": (2.0, "on stop, serve what has arrived for at most this long: until the simulator's "
-                    "last message on each topic is held, or without a simulator until quiet for a tenth of it [s]",
+        "drain_s": (2.0, "on stop, serve what has arrived for at most this long: with await_simulator_end, "
+                    "until the simulator's last message on each topic is held, else until quiet for a tenth of it [s]",
                     (0.0, 10.0)),
+        "await_simulator_end": (False, "the recorder is stopped after the simulator (the start scripts set "
+                                "this): on stop, drain until the simulator's last message on each topic is "
+                                "held (its final diagnostics say which), at most drain_s", None),
     }
 
     def __init__(self):
@@ -229,7 +237,7 @@ class Recorder(Node):
         self._recording: dict[str, object] = {}
         self._refused: set[str] = set()  # topics that cannot be recorded; said once
         self.received = 0
-        self.tails = Tails()
+        self.tails = Tails(bool(self.p["await_simulator_end"]))
         self.wanted = [self.resolve_topic_name(t) for t in self.p["topics"]]
         self._discovery_period_s = float(self.p["discovery_period_s"])
         self._next_discovery_s = -math.inf

@@ -205,7 +205,8 @@ def graph(args: argparse.Namespace, config_dir: Path) -> list[NodeSpec]:
             "-p", f"start_recorded_topics:=[{', '.join(topics)}]")) if spec.name == "sim" else spec
                  for spec in specs]
         specs.append(NodeSpec("recorder", "nabi_bringup", "recorder",
-                              tuple(common + params("recorder") + ["-p", f"output_dir:={args.record}"]),
+                              tuple(common + params("recorder") + ["-p", f"output_dir:={args.record}",
+                                                                   "-p", "await_simulator_end:=true"]),
                               "issue 7 (recording)", module="nabi_bringup.recorder",
                               stage=STAGE_OBSERVER, check_exit=True))
     if args.video:

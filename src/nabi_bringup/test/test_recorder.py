@@ -201,3 +201,6 @@ def test_tails_hold_the_drain_until_the_simulators_last_stamps_are_in():
     tails.stamp("/ns/joint_states", data)
     tails.stamp("/ns/imu/data", data)
     assert tails.missing(recorded) == {} and tails.settled(recorded)
+    standalone = Tails(await_simulator_end=False)   # nabi record: the simulator runs on
+    standalone.diagnostics([DiagnosticStatus(name="sim: simulation")])
+    assert not standalone.expect_promise

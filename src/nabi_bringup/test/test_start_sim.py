@@ -34,6 +34,7 @@ def test_options_reach_the_nodes_after_their_yaml_files(tmp_path):
     assert args[args.index("--params-file") + 1] == str(CONFIG / "sim.yaml")
     assert param(graph["gait_controller"], "initial_gait") == "pronk"
     assert param(graph["recorder"], "output_dir") == str(bag.absolute())
+    assert param(graph["recorder"], "await_simulator_end") == "true"   # stopped after the sim
     for spec in graph.values():
         assert spec.ros_args[:2] == ("-r", "__ns:=/robot1")
         # the simulated clock only where a node's own clock decides something (each subscriber
