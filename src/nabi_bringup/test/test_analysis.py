@@ -281,6 +281,8 @@ def test_gait_events_and_phases_for_fig_3_9(run_bag):
     assert [plots.abbreviation(n) for _, n in events[:3]] == ["LO", "TD", "NA"]
     phases = [p for _, _, p in plots.phase_intervals(gait)]
     assert phases[:4] == ["stance", "flight", "stance", "thrust"]
+    # the knee figure's title explains the marks it shows
+    assert plots.legend(gait) == "LO liftoff, TD touchdown, NA nadir; ST stance, FL flight, TH thrust"
 
 
 def hopping_gait(n_hops: int, period_s: float = 0.5):

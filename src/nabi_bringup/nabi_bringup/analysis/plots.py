@@ -5,8 +5,9 @@
   base_link for both.
 - `knee.png`: like the dissertation's Fig 3.9, for each leg's knee: motor current
   (`actuator_status`), angle and rate (`joint_states`), with the gait controller's discrete
-  events (`gait/state` last_event: LO liftoff, TD touchdown, NA nadir) as vertical lines and its
-  continuous phases (FL flight, ST stance, TH thrust) as shaded bands.
+  events (`gait/state` last_event: LO liftoff, TD touchdown, NA nadir; the walk's TO timeout)
+  as vertical lines and its continuous phases (FL flight, ST stance, TH thrust; the walk's SS
+  single and DS double support) as shaded bands, the title naming those the window shows.
 - `contacts.png`: foot contacts per leg, true (`sim/contacts`) and estimated (`contacts`), and
   the gait and its phase over time.
 - `overview.png`: the whole run at a glance, without event lines: the gait, the base's height,
@@ -37,8 +38,9 @@ from nabi_bringup.analysis.bag import (Bag, GaitSeries, contact_series, gait_ser
 from nabi_model.errors import NabiError  # noqa: E402
 from nabi_model.names import LEG_NAMES  # noqa: E402
 
-ABBREVIATIONS = {"liftoff": "LO", "touchdown": "TD", "nadir": "NA",
-                 "flight": "FL", "stance": "ST", "thrust": "TH"}
+ABBREVIATIONS = {"liftoff": "LO", "touchdown": "TD", "nadir": "NA", "timeout": "TO",
+                 "flight": "FL", "stance": "ST", "thrust": "TH",
+                 "single_support": "SS", "double_support": "DS", "standing": "SD"}
 CYCLES = 3
 """Gait cycles (liftoff to liftoff: a hop, or a step of the walk) in the event figures' default window."""
 PHASE_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink",
@@ -47,6 +49,18 @@ PHASE_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown
 
 FIXED_PHASE_COLOURS = {"flight": "tab:blue", "stance": "tab:orange", "thrust": "tab:green",
                        "single_support": "tab:purple", "double_support": "tab:brown"}
+
+
+def legend(gait: GaitSeries | None) -> str:
+    """'LO liftoff, TD touchdown, ...; FL flight, ...': the abbreviations of the events, then of
+    the phases, that gait (one window of it) shows."""
+    if gait is None:
+        return ""
+    events = list(dict.fromkeys(name for t, name in gait_events(gait)
+                                if gait.t_s[0] <= t <= gait.t_s[-1]))
+    phases = list(dict.fromkeys(p for _, _, p in phase_intervals(gait)))
+    return "; ".join(", ".join(f"{abbreviation(n)} {n.replace('_', ' ')}" for n in names)
+                     for names in (events, phases) if names)
 
 
 def abbreviation(name: str) -> str:
@@ -199,8 +213,9 @@ def knee_figure(bag: Bag, data: dict, window=None) -> plt.Figure:
     gait = within(gait_series(data["gait/state"]), window)
     fig, axes = plt.subplots(3, len(LEG_NAMES), figsize=(12, 8), sharex=True, squeeze=False)
     note = "" if gait is not None else " (no gait/state in the bag: events and phases not marked)"
-    fig.suptitle("knee actuators: current, angle, rate; LO liftoff, TD touchdown, NA nadir; "
-                 "FL flight, ST stance, TH thrust" + note + window_note(window, default), fontsize=10)
+    marks = legend(gait)
+    fig.suptitle("knee actuators: current, angle, rate" + (f"; {marks}" if marks else "") + note
+                 + window_note(window, default), fontsize=10)
     for col, leg in enumerate(LEG_NAMES):  # both legs, one code path
         joint = f"{leg}_knee"
         rows = (("current [A]", status, "current_a", "actuator_status"),
