@@ -147,7 +147,8 @@ class Tails:
                         promise = json.loads(kv.value)
                     except ValueError:
                         continue
-                    self.promised.update({str(k): float(v) for k, v in promise.items()})
+                    # (a new dict, not an update: the main thread reads it while draining)
+                    self.promised = {**self.promised, **{str(k): float(v) for k, v in promise.items()}}
 
     def missing(self, recorded) -> dict[str, tuple[float | None, float]]:
         """Topics of the promise that are recorded and whose end has not arrived: topic ->
@@ -175,6 +176,9 @@ class WriterThread(threading.Thread):
     def __init__(self, bag: BagWriter, period_s: float = 0.02):
         super().__init__(name="bag-writer", daemon=True)
         self.bag = bag
+        # channel -> a function of each message's bytes once written (Tails: stamps, the
+        # simulator's promise), here rather than in the subscription callbacks
+        self.observers: dict = {}
         self._items: deque = deque()
         self.put = self._items.append  # (atomic: the consumer's only work besides the stamp)
         self.period_s = period_s
@@ -186,6 +190,7 @@ class WriterThread(threading.Thread):
         from nabi_model.realtime import run_this_thread_normal
         run_this_thread_normal("bag-writer")
         take, write, sleep, period = self._items.popleft, self.bag.write, time.sleep, self.period_s
+        observers = self.observers
         while True:
             try:
                 item = take()
@@ -200,6 +205,10 @@ class WriterThread(threading.Thread):
                 write(*item)
             except Exception as exc:  # disk full, closed file: report once, from the main thread
                 self.error = exc
+                continue
+            observe = observers.get(item[0])
+            if observe is not None:
+                observe(item[1])
 
 
 class Recorder(Node):
@@ -306,36 +315,35 @@ class Recorder(Node):
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=int(self.p["queue_depth"]),
                          reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
-        put, now_ns, tails = self._put, time.time_ns, self.tails
+        put, now_ns = self._put, time.time_ns
 
         def on_message(data: bytes, channel=channel) -> None:
             # callbacks store: stamp the receive time and hand the bytes to the writer thread
             put((channel, data, now_ns()))
             self.received += 1
 
-        if first_field_is_stamp(schema):
-            def on_stamped(data: bytes, channel=channel, topic=topic) -> None:
-                on_message(data, channel)
-                tails.stamp(topic, data)   # the newest stamp held (Tails: how long to drain)
-            callback = on_stamped
-        else:
-            callback = on_message
+        self._observe_tails(channel, topic, type_name, cls, schema)
+
+        self._recording[topic] = self.create_subscription(cls, topic, on_message, qos, raw=True)
+        self.get_logger().info(f"recording {topic} ({type_name}, "
+                               f"{'reliable' if reliable else 'best effort'})")
+
+    def _observe_tails(self, channel, topic: str, type_name: str, cls, schema: str) -> None:
+        """What the writer thread tells `Tails` of a channel's written messages: the newest stamp
+        of a stamped topic, the simulator's promise from diagnostics."""
+        tails = self.tails
         if type_name in ("diagnostic_msgs/msg/DiagnosticArray", "diagnostic_msgs/DiagnosticArray"):
             from rclpy.serialization import deserialize_message
 
-            def on_diagnostics(data: bytes, channel=channel) -> None:
-                callback(data, channel)
+            def observe(data: bytes) -> None:
+                tails.stamp(topic, data)
                 try:   # (a few messages a second: the simulator's, with its final stamps)
                     tails.diagnostics(deserialize_message(data, cls).status)
                 except Exception:  # noqa: BLE001 - bytes it cannot read are recorded all the same
                     pass
-            handler = on_diagnostics
-        else:
-            handler = callback
-
-        self._recording[topic] = self.create_subscription(cls, topic, handler, qos, raw=True)
-        self.get_logger().info(f"recording {topic} ({type_name}, "
-                               f"{'reliable' if reliable else 'best effort'})")
+            self.writer.observers[channel] = observe
+        elif first_field_is_stamp(schema):
+            self.writer.observers[channel] = lambda data: tails.stamp(topic, data)
 
     def recorded_topics(self) -> set[str]:
         return set(self._recording)

@@ -479,6 +479,15 @@ class GaitControllerConfig(Validated):
         """Whether gait follows cmd_vel.angular.z (in turning_gaits, max_yaw_rate_rad_s above 0)."""
         return self.max_yaw_rate_rad_s > 0.0 and gait in self.turning_gaits
 
+    def yaw_rate_limit_rad_s(self, gait: str) -> float:
+        """The largest yaw rate gait follows: 0 unless it turns, the walk's own limit for the
+        walk (what its steps turn), else max_yaw_rate_rad_s."""
+        if not self.turns(gait):
+            return 0.0
+        if gait == "walk":
+            return min(self.walk.max_yaw_rate_rad_s, self.max_yaw_rate_rad_s)
+        return self.max_yaw_rate_rad_s
+
     def _validate(self, p):
         check_number(p, "control_period_s", self.control_period_s, 1e-4, 0.02)
         check_number(p, "max_forward_speed_m_s", self.max_forward_speed_m_s, 0.0, 2.0)

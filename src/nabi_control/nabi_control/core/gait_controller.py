@@ -296,15 +296,10 @@ class GaitController:
         return robot.finish()
 
     def _yaw_rate_in_use(self, gait: str, wz: float) -> float:
-        """The yaw rate gait follows of the (clamped) command: none unless it turns
-        (GaitControllerConfig.turning_gaits), the walk at most walk.max_yaw_rate_rad_s."""
-        cfg = self.config
-        if not cfg.turns(gait):
-            return 0.0
-        if gait == "walk":
-            limit = cfg.walk.max_yaw_rate_rad_s
-            return min(limit, max(-limit, wz))
-        return wz
+        """The yaw rate gait follows of the (clamped) command
+        (GaitControllerConfig.yaw_rate_limit_rad_s)."""
+        limit = self.config.yaw_rate_limit_rad_s(gait)
+        return min(limit, max(-limit, wz))
 
     def _fault(self, reason: str) -> None:
         self._state = PassiveState(reason)

@@ -154,8 +154,8 @@ class VcosWalkState(State):
 
     @staticmethod
     def _yaw_rate(ctx) -> float:
-        """The commanded yaw rate, within what the walk turns (walk.max_yaw_rate_rad_s)."""
-        return _clamp(ctx.cmd_wz_rad_s, ctx.config.walk.max_yaw_rate_rad_s)
+        """The commanded yaw rate, within what the walk turns (yaw_rate_limit_rad_s)."""
+        return _clamp(ctx.cmd_wz_rad_s, ctx.config.yaw_rate_limit_rad_s("walk"))
 
     def _track_heading(self, robot, ctx) -> None:
         """Integrate the gyro's yaw rate and the commanded yaw rate (one tick), the command's

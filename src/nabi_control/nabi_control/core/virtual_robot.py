@@ -105,6 +105,9 @@ class VirtualRobot:
         self._v_idx = [np.array([model.joints[model.getJointId(j)].idx_v
                                  for j in leg_joint_names(leg)]) for leg in LEG_NAMES]
         self._leg_slices = [kinematics.leg_slice(leg) for leg in LEG_NAMES]
+        # per leg, the model's joints (bodies) outside it (yaw_inertia_without_leg)
+        self._joints_without_leg = [[jid for jid in range(1, model.njoints)
+                                     if model.joints[jid].idx_v not in v_idx] for v_idx in self._v_idx]
         self.hip_B = [kinematics.p_hip_B(leg) for leg in LEG_NAMES]
         self.link_lengths_m = kinematics.link_lengths_m(LEG_NAMES[0])
         self.mirror = [1.0 if h[0] > 0.0 else -1.0 for h in self.hip_B]
@@ -231,12 +234,9 @@ class VirtualRobot:
         that centre kg m^2).
         """
         model, data = self._model, self._data
-        leg_joints = {jid for jid in range(1, model.njoints)
-                      if model.joints[jid].idx_v in self._v_idx[i]}
         total = model.inertias[0].copy()   # the base, merged into the universe
-        for jid in range(1, model.njoints):
-            if jid not in leg_joints:
-                total += data.oMi[jid].act(model.inertias[jid])
+        for jid in self._joints_without_leg[i]:
+            total += data.oMi[jid].act(model.inertias[jid])
         R = self.R_HB
         c_H = R @ total.lever
         I_H = R @ total.inertia @ R.T
