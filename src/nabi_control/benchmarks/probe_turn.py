@@ -2,7 +2,7 @@
 the estimate, lockstep by construction).
 
     scripts/nabi dev python src/nabi_control/benchmarks/probe_turn.py [--rate 0.5] [--seconds 10]
-        [--seed 0] [--hop '{"turn_sweep_s": 0.25}'] [--forces T0 T1] [--jump VX] [--sequence]
+        [--seed 0] [--hop '{"turn_ramp_s": 0.05}'] [--forces T0 T1] [--jump VX] [--sequence]
 
 Stands up, pronks 3 s in place with the turning switched on (max_yaw_rate_rad_s 0.6, the
 pronking gaits in turning_gaits), then

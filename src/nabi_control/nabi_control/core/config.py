@@ -234,27 +234,37 @@ class HopConfig(Validated):
                  after thrust_timeout_s.
     max_leg_reach_m: the height setpoint never asks a leg to reach farther from its hip.
     Turning (issue 15, beyond the dissertation; the derivation is in nabi_control's README,
-    "Turning while pronking"): the hip yaw joints turn the foot pair about z against the body
-    in flight and back while the feet are planted, which turns the body. In flight both feet
-    move sideways in opposite senses, front foot by +dy_turn and back foot by -dy_turn (the
-    pair's line turns by ~2 dy_turn / L against the body, L the feet's distance apart); from
-    touchdown the stance sweeps them to -dy_turn / +dy_turn over turn_sweep_s (minimum jerk),
-    the feet stay where they landed, and the body turns by ~4 dy_turn / L.
-      turn_efficiency: the share of that sweep the body keeps over a hop (the legs' reaction
-        in flight turns it back a little, the capsules slip a little); feed-forward
-        dy_turn = (L / 4) (omega_d T / turn_efficiency + I), T the last hop's period.
-      k_turn_i: I grows by k_turn_i (omega_d T - Delta psi) at each touchdown, Delta psi the
-        yaw turned over the hop (the gyro's yaw rate integrated), at most max_turn_i_rad.
-      max_turn_dy_m: at most this each foot; the flight's roll levelling (the same hip yaw
-        joints) has priority: dy_turn gives way so that |dy_roll| + |dy_turn| stays within
-        the hip yaw's reach, d sin(TURN_HIP_YAW_LIMIT_RAD), d the foot's distance from its hip.
-        0.05 m: ~0.2 rad of turn a hop (~0.35 rad/s); at 0.06 the hip yaw joints reached their
-        0.5 rad stops in flight and the robot fell more often.
+    "Turning while pronking"): the hip yaw joints move the feet sideways in opposite senses,
+    front foot by +delta and back foot by -delta (the feet's line turns by ~2 delta / L against
+    the body, L the feet's distance apart). On the ground the planted feet sweep delta at a
+    constant rate, delta_dot = -omega_s L / 2, which turns the body at omega_s; in flight a
+    cubic curve brings them back for the next landing, starting and ending at the ground
+    phase's rate, so the body carries its yaw rate through the flight and the feet land without
+    yaw slip.
+      turn_efficiency: the first guess of the yaw rate planned over the ground phase's
+        (omega_s = g omega_p, g starting at 1 / turn_efficiency; the legs' return in flight turns
+        the body back).
+      k_turn_gain, max_turn_gain: at each touchdown g grows by k_turn_gain (omega_p -
+        omega_hop) / omega_p, omega_hop the yaw turned over the hop (the gyro's yaw rate
+        integrated) per its period, within [1, max_turn_gain].
+      turn_ramp_s: the ground phase's sweep rate goes from the landing's to the planned one over
+        this time.
+      max_yaw_accel_rad_s2: the planned yaw rate omega_p follows the command within this.
+      turn_landing_share: the feet land this share of the stroke out (and lift off the rest of
+        it out the other side): landing square keeps the touchdown's impact from rolling the
+        body (with the feet apart sideways, the front and back feet's unequal impacts make a
+        roll moment as well as a pitch one), and 0 would halve the reach of the hip yaw.
+      max_turn_dy_m: at most this either side; the flight's roll levelling (the same hip yaw
+        joints) has priority: delta gives way so that |dy_roll| + |delta| stays within the hip
+        yaw's reach, d sin(TURN_HIP_YAW_LIMIT_RAD), d the foot's distance from its hip.
+      turn_roll_compensation: on the ground an equal sideways force on both feet cancels the
+        roll moment the pitch law's unequal vertical forces make with the feet apart sideways
+        (HopState._cancel_roll_of_spread).
       kd_turn_stance_x/y_n_s_per_m, max_turn_stance_force_n: while turning is on, in stance
         and thrust each foot adds the ground force kd (v - v_d) / 2 (at most the cap), v the
-        base's velocity over the ground from the planted legs: the sweep's push on the ground
-        damped as it builds up (the body cannot slide over its planted feet, so an unbalanced
-        sideways force rolls the whole robot over its narrow feet; nabi_control's README).
+        base's velocity over the ground from the planted legs: a sideways push damped as it
+        builds up (the body cannot slide over its planted feet, so an unbalanced sideways force
+        rolls the whole robot over its narrow feet; nabi_control's README).
     """
     _prefix = "hop"
     nominal_stance: Stance | None = None
@@ -291,21 +301,26 @@ class HopConfig(Validated):
     flight_timeout_s: float = 1.0
     joint_damping_nm_s_per_rad: float = 0.2
     max_leg_reach_m: float = 0.69
-    turn_sweep_s: float = 0.12
-    turn_efficiency: float = 0.8
-    k_turn_i: float = 0.5
-    max_turn_i_rad: float = 0.15
-    max_turn_dy_m: float = 0.05
+    turn_efficiency: float = 0.7
+    k_turn_gain: float = 0.3
+    max_turn_gain: float = 2.5
+    turn_ramp_s: float = 0.08
+    max_yaw_accel_rad_s2: float = 1.0
+    turn_roll_compensation: bool = True
+    turn_landing_share: float = 0.15
+    max_turn_dy_m: float = 0.07
     kd_turn_stance_x_n_s_per_m: float = 300.0
     kd_turn_stance_y_n_s_per_m: float = 1000.0
     max_turn_stance_force_n: float = 15.0
 
     def _validate(self, p):
         check_stance(p, "nominal_stance", self.nominal_stance)
-        check_number(p, "turn_sweep_s", self.turn_sweep_s, 0.01, 1.0)
-        check_number(p, "turn_efficiency", self.turn_efficiency, 0.1, 2.0)
-        check_number(p, "k_turn_i", self.k_turn_i, 0.0, 2.0)
-        check_number(p, "max_turn_i_rad", self.max_turn_i_rad, 0.0, 1.0)
+        check_number(p, "turn_efficiency", self.turn_efficiency, 0.1, 1.0)
+        check_number(p, "k_turn_gain", self.k_turn_gain, 0.0, 2.0)
+        check_number(p, "max_turn_gain", self.max_turn_gain, 1.0, 10.0)
+        check_number(p, "turn_ramp_s", self.turn_ramp_s, 0.001, 0.5)
+        check_number(p, "max_yaw_accel_rad_s2", self.max_yaw_accel_rad_s2, 0.01, 20.0)
+        check_number(p, "turn_landing_share", self.turn_landing_share, 0.0, 1.0)
         check_number(p, "max_turn_dy_m", self.max_turn_dy_m, 0.0, 0.1)
         check_number(p, "kd_turn_stance_x_n_s_per_m", self.kd_turn_stance_x_n_s_per_m, 0.0, 5000.0)
         check_number(p, "kd_turn_stance_y_n_s_per_m", self.kd_turn_stance_y_n_s_per_m, 0.0, 5000.0)

@@ -34,6 +34,8 @@ FALLS_NONE, FALLS_TILT, FALLS_ALL = 0, 1, 2
 # range is +-0.5 rad in nabi2.xml; a margin keeps the lateral spring off the limit stops)
 TURN_HIP_YAW_LIMIT_RAD = 0.45
 HOP_PERIOD_GUESS_S = 0.5   # a hop's period before the first one is measured
+HOP_FLIGHT_GUESS_S = 0.25  # ... and its flight's
+MIN_ADAPT_YAW_RATE_RAD_S = 0.05   # the turning gain adapts only on hops planned for more
 
 
 @dataclass
@@ -543,18 +545,25 @@ class HopState(State):
         self.hops = 0
         # the IMU's roll while the capsule feet stand flat on the ground (see step)
         self.roll_ref = robot.roll
-        # turning (HopConfig, "Turning"): the flight's sideways turn offset of the front foot
-        # (the back foot's is its opposite), the one the feet landed with, the yaw turned since
-        # the last touchdown, the last hop's period, the yaw rate it was asked for and turned
-        self.turn_dy_asked = 0.0   # from the last liftoff
-        self.turn_dy = 0.0         # in the flight, within the room the roll levelling leaves
-        self.turn_dy_td = 0.0
-        self.y_swept = None
-        self.turn_i = 0.0
+        # turning (HopConfig, "Turning"; nabi_control's README, "Turning while pronking"): the
+        # front foot's antisymmetric sideways offset delta and its rate (the back foot's are
+        # their opposites) as set this tick; the ground phase's planned rate and the flight's
+        # plan (made at liftoff), the landing's offset and rate, the measured times of the last
+        # ground phase and flight, the slewed yaw rate the hops are planned for, and the
+        # adapted gain from it to the yaw rate the ground phase turns at
+        self.turn_delta = 0.0
+        self.turn_delta_rate = 0.0
+        self.turn_rate_ground = 0.0
+        self.turn_flight = (0.0, 0.0, 0.0, 0.0, HOP_FLIGHT_GUESS_S)
+        self.turn_td = (0.0, 0.0)
+        self.t_ground = HOP_PERIOD_GUESS_S - HOP_FLIGHT_GUESS_S
+        self.t_flight = HOP_FLIGHT_GUESS_S
+        self.t_lo = ctx.now_s
+        self.wz_plan = 0.0
+        self.turn_gain = 1.0 / self.params.turn_efficiency
         self.yaw_hop = 0.0
         self.t_hop = HOP_PERIOD_GUESS_S
-        self.wz_hop = 0.0          # the yaw rate the flight's turn offset was made for
-        self.wz_td = None          # ... and the landing's (None: no sweep to measure yet)
+        self.wz_td = None          # the planned yaw rate at the last touchdown (None: none yet)
         self.hop_yaw_rate = 0.0    # the last hop's yaw turned over its period
         self._enter(phase, robot, ctx)
 
@@ -579,12 +588,18 @@ class HopState(State):
             self.down = [False] * N_LEGS
             self.armed = False
             self.t_first_down = None
+            self.t_lo = ctx.now_s
         elif phase == "stance":
             self._hop_turned(ctx)
+            self.t_flight = min(1.0, max(0.02, ctx.now_s - self.t_lo))
             self.t_td = ctx.now_s
-            self.turn_dy_td = self.turn_dy
-            self.y_swept = None
-            self.wz_td = self.wz_hop
+            # the ground phase starts from the offset the feet landed with (measured while
+            # turning: no tracking error of the flight left on the stiff stance spring) at the
+            # rate the flight ended with, which matches the body's yaw rate (README)
+            delta = self.turn_delta
+            if ctx.config.turns(self.gait):
+                delta = 0.5 * (robot.p_B_list[0][1] - robot.p_B_list[1][1])
+            self.turn_td = (delta, self.turn_delta_rate)
             self.bottomed = False
             self.x_td = [p[0] for p in robot.p_H_list]
             self.y_td = [p[1] for p in robot.p_B_list]
@@ -594,31 +609,80 @@ class HopState(State):
         return 0 if self.vd >= 0.0 else 1
 
     def _hop_turned(self, ctx) -> None:
-        """At touchdown: the hop that ends here (from the last touchdown, whose stance swept the
-        feet it landed with) turned the body by yaw_hop over t_hop; the integral of the turning
-        takes the shortfall against the yaw rate that landing was made for (HopConfig,
-        k_turn_i)."""
+        """At touchdown: the hop that ends here (touchdown to touchdown) turned the body by
+        yaw_hop over t_hop; the gain from the planned yaw rate to the ground phase's adapts to
+        the shortfall (HopConfig, k_turn_gain), while a yaw rate is planned."""
         hop = self.params
         if self.wz_td is not None:
             self.t_hop = min(2.0, max(0.1, ctx.now_s - self.t_td))
             self.hop_yaw_rate = self.yaw_hop / self.t_hop
-            if ctx.config.turns(self.gait) and not self.stopping:
-                self.turn_i = _clamp(self.turn_i + hop.k_turn_i * (self.wz_td * self.t_hop - self.yaw_hop),
-                                     hop.max_turn_i_rad)
+            if ctx.config.turns(self.gait) and not self.stopping and abs(self.wz_td) >= MIN_ADAPT_YAW_RATE_RAD_S:
+                gain = self.turn_gain + hop.k_turn_gain * (self.wz_td - self.hop_yaw_rate) / self.wz_td
+                self.turn_gain = min(hop.max_turn_gain, max(1.0, gain))
+        self.wz_td = self.wz_plan
         self.yaw_hop = 0.0
 
-    def _turn_offset(self, robot, ctx) -> float:
-        """At liftoff: the front foot's sideways turn offset for the coming flight (the back
-        foot's is its opposite), ``dy = (L / 4) (omega_d T / eta + I)`` (HopConfig, "Turning";
-        the derivation in nabi_control's README), at most max_turn_dy_m; none when stopping or
-        when the gait does not turn (GaitControllerConfig.turning_gaits, by default without it)."""
+    def _plan_turn(self, robot, ctx) -> None:
+        """At liftoff: the coming ground phase's sweep rate and the flight that leads to it.
+
+        The planned yaw rate omega_p follows cmd_vel.angular.z within max_yaw_accel_rad_s2 (zero
+        when stopping or when the gait does not turn); the ground phase turns the body at
+        omega_s = g omega_p (g the adapted gain: the flight's reaction gives some of it back), so
+        its planted feet sweep at ``delta_dot = -omega_s L / 2`` (L the feet's distance apart)
+        for the ground phase's time T_g (the last one's): the flight lands them at
+        ``+omega_s L T_g / 4`` (at most max_turn_dy_m), so that the sweep ends as far the other
+        side. The flight goes there from where the ground phase left the feet by a cubic
+        (Hermite) curve over the last flight's time, starting and ending at the rate the
+        ground phase left with: by the angular momentum the flight keeps, the body turns at the
+        same rate at the landing as at the liftoff once the legs move as they did then, so the
+        feet land with no yaw slip against the ground. Landing for a stop (stand, sit) is square
+        and still."""
         hop = self.params
-        self.wz_hop = 0.0 if self.stopping else ctx.cmd_wz_rad_s
-        if self.stopping or not ctx.config.turns(self.gait):
-            return 0.0
+        self.t_ground = min(1.0, max(0.02, ctx.now_s - self.t_td))
+        turning = ctx.config.turns(self.gait) and not self.stopping
+        cmd = ctx.cmd_wz_rad_s if turning else 0.0
+        self.wz_plan += _clamp(cmd - self.wz_plan, hop.max_yaw_accel_rad_s2 * self.t_hop)
         spread = robot.p_H_list[0][0] - robot.p_H_list[1][0]   # L, the feet's distance apart
-        angle = self.wz_hop * self.t_hop / hop.turn_efficiency + self.turn_i
-        return _clamp(0.25 * spread * angle, hop.max_turn_dy_m)
+        rate = -0.5 * spread * self.turn_gain * self.wz_plan
+        # the stroke within max_turn_dy_m on either side of the leg planes
+        share = hop.turn_landing_share
+        stroke = min(abs(rate) * self.t_ground, hop.max_turn_dy_m / max(share, 1.0 - share))
+        rate = math.copysign(stroke / self.t_ground, rate)
+        land = -math.copysign(share * stroke, rate)
+        r_land = self.turn_delta_rate
+        if not turning:
+            rate, land, r_land = 0.0, 0.0, 0.0
+        self.turn_rate_ground = rate
+        self.turn_flight = (self.turn_delta, self.turn_delta_rate, land, r_land, self.t_flight)
+
+    def _flight_turn(self, t: float) -> tuple[float, float]:
+        """The flight's offset and rate t s after liftoff (the plan of _plan_turn; past the
+        planned time, on at the landing rate)."""
+        d0, r0, d1, r1, duration = self.turn_flight
+        if t >= duration:
+            return d1 + r1 * (t - duration), r1
+        s = t / duration
+        s2, s3 = s * s, s * s * s
+        delta = (2.0 * s3 - 3.0 * s2 + 1.0) * d0 + (s3 - 2.0 * s2 + s) * duration * r0 \
+            + (3.0 * s2 - 2.0 * s3) * d1 + (s3 - s2) * duration * r1
+        rate = (6.0 * s2 - 6.0 * s) * (d0 - d1) / duration + (3.0 * s2 - 4.0 * s + 1.0) * r0 \
+            + (3.0 * s2 - 2.0 * s) * r1
+        return delta, rate
+
+    def _ground_turn(self, t: float) -> tuple[float, float]:
+        """The ground phase's offset and rate t s after touchdown: from the landing's rate to
+        the planned one over turn_ramp_s (constant acceleration), then on at the planned rate."""
+        d0, r0 = self.turn_td
+        r1, ramp = self.turn_rate_ground, self.params.turn_ramp_s
+        if t < ramp:
+            return d0 + r0 * t + 0.5 * (r1 - r0) * t * t / ramp, r0 + (r1 - r0) * t / ramp
+        return d0 + 0.5 * (r0 + r1) * ramp + r1 * (t - ramp), r1
+
+    def _set_turn(self, delta: float, rate: float, room: float) -> None:
+        """This tick's offset and rate, within the room the hip yaw joints leave (held there)."""
+        if abs(delta) > room:
+            delta, rate = _clamp(delta, room), 0.0
+        self.turn_delta, self.turn_delta_rate = delta, rate
 
     def _turn_room(self, robot, dy_common: float) -> float:
         """How far each foot may move sideways to turn, given the common sideways offset (the
@@ -679,12 +743,14 @@ class HopState(State):
             # each foot's height setpoint: the nominal one, moved by the pitch levelling
             z_set = [z0 - robot.mirror[i] * dzp for i in range(N_LEGS)]
             # turning: the foot pair turned against the body about z, front foot sideways by
-            # +turn, back foot by -turn, within what the roll levelling leaves of the hip yaw
-            turn = self.turn_dy = _clamp(self.turn_dy_asked, self._turn_room(robot, dy))
+            # +delta, back foot by -delta, within what the roll levelling leaves of the hip yaw
+            self._set_turn(*self._flight_turn(t), self._turn_room(robot, dy))
+            turn, turn_rate = self.turn_delta, self.turn_delta_rate
             for i in range(N_LEGS):
                 robot.ee_pd_at_actuator(i, (robot.mirror[i] * x0 + dx, dy + robot.mirror[i] * turn,
                                             z_set[i]),
-                                        hop.kp_flight_n_per_m, hop.kd_flight_n_s_per_m)
+                                        hop.kp_flight_n_per_m, hop.kd_flight_n_s_per_m,
+                                        (0.0, robot.mirror[i] * turn_rate, 0.0))
             robot.joint_damping(hop.joint_damping_nm_s_per_rad)
             # touchdown: the feet pushed up off their setpoint, moving up fast, or a knee torque
             # spike (Fig 3.9), on both legs
@@ -722,25 +788,16 @@ class HopState(State):
         self.roll_ref += min(1.0, ctx.dt_s / hop.roll_reference_time_constant_s) * \
             (robot.roll - self.roll_ref)
         fade = max(0.0, 1.0 - t_st / hop.lateral_recenter_s)
-        # turning: the feet stay where they landed while the hip yaw joints sweep them from
-        # +turn to -turn against the body (front; the back foot the opposite), which turns the
-        # body by ~4 turn / L; the rest of the landing's sideways offset fades slowly
-        sweep, sweep_rate = min_jerk(t_st / hop.turn_sweep_s)
-        turn = self.turn_dy_td * (1.0 - 2.0 * sweep)
-        turn_rate = -2.0 * self.turn_dy_td * sweep_rate / hop.turn_sweep_s
-        y_d = [fade * (self.y_td[i] - robot.mirror[i] * self.turn_dy_td) + robot.mirror[i] * turn
-               for i in range(N_LEGS)]
+        # turning: the planted feet sweep from +delta toward -delta against the body (front;
+        # the back foot the opposite) at the planned rate, which turns the body at
+        # omega_s = -2 delta_dot / L; the rest of the landing's sideways offset fades slowly
+        d_td = self.turn_td[0]
+        common = [self.y_td[i] - robot.mirror[i] * d_td for i in range(N_LEGS)]
+        self._set_turn(*self._ground_turn(t_st),
+                       self._turn_room(robot, fade * 0.5 * (common[0] + common[1])))
+        turn, turn_rate = self.turn_delta, self.turn_delta_rate
+        y_d = [fade * common[i] + robot.mirror[i] * turn for i in range(N_LEGS)]
         vy_d = [robot.mirror[i] * turn_rate for i in range(N_LEGS)]
-        if self.turn_dy_td != 0.0 and t_st >= hop.turn_sweep_s:
-            # swept: the feet are held where the sweep left them, not pulled on toward its
-            # setpoints. The planted capsules' friction locks the body's sideways motion over
-            # them (the hip yaw is the legs' only sideways joint, and the feet stand d out from
-            # it), so a few millimetres of the sweep's tracking error left on the stiff spring
-            # push on the ground as a whole, tipping the robot sideways on its narrow feet
-            # (nabi_control's README, "Turning while pronking")
-            if self.y_swept is None:
-                self.y_swept = [robot.p_B_list[i][1] for i in range(N_LEGS)]
-            y_d, vy_d = self.y_swept, (0.0, 0.0)
         if self.phase == "stance":
             x_d = [self.x_td[i] - vd * t_st for i in range(N_LEGS)]
             self._double_support(robot, ctx, hop.kp_stance_n_per_m, hop.kd_stance_n_s_per_m,
@@ -777,7 +834,7 @@ class HopState(State):
         if z_avg <= z_ext + hop.liftoff_tolerance_m or t > hop.thrust_timeout_s:
             ctx.event("liftoff")
             self.hops += 1
-            self.turn_dy_asked = self._turn_offset(robot, ctx)
+            self._plan_turn(robot, ctx)
             if self.alpha != self.alpha_target:
                 step = 1.0 / cfg.jump_transition_hops
                 self.alpha = min(self.alpha_target, self.alpha + step) if \
@@ -807,4 +864,25 @@ class HopState(State):
             kd_roll=hop.kd_roll_n_s_per_rad if bal.roll_controller else 0.0,
             roll_threshold_rad=hop.roll_threshold_rad,
             pivot=True, x_d=x_d, vx_d=vx_d, dz=dz, y_d=y_d, vy_d=vy_d, max_reach_m=hop.max_leg_reach_m)
+        if ctx.config.turns(self.gait) and hop.turn_roll_compensation:
+            self._cancel_roll_of_spread(robot)
         robot.joint_damping(hop.joint_damping_nm_s_per_rad)
+
+    @staticmethod
+    def _cancel_roll_of_spread(robot) -> None:
+        """While turning the planted feet stand apart sideways (+delta front, -delta back), so
+        the pitch law's unequal vertical forces (eq 3.6: +-f_pitch) also roll the body:
+        about the x axis through the centre of mass the ground's forces -f_i at the feet p_i
+        make ``M_x = -sum((y_i - y_mean) f_z,i - z_i f_y,i)``. An equal sideways force on both
+        feet, ``Delta f_y = sum((y_i - y_mean) f_z,i) / (z_front + z_back)``, cancels the
+        spread's part (a fraction of a newton at the roll law's scale: the feet are ~0.6 m
+        below the body), so the turning's stance rolls the body no more than the square one's."""
+        p = robot.p_H_list
+        y_mean = 0.5 * (p[0][1] + p[1][1])
+        z_sum = p[0][2] + p[1][2]
+        if z_sum > -0.1:
+            return
+        moment = sum((p[i][1] - y_mean) * robot.foot_force(i)[2] for i in range(N_LEGS))
+        dfy = moment / z_sum
+        for i in range(N_LEGS):
+            robot.add_foot_force(i, 0.0, dfy, 0.0)

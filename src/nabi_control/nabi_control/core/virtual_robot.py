@@ -280,6 +280,12 @@ class VirtualRobot:
         self.commanded_force_H = [np.zeros(3) for _ in LEG_NAMES]
         self.torque_scale = [1.0] * N_LEGS
 
+    def foot_force(self, i: int) -> tuple[float, float, float]:
+        """The foot force commanded so far this tick for foot i (what it exerts on the
+        ground), in H, N."""
+        fx, fy, fz = self._force[i]
+        return fx, fy, fz
+
     def add_foot_force(self, i: int, fx: float, fy: float, fz: float) -> None:
         """Add a foot force (what foot i exerts on the ground), in H, N (eq 3.1's f)."""
         f = self._force[i]
