@@ -3,11 +3,10 @@
 "Turning"), measured from the ground truth.
 
 The pronking gaits' turning is off by default (GaitControllerConfig.turning_gaits holds only the
-walk): switched on, it turns at up to about 0.35 rad/s, and in some seeds the robot still falls sideways after 5-20 s of
-turning (docs/BENCHMARKS.md, "Turning"). These tests hold what works: the default does not turn,
-the first hops turn the commanded way, and seed 0 turns steadily at 0.3 rad/s and stops on a
-zero command. The acceptance runs (5 seeds, the circle) are benchmarks/bench_graph_gaits.py's
-`turn` and `circle` scenarios."""
+walk; docs/BENCHMARKS.md, "Turning"). These tests hold what works: the default does not turn,
+the first hops turn the commanded way, seed 0 follows 0.3 and 0.5 rad/s in place and stops on a
+zero command, and directional pronking turns while it goes. The acceptance runs (5 seeds through
+the graph, the circle) are benchmarks/bench_graph_gaits.py's `turn` and `circle` scenarios."""
 import dataclasses
 import math
 
@@ -74,9 +73,8 @@ def mean_yaw_rate_rad_s(cl, n0, n1, last_s) -> float:
 
 
 def test_switched_on_it_follows_a_steady_yaw_rate_and_stops_on_zero():
-    """Seed 0: 8 s at 0.3 rad/s (the mean over the last 5 s within 0.05 rad/s), the roll held
-    (the stance's velocity damping and the hold after the sweep), then 4 s of a zero command:
-    back to no rotation."""
+    """Seed 0: 8 s at 0.3 rad/s (the mean over the last 5 s within 0.05 rad/s), the roll held,
+    then 4 s of a zero command: back to no rotation."""
     cl, n0 = pronk_then_turn(0.3, 8.0)
     assert cl.ctrl.gait == "pronk", cl.ctrl.state().fault_reason
     n1 = len(cl.trace.t)
@@ -86,6 +84,40 @@ def test_switched_on_it_follows_a_steady_yaw_rate_and_stops_on_zero():
     cl.run(4.0, until=lambda c: c.ctrl.gait == "passive")
     assert cl.ctrl.gait == "pronk", cl.ctrl.state().fault_reason
     assert abs(mean_yaw_rate_rad_s(cl, n1, len(cl.trace.t), 2.0)) <= 0.05
+
+
+def test_switched_on_it_follows_half_a_radian_per_second_in_place():
+    """Seed 0, 10 s at 0.5 rad/s (the issue's rate): the mean over the last 5 s within 0.1
+    rad/s, the roll within 0.1 rad (before the yaw rate was carried through the flight, the
+    turning saturated at ~0.34 rad/s)."""
+    cl, n0 = pronk_then_turn(RATE_RAD_S, 10.0)
+    assert cl.ctrl.gait == "pronk", cl.ctrl.state().fault_reason
+    assert abs(mean_yaw_rate_rad_s(cl, n0, len(cl.trace.t), 5.0) - RATE_RAD_S) <= 0.1
+    assert np.max(np.abs(cl.trace.roll[n0:])) < 0.1
+
+
+def test_directional_pronking_turns_while_it_goes():
+    """Seed 0: directional pronking at 0.3 m/s with 0.5 rad/s for 10 s drives an arc: the mean
+    yaw rate over the last 5 s within 0.1 rad/s, no fall, and the body moved on (the path's
+    length over those 5 s at least 1 m: 0.3 m/s for 5 s is 1.5 m)."""
+    config = dataclasses.replace(GaitControllerConfig(), max_yaw_rate_rad_s=0.6,
+                                 turning_gaits=ALL_TURNING)
+    cl = ClosedLoop("stand", seed=0, config=config)
+    cl.stand_up()
+    assert cl.ctrl.request_gait("pronk")[0]
+    cl.run(3.0)
+    assert cl.ctrl.request_gait("jump")[0]
+    cl.run(3.0)
+    cl.cmd_vel = (0.3, RATE_RAD_S)
+    n0 = len(cl.trace.t)
+    cl.run(10.0, until=lambda c: c.ctrl.gait == "passive")
+    assert cl.ctrl.gait == "jump", cl.ctrl.state().fault_reason
+    n1 = len(cl.trace.t)
+    assert abs(mean_yaw_rate_rad_s(cl, n0, n1, 5.0) - RATE_RAD_S) <= 0.1
+    t = np.asarray(cl.trace.t[n0:n1])
+    k = n0 + int(np.searchsorted(t, t[-1] - 5.0))
+    xy = np.column_stack((cl.trace.x[k:n1], cl.trace.y[k:n1]))[::100]
+    assert float(np.sum(np.linalg.norm(np.diff(xy, axis=0), axis=1))) >= 1.0
 
 
 def test_a_gait_that_does_not_turn_reports_no_yaw_rate_in_use():

@@ -321,7 +321,7 @@ class HopConfig(Validated):
         check_number(p, "turn_ramp_s", self.turn_ramp_s, 0.001, 0.5)
         check_number(p, "max_yaw_accel_rad_s2", self.max_yaw_accel_rad_s2, 0.01, 20.0)
         check_number(p, "turn_landing_share", self.turn_landing_share, 0.0, 1.0)
-        check_number(p, "max_turn_dy_m", self.max_turn_dy_m, 0.0, 0.1)
+        check_number(p, "max_turn_dy_m", self.max_turn_dy_m, 0.0, 0.15)
         check_number(p, "kd_turn_stance_x_n_s_per_m", self.kd_turn_stance_x_n_s_per_m, 0.0, 5000.0)
         check_number(p, "kd_turn_stance_y_n_s_per_m", self.kd_turn_stance_y_n_s_per_m, 0.0, 5000.0)
         check_number(p, "max_turn_stance_force_n", self.max_turn_stance_force_n, 0.0, 50.0)
@@ -440,6 +440,11 @@ def _default_pronk() -> HopConfig:
 
 def _default_jump() -> HopConfig:
     # Directional pronking (section 5.4) on the lowered, spread stance of the "pronk" keyframe.
+    # Its turning (issue 15) reaches farther than in-place pronking's: the flight is short
+    # (~0.17 s against ~0.3 s), so the legs' return gives back ~0.1 rad a hop, and the spread
+    # feet stand farther from their hips (more stroke for the same hip yaw). With the in-place
+    # reach (0.07 m, gain <= 2.5, landing at 0.15 of the stroke) it turned at 0.24-0.25 rad/s
+    # for 0.5 asked at 0.3 m/s; with these 0.47-0.51 (core loop, seeds 0-1), hip yaw <= 0.40 rad.
     # The femur is near horizontal, so a vertical foot force loads the hip over a 0.34 m lever:
     # ~95 N a leg at 32 N m, not even 2x the weight together; the hops are therefore shallower.
     # The flight's roll-rate term and the joint damping as in-place pronking's (_default_pronk):
@@ -449,7 +454,8 @@ def _default_jump() -> HopConfig:
                      kd_roll_flight_m_s_per_rad=0.03, joint_damping_nm_s_per_rad=0.5,
                      kd_stance_n_s_per_m=(30.0, 150.0, 60.0),
                      kd_thrust_n_s_per_m=(30.0, 150.0, 60.0),
-                     kp_pitch_flight_m_per_rad=0.2, kd_pitch_flight_m_s_per_rad=0.04)
+                     kp_pitch_flight_m_per_rad=0.2, kd_pitch_flight_m_s_per_rad=0.04,
+                     max_turn_dy_m=0.12, max_turn_gain=4.0, turn_landing_share=0.3)
 
 
 TURNABLE_GAITS = ("walk", "pronk", "jump")
