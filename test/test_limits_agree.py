@@ -45,3 +45,15 @@ def test_a_bad_hardware_config_for_the_simulator_is_named(tmp_path):
     from nabi_model.errors import NabiError
     with pytest.raises(NabiError, match="hardware_config"):
         robot_limits(str(tmp_path / "nope.yaml"))
+
+
+def test_the_urdfs_velocity_limit_is_the_hardwares():
+    """The URDF (robot_description) takes its joint velocity limit from the MJCF's custom
+    numeric; the robot's actuators are held to hardware.yaml's max_velocity_rad_s."""
+    import xml.etree.ElementTree as ET
+
+    from nabi_model.urdf import urdf_path
+    limits = {float(limit.get("velocity"))
+              for limit in ET.parse(urdf_path()).getroot().iter("limit")}
+    chains = load_hardware_config().chains.values()
+    assert limits == {chain.max_velocity_rad_s for chain in chains}

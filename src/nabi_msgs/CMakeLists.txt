@@ -24,6 +24,21 @@ rosidl_generate_interfaces(${PROJECT_NAME}
 )
 
 install(DIRECTORY model DESTINATION share/${PROJECT_NAME})
+
+# The URDF (robot_description) generated from the MJCF at build time, the MJCF staying the one
+# source: nabi_model.urdf with the Python the workspace runs on (mujoco from the wheels).
+find_package(Python3 REQUIRED COMPONENTS Interpreter)
+set(NABI_URDF "${CMAKE_CURRENT_BINARY_DIR}/urdf/nabi2.urdf")
+add_custom_command(
+  OUTPUT "${NABI_URDF}"
+  COMMAND ${CMAKE_COMMAND} -E env "PYTHONPATH=${CMAKE_CURRENT_SOURCE_DIR}" NABI_MODEL_PATH=
+          "${Python3_EXECUTABLE}" -m nabi_model.urdf "${CMAKE_CURRENT_SOURCE_DIR}/model/nabi2.xml"
+          "${NABI_URDF}"
+  DEPENDS model/nabi2.xml nabi_model/urdf.py nabi_model/model.py nabi_model/names.py
+  COMMENT "URDF from model/nabi2.xml (nabi_model.urdf)"
+  VERBATIM)
+add_custom_target(nabi2_urdf ALL DEPENDS "${NABI_URDF}")
+install(FILES "${NABI_URDF}" DESTINATION share/${PROJECT_NAME}/urdf)
 ament_python_install_package(nabi_model)
 ament_python_install_package(nabi_ros)
 

@@ -23,8 +23,10 @@
   <exec_depend>python3-numpy</exec_depend>
   <!-- mujoco and pin (pinocchio) come from PyPI, pinned in requirements.lock -->
   <exec_depend>pinocchio</exec_depend>
+  <!-- the URDF is generated from the MJCF at build time with mujoco (PyPI, requirements.lock) -->
 
   <test_depend>ament_cmake_pytest</test_depend>
+  <test_depend>tf2_msgs</test_depend>
   <test_depend>python3-pytest</test_depend>
 
   <member_of_group>rosidl_interface_packages</member_of_group>

@@ -135,6 +135,13 @@ exactly one foot radius above the floor
     </default>
   </default>
 
+  <custom>
+    <!-- BEAR no-load speed (Table 3.2: 300 rpm): the joints' velocity limit in the URDF generated
+         from this file (nabi_model.urdf); the robot's actuators are held to the same figure by
+         src/nabi_hw/config/hardware.yaml max_velocity_rad_s (a test checks they agree) -->
+    <numeric name="max_joint_velocity_rad_s" data="31.4"/>
+  </custom>
+
   <asset>
     <texture name="grid" type="2d" builtin="checker" width="512" height="512"
              rgb1="0.25 0.3 0.35" rgb2="0.35 0.4 0.45"/>

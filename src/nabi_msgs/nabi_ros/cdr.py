@@ -176,6 +176,34 @@ class OdometryEncoder(_Encoder):
         return bytes(buf)
 
 
+class TransformsEncoder(_Encoder):
+    """tf2_msgs/TFMessage of a fixed list of (parent frame, child frame) pairs, one stamp for
+    all: per transform a translation (m) and a rotation quaternion (x, y, z, w) that carries
+    child-frame coordinates into the parent frame."""
+
+    def __init__(self, frames: Sequence[tuple[str, str]]):
+        layout = _Layout()
+        layout.u32(len(frames))
+        self._stamps_at, self._poses_at = [], []
+        for parent, child in frames:
+            self._stamps_at.append(layout.header(parent))
+            layout.string(child)
+            self._poses_at.append(layout.slot("7d", 8))   # Vector3, Quaternion
+        self._pose = struct.Struct("<7d")
+        self.frames = tuple(frames)
+        self._finish(layout)
+
+    def encode(self, stamp: tuple[int, int], translations_m: Sequence[Sequence[float]],
+               rotations_xyzw: Sequence[Sequence[float]]) -> bytes:
+        """translations_m, rotations_xyzw: one (3,) and one (4,) per frame pair, in order."""
+        buf, pack = self._buf, self._pose.pack_into
+        for stamp_at, pose_at, t, r in zip(self._stamps_at, self._poses_at, translations_m,
+                                           rotations_xyzw):
+            _STAMP.pack_into(buf, stamp_at, *stamp)
+            pack(buf, pose_at, *t, *r)
+        return bytes(buf)
+
+
 class ImuEncoder(_Encoder):
     """sensor_msgs/Imu with a fixed frame: orientation, rates, accelerations and their
     covariances (row-major 3x3)."""

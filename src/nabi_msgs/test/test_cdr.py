@@ -18,6 +18,7 @@ from nabi_ros import (estimator_health_fields, imu_fields, joint_command_fields,
                        odometry_fields, stamp_msg)
 from nabi_ros.cdr import (CdrError, ClockEncoder, FootContactEncoder, ImuEncoder, JointCommandDecoder,
                           JointCommandEncoder, JointStateDecoder, JointStateEncoder, OdometryEncoder,
+                          TransformsEncoder,
                           decode_estimator_health, decode_imu, decode_joint_command, decode_joint_state, decode_odometry,
                           encode_actuator_status, encode_diagnostic_array, encode_estimator_status,
                           encode_gait_state,
@@ -391,3 +392,25 @@ def test_a_remembered_layout_takes_the_fast_path():
     renamed = JointStateEncoder(("a",) * 6, "base_link")
     assert decode(renamed.encode((1, 0), [0.0] * 6, [0.0] * 6, [0.0] * 6))[1] == ("a",) * 6
     assert decode.slow_decodes == 2
+
+
+@pytest.mark.parametrize("frames", [
+    [("odom", "base_link")],
+    [("base_link", "front_hip"), ("front_hip", "front_femur"), ("front_femur", "front_tibia"),
+     ("a", "bcdefgh"), ("world", "base_link_truth")],
+])
+def test_transforms(frames):
+    """tf2_msgs/TFMessage (every frame-name length, so every alignment after a string)."""
+    from tf2_msgs.msg import TFMessage
+    rng = np.random.default_rng(len(frames))
+    enc = TransformsEncoder(frames)
+    for t in STAMPS_S[:3]:
+        translations = rng.normal(size=(len(frames), 3)).tolist()
+        rotations = rng.normal(size=(len(frames), 4)).tolist()
+        msg = deserialize_message(enc.encode(split_stamp(t), translations, rotations), TFMessage)
+        assert len(msg.transforms) == len(frames)
+        for tf, (parent, child), p, r in zip(msg.transforms, frames, translations, rotations):
+            assert (tf.header.frame_id, tf.child_frame_id) == (parent, child)
+            assert tf.header.stamp == stamp_msg(t)
+            v, q = tf.transform.translation, tf.transform.rotation
+            assert [v.x, v.y, v.z] == p and [q.x, q.y, q.z, q.w] == r
