@@ -20,7 +20,8 @@ from rosbags.rosbag2 import Reader  # noqa: E402
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src" / "nabi_bringup" / "test"))
-from bringup_graph_helpers import alive, namespace, ros_env, started_pids, stop_process  # noqa: E402
+from bringup_graph_helpers import (alive, namespace, ros_env, run_recorded_sim, started_pids,  # noqa: E402
+                                   stop_process)
 
 SALT = 21
 DURATION_S = 10.0
@@ -56,6 +57,8 @@ def header_stamps(path: Path) -> dict[str, np.ndarray]:
         for connection, log_ns, raw in reader.messages():
             msg = store.deserialize_cdr(raw, connection.msgtype)
             stamp = msg.header.stamp if hasattr(msg, "header") else getattr(msg, "clock", None)
+            if getattr(msg, "transforms", None):  # tf2_msgs/TFMessage: its first transform's
+                stamp = msg.transforms[0].header.stamp
             t = stamp.sec + stamp.nanosec * 1e-9 if stamp is not None else log_ns * 1e-9
             stamps.setdefault(connection.topic, []).append(t)
     return {topic: np.asarray(t) for topic, t in stamps.items()}
@@ -65,24 +68,16 @@ def header_stamps(path: Path) -> dict[str, np.ndarray]:
 def recorded_run(tmp_path_factory):
     bag = tmp_path_factory.mktemp("graph") / "run"
     ns = namespace(SALT)
-    # the real entry point: scripts/nabi sim (setup is a no-op on a built tree, then it execs
-    # python -m nabi_bringup.start_sim in the workspace environment, keeping this pid)
-    nabi = Path(__file__).resolve().parents[1] / "scripts" / "nabi"
     # another graph's clock on the same domain, far from this graph's time: a namespaced graph
     # keeps its own (issue 19 item 5: two namespaced graphs flipped each other's sim time)
     rogue = subprocess.Popen([sys.executable, "-c", ROGUE_CLOCK], env=ros_env(SALT),
                              start_new_session=True, stdout=subprocess.DEVNULL,
                              stderr=subprocess.DEVNULL)
-    proc = subprocess.Popen([sys.executable, str(nabi), "sim", "--headless", "--duration",
-                             str(DURATION_S), "--clock", "lockstep", "--scheduling", "normal", "--record", str(bag), "--namespace", ns],
-                            env=ros_env(SALT), start_new_session=True, stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True)
     try:
-        out, _ = proc.communicate(timeout=300)
+        code, out = run_recorded_sim(SALT, bag, ns, DURATION_S)
     finally:
-        stop_process(proc)
         stop_process(rogue)
-    return proc.returncode, out, bag, ns
+    return code, out, bag, ns
 
 
 def test_the_run_ends_cleanly_after_its_duration(recorded_run):
@@ -163,6 +158,6 @@ def test_the_graph_keeps_its_own_clock_beside_another_on_the_domain(recorded_run
     stamps = header_stamps(bag)
     assert "/clock" not in stamps and f"{ns}/clock" in stamps
     for topic, t in stamps.items():
-        if topic == "/rosout":
-            continue  # (stamped by each node's logger on the wall clock)
+        if topic in ("/rosout", f"{ns}/robot_description"):
+            continue  # (stamped by each node's logger on the wall clock; no stamp: receive time)
         assert np.all(t < 0.5 * ROGUE_TIME_S), f"{topic}: a stamp from the other clock: {t.max()}"

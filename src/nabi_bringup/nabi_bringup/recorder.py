@@ -23,8 +23,9 @@ publishers now keep 300 (nabi_ros.STATE_QOS), and 120 s of pronking recorded bes
 lost none (benchmarks/bench_record.py).
 
 Topics: parameter `topics` (names, relative ones resolve in the node's namespace); unset or
-empty means every topic of the graph (in a namespace: every topic under it and /rosout, so that
-two graphs on one domain are not recorded into each other's bags), discovered every
+empty means every topic of the graph (in a namespace: every topic under it, and /rosout, /tf and
+/tf_static, which are global by ROS convention, so that two graphs on one domain are not recorded
+into each other's bags), discovered every
 `discovery_period_s` at first, so topics that appear late are recorded from when they are found. Each search that finds nothing new
 doubles the period up to `discovery_max_period_s` (a graph that stopped changing is not searched
 twice a second for the whole run); named topics are no longer searched for once all are recorded.
@@ -80,6 +81,12 @@ def message_class(type_name: str):
         return getattr(importlib.import_module(f"{package}.{kind}"), name)
     except (ImportError, AttributeError) as exc:
         raise MessageDefinitionError(f"no Python type support for {type_name}: {exc}") from exc
+
+
+GLOBAL_TOPICS = ("/rosout", "/tf", "/tf_static")
+"""Topics outside a namespace that a namespaced graph's recording takes too: every node's log
+(each entry names its node) and tf, which ROS keeps global (the estimator's and the simulator's
+frames go there whatever the graph's namespace)."""
 
 
 def is_hidden(topic: str) -> bool:
@@ -284,7 +291,7 @@ class Recorder(Node):
             if self.wanted and topic not in self.wanted:
                 continue
             if (not self.wanted and namespace and not topic.startswith(namespace + "/")
-                    and topic != "/rosout"):  # (every node's log; each entry names its node)
+                    and topic not in GLOBAL_TOPICS):
                 continue  # a namespaced graph's recorder records that graph, not its neighbours
             if not self.wanted and is_hidden(topic) and not self.p["include_hidden"]:
                 continue

@@ -76,3 +76,23 @@ def alive(pid: int) -> bool:
             return stat.read().rsplit(")", 1)[1].split()[0] != "Z"
     except FileNotFoundError:
         return False
+
+
+def run_recorded_sim(salt: int, bag: Path, ns: str, duration_s: float, *options: str,
+                     timeout_s: float = 300.0) -> tuple[int | None, str]:
+    """`scripts/nabi sim --headless` in lockstep at normal scheduling for `duration_s` of
+    simulated time, recorded into `bag`, in namespace `ns` and test `salt`'s domain, with
+    `options` added; waits for it (stopping it after `timeout_s`) and returns (exit status,
+    its output). The real entry point: setup is a no-op on a built tree, then it execs python -m
+    nabi_bringup.start_sim in the workspace environment, keeping this pid."""
+    nabi = Path(__file__).resolve().parents[3] / "scripts" / "nabi"
+    proc = subprocess.Popen([sys.executable, str(nabi), "sim", "--headless", "--duration",
+                             str(duration_s), "--clock", "lockstep", "--scheduling", "normal",
+                             "--record", str(bag), "--namespace", ns, *options],
+                            env=ros_env(salt), start_new_session=True, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    try:
+        out, _ = proc.communicate(timeout=timeout_s)
+    finally:
+        stop_process(proc)
+    return proc.returncode, out

@@ -15,6 +15,14 @@ sample fell 2.9 s behind; a controller acting on that is acting on the past). It
 blow-up, gated innovations) is reset inside the filter; the node says so on diagnostics and
 publishes nothing for that sample. The per-sample traffic (imu/data and joint_states in, odom and
 contacts out) is decoded and encoded by nabi_ros.cdr instead of rclpy's message conversion.
+
+It is also the graph's robot state publisher (what robot_state_publisher is on other ROS robots):
+`robot_description` (std_msgs/String, the URDF generated from the MJCF, latched), `/tf_static`
+(the sites: base_link -> imu, the tibias -> front_foot / back_foot) and, at `tf_rate_hz`, `/tf`
+with odom -> base_link from the estimate (its stamp) and each joint's frame from the joint state
+that estimate fused (nabi_model.frames: pinocchio's forward kinematics; that joint state's
+stamp, at most a joint-state period before the estimate's): from the node that already holds
+both, so that no other process has to read the 1 kHz joint states.
 """
 from __future__ import annotations
 
@@ -30,18 +38,21 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import String
+from tf2_msgs.msg import TFMessage
 
+from nabi_model.frames import LinkFrames
 from nabi_model.kinematics import LegKinematics
 from nabi_model.model import load_pinocchio
 from nabi_model.names import JOINT_NAMES, LEG_NAMES
 from nabi_model.realtime import IdleCollector, LogHistogram, LoopStats
 from nabi_model.robot_interface import ImuSample
 from nabi_msgs.msg import EstimatorStatus, FootContact
-from nabi_ros import (decode_or_deserialize, imu_fields, joint_state_fields, publish_final,
-                      run_node, running, take_messages)
+from nabi_ros import (DESCRIPTION_QOS, TF_QOS, TF_STATIC_QOS, decode_or_deserialize, imu_fields,
+                      joint_state_fields, publish_final, run_node, running, take_messages)
 from nabi_ros.parameters import declare_parameters
-from nabi_ros.cdr import (FootContactEncoder, JointStateDecoder, OdometryEncoder, decode_imu,
-                          encode_diagnostic_array, encode_estimator_status, split_stamp)
+from nabi_ros.cdr import (FootContactEncoder, JointStateDecoder, OdometryEncoder, TransformsEncoder,
+                          decode_imu, encode_diagnostic_array, encode_estimator_status, split_stamp)
 
 from nabi_estimation.core.contact import ContactDetector
 from nabi_estimation.core.ekf import NOISE_MODELS, LegImuEkf, noise_model
@@ -82,6 +93,8 @@ class EstimatorNode(Node):
                                  "the real machine) or simulator (the simulator's own: its IMU, its "
                                  "exact kinematics; nabi_estimation.core.ekf.SIMULATOR_NOISE)",
                         NOISE_MODELS),
+        "tf_rate_hz": (50.0, "rate of /tf (odom -> base_link and the joint frames, from the estimate "
+                             "and the joint state it fused) [Hz]; 0: no /tf", (0.0, 1000.0)),
     }
 
     def __init__(self, **node_kwargs):
@@ -96,6 +109,7 @@ class EstimatorNode(Node):
         self.max_batch_s = p["max_batch_s"]
         self.flat_ground = p["flat_ground"]
         self.noise_model = p["noise_model"]
+        self._tf_period_s = 1.0 / p["tf_rate_hz"] if p["tf_rate_hz"] > 0.0 else math.inf
         kinematics = LegKinematics(load_pinocchio())
         # one pinocchio pass per sample, shared by the contact detector and the filter (both
         # evaluate the feet at the same joint angles)
@@ -105,11 +119,14 @@ class EstimatorNode(Node):
         self.filter = (FILTERS[self.kind](kinematics, config, foot_kinematics=feet) if self.is_filter
                        else KinematicEstimator(kinematics, foot_kinematics=feet))
         self.detector = ContactDetector(kinematics, foot_kinematics=feet)
+        self._frames = LinkFrames(load_pinocchio())
 
         self.pub_odom = self.create_publisher(Odometry, "odom", STATE_QOS)
         self.pub_contacts = self.create_publisher(FootContact, "contacts", STATE_QOS)
         self.pub_status = self.create_publisher(EstimatorStatus, "estimator/status", 10)
         self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", 10)
+        self.pub_tf = self.create_publisher(TFMessage, "/tf", TF_QOS)
+        self._publish_robot_description()
         # raw: the per-sample traffic is decoded and encoded by nabi_ros.cdr, not by rclpy
         self._imu_sub = self.create_subscription(Imu, "imu/data", self._on_imu_bytes, IMU_QOS,
                                                  raw=True)
@@ -150,6 +167,8 @@ class EstimatorNode(Node):
         self._twist_cov = np.zeros((6, 6))
         self._twist_cov[3:, 3:] = np.diag([1e-4] * 3)  # the gyro's rate (not estimated)
         self._contacts_cdr = FootContactEncoder(LEG_NAMES, self.contact_source)
+        self._tf_cdr = TransformsEncoder([("odom", "base_link"), *self._frames.joint_frames])
+        self._last_tf_s = -math.inf
         self._health_reason = ""
         self.get_logger().info(f"{self.kind} estimator, contacts from {self.contact_source}"
                                + (", flat ground" if self.is_filter and self.flat_ground else ""))
@@ -313,12 +332,32 @@ class EstimatorNode(Node):
         self.pub_odom.publish(self._odom_cdr.encode(
             stamp, estimate.position_odom_m.tolist(), estimate.orientation_odom_xyzw.tolist(),
             v_B.tolist(), estimate.angular_velocity_base_rad_s.tolist(), pose_cov, twist_cov))
+        if imu.stamp_s - self._last_tf_s >= self._tf_period_s and np.all(np.isfinite(self._q)):
+            self._last_tf_s = imu.stamp_s
+            # the base at the estimate's instant, each joint frame at its joint state's
+            translations, rotations = self._frames.joint_transforms(self._q)
+            joints_stamp = split_stamp(self._joint_stamp_s)
+            self.pub_tf.publish(self._tf_cdr.encode(
+                [stamp] + [joints_stamp] * len(translations),
+                [estimate.position_odom_m.tolist(), *translations],
+                [estimate.orientation_odom_xyzw.tolist(), *rotations]))
         in_contact = [bool(v) for v in contact]
         self.pub_contacts.publish(self._contacts_cdr.encode(
             stamp, in_contact, [1.0 if v else 0.0 for v in in_contact], [float(f) for f in force]))
         if imu.stamp_s - self._last_status_s >= 1.0 / self.status_rate_hz:
             self._last_status_s = imu.stamp_s
             self._publish_status(imu.stamp_s, contact)
+
+    def _publish_robot_description(self) -> None:
+        """robot_description and /tf_static, once: both latched (transient local), so that a
+        viewer or recorder that comes later gets them."""
+        from nabi_model.urdf import urdf_path
+        self.pub_description = self.create_publisher(String, "robot_description", DESCRIPTION_QOS)
+        self.pub_description.publish(String(data=urdf_path().read_text()))
+        self.pub_tf_static = self.create_publisher(TFMessage, "/tf_static", TF_STATIC_QOS)
+        fixed = self._frames.fixed_frames
+        self.pub_tf_static.publish(TransformsEncoder(fixed).encode(
+            [(0, 0)] * len(fixed), *self._frames.fixed_transforms()))
 
     def _publish_status(self, t_s: float, contact) -> None:
         fields = dict(healthy=True, reset_count=0, last_reset_reason="", innovation_norm_m=[], nis=[],

@@ -16,7 +16,7 @@ import threading
 import rclpy
 import rclpy.executors
 from builtin_interfaces.msg import Time as TimeMsg
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
 from nabi_model.errors import ConfigError, NabiError
@@ -51,6 +51,15 @@ LATEST_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 # depth 1 a malformed command followed 20 ms later by a good one went unseen under load); the
 # newest, taken last, is applied.
 COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+
+
+# tf's QoS, as tf2_ros gives its broadcasters: /tf reliable with a history of 100, /tf_static and
+# robot_description (robot_state_publisher's) reliable and transient local with one message, so
+# that a viewer or a recorder that joins later still gets the latest.
+TF_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+TF_STATIC_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
+DESCRIPTION_QOS = TF_STATIC_QOS
 
 
 def stamp_s(stamp) -> float:

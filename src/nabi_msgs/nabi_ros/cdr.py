@@ -177,9 +177,9 @@ class OdometryEncoder(_Encoder):
 
 
 class TransformsEncoder(_Encoder):
-    """tf2_msgs/TFMessage of a fixed list of (parent frame, child frame) pairs, one stamp for
-    all: per transform a translation (m) and a rotation quaternion (x, y, z, w) that carries
-    child-frame coordinates into the parent frame."""
+    """tf2_msgs/TFMessage of a fixed list of (parent frame, child frame) pairs: per transform a
+    stamp, a translation (m) and a rotation quaternion (x, y, z, w) that carries child-frame
+    coordinates into the parent frame."""
 
     def __init__(self, frames: Sequence[tuple[str, str]]):
         layout = _Layout()
@@ -193,13 +193,14 @@ class TransformsEncoder(_Encoder):
         self.frames = tuple(frames)
         self._finish(layout)
 
-    def encode(self, stamp: tuple[int, int], translations_m: Sequence[Sequence[float]],
+    def encode(self, stamps: Sequence[tuple[int, int]], translations_m: Sequence[Sequence[float]],
                rotations_xyzw: Sequence[Sequence[float]]) -> bytes:
-        """translations_m, rotations_xyzw: one (3,) and one (4,) per frame pair, in order."""
-        buf, pack = self._buf, self._pose.pack_into
-        for stamp_at, pose_at, t, r in zip(self._stamps_at, self._poses_at, translations_m,
-                                           rotations_xyzw):
-            _STAMP.pack_into(buf, stamp_at, *stamp)
+        """stamps, translations_m, rotations_xyzw: one (sec, nanosec), one (3,) and one (4,) per
+        frame pair, in order."""
+        buf, pack, stamp_pack = self._buf, self._pose.pack_into, _STAMP.pack_into
+        for stamp_at, pose_at, stamp, t, r in zip(self._stamps_at, self._poses_at, stamps,
+                                                  translations_m, rotations_xyzw):
+            stamp_pack(buf, stamp_at, *stamp)
             pack(buf, pose_at, *t, *r)
         return bytes(buf)
 

@@ -407,10 +407,12 @@ def test_transforms(frames):
     for t in STAMPS_S[:3]:
         translations = rng.normal(size=(len(frames), 3)).tolist()
         rotations = rng.normal(size=(len(frames), 4)).tolist()
-        msg = deserialize_message(enc.encode(split_stamp(t), translations, rotations), TFMessage)
+        times = [t + 0.001 * i for i in range(len(frames))]
+        msg = deserialize_message(enc.encode([split_stamp(ti) for ti in times], translations,
+                                             rotations), TFMessage)
         assert len(msg.transforms) == len(frames)
-        for tf, (parent, child), p, r in zip(msg.transforms, frames, translations, rotations):
+        for tf, (parent, child), ti, p, r in zip(msg.transforms, frames, times, translations, rotations):
             assert (tf.header.frame_id, tf.child_frame_id) == (parent, child)
-            assert tf.header.stamp == stamp_msg(t)
+            assert tf.header.stamp == stamp_msg(ti)
             v, q = tf.transform.translation, tf.transform.rotation
             assert [v.x, v.y, v.z] == p and [q.x, q.y, q.z, q.w] == r
