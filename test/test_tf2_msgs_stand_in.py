@@ -105,3 +105,24 @@ def test_cmake_installs_nothing_beside_another_tf2_msgs(tmp_path, other_installe
     subprocess.run(["cmake", "--install", str(build)], env=env, check=True, capture_output=True,
                    timeout=120)
     assert not install.exists() or not any(p.is_file() for p in install.rglob("*"))
+
+
+def test_a_stand_in_built_earlier_is_removed_when_skipped(tmp_path, monkeypatch):
+    """Built once (no tf2_msgs elsewhere), then another prefix gets one: what the earlier build
+    installed goes, so the workspace's copy does not shadow the other prefix's."""
+    nabi = nabi_script()
+    install, build = tmp_path / "install", tmp_path / "build"
+    monkeypatch.setattr(nabi, "INSTALL", install)
+    monkeypatch.setattr(nabi, "BUILD", build)
+    ours = [install / "share" / "ament_index" / "resource_index" / "packages" / "tf2_msgs",
+            install / "lib" / "python3.11" / "site-packages" / "tf2_msgs" / "__init__.py"]
+    outside = tmp_path / "elsewhere.txt"
+    for path in ours + [outside]:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.touch()
+    (build / "tf2_msgs").mkdir(parents=True)
+    manifest = build / "tf2_msgs" / "install_manifest.txt"
+    manifest.write_text("\n".join(str(p) for p in ours + [outside]) + "\n")
+    assert nabi.remove_installed("tf2_msgs") == 2
+    assert not any(p.exists() for p in ours) and outside.exists() and not manifest.exists()
+    assert nabi.remove_installed("tf2_msgs") == 0

@@ -93,7 +93,7 @@ def main() -> int:
                 proc.wait(timeout=10)
             except subprocess.TimeoutExpired:
                 os.killpg(proc.pid, signal.SIGKILL)
-    ctrl, sim = latest.get("gait_controller", {}), latest.get("sim", {})
+    ctrl, sim, est = latest.get("gait_controller", {}), latest.get("sim", {}), latest.get("estimator", {})
     result = {"gait": ctrl.get("gait"), "phase": ctrl.get("phase"), "fault": ctrl.get("fault"),
               "ticks_per_wall_s": ctrl.get("loop_ticks_per_wall_s"), "tick_us_p50": ctrl.get("tick_us_p50"),
               "tick_us_p99": ctrl.get("tick_us_p99"), "node_latency_ms_p50": ctrl.get("loop_latency_ms_p50"),
@@ -102,6 +102,12 @@ def main() -> int:
               "state_to_command_ms_p50": sim.get("loop_latency_ms_p50"),
               "state_to_command_ms_p99": sim.get("loop_latency_ms_p99"),
               "unanswered_steps": sim.get("unanswered_steps"),
+              "sim_busy_ms_p50": sim.get("loop_busy_ms_p50"), "sim_busy_ms_p99": sim.get("loop_busy_ms_p99"),
+              "sim_overrun_pct": sim.get("loop_overrun_pct"),
+              "estimator_samples_per_wall_s": est.get("loop_ticks_per_wall_s"),
+              "estimator_busy_ms_p50": est.get("loop_busy_ms_p50"),
+              "estimator_busy_ms_p99": est.get("loop_busy_ms_p99"),
+              "estimator_catch_up_steps": est.get("catch_up_steps"),
               "sim_time_s": sim.get("sim_time_s"), "wall_s": 15.0 + args.seconds}
     print("| measurement | value |")
     print("|---|---|")
