@@ -22,6 +22,9 @@
     # sim/contacts [Hz]: the true contacts, for analysis (4 ms resolution); recorded, each
     # message cost the simulator's loop and the recorder tens of microseconds at 1 kHz
     contacts_rate_hz: 250.0
+    # /tf [Hz]: the true base pose as world -> base_link_truth, for a 3D viewer beside the
+    # estimator's odom -> base_link (also 50 Hz); 0: none
+    tf_rate_hz: 50.0
     clock_rate_hz: 250.0           # /clock [Hz]: each use_sim_time node wakes for every one
     actuator_status_rate_hz: 100.0 # actuator_status [Hz]
     diagnostics_rate_hz: 2.0       # diagnostics [Hz]
