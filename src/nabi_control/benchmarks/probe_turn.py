@@ -3,6 +3,7 @@ the estimate, lockstep by construction).
 
     scripts/nabi dev python src/nabi_control/benchmarks/probe_turn.py [--rate 0.5] [--seconds 10]
         [--seed 0] [--hop '{"turn_ramp_s": 0.05}'] [--forces T0 T1] [--jump VX] [--sequence]
+        [--latency N]
 
 Stands up, pronks 3 s in place with the turning switched on (max_yaw_rate_rad_s 0.6, the
 pronking gaits in turning_gaits), then
@@ -15,7 +16,8 @@ how docs/BENCHMARKS.md's "Turning" figures were taken. --hop overrides HopConfig
 pronking gaits (JSON). --jump VX: directional pronking (`jump`, entered after the 3 s in
 place and given 3 s more to spread its stance) at cmd_vel.linear.x = VX while turning.
 --sequence: instead, +rate for 15 s, 0 for 15 s, -rate for 15 s, 0 for 10 s (the graph's `turn`
-scenario on the core), the true mean yaw rate over each segment's last 10 s.
+scenario on the core), the true mean yaw rate over each segment's last 10 s. --latency N: the
+commands reach the simulator N control periods late.
 """
 from __future__ import annotations
 
@@ -86,12 +88,14 @@ def main() -> int:
     ap.add_argument("--forces", type=float, nargs=2, metavar=("T0", "T1"), default=None)
     ap.add_argument("--jump", type=float, default=None, metavar="VX", help="directional pronking at VX m/s")
     ap.add_argument("--sequence", action="store_true", help="left, stop, right, stop")
+    ap.add_argument("--latency", type=int, default=0, metavar="N",
+                    help="each command reaches the simulator N periods late (ClosedLoop.latency_periods)")
     a = ap.parse_args()
     over = json.loads(a.hop)
     cfg = GaitControllerConfig(max_yaw_rate_rad_s=0.6, turning_gaits=("walk", "pronk", "jump"))
     cfg = dataclasses.replace(cfg, pronk=dataclasses.replace(cfg.pronk, **over),
                               jump=dataclasses.replace(cfg.jump, **over))
-    cl = ClosedLoop("stand", seed=a.seed, config=cfg)
+    cl = ClosedLoop("stand", seed=a.seed, config=cfg, latency_periods=a.latency)
     cl.stand_up()
     assert cl.ctrl.request_gait("pronk")[0]
     cl.run(3.0)
