@@ -20,7 +20,7 @@ rclpy = pytest.importorskip("rclpy")
 from ament_index_python.packages import get_package_prefix  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 
-from nabi_ros.parameters import type_name  # noqa: E402
+from nabi_ros.parameters import spec, type_name  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPTS = [(package_dir.name, *script) for package_dir in sorted((ROOT / "src").glob("*/"))
@@ -68,9 +68,11 @@ def test_help_prints_the_parameters_and_exits_0_starting_nothing(package, script
         if cls is None:
             continue
         lines = out.stdout.splitlines()
-        for name, (default, description, _) in cls.PARAMS.items():
+        for name, entry in cls.PARAMS.items():
+            s = spec(entry)
             head = [i for i, line in enumerate(lines) if line.startswith(f"  {name}  ")]
             assert len(head) == 1, f"{script} --help: {name} listed {len(head)} times"
-            entry = " ".join(" ".join(lines[head[0]:head[0] + 6]).split())
-            assert f"{type_name(default)}, default {shown(default)}" in entry, entry
-            assert " ".join(description.split()[:4]) in entry, entry
+            text = " ".join(" ".join(lines[head[0]:head[0] + 6]).split())
+            assert f"{type_name(s)}, default {shown(s.default)}" in text, text
+            assert (", tunable" in text) == s.tunable, text
+            assert " ".join(s.description.split()[:4]) in text, text

@@ -37,11 +37,11 @@ from nabi_msgs.srv import SetGait
 from nabi_ros import (LATEST_QOS, STATE_QOS, decode_or_deserialize, estimator_health_fields,
                       imu_fields, joint_state_fields, odometry_fields, publish_final, run_node,
                       running)
-from nabi_ros.parameters import declare_parameters
+from nabi_ros.parameters import ConfigTuning, config_from_parameters, config_parameters, declare_parameters
 from nabi_ros.cdr import (JointCommandEncoder, JointStateDecoder, decode_estimator_health, decode_imu,
                           decode_odometry, encode_diagnostic_array, encode_gait_state, split_stamp)
 
-from nabi_control.core.config import TURNABLE_GAITS, GaitControllerConfig
+from nabi_control.core.config import GaitControllerConfig
 from nabi_control.core.gait_controller import GaitController, shown
 
 N = len(JOINT_NAMES)
@@ -84,16 +84,9 @@ class GaitControllerNode(Node):
         "initial_gait": ("", "gait to enter once standing ('' = stay passive unless auto_stand)",
                          ("", *GAIT_NAMES)),
         "auto_stand": (False, "request stand at start", None),
-        "roll_controller": (True, "the roll controller of section 3.4.1 (eq 3.7 and the recovery "
-                                  "step); false only for experiments like Fig 3.7b's push without it",
-                            None),
-        "max_yaw_rate_rad_s": (0.5, "cmd_vel.angular.z is clamped to this [rad/s]; 0 turns every "
-                                    "gait's turning off", (0.0, 3.0)),
-        "turning_gaits": ("walk", "the gaits that follow cmd_vel.angular.z with the hip yaw joints, "
-                                  "comma-separated, of " + ", ".join(TURNABLE_GAITS) + " ('' none). "
-                                  "The walk turns at up to 0.15 rad/s in place and along arcs; the "
-                                  "pronking gaits are an experiment: in some runs the robot falls "
-                                  "sideways after seconds of turning (issue 15)", None),
+        # the gait configuration (nabi_control.core.config, every gait's gains and thresholds):
+        # nested names (pronk.thrust_extension_m), the tunable ones settable while it runs
+        **config_parameters(GaitControllerConfig(), exclude=("control_period_s",)),
     }
 
     def __init__(self, **node_kwargs):
@@ -107,17 +100,9 @@ class GaitControllerNode(Node):
         self.estimate_source = p["estimate_source"]
         self.initial_gait = p["initial_gait"]
         self.auto_stand = p["auto_stand"]
-        roll_controller = p["roll_controller"]
-        max_yaw_rate = p["max_yaw_rate_rad_s"]
-        turning_gaits = tuple(g.strip() for g in p["turning_gaits"].split(",") if g.strip())
-        for g in turning_gaits:
-            if g not in TURNABLE_GAITS:
-                raise NabiError(f"parameter turning_gaits: {g!r} is not one of {TURNABLE_GAITS}")
-        config = GaitControllerConfig(control_period_s=1.0 / self.rate_hz, max_yaw_rate_rad_s=max_yaw_rate,
-                                      turning_gaits=turning_gaits)
-        config = dataclasses.replace(config, balance=dataclasses.replace(config.balance,
-                                                                         roll_controller=roll_controller))
+        config = config_from_parameters(GaitControllerConfig(control_period_s=1.0 / self.rate_hz), p)
         self.controller = GaitController(config)
+        self.tuning = ConfigTuning(self, config)  # ros2 param set: taken by the loop between ticks
 
         self.pub_cmd = self.create_publisher(JointCommand, "joint_commands", STATE_QOS)
         self.pub_state = self.create_publisher(GaitState, "gait/state", STATE_QOS)
@@ -174,8 +159,8 @@ class GaitControllerNode(Node):
             self.get_logger().info(f"start: request stand: {message}")
         self.get_logger().info(f"gait controller up, passive; estimate from {estimate_topic}, "
                                f"at most {self.rate_hz:.0f} ticks/s")
-        if not roll_controller:
-            self.get_logger().warning("roll controller OFF (parameter roll_controller): a "
+        if not config.balance.roll_controller:
+            self.get_logger().warning("roll controller OFF (parameter balance.roll_controller): a "
                                       "sideways push or a roll beyond 2 deg is not corrected")
 
     # --- callbacks store ---------------------------------------------------------------------
@@ -413,6 +398,8 @@ class GaitControllerNode(Node):
                         "cmd_vel_clamped_linear_x_ticks", "cmd_vel_clamped_angular_z_ticks"),
                        self._cmd_vel_count_values()),
                   ("roll_controller", "on" if self.controller.config.balance.roll_controller else "OFF"),
+                  ("parameter_changes", self.tuning.changes),
+                  ("last_parameter_change", self.tuning.last_change),
                   ("realtime", self.realtime_line), ("gc_collections", self.idle_collector.collections),
                   ("gc_longest_ms", f"{self.idle_collector.longest_s * 1e3:.3f}"),
                   *self.loop_stats.values().items())
@@ -423,6 +410,12 @@ class GaitControllerNode(Node):
                   f"{self.get_name()}: gait controller", message, "nabi2", values)
         self.pub_diag.publish(encode_diagnostic_array(
             split_stamp(self.get_clock().now().nanoseconds * 1e-9), [status]))
+
+    def apply_tuning(self) -> None:
+        """The configuration the parameters set since the last tick make, in effect from the
+        next tick on; said in the log and on diagnostics."""
+        if self.tuning.apply(self.controller.reconfigure, self.get_logger(), "tick"):
+            self._publish_diagnostics()
 
     def close(self) -> None:
         """The estimator's last verdict and the last cmd_vel not used as given into the log if
@@ -440,6 +433,8 @@ class GaitControllerNode(Node):
         last_tick_stamp = -math.inf
         while running():
             executor.spin_once(timeout_sec=0.05)
+            if self.tuning.waiting():
+                self.apply_tuning()  # (between two ticks)
             if self._joints_new:
                 sec, nanosec = self._joints.stamp
                 t = sec + nanosec * 1e-9

@@ -1,5 +1,5 @@
 """gait_controller parameters: a wrong one stops the node at start with one line naming it and
-exit status 2; `roll_controller:=false` (for experiments like Fig 3.7b) is shown on every
+exit status 2; `balance.roll_controller:=false` (for experiments like Fig 3.7b) is shown on every
 diagnostics message (and logged at start), so a robot running without it cannot go unnoticed."""
 import subprocess
 import sys
@@ -16,7 +16,7 @@ from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 
 
 @pytest.mark.parametrize("param, words", [
-    ("roll_controller:=maybe", "parameter roll_controller"),
+    ("balance.roll_controller:=maybe", "parameter balance.roll_controller"),
     ("control_rate_hz:=5000.0", "out of range"),
     ("initial_gait:=moonwalk", "is not one of"),
 ])
@@ -59,5 +59,5 @@ def roll_controller_reported(extra_args: tuple, domain_id: int) -> str:
 
 def test_the_roll_controller_is_on_by_default_and_a_disabled_one_is_reported():
     assert roll_controller_reported((), claim_domain("roll_controller_on")) == "on"
-    assert roll_controller_reported(("-p", "roll_controller:=false"),
+    assert roll_controller_reported(("-p", "balance.roll_controller:=false"),
                                     claim_domain("roll_controller_off")) == "OFF"

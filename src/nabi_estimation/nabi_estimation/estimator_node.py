@@ -39,12 +39,12 @@ from nabi_model.robot_interface import ImuSample
 from nabi_msgs.msg import EstimatorStatus, FootContact
 from nabi_ros import (decode_or_deserialize, imu_fields, joint_state_fields, publish_final,
                       run_node, running, take_messages)
-from nabi_ros.parameters import declare_parameters
+from nabi_ros.parameters import ConfigTuning, config_from_parameters, config_parameters, declare_parameters
 from nabi_ros.cdr import (FootContactEncoder, JointStateDecoder, OdometryEncoder, decode_imu,
                           encode_diagnostic_array, encode_estimator_status, split_stamp)
 
 from nabi_estimation.core.contact import ContactDetector
-from nabi_estimation.core.ekf import NOISE_MODELS, LegImuEkf, noise_model
+from nabi_estimation.core.ekf import NOISE_MODELS, EkfConfig, LegImuEkf, noise_model
 from nabi_estimation.core.invariant_ekf import InvariantEkf
 from nabi_estimation.core.foot_kinematics import FootKinematics
 from nabi_estimation.core.kinematic_estimator import KinematicEstimator
@@ -62,7 +62,7 @@ FILTERS = {"ekf": LegImuEkf, "invariant_ekf": InvariantEkf}
 
 
 class EstimatorNode(Node):
-    PARAMS = {
+    NODE_PARAMS = {
         # name: (default, description, range or choices) -- nabi_ros.parameters
         "estimator": ("ekf", "ekf (Bloesch 2012, chapter 4.5), invariant_ekf (Hartley et al. 2020, "
                              "on the same inputs) or kinematic (4.6)", (*FILTERS, "kinematic")),
@@ -76,17 +76,22 @@ class EstimatorNode(Node):
                             "the node has caught up [s]", (0.0, 1.0)),
         "max_batch_s": (0.02, "the longest interval one catch-up step fuses [s] (below the "
                               "filter's IMU gap limit, 0.05 s)", (0.0, 0.045)),
-        "flat_ground": (True, "the feet stand on a horizontal plane when in contact (the EKF's "
-                              "ground-height measurement); false for terrain that is not flat", None),
-        "noise_model": ("robot", "the filters' noise figures: robot (the defaults, with margins for "
-                                 "the real machine) or simulator (the simulator's own: its IMU, its "
-                                 "exact kinematics; nabi_estimation.core.ekf.SIMULATOR_NOISE)",
-                        NOISE_MODELS),
+        "noise_model": ("robot", "the defaults of the ekf.* parameters: robot (EkfConfig's, with "
+                                 "margins for the real machine) or simulator (the simulator's own: "
+                                 "its IMU, its exact kinematics; nabi_estimation.core.ekf."
+                                 "SIMULATOR_NOISE)", NOISE_MODELS),
     }
+
+    # the filters' configuration (nabi_estimation.core.ekf.EkfConfig: noises, gates, limits),
+    # its defaults those of noise_model (shown here: robot's); the tunable ones settable while it runs
+    PARAMS = {**NODE_PARAMS, **config_parameters(EkfConfig(), "ekf.")}
 
     def __init__(self, **node_kwargs):
         super().__init__("estimator", **node_kwargs)
-        p = declare_parameters(self, self.PARAMS)
+        p = declare_parameters(self, self.NODE_PARAMS)
+        base = noise_model(p["noise_model"])  # ConfigError: a NabiError
+        p.update(declare_parameters(self, config_parameters(base, "ekf.")))
+        config = config_from_parameters(base, p, "ekf.")
         self.kind = p["estimator"]
         self.contact_source = p["contact_source"]
         self.status_rate_hz = p["status_rate_hz"]
@@ -94,17 +99,17 @@ class EstimatorNode(Node):
         imu_rate_hz = p["imu_rate_hz"]
         self.max_lag_s = p["max_lag_s"]
         self.max_batch_s = p["max_batch_s"]
-        self.flat_ground = p["flat_ground"]
         self.noise_model = p["noise_model"]
         kinematics = LegKinematics(load_pinocchio())
         # one pinocchio pass per sample, shared by the contact detector and the filter (both
         # evaluate the feet at the same joint angles)
         feet = FootKinematics(kinematics)
-        config = noise_model(self.noise_model, flat_ground=bool(self.flat_ground))  # ConfigError: a NabiError
+        self.flat_ground = config.flat_ground
         self.is_filter = self.kind in FILTERS   # the EKFs share one interface; the baseline has its own
         self.filter = (FILTERS[self.kind](kinematics, config, foot_kinematics=feet) if self.is_filter
                        else KinematicEstimator(kinematics, foot_kinematics=feet))
         self.detector = ContactDetector(kinematics, foot_kinematics=feet)
+        self.tuning = ConfigTuning(self, config, "ekf.")  # ros2 param set: taken between steps
 
         self.pub_odom = self.create_publisher(Odometry, "odom", STATE_QOS)
         self.pub_contacts = self.create_publisher(FootContact, "contacts", STATE_QOS)
@@ -360,7 +365,9 @@ class EstimatorNode(Node):
                   "catch_up_steps": str(self._batch_steps), "catch_up_samples": str(self._batched_imu),
                   "largest_catch_up": str(self._largest_batch),
                   "realtime": self.realtime_line, "gc_collections": str(self.idle_collector.collections),
-                  "gc_longest_ms": f"{self.idle_collector.longest_s * 1e3:.3f}", **self.loop_stats.values()}
+                  "gc_longest_ms": f"{self.idle_collector.longest_s * 1e3:.3f}",
+                  "parameter_changes": str(self.tuning.changes),
+                  "last_parameter_change": self.tuning.last_change, **self.loop_stats.values()}
         level = DiagnosticStatus.OK
         message = "running"
         if self.is_filter:
@@ -392,6 +399,14 @@ class EstimatorNode(Node):
                 taken += 1
         return taken
 
+    def apply_tuning(self) -> None:
+        """The filter's configuration the parameters set since the last step make, in effect
+        from the next step on; said in the log and on diagnostics. (The kinematic baseline has
+        no filter: the values are kept for nothing.)"""
+        reconfigure = self.filter.reconfigure if self.is_filter else (lambda config: None)
+        if self.tuning.apply(reconfigure, self.get_logger(), "step"):
+            self._publish_diagnostics(self._last_fused_s)
+
     def close(self) -> None:
         """The whole run's diagnostics once more, as the node stops."""
         publish_final(lambda: self._publish_diagnostics(self._last_fused_s))
@@ -399,6 +414,8 @@ class EstimatorNode(Node):
     def run(self, executor) -> int:
         while running():
             executor.spin_once(timeout_sec=0.05)
+            if self.tuning.waiting():
+                self.apply_tuning()  # (between two filter steps)
             self.drain()
             self.process()
             # the queue is empty: the next sample is most of a period away

@@ -11,38 +11,73 @@ declares the whole table with `declare_parameters` (read-only, described); `--he
 same table before rclpy.init, without building the node or starting anything, so what it shows
 is what the node declares; `reject_undocumented_parameters` stops a node (run_node, at start)
 that declares a parameter its table lacks, so the two cannot drift apart.
+
+A configuration dataclass tree (nabi_model.config_schema: every field with its description,
+unit, range or choices, and whether it is tunable) joins the table through `config_parameters`:
+nested dotted names (``pronk.thrust_extension_m``), each entry a `Spec` with the unit in its
+description and its tunable flag. Tunable parameters are declared writable, the rest read-only
+(rclpy refuses a set of those, naming them, as it refuses a wrong type or a number out of the
+descriptor's range); `ConfigTuning` validates a set of tunable ones into a new configuration
+object in the set-parameters callback (refused with the reason otherwise) and keeps it for the
+node's loop, which takes it between two ticks (`ConfigTuning.take`).
 """
 from __future__ import annotations
 
 import sys
 import textwrap
+from typing import Any, NamedTuple
 
 HELP_OPTIONS = ("-h", "--help")
 
 RCLPY_PARAMETERS = ("use_sim_time", "start_type_description_service")
 """The parameters rclpy declares on every node itself (Jazzy)."""
 
-_TYPE_NAMES = ((bool, "boolean"), (int, "integer"), (float, "double"), (str, "string"),
-               (list, "string array"))
+_TYPE_NAMES = ((bool, "boolean"), (int, "integer"), (float, "double"), (str, "string"))
+
+
+class Spec(NamedTuple):
+    """One entry of a node's parameter table (a plain (default, description, bounds) tuple is
+    one with tunable False). type: the ROS type name where the default does not tell it (an
+    empty list: "double array"; a list is a string array unless its elements are numbers)."""
+    default: Any
+    description: str
+    bounds: Any = None
+    tunable: bool = False
+    type: str = ""
+
+
+def spec(entry) -> Spec:
+    """A table entry as a Spec."""
+    return entry if isinstance(entry, Spec) else Spec(*entry)
 
 
 def declare_parameters(node, table: dict) -> dict:
-    """Declare every parameter of `table` on `node` (read-only, with its description and range)
-    and return {name: value}. A string outside its choices, a wrong type or a value out of range
-    raises NabiError naming the parameter (run_node: one line, exit 2)."""
+    """Declare every parameter of `table` on `node` (described, with its range; read-only unless
+    its Spec is tunable) and return {name: value} (an array as a list). A string outside its
+    choices, a wrong type or a value out of range raises NabiError naming the parameter
+    (run_node: one line, exit 2)."""
     from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                     ParameterType)
     from rclpy.parameter import Parameter
 
     from nabi_model.errors import NabiError
     from nabi_ros import declare_parameter
+    arrays = {"string array": (ParameterType.PARAMETER_STRING_ARRAY, Parameter.Type.STRING_ARRAY),
+              "double array": (ParameterType.PARAMETER_DOUBLE_ARRAY, Parameter.Type.DOUBLE_ARRAY)}
     values = {}
-    for name, (default, description, bounds) in table.items():
-        descriptor = ParameterDescriptor(description=description, read_only=True)
+    for name, entry in table.items():
+        entry = spec(entry)
+        default, bounds = entry.default, entry.bounds
+        descriptor = ParameterDescriptor(description=entry.description, read_only=not entry.tunable)
         if isinstance(default, list):
-            descriptor.type = ParameterType.PARAMETER_STRING_ARRAY
-            value = declare_parameter(node, name, Parameter.Type.STRING_ARRAY, descriptor)
-            values[name] = [str(v) for v in (value or []) if str(v)]
+            message_type, ros_type = arrays[type_name(entry)]
+            if default:  # (the list's type from its elements)
+                value = declare_parameter(node, name, default, descriptor)
+            else:  # an empty list has none: declared by type
+                descriptor.type = message_type
+                value = declare_parameter(node, name, ros_type, descriptor)
+            values[name] = ([str(v) for v in (value or []) if str(v)]
+                            if ros_type == Parameter.Type.STRING_ARRAY else list(value or []))
             continue
         if _is_range(bounds) and isinstance(default, float):
             descriptor.floating_point_range = [FloatingPointRange(from_value=bounds[0], to_value=bounds[1])]
@@ -81,12 +116,20 @@ def help_requested(argv=None) -> bool:
     return any(arg in HELP_OPTIONS for arg in user_arguments(sys.argv if argv is None else argv))
 
 
-def type_name(default) -> str:
-    """The ROS parameter type a table default declares (the names `ros2 param describe` uses)."""
+def type_name(entry) -> str:
+    """The ROS parameter type a table entry (or a bare default) declares (the names `ros2
+    param describe` uses)."""
+    s = entry if isinstance(entry, Spec) else Spec(entry, "")
+    if s.type:
+        return s.type
+    if isinstance(s.default, list):
+        numbers = s.default and all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                                    for v in s.default)
+        return "double array" if numbers else "string array"
     for python_type, name in _TYPE_NAMES:
-        if isinstance(default, python_type):
+        if isinstance(s.default, python_type):
             return name
-    raise TypeError(f"no ROS parameter type for a default of {type(default).__name__}")
+    raise TypeError(f"no ROS parameter type for a default of {type(s.default).__name__}")
 
 
 def _shown(value) -> str:
@@ -99,18 +142,22 @@ def _shown(value) -> str:
 
 
 def parameters_text(table: dict, width: int = 100) -> str:
-    """Each parameter of `table` with its type, default, range or choices and description, then
-    the names of rclpy's own."""
-    lines = ["parameters (read-only; -p NAME:=VALUE, or a --params-file YAML under "
-             "ros__parameters):" if table else "parameters: none of its own"]
-    for name, (default, description, bounds) in table.items():
-        head = f"  {name}  {type_name(default)}, default {_shown(default)}"
-        if _is_range(bounds):
-            head += f", range [{_shown(bounds[0])}, {_shown(bounds[1])}]"
-        elif bounds is not None:
-            head += f", one of {', '.join(_shown(b) for b in bounds)}"
+    """Each parameter of `table` with its type, default, range or choices, whether it can be
+    set while the node runs, and description; then the names of rclpy's own."""
+    lines = ["parameters (-p NAME:=VALUE, or a --params-file YAML under ros__parameters; "
+             "'tunable' ones also with ros2 param set while the node runs, the rest read-only):"
+             if table else "parameters: none of its own"]
+    for name, entry in table.items():
+        s = spec(entry)
+        head = f"  {name}  {type_name(s)}, default {_shown(s.default)}"
+        if _is_range(s.bounds):
+            head += f", range [{_shown(s.bounds[0])}, {_shown(s.bounds[1])}]"
+        elif s.bounds is not None:
+            head += f", one of {', '.join(_shown(b) for b in s.bounds)}"
+        if s.tunable:
+            head += ", tunable"
         lines += textwrap.wrap(head, width, subsequent_indent=" " * 6)
-        lines += textwrap.wrap(" ".join(description.split()), width, initial_indent=" " * 6,
+        lines += textwrap.wrap(" ".join(s.description.split()), width, initial_indent=" " * 6,
                                subsequent_indent=" " * 6)
     lines.append(f"rclpy's own: {', '.join(RCLPY_PARAMETERS)}")
     return "\n".join(lines)
@@ -144,3 +191,135 @@ def reject_undocumented_parameters(node, table: dict) -> None:
     if extra:
         raise NabiError(f"{node.get_name()} declares {', '.join(extra)} outside its PARAMS table "
                         "(its --help would not show them): declare them in the table")
+
+
+def config_parameters(config, prefix: str = "", exclude: tuple = ()) -> dict:
+    """The parameter table entries (Spec) of a configuration dataclass tree
+    (nabi_model.config_schema.declarations), named `prefix` + the dotted name, but for the
+    names in `exclude` (a field the node sets itself): the unit in brackets after the
+    description, the range (an open low end said in the description), the choices of a string,
+    and whether it is tunable."""
+    from nabi_model.config_schema import declarations
+    table = {}
+    for d in declarations(config):
+        if d.name in exclude:
+            continue
+        p = d.param
+        text = p.description
+        bounds = None
+        if p.range is not None and d.kind in ("double", "integer"):
+            cast = float if d.kind == "double" else int
+            bounds = (cast(p.range[0]), cast(p.range[1]))
+            if isinstance(p.none, (int, float)) and not bounds[0] <= p.none <= bounds[1]:
+                text += f"; {p.none:g} or in [{p.range[0]:g}, {p.range[1]:g}]"
+                bounds = (cast(min(p.none, bounds[0])), cast(max(p.none, bounds[1])))
+            elif p.lo_open:
+                text += f"; above {p.range[0]:g}"
+        elif p.range is not None:
+            text += f"; each in {'(' if p.lo_open else '['}{p.range[0]:g}, {p.range[1]:g}]"
+        if d.kind == "string":
+            bounds = p.choices
+        elif d.kind == "names":
+            text += f" (of {', '.join(p.choices)})"
+        if p.unit:
+            text += f" [{p.unit}]"
+        table[prefix + d.name] = Spec(d.value, text, bounds, p.tunable,
+                                      "double array" if d.kind == "double array" else "")
+    return table
+
+
+def config_from_parameters(config, values: dict, prefix: str = ""):
+    """`config` with every parameter of `values` ({name: value} as declare_parameters returns
+    them) named `prefix` + one of its dotted names, validated (nabi_model.config_schema:
+    type, range, choices, then the dataclasses' own checks); a value that does not fit raises
+    NabiError naming the parameter (run_node: one line, exit 2)."""
+    from nabi_model.config_schema import apply_values
+    from nabi_model.errors import ConfigError, NabiError
+    mine = {name[len(prefix):]: value for name, value in values.items() if name.startswith(prefix)}
+    names = {d for d in config_parameters(config)}
+    try:
+        return apply_values(config, {name: value for name, value in mine.items() if name in names})
+    except ConfigError as exc:
+        raise NabiError(f"parameter {prefix}{exc}") from None
+
+
+class ConfigTuning:
+    """The tunable parameters of a configuration object, set while the node runs.
+
+    A set of any of its parameters (`ros2 param set`, the SetParameters service) reaches the
+    set-parameters callback after rclpy's own checks (read-only, type, the descriptor's range:
+    refused with rclpy's reason); the callback builds the new configuration object from the one
+    in effect (or the one already waiting) through config_schema.apply_values, refusing a value
+    that does not fit with the ConfigError's line as the reason, and stores it. The node's loop
+    takes it between two ticks (`take`): the loop's tick never sees a half-updated
+    configuration, and the callback does no more than store (the lock guards that one
+    reference, never held in a tick). `changes` and `last_change` are for the node's
+    diagnostics.
+    """
+
+    def __init__(self, node, config, prefix: str = ""):
+        import threading
+        self.config = config
+        self._prefix = prefix
+        self._names = set(config_parameters(config, prefix))
+        self._pending = None
+        self.previous = config
+        self._lock = threading.Lock()
+        self.changes = 0
+        self.last_change = ""
+        node.add_on_set_parameters_callback(self._on_set)
+
+    def _on_set(self, parameters):
+        from rcl_interfaces.msg import SetParametersResult
+
+        from nabi_model.config_schema import apply_values
+        from nabi_model.errors import ConfigError
+        n = len(self._prefix)
+        mine = {p.name[n:]: p.value for p in parameters if p.name in self._names}
+        if not mine:
+            return SetParametersResult(successful=True)
+        with self._lock:
+            base = self._pending if self._pending is not None else self.config
+            try:
+                new = apply_values(base, mine)
+            except ConfigError as exc:
+                return SetParametersResult(successful=False, reason=f"{self._prefix}{exc}")
+            self._pending = new
+        return SetParametersResult(successful=True)
+
+    def waiting(self) -> bool:
+        """Whether a set is waiting for `take`."""
+        return self._pending is not None
+
+    def take(self):
+        """None, or (the configuration the parameters set since the last call make, [(name,
+        before, after)] of what changed); the new one is then the one in effect."""
+        if self._pending is None:
+            return None
+        with self._lock:
+            new, self._pending = self._pending, None
+        from nabi_model.config_schema import changed
+        changes = [(self._prefix + name, before, after) for name, before, after in changed(self.config, new)]
+        self.previous, self.config = self.config, new  # (apply: previous again if refused)
+        self.changes += len(changes)
+        if changes:
+            self.last_change = "; ".join(f"{name} {_shown(before)} -> {_shown(after)}"
+                                         for name, before, after in changes)
+        return new, changes
+
+    def apply(self, reconfigure, logger, step: str = "tick") -> bool:
+        """take(), and the new configuration handed to `reconfigure` (the core's, which may
+        refuse it with a NabiError: then the one in effect stays, and the log says why); the
+        change is logged as in effect from the next `step`. Returns whether anything changed."""
+        from nabi_model.errors import NabiError
+        taken = self.take()
+        if taken is None or not taken[1]:
+            return False
+        try:
+            reconfigure(taken[0])
+        except NabiError as exc:  # (rclpy refused a set of a read-only one before this)
+            self.config = self.previous
+            logger.error(f"parameters not applied: {exc}")
+            return False
+        logger.info(f"parameters set, in effect from the next {step}: {self.last_change}")
+        return True

@@ -20,6 +20,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
+from nabi_model.config_schema import param
 from nabi_model.errors import ConfigError
 
 from nabi_control.core.validation import Validated, check_gain3, check_number, check_stance
@@ -47,15 +48,29 @@ class RobotConfig(Validated):
     through their goals.
     """
     _prefix = "robot"
-    peak_torque_nm: float = 32.0
-    max_speed_rad_s: float = 31.4
-    torque_margin: float = 0.97
-    mass_kg: float | None = None
-    gravity_m_s2: float = 9.81
-    lateral_spring_at_actuator: bool = True
-    flight_pd_at_actuator: bool = True
-    max_joint_kp_nm_per_rad: float = 500.0
-    max_joint_kd_nm_s_per_rad: float = 20.0
+    peak_torque_nm: float = param(32.0, "the BEAR's peak torque the force commands saturate at",
+                                  "N m", (0.0, 100.0), lo_open=True)
+    max_speed_rad_s: float = param(31.4, "joint speed at which the torque-speed line reaches zero",
+                                   "rad/s", (0.0, 200.0), lo_open=True)
+    torque_margin: float = param(0.97, "share of the torque-speed line a command may use", "",
+                                 (0.1, 1.0))
+    mass_kg: float | None = param(None, "total mass of eq 3.2 (0: the model's)", "kg", (0.0, 100.0),
+                                  none=0.0)
+    gravity_m_s2: float = param(9.81, "gravity", "m/s^2", (0.0, 20.0))
+    lateral_spring_at_actuator: bool = param(True,
+                                             "the lateral axis of every end-effector PD as a hip "
+                                             "yaw joint impedance on the actuator")
+    flight_pd_at_actuator: bool = param(True,
+                                        "the flight's sagittal end-effector PD as joint impedances "
+                                        "on the actuators")
+    max_joint_kp_nm_per_rad: float = param(500.0,
+                                           "largest joint stiffness a command may carry "
+                                           "(hardware.yaml's max_kp)", "N m/rad", (0.0, 1e4),
+                                           lo_open=True)
+    max_joint_kd_nm_s_per_rad: float = param(20.0,
+                                             "largest joint damping a command may carry "
+                                             "(hardware.yaml's max_kd)", "N m s/rad", (0.0, 1e3),
+                                             lo_open=True)
 
     def _validate(self, p):
         check_number(p, "peak_torque_nm", self.peak_torque_nm, 0.0, 100.0, lo_open=True)
@@ -101,33 +116,74 @@ class BalanceConfig(Validated):
     recovery_cooldown_s of a landing. roll_recovery False: the sideways push only.
     """
     _prefix = "balance"
-    stance: Stance | None = None
-    kp_ee_n_per_m: tuple = (600.0, 3000.0, 2500.0)
-    kd_ee_n_s_per_m: tuple = (60.0, 230.0, 80.0)
-    kp_pitch_n_per_rad: float = 500.0
-    kd_pitch_n_s_per_rad: float = 30.0
-    kp_roll_n_per_rad: float = 1000.0
-    kd_roll_n_s_per_rad: float = 50.0
-    roll_threshold_rad: float = math.radians(2.0)
-    max_roll_force_n: float = 120.0
-    roll_controller: bool = True
-    unknown_terrain: bool = True
-    max_leg_reach_m: float = 0.665
-    height_rate_m_s: float = 0.25
-    joint_damping_nm_s_per_rad: float = 0.3
-    roll_recovery: bool = True
-    recovery_capture_roll_rad: float = 0.07
-    recovery_step_m: float = 0.04
-    recovery_lift_m: float = 0.03
-    recovery_unload_s: float = 0.09
-    recovery_swing_delay_s: float = 0.025
-    recovery_k_roll_m_per_rad: float = 3.0
-    recovery_kd_roll_m_s_per_rad: float = 0.05
-    recovery_kp_n_per_m: tuple = (1500.0, 3000.0, 3000.0)
-    recovery_kd_n_s_per_m: tuple = (40.0, 100.0, 60.0)
-    recovery_recenter_s: float = 0.7
-    recovery_cooldown_s: float = 0.3
-    recovery_roll_reference_time_constant_s: float = 2.0
+    stance: Stance | None = param(None,
+                                  "stance (x_m, z_m) of the front foot in H, x in (0, 0.7], z in "
+                                  "[-0.8, -0.1]; [] = the 'stand' keyframe's", "m", none=(),
+                                  length=2)
+    kp_ee_n_per_m: tuple = param((600.0, 3000.0, 2500.0), "end-effector stiffness x, y, z (eq 3.4)",
+                                 "N/m", (0.0, math.inf), tunable=True)
+    kd_ee_n_s_per_m: tuple = param((60.0, 230.0, 80.0), "end-effector damping x, y, z (eq 3.5)",
+                                   "N s/m", (0.0, math.inf), tunable=True)
+    kp_pitch_n_per_rad: float = param(500.0, "pitch stiffness (eq 3.6)", "N/rad", (0.0, math.inf),
+                                      tunable=True)
+    kd_pitch_n_s_per_rad: float = param(30.0, "pitch damping (eq 3.6)", "N s/rad", (0.0, math.inf),
+                                        tunable=True)
+    kp_roll_n_per_rad: float = param(1000.0, "roll stiffness beyond roll_threshold_rad (eq 3.7)",
+                                     "N/rad", (0.0, math.inf), tunable=True)
+    kd_roll_n_s_per_rad: float = param(50.0, "roll damping (eq 3.7)", "N s/rad", (0.0, math.inf),
+                                       tunable=True)
+    roll_threshold_rad: float = param(math.radians(2.0),
+                                      "roll beyond which the roll controller acts (2 deg)", "rad",
+                                      (0.0, 0.5), tunable=True)
+    max_roll_force_n: float = param(120.0, "largest sideways force of the roll controller", "N",
+                                    (0.0, 1000.0), tunable=True)
+    roll_controller: bool = param(True,
+                                  "the roll controller of section 3.4.1 (eq 3.7 and the recovery "
+                                  "step); false only for experiments like Fig 3.7b's push without "
+                                  "it")
+    unknown_terrain: bool = param(True, "the z_avg pivot of section 3.4.1")
+    max_leg_reach_m: float = param(0.665,
+                                   "hip-to-foot distance the height setpoint never asks beyond",
+                                   "m", (0.2, 0.699), tunable=True)
+    height_rate_m_s: float = param(0.25, "speed of the height setpoint when the stance changes",
+                                   "m/s", (0.0, 5.0), lo_open=True, tunable=True)
+    joint_damping_nm_s_per_rad: float = param(0.3, "viscous damping on every joint", "N m s/rad",
+                                              (0.0, math.inf), tunable=True)
+    roll_recovery: bool = param(True,
+                                "the roll recovery step (states.RollRecoveryState); false: the "
+                                "sideways push only")
+    recovery_capture_roll_rad: float = param(0.07,
+                                             "capture roll beyond which the recovery step starts",
+                                             "rad", (0.0, 0.5), lo_open=True, tunable=True)
+    recovery_step_m: float = param(0.04, "largest sideways step of the recovery", "m", (0.0, 0.08),
+                                   tunable=True)
+    recovery_lift_m: float = param(0.03, "how far the recovery unloads (lifts) the feet", "m",
+                                   (0.0, 0.1), tunable=True)
+    recovery_unload_s: float = param(0.09, "duration of the recovery's unloading", "s", (0.0, 0.5),
+                                     lo_open=True, tunable=True)
+    recovery_swing_delay_s: float = param(0.025,
+                                          "delay of the sideways swing after the unloading starts "
+                                          "(at most recovery_unload_s)", "s", (0.0, 0.5),
+                                          tunable=True)
+    recovery_k_roll_m_per_rad: float = param(3.0, "sideways swing per roll off the reference",
+                                             "m/rad", (0.0, 10.0), tunable=True)
+    recovery_kd_roll_m_s_per_rad: float = param(0.05, "sideways swing per roll rate", "m s/rad",
+                                                (0.0, 1.0), tunable=True)
+    recovery_kp_n_per_m: tuple = param((1500.0, 3000.0, 3000.0),
+                                       "end-effector stiffness x, y, z during the recovery", "N/m",
+                                       (0.0, math.inf), tunable=True)
+    recovery_kd_n_s_per_m: tuple = param((40.0, 100.0, 60.0),
+                                         "end-effector damping x, y, z during the recovery",
+                                         "N s/m", (0.0, math.inf), tunable=True)
+    recovery_recenter_s: float = param(0.7,
+                                       "time over which the offset fades back to the leg planes",
+                                       "s", (0.0, 20.0), lo_open=True, tunable=True)
+    recovery_cooldown_s: float = param(0.3, "no new recovery step this soon after a landing", "s",
+                                       (0.0, 5.0), tunable=True)
+    recovery_roll_reference_time_constant_s: float = param(2.0,
+                                                           "low-pass time constant of the level "
+                                                           "roll reference", "s", (0.0, 60.0),
+                                                           lo_open=True, tunable=True)
 
     def _validate(self, p):
         check_stance(p, "stance", self.stance)
@@ -169,17 +225,30 @@ class StandUpConfig(Validated):
     max_tilt_rad: refuse to stand up when lying beyond this roll or pitch.
     """
     _prefix = "stand_up"
-    fold_duration_s: float = 1.0
-    fold_tolerance_rad: float = 0.25
-    rise_duration_s: float = 1.5
-    sit_duration_s: float = 1.5
-    kp_joint_nm_per_rad: float = 40.0
-    kd_joint_nm_s_per_rad: float = 1.5
-    kp_ee_n_per_m: tuple = (1500.0, 600.0, 3000.0)
-    kd_ee_n_s_per_m: tuple = (80.0, 30.0, 150.0)
-    kp_pitch_n_per_rad: float = 300.0
-    kd_pitch_n_s_per_rad: float = 20.0
-    max_tilt_rad: float = 0.6
+    fold_duration_s: float = param(1.0, "joint-space fold to the 'rest' keyframe", "s",
+                                   (0.05, 20.0), tunable=True)
+    fold_tolerance_rad: float = param(0.25,
+                                      "no fold when every joint is this close to the 'rest' "
+                                      "keyframe", "rad", (0.0, 3.0), tunable=True)
+    rise_duration_s: float = param(1.5, "rise of the feet to the balance stance (minimum jerk)",
+                                   "s", (0.05, 20.0), tunable=True)
+    sit_duration_s: float = param(1.5, "sitting down, the rise reversed", "s", (0.05, 20.0),
+                                  tunable=True)
+    kp_joint_nm_per_rad: float = param(40.0, "joint stiffness of the fold", "N m/rad",
+                                       (0.0, math.inf), tunable=True)
+    kd_joint_nm_s_per_rad: float = param(1.5, "joint damping of the fold", "N m s/rad",
+                                         (0.0, math.inf), tunable=True)
+    kp_ee_n_per_m: tuple = param((1500.0, 600.0, 3000.0),
+                                 "end-effector stiffness x, y, z of the rise", "N/m",
+                                 (0.0, math.inf), tunable=True)
+    kd_ee_n_s_per_m: tuple = param((80.0, 30.0, 150.0), "end-effector damping x, y, z of the rise",
+                                   "N s/m", (0.0, math.inf), tunable=True)
+    kp_pitch_n_per_rad: float = param(300.0, "pitch stiffness of the rise (eq 3.6)", "N/rad",
+                                      (0.0, math.inf), tunable=True)
+    kd_pitch_n_s_per_rad: float = param(20.0, "pitch damping of the rise (eq 3.6)", "N s/rad",
+                                        (0.0, math.inf), tunable=True)
+    max_tilt_rad: float = param(0.6, "refuse to stand up lying beyond this roll or pitch", "rad",
+                                (0.0, 1.5), tunable=True)
 
     def _validate(self, p):
         for key in ("fold_duration_s", "rise_duration_s", "sit_duration_s"):
@@ -257,48 +326,111 @@ class HopConfig(Validated):
         sideways force rolls the whole robot over its narrow feet; nabi_control's README).
     """
     _prefix = "hop"
-    nominal_stance: Stance | None = None
-    thrust_extension_m: float = 0.10
-    kp_flight_n_per_m: tuple = (1500.0, 1500.0, 1500.0)
-    kd_flight_n_s_per_m: tuple = (40.0, 20.0, 40.0)
-    kp_stance_n_per_m: tuple = (800.0, 3000.0, 1500.0)
-    kd_stance_n_s_per_m: tuple = (60.0, 150.0, 60.0)
-    kp_thrust_n_per_m: tuple = (800.0, 3000.0, 1500.0)
-    kd_thrust_n_s_per_m: tuple = (60.0, 150.0, 60.0)
-    kp_pitch_n_per_rad: float = 600.0
-    kd_pitch_n_s_per_rad: float = 100.0
-    kp_roll_n_per_rad: float = 0.0
-    kd_roll_n_s_per_rad: float = 0.0
-    roll_threshold_rad: float = math.radians(2.0)
-    k_roll_flight_m_per_rad: float = 0.2
-    kd_roll_flight_m_s_per_rad: float = 0.1
-    max_dy_m: float = 0.035
-    roll_reference_time_constant_s: float = 1.0
-    kp_pitch_flight_m_per_rad: float = 0.0
-    kd_pitch_flight_m_s_per_rad: float = 0.0
-    max_dz_pitch_flight_m: float = 0.04
-    lateral_recenter_s: float = 2.0
-    min_flight_s: float = 0.06
-    td_compression_m: float = 0.02
-    td_velocity_m_s: float = 0.6
-    td_torque_nm: float = 12.0
-    min_stance_s: float = 0.02
-    nadir_velocity_m_s: float = 0.0
-    thrust_max_roll_rate_rad_s: float = 0.2
-    stance_timeout_s: float = 0.4
-    liftoff_tolerance_m: float = 0.01
-    thrust_timeout_s: float = 0.3
-    flight_timeout_s: float = 1.0
-    joint_damping_nm_s_per_rad: float = 0.2
-    max_leg_reach_m: float = 0.69
-    turn_sweep_s: float = 0.12
-    turn_efficiency: float = 0.8
-    k_turn_i: float = 0.5
-    max_turn_i_rad: float = 0.15
-    max_turn_dy_m: float = 0.05
-    kd_turn_stance_x_n_s_per_m: float = 300.0
-    kd_turn_stance_y_n_s_per_m: float = 1000.0
-    max_turn_stance_force_n: float = 15.0
+    nominal_stance: Stance | None = param(None,
+                                          "leg-spring rest stance (x_m, z_m) of the front foot in "
+                                          "H (Fig 3.8 'nom'), x in (0, 0.7], z in [-0.8, -0.1]; [] "
+                                          "= the 'pronk' keyframe's", "m", none=(), length=2)
+    thrust_extension_m: float = param(0.10,
+                                      "Delta L: the thrust setpoint lies this far below the "
+                                      "nominal one (eq 5.57)", "m", (0.0, 0.25), tunable=True)
+    kp_flight_n_per_m: tuple = param((1500.0, 1500.0, 1500.0),
+                                     "end-effector stiffness x, y, z in flight", "N/m",
+                                     (0.0, math.inf), tunable=True)
+    kd_flight_n_s_per_m: tuple = param((40.0, 20.0, 40.0), "end-effector damping x, y, z in flight",
+                                       "N s/m", (0.0, math.inf), tunable=True)
+    kp_stance_n_per_m: tuple = param((800.0, 3000.0, 1500.0), "leg spring x, y, z of stance", "N/m",
+                                     (0.0, math.inf), tunable=True)
+    kd_stance_n_s_per_m: tuple = param((60.0, 150.0, 60.0), "leg damping x, y, z of stance",
+                                       "N s/m", (0.0, math.inf), tunable=True)
+    kp_thrust_n_per_m: tuple = param((800.0, 3000.0, 1500.0), "thrust spring x, y, z", "N/m",
+                                     (0.0, math.inf), tunable=True)
+    kd_thrust_n_s_per_m: tuple = param((60.0, 150.0, 60.0), "thrust damping x, y, z", "N s/m",
+                                       (0.0, math.inf), tunable=True)
+    kp_pitch_n_per_rad: float = param(600.0, "pitch stiffness in stance and thrust (eq 3.6)",
+                                      "N/rad", (0.0, math.inf), tunable=True)
+    kd_pitch_n_s_per_rad: float = param(100.0, "pitch damping in stance and thrust (eq 3.6)",
+                                        "N s/rad", (0.0, math.inf), tunable=True)
+    kp_roll_n_per_rad: float = param(0.0,
+                                     "roll stiffness in stance and thrust beyond "
+                                     "roll_threshold_rad (eq 3.7)", "N/rad", (0.0, math.inf),
+                                     tunable=True)
+    kd_roll_n_s_per_rad: float = param(0.0, "roll damping in stance and thrust (eq 3.7)", "N s/rad",
+                                       (0.0, math.inf), tunable=True)
+    roll_threshold_rad: float = param(math.radians(2.0),
+                                      "roll beyond which the stance roll stiffness acts", "rad",
+                                      (0.0, 0.5), tunable=True)
+    k_roll_flight_m_per_rad: float = param(0.2,
+                                           "flight: sideways foot swing per roll off the ground's "
+                                           "reference", "m/rad", (-2.0, 2.0), tunable=True)
+    kd_roll_flight_m_s_per_rad: float = param(0.1, "flight: sideways foot swing per roll rate",
+                                              "m s/rad", (-1.0, 1.0), tunable=True)
+    max_dy_m: float = param(0.035, "flight: largest sideways foot swing", "m", (0.0, 0.05),
+                            tunable=True)
+    roll_reference_time_constant_s: float = param(1.0,
+                                                  "low-pass time constant of the roll reference on "
+                                                  "the ground", "s", (0.001, 100.0), tunable=True)
+    kp_pitch_flight_m_per_rad: float = param(0.0, "flight: opposite up-down foot offset per pitch",
+                                             "m/rad", (-1.0, 1.0), tunable=True)
+    kd_pitch_flight_m_s_per_rad: float = param(0.0,
+                                               "flight: opposite up-down foot offset per pitch "
+                                               "rate", "m s/rad", (-1.0, 1.0), tunable=True)
+    max_dz_pitch_flight_m: float = param(0.04, "flight: largest up-down foot offset", "m",
+                                         (0.0, 0.1), tunable=True)
+    lateral_recenter_s: float = param(2.0,
+                                      "on the ground the landing's sideways offset fades over this "
+                                      "time", "s", (0.01, 100.0), tunable=True)
+    min_flight_s: float = param(0.06, "no touchdown before this much flight", "s", (0.0, 1.0),
+                                tunable=True)
+    td_compression_m: float = param(0.02,
+                                    "touchdown: the foot pushed up off its setpoint by this much",
+                                    "m", (0.0, 0.2), lo_open=True, tunable=True)
+    td_velocity_m_s: float = param(0.6, "touchdown: the foot moving up this fast", "m/s",
+                                   (0.0, 10.0), lo_open=True, tunable=True)
+    td_torque_nm: float = param(12.0, "touchdown: the knee torque jumping past this", "N m",
+                                (0.0, math.inf), tunable=True)
+    min_stance_s: float = param(0.02, "no nadir before this much stance", "s", (0.0, 1.0),
+                                tunable=True)
+    nadir_velocity_m_s: float = param(0.0,
+                                      "nadir: the legs' mean compression rate at or below this",
+                                      "m/s", (-1.0, 1.0), tunable=True)
+    thrust_max_roll_rate_rad_s: float = param(0.2,
+                                              "nadir: thrust waits until the roll rate is within "
+                                              "this", "rad/s", (0.0, 10.0), tunable=True)
+    stance_timeout_s: float = param(0.4, "nadir after this much stance at the latest", "s",
+                                    (0.01, 5.0), tunable=True)
+    liftoff_tolerance_m: float = param(0.01,
+                                       "liftoff: the legs within this of the extended setpoint",
+                                       "m", (0.0, 0.1), tunable=True)
+    thrust_timeout_s: float = param(0.3, "liftoff after this much thrust at the latest", "s",
+                                    (0.01, 5.0), tunable=True)
+    flight_timeout_s: float = param(1.0, "touchdown after this much flight at the latest", "s",
+                                    (0.01, 5.0), tunable=True)
+    joint_damping_nm_s_per_rad: float = param(0.2,
+                                              "viscous damping on every joint, on the actuators",
+                                              "N m s/rad", (0.0, math.inf), tunable=True)
+    max_leg_reach_m: float = param(0.69,
+                                   "hip-to-foot distance the height setpoint never asks beyond",
+                                   "m", (0.3, 0.699), tunable=True)
+    turn_sweep_s: float = param(0.12, "turning: the stance's sweep of the feet (minimum jerk)", "s",
+                                (0.01, 1.0), tunable=True)
+    turn_efficiency: float = param(0.8, "turning: share of the sweep the body keeps over a hop", "",
+                                   (0.1, 2.0), tunable=True)
+    k_turn_i: float = param(0.5, "turning: integral gain on the yaw shortfall per hop", "",
+                            (0.0, 2.0), tunable=True)
+    max_turn_i_rad: float = param(0.15, "turning: largest integral", "rad", (0.0, 1.0),
+                                  tunable=True)
+    max_turn_dy_m: float = param(0.05, "turning: largest sideways turn offset of each foot", "m",
+                                 (0.0, 0.1), tunable=True)
+    kd_turn_stance_x_n_s_per_m: float = param(300.0,
+                                              "turning: fore-aft ground-force damping of the sweep "
+                                              "in stance and thrust", "N s/m", (0.0, 5000.0),
+                                              tunable=True)
+    kd_turn_stance_y_n_s_per_m: float = param(1000.0,
+                                              "turning: sideways ground-force damping of the sweep "
+                                              "in stance and thrust", "N s/m", (0.0, 5000.0),
+                                              tunable=True)
+    max_turn_stance_force_n: float = param(15.0, "turning: largest damping force of each foot", "N",
+                                           (0.0, 50.0), tunable=True)
 
     def _validate(self, p):
         check_stance(p, "nominal_stance", self.nominal_stance)
@@ -349,14 +481,19 @@ class RaibertConfig(Validated):
     accel_limit_m_s2: the velocity command is slewed at this rate before it reaches the law.
     """
     _prefix = "raibert"
-    k_step_thrust_s: float = 0.0
-    k_capt_thrust_s: float = 0.0
-    k_step_flight_s: float = 0.12
-    k_capt_flight_s: float = 0.20
-    max_dx_thrust_m: float = 0.08
-    max_dx_flight_m: float = 0.08
-    pitch_extension_m: float = 0.0
-    accel_limit_m_s2: float = 0.5
+    k_step_thrust_s: float = param(0.0, "eq 5.56 k_step (thrust)", "s", (-1.0, 1.0), tunable=True)
+    k_capt_thrust_s: float = param(0.0, "eq 5.56 k_capt (thrust)", "s", (-1.0, 1.0), tunable=True)
+    k_step_flight_s: float = param(0.12, "eq 5.60 k_step (flight)", "s", (-1.0, 1.0), tunable=True)
+    k_capt_flight_s: float = param(0.20, "eq 5.60 k_capt (flight)", "s", (-1.0, 1.0), tunable=True)
+    max_dx_thrust_m: float = param(0.08, "sat() bound of the thrust foot placement", "m",
+                                   (0.0, 0.3), tunable=True)
+    max_dx_flight_m: float = param(0.08, "sat() bound of the flight foot placement", "m",
+                                   (0.0, 0.3), tunable=True)
+    pitch_extension_m: float = param(0.0,
+                                     "Delta z_pitch of eq 5.57 at full speed, on the leading leg",
+                                     "m", (-1.0, 1.0), tunable=True)
+    accel_limit_m_s2: float = param(0.5, "slew rate of the velocity command", "m/s^2", (0.0, 20.0),
+                                    lo_open=True, tunable=True)
 
     def _validate(self, p):
         for key in ("k_step_thrust_s", "k_capt_thrust_s", "k_step_flight_s", "k_capt_flight_s",
@@ -381,10 +518,13 @@ class FallConfig(Validated):
     back within a tick of the joints.)
     """
     _prefix = "fall"
-    max_roll_rad: float = 0.6
-    max_pitch_rad: float = 0.7
-    min_base_height_m: float = 0.22
-    max_imu_age_s: float = 0.1
+    max_roll_rad: float = param(0.6, "damping beyond this roll", "rad", (0.05, 1.5), tunable=True)
+    max_pitch_rad: float = param(0.7, "damping beyond this pitch", "rad", (0.05, 1.5), tunable=True)
+    min_base_height_m: float = param(0.22, "damping below this base height over the feet", "m",
+                                     (0.0, 0.7), tunable=True)
+    max_imu_age_s: float = param(0.1,
+                                 "damping (IMU silent) once the newest IMU sample is this much "
+                                 "older than the joint state", "s", (0.005, 1.0), tunable=True)
 
     def _validate(self, p):
         check_number(p, "max_roll_rad", self.max_roll_rad, 0.05, 1.5)
@@ -458,12 +598,22 @@ class GaitControllerConfig(Validated):
     in-place and the directional pronking stance (the feet can only move apart in flight).
     """
     _prefix = ""
-    control_period_s: float = 0.001
-    max_forward_speed_m_s: float = 0.5
-    max_backward_speed_m_s: float = 0.5
-    max_yaw_rate_rad_s: float = 0.5
-    turning_gaits: tuple = ("walk",)
-    jump_transition_hops: int = 4
+    control_period_s: float = param(0.001, "the nominal tick (rate-dependent filters only)", "s",
+                                    (1e-4, 0.02))
+    max_forward_speed_m_s: float = param(0.5, "cmd_vel.linear.x is clamped to this forward", "m/s",
+                                         (0.0, 2.0), tunable=True)
+    max_backward_speed_m_s: float = param(0.5, "cmd_vel.linear.x is clamped to this backward",
+                                          "m/s", (0.0, 2.0), tunable=True)
+    max_yaw_rate_rad_s: float = param(0.5,
+                                      "cmd_vel.angular.z is clamped to this; 0 turns every gait's "
+                                      "turning off", "rad/s", (0.0, 3.0), tunable=True)
+    turning_gaits: tuple = param(("walk",),
+                                 "the gaits that follow cmd_vel.angular.z with the hip yaw joints, "
+                                 "comma-separated ('' none); the pronking gaits' turning is an "
+                                 "experiment (issue 15)", choices=TURNABLE_GAITS)
+    jump_transition_hops: int = param(4,
+                                      "hops over which the stance blends from in-place to "
+                                      "directional pronking", "", (1, 20))
     robot: RobotConfig = field(default_factory=RobotConfig)
     balance: BalanceConfig = field(default_factory=BalanceConfig)
     stand_up: StandUpConfig = field(default_factory=StandUpConfig)

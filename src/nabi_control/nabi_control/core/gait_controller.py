@@ -27,6 +27,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from nabi_model.config_schema import changed, declarations
+from nabi_model.errors import ConfigError
 from nabi_model.names import GAIT_NAMES, JOINT_NAMES, LEG_NAMES
 from nabi_model.robot_interface import (ImuSample, JointCommandArrays, JointMeasurements,
                                         StateEstimate)
@@ -185,6 +187,20 @@ class GaitController:
         self._imu_silent_ticks = 0
         self.unhealthy_estimate_ticks = 0   # ticks whose estimate was not healthy (speed held at 0)
         self.cmd_vel_counts = CmdVelCounts()  # ticks whose cmd_vel was not finite or was clamped
+
+    def reconfigure(self, config: GaitControllerConfig) -> None:
+        """Run the next ticks on `config`: the states, the virtual robot and the command limits
+        read their gains and thresholds from it at each tick. Only the fields the schema calls
+        tunable may differ from the configuration in effect (nabi_model.config_schema): the
+        others were built into the controller (the stances, the model, the preview gains) or
+        select what runs; a change to one raises ConfigError naming it. Call between ticks."""
+        tunable = {d.name for d in declarations(config) if d.param.tunable}
+        fixed = [name for name, _, _ in changed(self.config, config) if name not in tunable]
+        if fixed:
+            raise ConfigError(fixed[0], "is read-only: it cannot change while the controller runs")
+        self.config = config
+        self.ctx.config = config
+        self.robot.config = config.robot
 
     # --- requests --------------------------------------------------------------------------------
     def request_gait(self, name: str) -> tuple[bool, str]:

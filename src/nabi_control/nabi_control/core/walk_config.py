@@ -5,8 +5,10 @@ SI units in the names, stances as (x_m, z_m) of the front foot in H (the back fo
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
+from nabi_model.config_schema import param
 from nabi_model.errors import ConfigError
 
 from nabi_control.core.validation import Validated, check_gain3, check_number, check_stance
@@ -60,43 +62,95 @@ class VcosConfig(Validated):
     "Turning").
     """
     _prefix = "walk"
-    stance: tuple | None = (0.15, -0.66)
-    kp_ds_ee_n_per_m: tuple = (50.0, 3000.0, 2500.0)
-    kd_ds_ee_n_s_per_m: tuple = (30.0, 230.0, 80.0)
-    kp_ds_pitch_n_per_rad: float = 1500.0
-    kd_ds_pitch_n_s_per_rad: float = 100.0
-    ds_overshoot_m: float = 0.10
-    liftoff_distance_m: float = 0.03
-    min_double_support_s: float = 0.05
-    ds_timeout_s: float = 2.0
-    kp_z_s2: float = 200.0
-    kd_z_s: float = 30.0
-    kp_pitch_s2: float = 200.0
-    kd_pitch_s: float = 30.0
-    kp_swing_s2: tuple = (400.0, 0.0, 400.0)
-    kd_swing_s: tuple = (40.0, 0.0, 40.0)
-    step_height_m: float = 0.05
-    single_support_s: float = 0.4
-    step_period_s: float = 1.6
-    max_step_length_m: float = 0.20
-    min_speed_m_s: float = 0.02
-    touchdown_deviation_m: float = 0.02
-    touchdown_arm_fraction: float = 0.5
-    touchdown_depth_m: float = 0.01
-    kp_yaw_nm_per_rad: float = 20.0
-    kd_yaw_nm_s_per_rad: float = 0.5
-    joint_damping_nm_s_per_rad: float = 0.3
-    max_yaw_rate_rad_s: float = 0.15
-    min_yaw_rate_rad_s: float = 0.02
-    heading_tolerance_rad: float = 0.03
-    max_heading_lead_rad: float = 0.3
-    max_turn_step_rad: float = 0.12
-    max_turn_hip_yaw_rad: float = 0.3
-    turn_stance_fraction: float = 0.8
-    turn_swing_fraction: float = 0.7
-    kp_turn_stance_nm_per_rad: float = 40.0
-    kd_turn_stance_nm_s_per_rad: float = 3.0
-    max_turn_foot_torque_nm: float = 2.0
+    stance: tuple | None = param((0.15, -0.66),
+                                 "nominal double-support stance (x_m, z_m) of the front foot in H, "
+                                 "x in (0, 0.7], z in [-0.8, -0.1]; [] = the balance stance", "m",
+                                 none=(), length=2)
+    kp_ds_ee_n_per_m: tuple = param((50.0, 3000.0, 2500.0),
+                                    "double support: end-effector stiffness x, y, z (eq 5.8)",
+                                    "N/m", (0.0, math.inf), tunable=True)
+    kd_ds_ee_n_s_per_m: tuple = param((30.0, 230.0, 80.0),
+                                      "double support: end-effector damping x, y, z (eq 5.8)",
+                                      "N s/m", (0.0, math.inf), tunable=True)
+    kp_ds_pitch_n_per_rad: float = param(1500.0, "double support: pitch stiffness (eq 5.10)",
+                                         "N/rad", (0.0, math.inf), tunable=True)
+    kd_ds_pitch_n_s_per_rad: float = param(100.0, "double support: pitch damping (eq 5.10)",
+                                           "N s/rad", (0.0, math.inf), tunable=True)
+    ds_overshoot_m: float = param(0.10,
+                                  "double support: the body's rest point this far past where "
+                                  "liftoff is due (eq 5.11)", "m", (0.0, 0.3), tunable=True)
+    liftoff_distance_m: float = param(0.03,
+                                      "liftoff once the capture point is this close to the next "
+                                      "stance foot (eq 5.12)", "m", (0.0, 0.3), tunable=True)
+    min_double_support_s: float = param(0.05, "no liftoff before this much double support", "s",
+                                        (0.0, 1.0), tunable=True)
+    ds_timeout_s: float = param(2.0, "double support at most this long (then the walk finishes)",
+                                "s", (0.0, 10.0), lo_open=True, tunable=True)
+    kp_z_s2: float = param(200.0, "single support: body height stiffness", "1/s^2", (0.0, math.inf),
+                           tunable=True)
+    kd_z_s: float = param(30.0, "single support: body height damping", "1/s", (0.0, math.inf),
+                          tunable=True)
+    kp_pitch_s2: float = param(200.0, "single support: body pitch stiffness", "1/s^2",
+                               (0.0, math.inf), tunable=True)
+    kd_pitch_s: float = param(30.0, "single support: body pitch damping", "1/s", (0.0, math.inf),
+                              tunable=True)
+    kp_swing_s2: tuple = param((400.0, 0.0, 400.0),
+                               "single support: swing foot stiffness x, y, z in B", "1/s^2",
+                               (0.0, math.inf), tunable=True)
+    kd_swing_s: tuple = param((40.0, 0.0, 40.0), "single support: swing foot damping x, y, z in B",
+                              "1/s", (0.0, math.inf), tunable=True)
+    step_height_m: float = param(0.05, "height of the swing cycloid (eqs 5.47-5.49)", "m",
+                                 (0.0, 0.2), lo_open=True, tunable=True)
+    single_support_s: float = param(0.4, "duration of the swing cycloid", "s", (0.05, 2.0),
+                                    tunable=True)
+    step_period_s: float = param(1.6, "step length = |cmd_vel| x this", "s", (0.1, 5.0),
+                                 tunable=True)
+    max_step_length_m: float = param(0.20, "longest step", "m", (0.0, 0.3), tunable=True)
+    min_speed_m_s: float = param(0.02, "below this speed the walk finishes its step and stands",
+                                 "m/s", (0.0, 0.5), tunable=True)
+    touchdown_deviation_m: float = param(0.02,
+                                         "touchdown: the swing foot this far off its reference (eq "
+                                         "5.50)", "m", (0.0, 0.2), lo_open=True, tunable=True)
+    touchdown_arm_fraction: float = param(0.5,
+                                          "touchdown armed once this share of the cycloid has "
+                                          "passed", "", (0.0, 1.0), tunable=True)
+    touchdown_depth_m: float = param(0.01,
+                                     "the cycloid ends this far below where the swing foot lifted "
+                                     "off", "m", (0.0, 0.05), tunable=True)
+    kp_yaw_nm_per_rad: float = param(20.0, "hip yaw joint stiffness", "N m/rad", (0.0, math.inf),
+                                     tunable=True)
+    kd_yaw_nm_s_per_rad: float = param(0.5, "hip yaw joint damping", "N m s/rad", (0.0, math.inf),
+                                       tunable=True)
+    joint_damping_nm_s_per_rad: float = param(0.3, "viscous damping on every joint", "N m s/rad",
+                                              (0.0, math.inf), tunable=True)
+    max_yaw_rate_rad_s: float = param(0.15, "turning: the largest yaw rate the walk follows",
+                                      "rad/s", (0.0, 1.0), tunable=True)
+    min_yaw_rate_rad_s: float = param(0.02,
+                                      "turning: steps go on while the yaw command is at least this",
+                                      "rad/s", (0.0, 1.0), tunable=True)
+    heading_tolerance_rad: float = param(0.03,
+                                         "turning: steps go on while the heading is further than "
+                                         "this off", "rad", (0.0, 0.5), lo_open=True, tunable=True)
+    max_heading_lead_rad: float = param(0.3,
+                                        "turning: the commanded heading leads the stance leg's by "
+                                        "at most this", "rad", (0.0, 3.2), tunable=True)
+    max_turn_step_rad: float = param(0.12, "turning: largest heading change of one step", "rad",
+                                     (0.0, 0.4), tunable=True)
+    max_turn_hip_yaw_rad: float = param(0.3, "turning: hip yaw joints within +/- this", "rad",
+                                        (0.0, 0.45), tunable=True)
+    turn_stance_fraction: float = param(0.8,
+                                        "turning: the stance's sweep takes this share of "
+                                        "single_support_s", "", (0.1, 1.0), tunable=True)
+    turn_swing_fraction: float = param(0.7,
+                                       "turning: the swing leg reaches its landing angle in this "
+                                       "share of single_support_s", "", (0.1, 1.0), tunable=True)
+    kp_turn_stance_nm_per_rad: float = param(40.0, "turning: stance hip yaw stiffness of the sweep",
+                                             "N m/rad", (0.0, math.inf), tunable=True)
+    kd_turn_stance_nm_s_per_rad: float = param(3.0, "turning: stance hip yaw damping of the sweep",
+                                               "N m s/rad", (0.0, math.inf), tunable=True)
+    max_turn_foot_torque_nm: float = param(2.0,
+                                           "turning: largest torsion asked of the planted foot",
+                                           "N m", (0.0, 10.0), tunable=True)
 
     def _validate(self, p):
         check_stance(p, "stance", self.stance)
@@ -159,29 +213,51 @@ class DualImpedanceConfig(Validated):
     impulse. joint_damping_nm_s_per_rad: viscous damping added on every joint.
     """
     _prefix = "walk_dual_impedance"
-    l0_minus_m: float = 0.665
-    delta_l_m: float = 0.03
-    kp_leg_n_per_m: tuple = (2500.0, 3000.0, 4000.0)
-    kd_leg_n_s_per_m: tuple = (60.0, 60.0, 100.0)
-    kp_swing_n_per_m: tuple = (3000.0, 3000.0, 3000.0)
-    kd_swing_n_s_per_m: tuple = (40.0, 60.0, 40.0)
-    gravity_feedforward: float = 0.0
-    extend_tolerance_m: float = 0.005
-    extend_timeout_s: float = 0.25
-    step_height_m: float = 0.05
-    swing_duration_s: float = 0.35
-    touchdown_reach_m: float = 0.02
-    touchdown_arm_fraction: float = 0.6
-    td_compression_m: float = 0.01
-    td_length_rate_m_s: float = 0.05
-    swing_timeout_s: float = 0.8
-    neutral_stance_s: float = 0.4
-    k_gamma_rad_s_per_m: float = 0.15
-    max_gamma_offset_rad: float = 0.3
-    kp_pitch_nm_per_rad: float = 200.0
-    kd_pitch_nm_s_per_rad: float = 15.0
-    settle_s: float = 0.3
-    joint_damping_nm_s_per_rad: float = 0.3
+    l0_minus_m: float = param(0.665, "nominal leg length l0-", "m", (0.3, 0.69), tunable=True)
+    delta_l_m: float = param(0.03, "impulse extension: l0+ = l0- + this (l0+ at most 0.699 m)", "m",
+                             (0.0, 0.2), lo_open=True, tunable=True)
+    kp_leg_n_per_m: tuple = param((2500.0, 3000.0, 4000.0), "leg spring x, y, z in B (eq 5.1)",
+                                  "N/m", (0.0, math.inf), tunable=True)
+    kd_leg_n_s_per_m: tuple = param((60.0, 60.0, 100.0), "leg damper x, y, z in B (eq 5.1)",
+                                    "N s/m", (0.0, math.inf), tunable=True)
+    kp_swing_n_per_m: tuple = param((3000.0, 3000.0, 3000.0), "swing leg spring x, y, z", "N/m",
+                                    (0.0, math.inf), tunable=True)
+    kd_swing_n_s_per_m: tuple = param((40.0, 60.0, 40.0), "swing leg damper x, y, z", "N s/m",
+                                      (0.0, math.inf), tunable=True)
+    gravity_feedforward: float = param(0.0, "share of the stance leg's weight pushed along the leg",
+                                       "", (0.0, 1.5), tunable=True)
+    extend_tolerance_m: float = param(0.005, "the extension counts as reached this close to l0+",
+                                      "m", (0.0, 0.1), tunable=True)
+    extend_timeout_s: float = param(0.25, "extension at most this long", "s", (0.0, 5.0),
+                                    lo_open=True, tunable=True)
+    step_height_m: float = param(0.05, "swing retraction below l0-", "m", (0.0, 0.2), tunable=True)
+    swing_duration_s: float = param(0.35, "swing to the touchdown angle", "s", (0.0, 5.0),
+                                    lo_open=True, tunable=True)
+    touchdown_reach_m: float = param(0.02, "the swing leg reaches down to l0- + this", "m",
+                                     (0.0, 0.1), tunable=True)
+    touchdown_arm_fraction: float = param(0.6, "touchdown armed past this share of the swing", "",
+                                          (0.0, 1.0), tunable=True)
+    td_compression_m: float = param(0.01, "touchdown: the leg this much shorter than its setpoint",
+                                    "m", (0.0, 0.1), lo_open=True, tunable=True)
+    td_length_rate_m_s: float = param(0.05, "touchdown: ... while lengthening slower than this",
+                                      "m/s", (-1.0, 1.0), tunable=True)
+    swing_timeout_s: float = param(0.8,
+                                   "touchdown after this much swing at the latest (at least "
+                                   "swing_duration_s)", "s", (0.0, 5.0), lo_open=True, tunable=True)
+    neutral_stance_s: float = param(0.4, "stance time of the Raibert neutral point (eq 5.4)", "s",
+                                    (0.0, 5.0), lo_open=True, tunable=True)
+    k_gamma_rad_s_per_m: float = param(0.15, "touchdown angle per velocity error (eq 5.4)",
+                                       "rad s/m", (-2.0, 2.0), tunable=True)
+    max_gamma_offset_rad: float = param(0.3, "touchdown angle within +/- this of the stance angle",
+                                        "rad", (0.0, 0.8), tunable=True)
+    kp_pitch_nm_per_rad: float = param(200.0, "pitch stiffness at the stance hip (eq 5.5)",
+                                       "N m/rad", (0.0, math.inf), tunable=True)
+    kd_pitch_nm_s_per_rad: float = param(15.0, "pitch damping at the stance hip (eq 5.5)",
+                                         "N m s/rad", (0.0, math.inf), tunable=True)
+    settle_s: float = param(0.3, "double support at l0- before the first impulse", "s", (0.0, 5.0),
+                            tunable=True)
+    joint_damping_nm_s_per_rad: float = param(0.3, "viscous damping on every joint", "N m s/rad",
+                                              (0.0, math.inf), tunable=True)
 
     def _validate(self, p):
         for key in ("kp_leg_n_per_m", "kd_leg_n_s_per_m", "kp_swing_n_per_m",
@@ -249,26 +325,57 @@ class WalkZmpConfig(Validated):
     carry the weight (0: pure position servos). hold_s: the plan's hold at its start and end.
     """
     _prefix = "walk_zmp"
-    stance_z_m: float = -0.69
-    width_m: float = 0.26
-    zmp_inset_m: float = 0.065
-    lower_s: float = 1.0
-    single_support_s: float = 0.25
-    double_support_s: float = 0.5
-    max_step_length_m: float = 0.1
-    min_speed_m_s: float = 0.02
-    step_height_m: float = 0.04
-    preview_dt_s: float = 0.005
-    preview_horizon_s: float = 1.6
-    q_e: float = 1.0
-    r_jerk: float = 1e-6
-    com_height_m: float | None = None
-    com_offset_z_m: float = -0.06
-    leg_mass_fraction: float = 0.2
-    kp_joint_nm_per_rad: float = 300.0
-    kd_joint_nm_s_per_rad: float = 3.0
-    weight_feedforward: float = 1.0
-    hold_s: float = 0.3
+    stance_z_m: float = param(-0.69,
+                              "walking body height: the feet this far below the base (read when "
+                              "the gait is entered)", "m", (-0.72, -0.3))
+    width_m: float = param(0.26, "walking stance width (read when the gait is entered)", "m",
+                           (0.1, 0.6))
+    zmp_inset_m: float = param(0.065,
+                               "single-support ZMP reference this far toward the swing foot (read "
+                               "when the gait is entered)", "m", (-0.1, 0.1))
+    lower_s: float = param(1.0, "lowering to the walking height (read when the gait is entered)",
+                           "s", (0.0, 10.0), lo_open=True)
+    single_support_s: float = param(0.25, "single support (read when the gait is entered)", "s",
+                                    (0.05, 5.0))
+    double_support_s: float = param(0.5, "double support (read when the gait is entered)", "s",
+                                    (0.01, 5.0))
+    max_step_length_m: float = param(0.1, "longest step (read when the gait is entered)", "m",
+                                     (0.0, 0.3))
+    min_speed_m_s: float = param(0.02,
+                                 "no new steps below this speed (read when the gait is entered)",
+                                 "m/s", (0.0, 0.5))
+    step_height_m: float = param(0.04, "swing cycloid height (read when the gait is entered)", "m",
+                                 (0.0, 0.2), lo_open=True)
+    preview_dt_s: float = param(0.005,
+                                "preview controller period T (eqs 2.4-2.9) (read when the gait is "
+                                "entered)", "s", (0.001, 0.05))
+    preview_horizon_s: float = param(1.6, "preview horizon (read when the gait is entered)", "s",
+                                     (0.05, 5.0))
+    q_e: float = param(1.0, "ZMP error weight (eq 2.12) (read when the gait is entered)", "",
+                       (0.0, math.inf), lo_open=True)
+    r_jerk: float = param(1e-6, "jerk weight (eq 2.12) (read when the gait is entered)", "",
+                          (0.0, math.inf), lo_open=True)
+    com_height_m: float | None = param(None,
+                                       "z_c of the planner (0: the walking height plus "
+                                       "com_offset_z_m) (read when the gait is entered)", "m",
+                                       (0.1, 1.0), none=0.0)
+    com_offset_z_m: float = param(-0.06,
+                                  "centre of mass below the base (read when the gait is entered)",
+                                  "m", (-0.3, 0.3))
+    leg_mass_fraction: float = param(0.2,
+                                     "the legs' share of the mass (read when the gait is entered)",
+                                     "", (0.0, 0.5))
+    kp_joint_nm_per_rad: float = param(300.0,
+                                       "joint servo stiffness (read when the gait is entered)",
+                                       "N m/rad", (0.0, 500.0), lo_open=True)
+    kd_joint_nm_s_per_rad: float = param(3.0, "joint servo damping (read when the gait is entered)",
+                                         "N m s/rad", (0.0, 20.0))
+    weight_feedforward: float = param(1.0,
+                                      "share of m g added as a foot force (read when the gait is "
+                                      "entered)", "", (0.0, 1.5))
+    hold_s: float = param(0.3,
+                          "the plan's hold at its start and end (read when the gait is entered)",
+                          "s", (0.0, 5.0))
 
     def _validate(self, p):
         check_number(p, "stance_z_m", self.stance_z_m, -0.72, -0.3)

@@ -84,6 +84,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from nabi_model.config_schema import changed, check_fields, declarations, param
 from nabi_model.errors import ConfigError, NabiError
 from nabi_model.names import LEG_NAMES
 from nabi_model.robot_interface import ImuSample, StateEstimate
@@ -172,58 +173,98 @@ class EkfConfig:
         and about 5 us cheaper. Either way P is re-symmetrised every 8 steps and a negative
         variance resets the filter.
     """
-    gravity_m_s2: float = 9.81
-    accel_noise_density_m_s2_rthz: float = 2.8e-3
-    gyro_noise_density_rad_s_rthz: float = 1.2e-4
-    accel_bias_random_walk_m_s3_rthz: float = 8.0e-4
-    gyro_bias_random_walk_rad_s2_rthz: float = 4.0e-5
-    foot_stance_noise_density_m_rts: float = 2.0e-3
-    foot_swing_noise_density_m_rts: float = 1.0
-    foot_accel_noise_gain: float = 0.0
-    kinematics_accel_noise_gain: float = 0.0
-    accel_vibration_gain: float = 0.5
-    max_sample_interval_s: float = 0.005
-    kinematics_noise_std_m: float = 2.0e-3
-    encoder_noise_std_rad: float = 1.0e-3
-    initial_position_std_m: float = 1.0e-3
-    initial_velocity_std_m_s: float = 0.1
-    initial_attitude_std_rad: tuple = (0.01, 0.01, 0.01)
-    initial_accel_bias_std_m_s2: float = 0.02
-    initial_gyro_bias_std_rad_s: float = 2.0e-3
-    initial_swing_foot_std_m: float = 1.0
-    nis_gate: float = 100.0
-    max_rejected_steps: int = 40
-    max_velocity_std_m_s: float = 5.0
-    max_tilt_std_rad: float = 0.5
-    max_imu_gap_s: float = 0.05
-    foot_radius_m: float = 0.02
-    joseph_form: bool = True
-    flat_ground: bool = True
-    ground_height_noise_std_m: float = 5.0e-3
-    ground_height_gate_m: float = 0.05
-    ground_relevel_s: float = 0.1
-    nis_window_s: float = 1.0
-    max_mean_nis_per_dof: float = 4.0
+    gravity_m_s2: float = param(9.81, "gravity", "m/s^2", (0.0, math.inf), lo_open=True)
+    accel_noise_density_m_s2_rthz: float = param(2.8e-3,
+                                                 "accelerometer white noise R_f (Table 4.1)",
+                                                 "m/s^2/sqrt(Hz)", (0.0, math.inf), lo_open=True,
+                                                 tunable=True)
+    gyro_noise_density_rad_s_rthz: float = param(1.2e-4, "gyro white noise R_w (Table 4.1)",
+                                                 "rad/s/sqrt(Hz)", (0.0, math.inf), lo_open=True,
+                                                 tunable=True)
+    accel_bias_random_walk_m_s3_rthz: float = param(8.0e-4, "accelerometer bias random walk R_bf",
+                                                    "m/s^3/sqrt(Hz)", (0.0, math.inf), lo_open=True,
+                                                    tunable=True)
+    gyro_bias_random_walk_rad_s2_rthz: float = param(4.0e-5, "gyro bias random walk R_bw",
+                                                     "rad/s^2/sqrt(Hz)", (0.0, math.inf),
+                                                     lo_open=True, tunable=True)
+    foot_stance_noise_density_m_rts: float = param(2.0e-3,
+                                                   "Q_p of a foot on the ground: slip, rolling, "
+                                                   "compliance", "m/sqrt(s)", (0.0, math.inf),
+                                                   lo_open=True, tunable=True)
+    foot_swing_noise_density_m_rts: float = param(1.0,
+                                                  "Q_p of a foot in the air (at least the stance "
+                                                  "one)", "m/sqrt(s)", (0.0, math.inf),
+                                                  lo_open=True, tunable=True)
+    foot_accel_noise_gain: float = param(0.0,
+                                         "k_a: a stance foot's Q_p density grows by k_a |a_W| (0: "
+                                         "off)", "m/sqrt(s) per m/s^2", (0.0, math.inf),
+                                         tunable=True)
+    kinematics_accel_noise_gain: float = param(0.0,
+                                               "k_k: R_s grows to R_s + k_k^2 |a_W|^2 (0: off)",
+                                               "m per m/s^2", (0.0, math.inf), tunable=True)
+    accel_vibration_gain: float = param(0.5, "kappa of the adaptive accelerometer noise (0: off)",
+                                        "", (0.0, math.inf), tunable=True)
+    max_sample_interval_s: float = param(0.005,
+                                         "a longer step is a catch-up step of merged samples", "s",
+                                         (0.0, math.inf), lo_open=True, tunable=True)
+    kinematics_noise_std_m: float = param(2.0e-3,
+                                          "R_s: kinematic model error of the foot position (4.55)",
+                                          "m", (0.0, math.inf), lo_open=True, tunable=True)
+    encoder_noise_std_rad: float = param(1.0e-3, "R_alpha: joint-angle noise (4.57)", "rad",
+                                         (0.0, math.inf), lo_open=True, tunable=True)
+    initial_position_std_m: float = param(1.0e-3, "prior position std at start and after a reset",
+                                          "m", (0.0, math.inf), lo_open=True, tunable=True)
+    initial_velocity_std_m_s: float = param(0.1, "prior velocity std at start and after a reset",
+                                            "m/s", (0.0, math.inf), lo_open=True, tunable=True)
+    initial_attitude_std_rad: tuple = param((0.01, 0.01, 0.01),
+                                            "prior attitude std (roll, pitch, yaw) at start and "
+                                            "after a reset", "rad", (0.0, math.inf), lo_open=True,
+                                            tunable=True)
+    initial_accel_bias_std_m_s2: float = param(0.02,
+                                               "prior accelerometer bias std at start and after a "
+                                               "reset", "m/s^2", (0.0, math.inf), lo_open=True,
+                                               tunable=True)
+    initial_gyro_bias_std_rad_s: float = param(2.0e-3,
+                                               "prior gyro bias std at start and after a reset",
+                                               "rad/s", (0.0, math.inf), lo_open=True, tunable=True)
+    initial_swing_foot_std_m: float = param(1.0, "prior std of a foot in the air", "m",
+                                            (0.0, math.inf), lo_open=True, tunable=True)
+    nis_gate: float = param(100.0, "a foot whose NIS (3 dof) exceeds this is not used", "",
+                            (0.0, math.inf), lo_open=True, tunable=True)
+    max_rejected_steps: int = param(40,
+                                    "consecutive gated steps before a foot is re-anchored or the "
+                                    "filter reset", "", (1, 1000000), tunable=True)
+    max_velocity_std_m_s: float = param(5.0, "a velocity std beyond this resets the filter", "m/s",
+                                        (0.0, math.inf), lo_open=True, tunable=True)
+    max_tilt_std_rad: float = param(0.5, "a tilt std beyond this resets the filter", "rad",
+                                    (0.0, math.inf), lo_open=True, tunable=True)
+    max_imu_gap_s: float = param(0.05, "an IMU interval longer than this resets the filter", "s",
+                                 (0.0, math.inf), lo_open=True, tunable=True)
+    foot_radius_m: float = param(0.02,
+                                 "foot capsule radius of the rolling compensation "
+                                 "(model/nabi2.xml); 0: a point foot", "m", (0.0, math.inf))
+    joseph_form: bool = param(True, "the Joseph covariance update (false: the short form)")
+    flat_ground: bool = param(True,
+                              "the stance feet stand on the horizontal plane the filter started on "
+                              "(false: terrain that is not flat)")
+    ground_height_noise_std_m: float = param(5.0e-3,
+                                             "how far a stance foot's contact point may be from "
+                                             "that plane", "m", (0.0, math.inf), lo_open=True,
+                                             tunable=True)
+    ground_height_gate_m: float = param(0.05,
+                                        "a stance foot further than this from the plane is not "
+                                        "used", "m", (0.0, math.inf), lo_open=True, tunable=True)
+    ground_relevel_s: float = param(0.1,
+                                    "every stance foot beyond the gate this long: the estimate is "
+                                    "put back on the plane", "s", (0.0, math.inf), lo_open=True,
+                                    tunable=True)
+    nis_window_s: float = param(1.0, "time constant of the running mean NIS per degree of freedom",
+                                "s", (0.0, math.inf), lo_open=True, tunable=True)
+    max_mean_nis_per_dof: float = param(4.0, "above it the estimate is unhealthy", "",
+                                        (0.0, math.inf), lo_open=True, tunable=True)
 
     def __post_init__(self):
-        for key, value in self.__dict__.items():
-            if key in ("foot_radius_m", "accel_vibration_gain", "foot_accel_noise_gain",
-                       "kinematics_accel_noise_gain"):
-                if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-                    raise ConfigError(key, f"must be finite and >= 0, got {value!r}")
-                continue
-            if key in ("joseph_form", "flat_ground"):
-                if not isinstance(value, bool):
-                    raise ConfigError(key, f"must be a bool, got {value!r}")
-                continue
-            values = value if isinstance(value, tuple) else (value,)
-            if not all(isinstance(v, (int, float)) and not isinstance(v, bool)
-                       and math.isfinite(v) and v > 0 for v in values):
-                raise ConfigError(key, f"must be finite and > 0, got {value!r}")
-        if len(self.initial_attitude_std_rad) != 3:
-            raise ConfigError("initial_attitude_std_rad", "needs three values (roll, pitch, yaw)")
-        if not isinstance(self.max_rejected_steps, int):
-            raise ConfigError("max_rejected_steps", "must be an int")
+        check_fields(self)  # each field against its schema (the param(...) above)
         if self.foot_swing_noise_density_m_rts < self.foot_stance_noise_density_m_rts:
             raise ConfigError("foot_swing_noise_density_m_rts",
                               "must not be below foot_stance_noise_density_m_rts")
@@ -429,8 +470,6 @@ class LegImuEkf:
         self.config = config
         c = config
         self._g = float(c.gravity_m_s2)
-        self._var_s = c.kinematics_noise_std_m ** 2
-        self._var_alpha = c.encoder_noise_std_rad ** 2
         self._x = np.zeros(N_ERR)   # r, v, (unused phi slot), feet, b_f, b_w
         self._R = np.eye(3)
         self._R_tmp = np.empty((3, 3))
@@ -465,11 +504,7 @@ class LegImuEkf:
         self._omega_B = [0.0, 0.0, 0.0]
         self._dt = 0.0
         self._roll_W = [[0.0, 0.0, 0.0] for _ in range(N_LEGS)]   # d_i (W), since touchdown
-        self._q_stance2 = c.foot_stance_noise_density_m_rts ** 2
-        self._q_swing2 = c.foot_swing_noise_density_m_rts ** 2
-        self._k_a2 = c.foot_accel_noise_gain ** 2
-        self._k_k2 = c.kinematics_accel_noise_gain ** 2
-        self._note_accel = bool(self._k_a2 or self._k_k2)
+        self._take_noise(c)
         self._a_W2 = 0.0       # |a_W|^2 of the last sample (the foot noise's evidence)
         self._R_B_foot_prev = [np.eye(3).tolist() for _ in range(N_LEGS)]
         self._stamp = math.nan
@@ -486,7 +521,6 @@ class LegImuEkf:
         self._last = None           # (buffers, y, nis list, rejected list) of the last update
         self._flat = bool(c.flat_ground)
         self._f_prev = None  # the previous sample's specific force (the adaptive accelerometer noise)
-        self._var_g = c.ground_height_noise_std_m ** 2
         self._ground_z = math.nan    # the plane's height in W (contact points), NaN until known
         self._ground_y = [math.nan] * N_LEGS
         self.ground_rejected = 0
@@ -494,6 +528,30 @@ class LegImuEkf:
         self._ground_lost_s = 0.0
         self._mean_nis = [math.nan, math.nan]   # running mean NIS per dof: kinematics, ground
         self._consistency_reason = ""
+
+    def _take_noise(self, c: EkfConfig) -> None:
+        """The squares and switches of `c`'s noise figures the steps use."""
+        self._var_s = c.kinematics_noise_std_m ** 2
+        self._var_alpha = c.encoder_noise_std_rad ** 2
+        self._q_stance2 = c.foot_stance_noise_density_m_rts ** 2
+        self._q_swing2 = c.foot_swing_noise_density_m_rts ** 2
+        self._k_a2 = c.foot_accel_noise_gain ** 2
+        self._k_k2 = c.kinematics_accel_noise_gain ** 2
+        self._note_accel = bool(self._k_a2 or self._k_k2)
+        self._var_g = c.ground_height_noise_std_m ** 2
+
+    def reconfigure(self, config: EkfConfig) -> None:
+        """Step on `config`'s noise figures, gates and limits from the next sample on; the state
+        and its covariance are kept (the initial_* figures count from the next reset). Only the
+        fields the schema calls tunable may differ from the configuration in effect
+        (nabi_model.config_schema): gravity, the foot radius, the covariance update's form and
+        flat ground are built into the filter; a change to one raises ConfigError naming it."""
+        tunable = {d.name for d in declarations(config) if d.param.tunable}
+        fixed = [name for name, _, _ in changed(self.config, config) if name not in tunable]
+        if fixed:
+            raise ConfigError(fixed[0], "is read-only: it cannot change while the filter runs")
+        self.config = config
+        self._take_noise(config)
 
     @staticmethod
     def _leg_sets():

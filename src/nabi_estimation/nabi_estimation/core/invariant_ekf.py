@@ -74,12 +74,6 @@ class InvariantEkf(LegImuEkf):
         self._A = np.zeros((N_ERR, N_ERR))
         self._A[ERR_R, ERR_V] = np.eye(3)
         self._G = np.zeros((N_ERR, _G_COLS))
-        c = self.config
-        foot = [c.foot_stance_noise_density_m_rts] * N_LEGS
-        self._q_c = np.array([c.gyro_noise_density_rad_s_rthz] * 3 + [c.accel_noise_density_m_s2_rthz] * 3
-                             + [v for d in foot for v in (d, d, d)]
-                             + [c.accel_bias_random_walk_m_s3_rthz] * 3
-                             + [c.gyro_bias_random_walk_rad_s2_rthz] * 3) ** 2
         self._I = np.eye(N_ERR)
         # the rows of A and G with -x^ R in the gyro-bias / gyro-noise columns: v, r, d_1, d_2
         self._lever_rows = [ERR_V, ERR_R, *ERR_FOOT]
@@ -87,6 +81,15 @@ class InvariantEkf(LegImuEkf):
         self._lever_idx = np.concatenate([np.arange(sl.start, sl.stop) for sl in self._lever_rows])
         self._skews = np.zeros((len(self._lever_rows), 3, 3))
         self._vector_idx = np.concatenate([np.arange(sl.start, sl.stop) for sl in (ERR_R, ERR_V, *ERR_FOOT)])
+
+    def _take_noise(self, c) -> None:
+        """LegImuEkf's, and the continuous noise densities q_c of the prediction (squared)."""
+        super()._take_noise(c)
+        foot = [c.foot_stance_noise_density_m_rts] * N_LEGS
+        self._q_c = np.array([c.gyro_noise_density_rad_s_rthz] * 3 + [c.accel_noise_density_m_s2_rthz] * 3
+                             + [v for d in foot for v in (d, d, d)]
+                             + [c.accel_bias_random_walk_m_s3_rthz] * 3
+                             + [c.gyro_bias_random_walk_rad_s2_rthz] * 3) ** 2
 
     # --- prediction ---------------------------------------------------------------------------
     def _predict(self, dt: float, w: list, f: list) -> None:
