@@ -72,7 +72,9 @@ def test_help_prints_the_parameters_and_exits_0_starting_nothing(package, script
             s = spec(entry)
             head = [i for i, line in enumerate(lines) if line.startswith(f"  {name}  ")]
             assert len(head) == 1, f"{script} --help: {name} listed {len(head)} times"
-            text = " ".join(" ".join(lines[head[0]:head[0] + 6]).split())
+            end = next((i for i in range(head[0] + 1, len(lines)) if not lines[i].startswith("      ")),
+                       len(lines))
+            text = " ".join(" ".join(lines[head[0]:end]).split())  # this parameter's lines
             assert f"{type_name(s)}, default {shown(s.default)}" in text, text
             assert (", tunable" in text) == s.tunable, text
             assert " ".join(s.description.split()[:4]) in text, text

@@ -23,7 +23,9 @@ def _start_with(module: str, key: str, value: str, tmp_path) -> subprocess.Compl
     """The node started with one parameter from a YAML file; it is expected to exit at once."""
     env = isolated_env(claim_domain("unknown_parameters"))
     params = tmp_path / "params.yaml"
-    params.write_text(f"/**:\n  ros__parameters:\n    {key}: {value}\n")
+    *groups, leaf = key.split(".")  # a nested name as the shipped YAML writes it
+    nested = "".join(f"{'  ' * (2 + depth)}{group}:\n" for depth, group in enumerate(groups))
+    params.write_text(f"/**:\n  ros__parameters:\n{nested}{'  ' * (2 + len(groups))}{leaf}: {value}\n")
     return subprocess.run([sys.executable, "-m", module, "--ros-args", "--params-file", str(params)],
                           env=env, capture_output=True, text=True, timeout=120)
 
@@ -31,6 +33,8 @@ def _start_with(module: str, key: str, value: str, tmp_path) -> subprocess.Compl
 @pytest.mark.parametrize("module, key", [
     ("nabi_sim.sim_node", "clock_mdoe"),
     ("nabi_control.gait_controller_node", "auto_stnad"),
+    ("nabi_control.gait_controller_node", "pronk.thrust_extnesion_m"),
+    ("nabi_estimation.estimator_node", "ekf.nis_gaet"),
     ("nabi_estimation.estimator_node", "drian_s"),
 ])
 def test_a_parameter_the_node_does_not_declare_exits_2_naming_it(module, key, tmp_path):
@@ -94,17 +98,26 @@ def test_scripts_nabi_sim_refuses_a_bad_configuration_with_exit_2_starting_nothi
     assert "Traceback" not in out.stderr + out.stdout
 
 
-def test_scripts_nabi_sim_with_a_misspelt_key_exits_2(tmp_path):
-    """The key reaches the node, which refuses it before it acts; the graph stops and says so."""
+@pytest.mark.parametrize("file, right, wrong", [
+    ("sim.yaml", "clock_mode:", "clock_mdoe:"),
+    ("gait_controller.yaml", "auto_stand: true", "auto_stnad: true"),
+])
+def test_scripts_nabi_sim_with_a_misspelt_key_exits_2(file, right, wrong, tmp_path):
+    """The key reaches the node, which refuses it before it acts; the graph stops and says so
+    (the issue's case: `auto_stnad: true` in a copy of gait_controller.yaml)."""
     config = tmp_path / "config"
     config.mkdir()
     for f in CONFIG.glob("*.yaml"):
         (config / f.name).write_text(f.read_text())
-    sim = config / "sim.yaml"
-    sim.write_text(sim.read_text().replace("clock_mode:", "clock_mdoe:"))
+    path = config / file
+    assert right in path.read_text()
+    path.write_text(path.read_text().replace(right, wrong))
+    key = wrong.split(":")[0]
     env = isolated_env(claim_domain("unknown_parameters"))
     out = subprocess.run([sys.executable, "-m", "nabi_bringup.start_sim", "--headless", "--duration", "5",
                           "--config-dir", str(config)], env=env, capture_output=True, text=True,
                          timeout=120)
     assert out.returncode == 2, out
-    assert "clock_mdoe" in out.stderr and "refused its configuration" in out.stderr, out.stderr
+    assert key in out.stderr and "refused its configuration" in out.stderr, out.stderr
+    lines = [line for line in out.stderr.splitlines() if key in line and "not a parameter of" in line]
+    assert len(lines) == 1, out.stderr

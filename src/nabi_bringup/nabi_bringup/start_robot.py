@@ -4,8 +4,9 @@ Before anything starts, the hardware configuration (nabi_hw/config/hardware.yaml
 is validated and every serial port it names -- the two BEAR limb chains and the VN-100 -- is
 checked: a missing or inaccessible port fails fast with one line naming it and exit status 2,
 and nothing is started or commanded. With every port present it starts one bear_manager per
-limb chain and the imu_manager under the Supervisor (the estimator and the gait controller join
-this graph later). The chains start passive (BEAR damping) until `<chain>/enable`; if any node
+limb chain, the imu_manager, the estimator and the gait controller under the Supervisor, the
+last two with their robot YAML (nabi_bringup/config/robot/, or --config-dir: every parameter
+they declare, the robot's values; scripts/nabi_parameters.py writes them). The chains start passive (BEAR damping) until `<chain>/enable`; if any node
 dies, the script names it, stops the rest (each manager damps its actuators on the way out) and
 exits non-zero.
 """
@@ -58,15 +59,27 @@ REALTIME = {"bear_front": "fifo:80 cpus=0 cpu_latency_us=0", "bear_back": "fifo:
             "estimator": "fifo:20 python=other nice=-10"}
 
 
-def graph(config_file: Path, namespace: str, scheduling: str = "rt", cpu_idle: str = "poll") -> list[NodeSpec]:
+def default_config_dir() -> Path:
+    """The robot's per-node YAML (the estimator's and the gait controller's): robot/ in
+    nabi_bringup's config directory."""
+    return start_sim.default_config_dir() / "robot"
+
+
+def graph(config_file: Path, namespace: str, scheduling: str = "rt", cpu_idle: str = "poll",
+          config_dir: Path | None = None) -> list[NodeSpec]:
     common = ["-r", f"__ns:={namespace}"] if namespace else []
+    config_dir = default_config_dir() if config_dir is None else config_dir
+
+    def params_file(name: str) -> list[str]:
+        path = config_dir / f"{name}.yaml"
+        return ["--params-file", str(path)] if path.exists() else []
     params = ["-p", f"config_file:={config_file}"]
     specs = [_spec(f"bear_{leg}", "bear_manager", "nabi_hw.nodes.bear_manager",
                    common + ["-r", f"__node:=bear_{leg}", "-p", f"chain:={leg}"] + params)
              for leg in LEG_NAMES]
     specs.append(_spec("imu", "imu_manager", "nabi_hw.nodes.imu_manager", common + params))
     # the same estimator and gait controller as in simulation, on the wall clock
-    specs.append(NodeSpec("estimator", "nabi_estimation", "estimator_node", tuple(common),
+    specs.append(NodeSpec("estimator", "nabi_estimation", "estimator_node", tuple(common + params_file("estimator")),
                           "issue 4 (state estimation)", module="nabi_estimation.estimator_node",
                           stage=STAGE_COMMAND))
     # the controller ticks on each combined joint state: told their rate, its deadline
@@ -74,7 +87,7 @@ def graph(config_file: Path, namespace: str, scheduling: str = "rt", cpu_idle: s
     from nabi_hw.config import load_hardware_config
     hw = load_hardware_config(config_file)
     state_rate_hz = hw.chains[hw.joint_states.merged_by].publish_rate_hz
-    controller_args = common + ["-p", f"joint_state_rate_hz:={state_rate_hz}"]
+    controller_args = common + params_file("gait_controller") + ["-p", f"joint_state_rate_hz:={state_rate_hz}"]
     specs.append(NodeSpec("gait_controller", "nabi_control", "gait_controller", tuple(controller_args),
                           "issue 5 (gait state machine)", module="nabi_control.gait_controller_node",
                           stage=STAGE_COMMAND))
@@ -88,6 +101,9 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="nabi robot", description=__doc__.split("\n\n")[0])
     parser.add_argument("--config", metavar="YAML", default=None,
                         help="hardware configuration (default: nabi_hw/config/hardware.yaml)")
+    parser.add_argument("--config-dir", metavar="DIR", type=Path, default=None,
+                        help="the estimator's and the gait controller's YAML (default: "
+                             "nabi_bringup/config/robot/)")
     parser.add_argument("--namespace", default="", help="ROS namespace of the whole graph")
     parser.add_argument("--scheduling", choices=("rt", "normal"), default="rt",
                         help="rt: each process asks for real-time priority and a core (reported "
@@ -114,7 +130,13 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     install = Path(os.environ.get("NABI_WORKSPACE", ".")) / "install"
     supervisor = Supervisor(install)
-    present, missing = supervisor.available(graph(config_file, args.namespace, args.scheduling, args.cpu_idle))
+    config_dir = args.config_dir or default_config_dir()
+    problems = start_sim.config_problems(config_dir, ["estimator", "gait_controller"], default_config_dir())
+    if problems:
+        print(f"[nabi] robot: {'; '.join(problems)}; nothing started", file=sys.stderr, flush=True)
+        return 2
+    present, missing = supervisor.available(graph(config_file, args.namespace, args.scheduling, args.cpu_idle,
+                                                  config_dir))
     if missing:
         names = ", ".join(f"{s.name} ({s.package}/{s.executable})" for s in missing)
         print(f"[nabi] robot: not built: {names}; run scripts/nabi build. Nothing started.",

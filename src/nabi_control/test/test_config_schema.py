@@ -65,7 +65,7 @@ def test_values_go_to_the_configuration_and_back():
     values = {d.name: d.value for d in declarations(default)}
     assert apply_values(default, values) == default
     new = apply_values(default, {"pronk.thrust_extension_m": 0.12, "walk.kp_swing_s2": [300.0, 0.0, 300.0],
-                                 "pronk.nominal_stance": [], "robot.mass_kg": 11.0,
+                                 "pronk.nominal_stance": [0.0, 0.0], "robot.mass_kg": 11.0,
                                  "turning_gaits": "walk,pronk", "jump_transition_hops": 6})
     assert new.pronk.thrust_extension_m == 0.12 and new.walk.kp_swing_s2 == (300.0, 0.0, 300.0)
     assert new.pronk.nominal_stance is None and new.robot.mass_kg == 11.0

@@ -93,7 +93,8 @@ def schema_of(field: dataclasses.Field, name: str) -> Param:
 
 
 def _kind(field: dataclasses.Field, value, p: Param) -> str:
-    base = str(field.type).replace("| None", "").replace("None |", "").strip()
+    t = field.type  # (a string under `from __future__ import annotations`, else the type)
+    base = (t.__name__ if isinstance(t, type) else str(t)).replace("| None", "").replace("None |", "").strip()
     if base in ("bool", "int", "float", "str"):
         return {"bool": "bool", "int": "integer", "float": "double", "str": "string"}[base]
     sample = p.none if value is None else value

@@ -296,12 +296,19 @@ def undeclared_overrides(node) -> list[str]:
 def reject_undeclared_overrides(node) -> None:
     """Raise ConfigError naming every parameter given to the node that it does not have, with
     the names it does have (call once the node has declared all of its parameters)."""
+    import difflib
     unknown = undeclared_overrides(node)
     if unknown:
         known = sorted(node.list_parameters([], 0).names)
+        if len(known) <= 20:
+            said = f"its parameters are {', '.join(known)}"
+        else:  # (the gait controller has over 200: the nearest names, and where the rest are)
+            near = sorted({m for name in unknown for m in difflib.get_close_matches(name, known, 3, 0.6)})
+            said = (f"{'did you mean ' + ' or '.join(near) + '? ' if near else ''}its {len(known)} "
+                    f"parameters: --help")
         raise ConfigError(", ".join(unknown),
                           f"not a parameter of {node.get_name()} (a misspelt key would leave the "
-                          f"node on its default); its parameters are {', '.join(known)}")
+                          f"node on its default); {said}")
 
 
 _STOP = threading.Event()

@@ -197,15 +197,15 @@ def config_parameters(config, prefix: str = "", exclude: tuple = ()) -> dict:
     """The parameter table entries (Spec) of a configuration dataclass tree
     (nabi_model.config_schema.declarations), named `prefix` + the dotted name, but for the
     names in `exclude` (a field the node sets itself): the unit in brackets after the
-    description, the range (an open low end said in the description), the choices of a string,
-    and whether it is tunable."""
+    description, the range (an open low end, an array's per-element range said in the
+    description), the choices of a string, and whether it is tunable."""
     from nabi_model.config_schema import declarations
     table = {}
     for d in declarations(config):
         if d.name in exclude:
             continue
         p = d.param
-        text = p.description
+        text = p.description + (f" [{p.unit}]" if p.unit else "")
         bounds = None
         if p.range is not None and d.kind in ("double", "integer"):
             cast = float if d.kind == "double" else int
@@ -221,8 +221,6 @@ def config_parameters(config, prefix: str = "", exclude: tuple = ()) -> dict:
             bounds = p.choices
         elif d.kind == "names":
             text += f" (of {', '.join(p.choices)})"
-        if p.unit:
-            text += f" [{p.unit}]"
         table[prefix + d.name] = Spec(d.value, text, bounds, p.tunable,
                                       "double array" if d.kind == "double array" else "")
     return table
@@ -251,10 +249,10 @@ class ConfigTuning:
     refused with rclpy's reason); the callback builds the new configuration object from the one
     in effect (or the one already waiting) through config_schema.apply_values, refusing a value
     that does not fit with the ConfigError's line as the reason, and stores it. The node's loop
-    takes it between two ticks (`take`): the loop's tick never sees a half-updated
+    takes it between two ticks (`apply`, or `take`): the loop's tick never sees a half-updated
     configuration, and the callback does no more than store (the lock guards that one
-    reference, never held in a tick). `changes` and `last_change` are for the node's
-    diagnostics.
+    reference, never held in a tick). `changes` (parameters changed since the start) and
+    `last_change` (the last set's, "name before -> after; ...") are for the node's diagnostics.
     """
 
     def __init__(self, node, config, prefix: str = ""):
@@ -301,10 +299,6 @@ class ConfigTuning:
         from nabi_model.config_schema import changed
         changes = [(self._prefix + name, before, after) for name, before, after in changed(self.config, new)]
         self.previous, self.config = self.config, new  # (apply: previous again if refused)
-        self.changes += len(changes)
-        if changes:
-            self.last_change = "; ".join(f"{name} {_shown(before)} -> {_shown(after)}"
-                                         for name, before, after in changes)
         return new, changes
 
     def apply(self, reconfigure, logger, step: str = "tick") -> bool:
@@ -321,5 +315,8 @@ class ConfigTuning:
             self.config = self.previous
             logger.error(f"parameters not applied: {exc}")
             return False
+        self.changes += len(taken[1])
+        self.last_change = "; ".join(f"{name} {_shown(before)} -> {_shown(after)}"
+                                     for name, before, after in taken[1])
         logger.info(f"parameters set, in effect from the next {step}: {self.last_change}")
         return True

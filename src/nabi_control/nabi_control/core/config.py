@@ -118,8 +118,8 @@ class BalanceConfig(Validated):
     _prefix = "balance"
     stance: Stance | None = param(None,
                                   "stance (x_m, z_m) of the front foot in H, x in (0, 0.7], z in "
-                                  "[-0.8, -0.1]; [] = the 'stand' keyframe's", "m", none=(),
-                                  length=2)
+                                  "[-0.8, -0.1]; [0, 0]: the 'stand' keyframe's", "m",
+                                  none=(0.0, 0.0), length=2)
     kp_ee_n_per_m: tuple = param((600.0, 3000.0, 2500.0), "end-effector stiffness x, y, z (eq 3.4)",
                                  "N/m", (0.0, math.inf), tunable=True)
     kd_ee_n_s_per_m: tuple = param((60.0, 230.0, 80.0), "end-effector damping x, y, z (eq 3.5)",
@@ -328,8 +328,9 @@ class HopConfig(Validated):
     _prefix = "hop"
     nominal_stance: Stance | None = param(None,
                                           "leg-spring rest stance (x_m, z_m) of the front foot in "
-                                          "H (Fig 3.8 'nom'), x in (0, 0.7], z in [-0.8, -0.1]; [] "
-                                          "= the 'pronk' keyframe's", "m", none=(), length=2)
+                                          "H (Fig 3.8 'nom'), x in (0, 0.7], z in [-0.8, -0.1]; "
+                                          "[0, 0]: the 'pronk' keyframe's", "m", none=(0.0, 0.0),
+                                          length=2)
     thrust_extension_m: float = param(0.10,
                                       "Delta L: the thrust setpoint lies this far below the "
                                       "nominal one (eq 5.57)", "m", (0.0, 0.25), tunable=True)

@@ -64,8 +64,8 @@ class VcosConfig(Validated):
     _prefix = "walk"
     stance: tuple | None = param((0.15, -0.66),
                                  "nominal double-support stance (x_m, z_m) of the front foot in H, "
-                                 "x in (0, 0.7], z in [-0.8, -0.1]; [] = the balance stance", "m",
-                                 none=(), length=2)
+                                 "x in (0, 0.7], z in [-0.8, -0.1]; [0, 0]: the balance stance",
+                                 "m", none=(0.0, 0.0), length=2)
     kp_ds_ee_n_per_m: tuple = param((50.0, 3000.0, 2500.0),
                                     "double support: end-effector stiffness x, y, z (eq 5.8)",
                                     "N/m", (0.0, math.inf), tunable=True)
@@ -325,58 +325,32 @@ class WalkZmpConfig(Validated):
     carry the weight (0: pure position servos). hold_s: the plan's hold at its start and end.
     """
     _prefix = "walk_zmp"
-    stance_z_m: float = param(-0.69,
-                              "walking body height: the feet this far below the base (read when "
-                              "the gait is entered)", "m", (-0.72, -0.3))
-    width_m: float = param(0.26, "walking stance width (read when the gait is entered)", "m",
-                           (0.1, 0.6))
-    zmp_inset_m: float = param(0.065,
-                               "single-support ZMP reference this far toward the swing foot (read "
-                               "when the gait is entered)", "m", (-0.1, 0.1))
-    lower_s: float = param(1.0, "lowering to the walking height (read when the gait is entered)",
-                           "s", (0.0, 10.0), lo_open=True)
-    single_support_s: float = param(0.25, "single support (read when the gait is entered)", "s",
-                                    (0.05, 5.0))
-    double_support_s: float = param(0.5, "double support (read when the gait is entered)", "s",
-                                    (0.01, 5.0))
-    max_step_length_m: float = param(0.1, "longest step (read when the gait is entered)", "m",
-                                     (0.0, 0.3))
-    min_speed_m_s: float = param(0.02,
-                                 "no new steps below this speed (read when the gait is entered)",
-                                 "m/s", (0.0, 0.5))
-    step_height_m: float = param(0.04, "swing cycloid height (read when the gait is entered)", "m",
-                                 (0.0, 0.2), lo_open=True)
-    preview_dt_s: float = param(0.005,
-                                "preview controller period T (eqs 2.4-2.9) (read when the gait is "
-                                "entered)", "s", (0.001, 0.05))
-    preview_horizon_s: float = param(1.6, "preview horizon (read when the gait is entered)", "s",
-                                     (0.05, 5.0))
-    q_e: float = param(1.0, "ZMP error weight (eq 2.12) (read when the gait is entered)", "",
-                       (0.0, math.inf), lo_open=True)
-    r_jerk: float = param(1e-6, "jerk weight (eq 2.12) (read when the gait is entered)", "",
-                          (0.0, math.inf), lo_open=True)
+    stance_z_m: float = param(-0.69, "walking body height: the feet this far below the base", "m",
+                              (-0.72, -0.3))
+    width_m: float = param(0.26, "walking stance width", "m", (0.1, 0.6))
+    zmp_inset_m: float = param(0.065, "single-support ZMP reference this far toward the swing foot",
+                               "m", (-0.1, 0.1))
+    lower_s: float = param(1.0, "lowering to the walking height", "s", (0.0, 10.0), lo_open=True)
+    single_support_s: float = param(0.25, "single support", "s", (0.05, 5.0))
+    double_support_s: float = param(0.5, "double support", "s", (0.01, 5.0))
+    max_step_length_m: float = param(0.1, "longest step", "m", (0.0, 0.3))
+    min_speed_m_s: float = param(0.02, "no new steps below this speed", "m/s", (0.0, 0.5))
+    step_height_m: float = param(0.04, "swing cycloid height", "m", (0.0, 0.2), lo_open=True)
+    preview_dt_s: float = param(0.005, "preview controller period T (eqs 2.4-2.9)", "s",
+                                (0.001, 0.05))
+    preview_horizon_s: float = param(1.6, "preview horizon", "s", (0.05, 5.0))
+    q_e: float = param(1.0, "ZMP error weight (eq 2.12)", "", (0.0, math.inf), lo_open=True)
+    r_jerk: float = param(1e-6, "jerk weight (eq 2.12)", "", (0.0, math.inf), lo_open=True)
     com_height_m: float | None = param(None,
                                        "z_c of the planner (0: the walking height plus "
-                                       "com_offset_z_m) (read when the gait is entered)", "m",
-                                       (0.1, 1.0), none=0.0)
-    com_offset_z_m: float = param(-0.06,
-                                  "centre of mass below the base (read when the gait is entered)",
-                                  "m", (-0.3, 0.3))
-    leg_mass_fraction: float = param(0.2,
-                                     "the legs' share of the mass (read when the gait is entered)",
-                                     "", (0.0, 0.5))
-    kp_joint_nm_per_rad: float = param(300.0,
-                                       "joint servo stiffness (read when the gait is entered)",
-                                       "N m/rad", (0.0, 500.0), lo_open=True)
-    kd_joint_nm_s_per_rad: float = param(3.0, "joint servo damping (read when the gait is entered)",
-                                         "N m s/rad", (0.0, 20.0))
-    weight_feedforward: float = param(1.0,
-                                      "share of m g added as a foot force (read when the gait is "
-                                      "entered)", "", (0.0, 1.5))
-    hold_s: float = param(0.3,
-                          "the plan's hold at its start and end (read when the gait is entered)",
-                          "s", (0.0, 5.0))
-
+                                       "com_offset_z_m)", "m", (0.1, 1.0), none=0.0)
+    com_offset_z_m: float = param(-0.06, "centre of mass below the base", "m", (-0.3, 0.3))
+    leg_mass_fraction: float = param(0.2, "the legs' share of the mass", "", (0.0, 0.5))
+    kp_joint_nm_per_rad: float = param(300.0, "joint servo stiffness", "N m/rad", (0.0, 500.0),
+                                       lo_open=True)
+    kd_joint_nm_s_per_rad: float = param(3.0, "joint servo damping", "N m s/rad", (0.0, 20.0))
+    weight_feedforward: float = param(1.0, "share of m g added as a foot force", "", (0.0, 1.5))
+    hold_s: float = param(0.3, "the plan's hold at its start and end", "s", (0.0, 5.0)) 
     def _validate(self, p):
         check_number(p, "stance_z_m", self.stance_z_m, -0.72, -0.3)
         check_number(p, "width_m", self.width_m, 0.1, 0.6)
