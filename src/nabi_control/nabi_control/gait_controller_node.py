@@ -15,7 +15,6 @@ each tick. Bytes in another encapsulation go through rclpy's deserializer.
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 import sys
 import time

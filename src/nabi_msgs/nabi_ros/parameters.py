@@ -231,12 +231,12 @@ def config_from_parameters(config, values: dict, prefix: str = ""):
     them) named `prefix` + one of its dotted names, validated (nabi_model.config_schema:
     type, range, choices, then the dataclasses' own checks); a value that does not fit raises
     NabiError naming the parameter (run_node: one line, exit 2)."""
-    from nabi_model.config_schema import apply_values
+    from nabi_model.config_schema import apply_values, declarations
     from nabi_model.errors import ConfigError, NabiError
-    mine = {name[len(prefix):]: value for name, value in values.items() if name.startswith(prefix)}
-    names = {d for d in config_parameters(config)}
+    names = {prefix + d.name for d in declarations(config)}
     try:
-        return apply_values(config, {name: value for name, value in mine.items() if name in names})
+        return apply_values(config, {name[len(prefix):]: value for name, value in values.items()
+                                     if name in names})
     except ConfigError as exc:
         raise NabiError(f"parameter {prefix}{exc}") from None
 
