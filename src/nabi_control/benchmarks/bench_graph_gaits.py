@@ -433,17 +433,6 @@ def turn_run(workdir, seed, segment_s, max_rtf):
             **deadlines(report)}
 
 
-def fit_circle(xy: np.ndarray) -> tuple[float, float, float, float]:
-    """Least-squares circle through the points (Kasa's fit): centre x, y, radius, and the RMS of
-    the points' distance from it."""
-    x, y = xy[:, 0], xy[:, 1]
-    a = np.column_stack((x, y, np.ones_like(x)))
-    c, *_ = np.linalg.lstsq(a, x * x + y * y, rcond=None)
-    cx, cy = 0.5 * c[0], 0.5 * c[1]
-    r = math.sqrt(max(c[2] + cx * cx + cy * cy, 0.0))
-    return cx, cy, r, float(np.sqrt(np.mean((np.hypot(x - cx, y - cy) - r) ** 2)))
-
-
 def circle_run(workdir, seed, laps, max_rtf):
     """Issue 15: directional pronking at cmd_vel (CIRCLE_SPEED_M_S, TURN_RATE_RAD_S), a circle
     of radius v / omega: from 4 s after the spread stance is reached (the speed ramps) until the
@@ -466,7 +455,7 @@ def circle_run(workdir, seed, laps, max_rtf):
     closed = int(np.floor(abs(turned[-1]) / (2.0 * math.pi))) if after.any() else 0
     within = after.copy()
     within[after] = np.abs(turned) <= laps * 2.0 * math.pi
-    cx, cy, r, stray = fit_circle(truth.p_m[within, :2]) if within.sum() > 10 else (math.nan,) * 4
+    cx, cy, r, stray = metrics.fit_circle(truth.p_m[within, :2]) if within.sum() > 10 else (math.nan,) * 4
     t = truth.t_s[within]
     report = build_report(bag, ReportOptions())
     return {"seed": seed, "laps_closed": closed, "radius_m": r, "radius_target_m": CIRCLE_SPEED_M_S / TURN_RATE_RAD_S,
@@ -522,7 +511,7 @@ def walk_arc_run(workdir, seed, arc_s, max_rtf):
             if g == "walk" and e in ("touchdown", "timeout") and t_a < t <= t_b}
     yaw = true_yaw_rad(truth)
     a, b, c = (min(int(i), len(yaw) - 1) for i in np.searchsorted(truth.t_s, (t_a, t_b, t_end)))
-    cx, cy, r, stray = fit_circle(truth.p_m[a:b, :2]) if b - a > 10 else (math.nan,) * 4
+    cx, cy, r, stray = metrics.fit_circle(truth.p_m[a:b, :2]) if b - a > 10 else (math.nan,) * 4
     report = build_report(bag, ReportOptions())
     return {"seed": seed, "steps": len(ends), "cmd_deg": math.degrees(WALK_TURN_RATE_RAD_S * arc_s),
             "turned_deg": math.degrees(yaw[c] - yaw[a]), "radius_m": r,

@@ -14,7 +14,8 @@ whether the robot fell. --forces T0 T1 prints, every 10 ms of sim time between T
 phase, yaw rate, roll, sideways velocity and each foot's ground force (heading frame), which is
 how docs/BENCHMARKS.md's "Turning" figures were taken. --hop overrides HopConfig fields of both
 pronking gaits (JSON). --jump VX: directional pronking (`jump`, entered after the 3 s in
-place and given 3 s more to spread its stance) at cmd_vel.linear.x = VX while turning.
+place and given 3 s more to spread its stance) at cmd_vel.linear.x = VX while turning; the
+true path's fitted circle (radius, RMS off it) and the turns from 5 s into the turn on.
 --sequence: instead, +rate for 15 s, 0 for 15 s, -rate for 15 s, 0 for 10 s (the graph's `turn`
 scenario on the core), the true mean yaw rate over each segment's last 10 s. --latency N: the
 commands reach the simulator N control periods late.
@@ -33,6 +34,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))
 from closed_loop import ClosedLoop  # noqa: E402
+from nabi_bringup.analysis.metrics import fit_circle  # noqa: E402
 from nabi_control.core.config import GaitControllerConfig  # noqa: E402
 
 FEET = ("front_foot", "back_foot")
@@ -139,6 +141,13 @@ def main() -> int:
     print(f"commanded {a.rate:+.2f} rad/s: true mean yaw rate {rate:+.3f} rad/s over the last "
           f"{t[-1] - t[k]:.1f} s, largest |roll| {np.max(np.abs(cl.trace.roll[n0:])):.3f} rad; "
           f"{fell or 'no fall'}")
+    if a.jump is not None and t[-1] - t[0] > 10.0:
+        # the path of directional pronking while turning: a circle of radius v / omega
+        k = int(np.searchsorted(t, t[0] + 5.0))
+        xy = np.column_stack((cl.trace.x[n0:], cl.trace.y[n0:]))[k:]
+        _, _, radius, stray = fit_circle(xy)
+        print(f"path from 5 s into the turn: fitted radius {radius:.3f} m (RMS off it {stray:.3f} m), "
+              f"{(yaw[-1] - yaw[k]) / (2.0 * math.pi):.2f} turns in {t[-1] - t[k]:.1f} s")
     return 0
 
 

@@ -317,3 +317,14 @@ def loop_rate(log_ns: np.ndarray, stamp_s: np.ndarray | None) -> dict:
 
 def as_dict(items) -> list[dict]:
     return [asdict(i) for i in items]
+
+
+def fit_circle(xy: np.ndarray) -> tuple[float, float, float, float]:
+    """Least-squares circle through the points (Kasa's fit): centre x, y, radius, and the RMS of
+    the points' distance from it."""
+    x, y = xy[:, 0], xy[:, 1]
+    a = np.column_stack((x, y, np.ones_like(x)))
+    c, *_ = np.linalg.lstsq(a, x * x + y * y, rcond=None)
+    cx, cy = 0.5 * c[0], 0.5 * c[1]
+    r = math.sqrt(max(c[2] + cx * cx + cy * cy, 0.0))
+    return cx, cy, r, float(np.sqrt(np.mean((np.hypot(x - cx, y - cy) - r) ** 2)))

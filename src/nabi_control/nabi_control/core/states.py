@@ -561,6 +561,7 @@ class HopState(State):
         self.t_lo = ctx.now_s
         self.wz_plan = 0.0
         self.turn_gain = 1.0 / self.params.turn_efficiency
+        self.turn_engaged = False  # a turn under way (this ground phase's damping, compensation)
         self.yaw_hop = 0.0
         self.t_hop = HOP_PERIOD_GUESS_S
         self.wz_td = None          # the planned yaw rate at the last touchdown (None: none yet)
@@ -596,10 +597,16 @@ class HopState(State):
             # the ground phase starts from the offset the feet landed with (measured while
             # turning: no tracking error of the flight left on the stiff stance spring) at the
             # rate the flight ended with, which matches the body's yaw rate (README)
+            _, _, d_land, r_land, _ = self.turn_flight
             delta = self.turn_delta
-            if ctx.config.turns(self.gait):
+            if ctx.config.turns(self.gait) and (d_land != 0.0 or r_land != 0.0):
                 delta = 0.5 * (robot.p_B_list[0][1] - robot.p_B_list[1][1])
             self.turn_td = (delta, self.turn_delta_rate)
+            # the turning's ground terms act while a turn is under way (planned, or the feet
+            # still off the leg planes or sweeping): a pronk that is not turning is the plain one
+            self.turn_engaged = ctx.config.turns(self.gait) and (
+                self.wz_plan != 0.0 or delta != 0.0 or self.turn_delta_rate != 0.0
+                or self.turn_rate_ground != 0.0)
             self.bottomed = False
             self.x_td = [p[0] for p in robot.p_H_list]
             self.y_td = [p[1] for p in robot.p_B_list]
@@ -846,8 +853,8 @@ class HopState(State):
     def _double_support(self, robot, ctx, kp, kd, x_d, vx_d, dz, z0, y_d, vy_d=(0.0, 0.0)):
         hop = self.params
         bal = ctx.config.balance
-        if ctx.config.turns(self.gait):
-            # turning on: the body's velocity over the ground damped through the planted feet
+        if self.turn_engaged:
+            # turning: the body's velocity over the ground damped through the planted feet
             # (HopConfig, kd_turn_stance_x/y), against the sideways and fore-aft push the sweeps
             # leave. The velocity is the legs' own (a planted foot's velocity seen from the base
             # is minus the base's: v_H includes omega x p), this tick's, not the estimate's
@@ -864,7 +871,7 @@ class HopState(State):
             kd_roll=hop.kd_roll_n_s_per_rad if bal.roll_controller else 0.0,
             roll_threshold_rad=hop.roll_threshold_rad,
             pivot=True, x_d=x_d, vx_d=vx_d, dz=dz, y_d=y_d, vy_d=vy_d, max_reach_m=hop.max_leg_reach_m)
-        if ctx.config.turns(self.gait) and hop.turn_roll_compensation:
+        if self.turn_engaged and hop.turn_roll_compensation:
             self._cancel_roll_of_spread(robot)
         robot.joint_damping(hop.joint_damping_nm_s_per_rad)
 
