@@ -636,9 +636,11 @@ class HopState(State):
         when stopping or when the gait does not turn); the ground phase turns the body at
         omega_s = g omega_p (g the adapted gain: the flight's reaction gives some of it back), so
         its planted feet sweep at ``delta_dot = -omega_s L / 2`` (L the feet's distance apart)
-        for the ground phase's time T_g (the last one's): the flight lands them at
-        ``+omega_s L T_g / 4`` (at most max_turn_dy_m), so that the sweep ends as far the other
-        side. The flight goes there from where the ground phase left the feet by a cubic
+        for the ground phase's time T_g (the last one's), a stroke ``S = omega_s L T_g / 2``
+        (within max_turn_dy_m either side): the flight lands them turn_landing_share of S out
+        (near the leg planes: unequal front and back impacts with the feet apart sideways roll
+        the body), and the sweep lifts them off the rest of S out the other side. The flight
+        goes there from where the ground phase left the feet by a cubic
         (Hermite) curve over the last flight's time, starting and ending at the rate the
         ground phase left with: by the angular momentum the flight keeps, the body turns at the
         same rate at the landing as at the liftoff once the legs move as they did then, so the
