@@ -35,6 +35,7 @@ FALLS_NONE, FALLS_TILT, FALLS_ALL = 0, 1, 2
 TURN_HIP_YAW_LIMIT_RAD = 0.45
 HOP_PERIOD_GUESS_S = 0.5   # a hop's period before the first one is measured
 HOP_FLIGHT_GUESS_S = 0.25  # ... and its flight's
+TURN_ROOM_RATE_M_S = 0.5   # how fast the turning's feet give way to the roll levelling
 MIN_ADAPT_YAW_RATE_RAD_S = 0.05   # the turning gain adapts only on hops planned for more
 
 
@@ -687,10 +688,14 @@ class HopState(State):
             return d0 + r0 * t + 0.5 * (r1 - r0) * t * t / ramp, r0 + (r1 - r0) * t / ramp
         return d0 + 0.5 * (r0 + r1) * ramp + r1 * (t - ramp), r1
 
-    def _set_turn(self, delta: float, rate: float, room: float) -> None:
-        """This tick's offset and rate, within the room the hip yaw joints leave (held there)."""
+    def _set_turn(self, delta: float, rate: float, room: float, dt_s: float) -> None:
+        """This tick's offset and rate, within the room the hip yaw joints leave (held there).
+        The room moves with the roll levelling's share, which reads the roll rate: a step in
+        it is not passed on as a step of the feet, which approach it at TURN_ROOM_RATE_M_S."""
         if abs(delta) > room:
-            delta, rate = _clamp(delta, room), 0.0
+            target = _clamp(delta, room)
+            step = TURN_ROOM_RATE_M_S * dt_s
+            delta, rate = self.turn_delta + _clamp(target - self.turn_delta, step), 0.0
         self.turn_delta, self.turn_delta_rate = delta, rate
 
     def _turn_room(self, robot, dy_common: float) -> float:
@@ -753,7 +758,7 @@ class HopState(State):
             z_set = [z0 - robot.mirror[i] * dzp for i in range(N_LEGS)]
             # turning: the foot pair turned against the body about z, front foot sideways by
             # +delta, back foot by -delta, within what the roll levelling leaves of the hip yaw
-            self._set_turn(*self._flight_turn(t), self._turn_room(robot, dy))
+            self._set_turn(*self._flight_turn(t), self._turn_room(robot, dy), ctx.dt_s)
             turn, turn_rate = self.turn_delta, self.turn_delta_rate
             for i in range(N_LEGS):
                 robot.ee_pd_at_actuator(i, (robot.mirror[i] * x0 + dx, dy + robot.mirror[i] * turn,
@@ -803,7 +808,7 @@ class HopState(State):
         d_td = self.turn_td[0]
         common = [self.y_td[i] - robot.mirror[i] * d_td for i in range(N_LEGS)]
         self._set_turn(*self._ground_turn(t_st),
-                       self._turn_room(robot, fade * 0.5 * (common[0] + common[1])))
+                       self._turn_room(robot, fade * 0.5 * (common[0] + common[1])), ctx.dt_s)
         turn, turn_rate = self.turn_delta, self.turn_delta_rate
         y_d = [fade * common[i] + robot.mirror[i] * turn for i in range(N_LEGS)]
         vy_d = [robot.mirror[i] * turn_rate for i in range(N_LEGS)]
