@@ -29,15 +29,20 @@ def yaw_turned_rad(cl, n0) -> float:
 ALL_TURNING = ("walk", "pronk", "jump")
 
 
-def pronk_then_turn(wz_rad_s: float, seconds: float, turning_gaits=ALL_TURNING):
-    """stand -> pronk, 3 s in place, then cmd_vel.angular.z = wz_rad_s for `seconds`."""
+def pronk_then_turn(wz_rad_s: float, seconds: float, turning_gaits=ALL_TURNING,
+                    vx_m_s: float | None = None):
+    """stand -> pronk, 3 s in place (and with vx_m_s, 3 s more into directional pronking,
+    `jump`), then cmd_vel = (vx_m_s or 0, wz_rad_s) for `seconds`."""
     config = dataclasses.replace(GaitControllerConfig(), max_yaw_rate_rad_s=0.6,
                                  turning_gaits=turning_gaits)
     cl = ClosedLoop("stand", seed=0, config=config)
     cl.stand_up()
     assert cl.ctrl.request_gait("pronk")[0]
     cl.run(3.0)
-    cl.cmd_vel = (0.0, wz_rad_s)
+    if vx_m_s is not None:
+        assert cl.ctrl.request_gait("jump")[0]
+        cl.run(3.0)
+    cl.cmd_vel = (vx_m_s or 0.0, wz_rad_s)
     n0 = len(cl.trace.t)
     cl.run(seconds, until=lambda c: c.ctrl.gait == "passive")
     return cl, n0
@@ -100,17 +105,7 @@ def test_directional_pronking_turns_while_it_goes():
     """Seed 0: directional pronking at 0.3 m/s with 0.5 rad/s for 10 s drives an arc: the mean
     yaw rate over the last 5 s within 0.1 rad/s, no fall, and the body moved on (the path's
     length over those 5 s at least 1 m: 0.3 m/s for 5 s is 1.5 m)."""
-    config = dataclasses.replace(GaitControllerConfig(), max_yaw_rate_rad_s=0.6,
-                                 turning_gaits=ALL_TURNING)
-    cl = ClosedLoop("stand", seed=0, config=config)
-    cl.stand_up()
-    assert cl.ctrl.request_gait("pronk")[0]
-    cl.run(3.0)
-    assert cl.ctrl.request_gait("jump")[0]
-    cl.run(3.0)
-    cl.cmd_vel = (0.3, RATE_RAD_S)
-    n0 = len(cl.trace.t)
-    cl.run(10.0, until=lambda c: c.ctrl.gait == "passive")
+    cl, n0 = pronk_then_turn(RATE_RAD_S, 10.0, vx_m_s=0.3)
     assert cl.ctrl.gait == "jump", cl.ctrl.state().fault_reason
     n1 = len(cl.trace.t)
     assert abs(mean_yaw_rate_rad_s(cl, n0, n1, 5.0) - RATE_RAD_S) <= 0.1
