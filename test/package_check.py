@@ -22,7 +22,7 @@ ROSDEP_TO_MODULE = {"python3-numpy": "numpy", "python3-serial": "serial", "pytho
 MODULE_TO_ROSDEP = {v: k for k, v in ROSDEP_TO_MODULE.items()}
 # Packages with no rosdep key: they come from PyPI and must be listed in requirements.in
 PIP_ONLY = {"mujoco": "mujoco", "filterpy": "filterpy", "mcap": "mcap", "mcap_ros2": "mcap-ros2-support",
-            "rosbags": "rosbags"}
+            "rosbags": "rosbags", "casadi": "casadi", "dask": "dask", "tqdm": "tqdm"}
 BUILD_ONLY_KEYS = {"ament_cmake", "ament_cmake_python", "rosidl_default_generators",
                    "rosidl_default_runtime", "ament_cmake_pytest"}
 
