@@ -1,0 +1,1 @@
+"""The study's cores: plain Python, numpy and CasADi, no ROS."""
