@@ -18,4 +18,7 @@ setup(
     description="Offline studies of the dissertation, ROS-free: the chapter 6 jumping-energetics Monte Carlo.",
     license="BSD-3-Clause",
     tests_require=["pytest"],
+    entry_points={"console_scripts": [
+        "energetics = nabi_study.energetics_cli:main",
+    ]},
 )
