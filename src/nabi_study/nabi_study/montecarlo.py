@@ -130,12 +130,3 @@ def run_study(out_dir: Path, designs: int, trials: int, config: StudyConfig = St
             cluster.close()
     return records
 
-
-def study_progress(records: list[dict]) -> dict:
-    """Counts for a log line: trials per approach, converged, errors."""
-    out = {}
-    for approach in ("TO", "SR"):
-        mine = [r for r in records if r["approach"] == approach]
-        out[approach] = {"trials": len(mine), "converged": sum(bool(r.get("converged")) for r in mine),
-                         "errors": sum("error" in r for r in mine)}
-    return out

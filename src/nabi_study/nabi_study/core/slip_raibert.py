@@ -422,7 +422,7 @@ class SlipRaibertResult:
 def optimise_slip_raibert(design: MonopedDesign, seed: int, z0_m: float | None = None,
                           l0_m: float | None = None,
                           gains: SlipRaibertGains = SlipRaibertGains(),
-                          max_iter: int = 60, constraint_tol: float = 1e-5,
+                          max_iter: int = 40, constraint_tol: float = 1e-5,
                           power: str = "per_joint") -> SlipRaibertResult:
     """One trial (Algorithm 1, line 6): SLSQP from a seeded guess uniform on Table 6.2."""
     rng = np.random.default_rng(seed)

@@ -93,8 +93,6 @@ class _Problem:
     g_names: list
     mesh: MeshConfig
     nodes: int  # collocation points per phase
-    energy: ca.Function  # (x, p) -> the energy of |P| by quadrature, J
-    parameters: int
 
 
 @functools.lru_cache(maxsize=4)
@@ -228,9 +226,7 @@ def _build(mesh: MeshConfig) -> _Problem:
                "ipopt.mu_strategy": "adaptive"}
     solver = ca.nlpsol("trajopt", "ipopt", nlp, options)
     return _Problem(solver=solver, layout=V.layout(), n_x=x_all.numel(), lbg=np.array(lbg),
-                    ubg=np.array(ubg), g_names=names, mesh=mesh, nodes=n_coll,
-                    energy=ca.Function("energy", [x_all, params], [energy]),
-                    parameters=params.numel())
+                    ubg=np.array(ubg), g_names=names, mesh=mesh, nodes=n_coll)
 
 
 def _block(layout, vector, name):
@@ -326,6 +322,7 @@ class TrajOptResult:
     apex_com_height_m: float
     apex_leg_length_m: float
     max_constraint_violation: float
+    worst_constraint: str  # the kind of constraint (_build's names) violated most
     trajectory: dict
 
 
@@ -344,9 +341,10 @@ def solve_trajopt(design: MonopedDesign, seed: int, mesh: MeshConfig = MeshConfi
     stats = problem.solver.stats()
     x = np.array(sol["x"]).ravel()
     g = np.array(sol["g"]).ravel()
-    violation = float(max(np.max(np.maximum(problem.lbg - g, 0.0)),
-                          np.max(np.maximum(g - problem.ubg, 0.0)),
-                          np.max(np.maximum(lbx - x, 0.0)), np.max(np.maximum(x - ubx, 0.0))))
+    g_excess = np.maximum(problem.lbg - g, 0.0) + np.maximum(g - problem.ubg, 0.0)
+    violation = float(max(np.max(g_excess), np.max(np.maximum(lbx - x, 0.0)),
+                          np.max(np.maximum(x - ubx, 0.0))))
+    worst = problem.g_names[int(np.argmax(g_excess))]
     status = stats["return_status"]
     converged = bool(stats["success"]) and status == "Solve_Succeeded"
     p = design.as_vector()
@@ -392,7 +390,7 @@ def solve_trajopt(design: MonopedDesign, seed: int, mesh: MeshConfig = MeshConfi
         iterations=int(stats.get("iter_count", -1)), solve_time_s=solve_time, cot=cot,
         x_step_m=x_step, t_step_s=float(sum(dts)), phase_durations_s=dts,
         apex_com_height_m=float(com0[1]), apex_leg_length_m=float(np.linalg.norm(com0 - foot0)),
-        max_constraint_violation=violation,
+        max_constraint_violation=violation, worst_constraint=worst,
         trajectory={"t_s": np.array(t_all).tolist(), "q": np.array(q_all).T.tolist(),
                     "tau_nm": np.array(tau_all).T.tolist(),
                     "theta_dot_rad_s": np.array(rates_all).T.tolist(), "phase": phase_all})

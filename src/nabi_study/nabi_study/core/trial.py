@@ -26,7 +26,9 @@ class StudyConfig:
     mesh_intervals: int = 6
     mesh_degree: int = 3
     ipopt_max_iter: int = 1500
-    sr_max_iter: int = 60
+    # SLSQP's iteration limit: the 17 SLIP-Raibert trials that converged in the first batch of
+    # 10 x 5 took 5-29 iterations; the 3 that reached 60 cost 120 s each (BENCHMARKS.md)
+    sr_max_iter: int = 40
     power: str = "per_joint"  # cot.POWER_MODES; "total" is eq 6.1 as printed (cot.py: why not)
 
     def mesh(self) -> MeshConfig:
@@ -84,6 +86,7 @@ def run_trial(config: StudyConfig, spec: TrialSpec, trajopt_record: dict | None 
             status=result.status, iterations=result.iterations,
             x_step_m=result.x_step_m, t_step_s=result.t_step_s,
             max_constraint_violation=result.max_constraint_violation,
+            worst_constraint=result.worst_constraint,
             solution={"phase_durations_s": result.phase_durations_s,
                       "apex_com_height_m": result.apex_com_height_m,
                       "apex_leg_length_m": result.apex_leg_length_m,
