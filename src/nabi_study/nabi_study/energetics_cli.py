@@ -32,7 +32,7 @@ def parse_args(argv):
     parser.add_argument("--seed", type=int, default=0, help="study seed (designs and guesses)")
     parser.add_argument("--mesh-intervals", type=int, default=6,
                         help="collocation intervals per phase (default 6)")
-    parser.add_argument("--sr-max-iter", type=int, default=60, help="SLSQP iterations (default 60)")
+    parser.add_argument("--sr-max-iter", type=int, default=40, help="SLSQP iterations (default 40)")
     parser.add_argument("--power", choices=("total", "per_joint"), default="per_joint",
                         help="the CoT's power: sum_i |tau_i theta_dot_i| (per_joint, default) or "
                              "|tau . theta_dot| as eq 6.1 prints it (total)")
@@ -63,7 +63,7 @@ def analyse(out_dir: Path, records: list[dict], config) -> dict:
                        and "solve_time_s" in r) for a in ("TO", "SR")}
     summary["median_solve_time_s"] = {a: (v[len(v) // 2] if v else None) for a, v in solve.items()}
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    plot_cot_per_design(records, out_dir / "fig_6_4_cot_per_design.png")
+    plot_cot_per_design(records, out_dir / "fig_6_4_cot_per_design.png", config.power)
     # the example: the first design with both approaches converged, each at its best trial
     best = {}
     for r in records:

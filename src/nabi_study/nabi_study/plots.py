@@ -17,7 +17,7 @@ def _pyplot():
     return plt
 
 
-def plot_cot_per_design(records: list[dict], path: Path) -> Path:
+def plot_cot_per_design(records: list[dict], path: Path, power: str = "per_joint") -> Path:
     """Fig 6.4: every converged trial's CoT per design (TO blue circles, SR red crosses), the
     designs ordered by their best trajectory-optimised CoT; the best of each filled/bold."""
     plt = _pyplot()
@@ -41,7 +41,8 @@ def plot_cot_per_design(records: list[dict], path: Path) -> Path:
                        label=f"{label}, best")
     ax.set_yscale("log")
     ax.set_xlabel("robot design (ordered by best trajectory-optimised CoT)")
-    ax.set_ylabel("mechanical cost of transport J_CoT (eq 6.1)")
+    what = "power per joint" if power == "per_joint" else "as printed"
+    ax.set_ylabel(f"mechanical CoT (eq 6.1, {what})")
     ax.set_xticks(range(len(designs)))
     ax.set_xticklabels([str(d) for d in designs], fontsize=7)
     ax.grid(True, which="both", alpha=0.3)
@@ -71,8 +72,8 @@ def plot_example_steps(design, trajopt_trajectory: dict | None, slip_trajectory:
     """Figs 6.5/6.6: one apex-to-apex step of each controller for one design, as stick figures
     (phases coloured: descent blue, stance black, ascent green), and their joint torques."""
     plt = _pyplot()
-    fig, axes = plt.subplots(2, 2, figsize=(11, 6.5), dpi=120,
-                             gridspec_kw={"height_ratios": [2.2, 1]})
+    fig, axes = plt.subplots(2, 2, figsize=(11, 5.2), dpi=120,
+                             gridspec_kw={"height_ratios": [1.3, 1]})
     colours = ("tab:blue", "black", "tab:green")
     for column, (name, traj) in enumerate((("trajectory-optimised", trajopt_trajectory),
                                            ("SLIP-Raibert", slip_trajectory))):
