@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import statistics
 import sys
 from pathlib import Path
 
@@ -59,9 +60,10 @@ def analyse(out_dir: Path, records: list[dict], config) -> dict:
 
     summary = summarise(records, seed=config.seed).to_dict()
     summary["dissertation"] = DISSERTATION
-    solve = {a: sorted(r["solve_time_s"] for r in records if r["approach"] == a
-                       and "solve_time_s" in r) for a in ("TO", "SR")}
-    summary["median_solve_time_s"] = {a: (v[len(v) // 2] if v else None) for a, v in solve.items()}
+    solve = {a: [r["solve_time_s"] for r in records if r["approach"] == a and "solve_time_s" in r]
+             for a in ("TO", "SR")}
+    summary["median_solve_time_s"] = {a: (statistics.median(v) if v else None)
+                                      for a, v in solve.items()}
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     plot_cot_per_design(records, out_dir / "fig_6_4_cot_per_design.png", config.power)
     # the example: the first design with both approaches converged, each at its best trial
