@@ -7,7 +7,8 @@ from nabi_study.core.collocation import integration_matrix, radau_points
 from nabi_study.core.cot import cost_of_transport
 from nabi_study.core.design import sample_designs
 from nabi_study.core.dynamics import monoped_dynamics
-from nabi_study.core.trajopt import DT_MAX_S, DT_MIN_S, MeshConfig, solve_trajopt
+from nabi_study.core.trajopt import (DT_MAX_S, DT_MIN_S, MeshConfig, replay_flight_phase,
+                                     solve_trajopt)
 
 
 def test_radau_integration_matrix_integrates_polynomials_exactly():
@@ -62,3 +63,15 @@ def test_reported_cot_is_eq_6_1_of_the_solution(solved):
     # Radau quadrature (the solver's) against the trapezoid on the same nodes, which is only
     # a rough integral on 19 nodes a phase (0.0349 against 0.0414 when written)
     assert trapezoid == pytest.approx(result.cot, rel=0.25)
+
+
+def test_replaying_the_descent_torques_open_loop_lands_where_the_collocation_does(solved):
+    """The collocated flight obeys eq 6.4: its torques, replayed through an ODE solver from
+    its apex state, bring the hip to within millimetres of the collocated touchdown state."""
+    design, result = solved
+    end, last = replay_flight_phase(design, result.trajectory, 0)
+    q = np.array(result.trajectory["q"])
+    assert np.linalg.norm(end[:2] - q[:2, last]) < 5e-3
+    dyn = monoped_dynamics()
+    foot = np.array(dyn.foot(end[:5], design.as_vector())).ravel()
+    assert abs(foot[1]) < 0.02  # the replayed foot arrives at the ground too

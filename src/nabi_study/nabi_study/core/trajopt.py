@@ -33,6 +33,7 @@ import time
 
 import casadi as ca
 import numpy as np
+from scipy.integrate import solve_ivp
 
 from nabi_study.core.collocation import integration_matrix, radau_points
 from nabi_study.core.cot import POWER_MODES, absolute_power
@@ -307,7 +308,7 @@ def random_guess(problem: _Problem, design: MonopedDesign, rng: np.random.Genera
 @dataclasses.dataclass
 class TrajOptResult:
     """One trajectory-optimisation trial. cot is eq 6.1 of the solution (None if not converged).
-    trajectory: the step at the nodes: t_s, q (5 x n, flight coordinates), tau_nm (2 x n, at
+    trajectory: the step at the nodes: t_s, q and dq (5 x n, flight coordinates), tau_nm (2 x n, at
     collocation points, NaN at phase starts), theta_dot_rad_s (2 x n, joint rates), phase (n)
     index into PHASES."""
 
@@ -355,7 +356,7 @@ def solve_trajopt(design: MonopedDesign, seed: int, mesh: MeshConfig = MeshConfi
     K, d = mesh.intervals, mesh.degree
     taus = radau_points(d)
     weights = integration_matrix(taus)[-1]
-    t_all, q_all, tau_all, rates_all, phase_all = [], [], [], [], []
+    t_all, q_all, dq_all, tau_all, rates_all, phase_all = [], [], [], [], [], []
     energy_j = 0.0
     t0 = 0.0
     for ph, phase in enumerate(PHASES):
@@ -366,9 +367,11 @@ def solve_trajopt(design: MonopedDesign, seed: int, mesh: MeshConfig = MeshConfi
         for col in range(X.shape[1]):
             if phase == "stance":
                 q = np.array(dyn.q_full(X[:3, col], foot_x, p)).ravel()
+                dq = np.array(dyn.dq_full(X[:3, col], X[3:, col], p)).ravel()
                 rates = X[4:6, col]
             else:
                 q = X[:5, col]
+                dq = X[5:, col]
                 rates = X[8:10, col]
             tau = U[:, col - 1] if col > 0 else np.full(2, np.nan)
             if col > 0:
@@ -376,6 +379,7 @@ def solve_trajopt(design: MonopedDesign, seed: int, mesh: MeshConfig = MeshConfi
                 energy_j += dts[ph] / K * weights[j] * absolute_power(tau, rates, mesh.power)
             t_all.append(node_t[col])
             q_all.append(q)
+            dq_all.append(dq)
             tau_all.append(tau)
             rates_all.append(rates)
             phase_all.append(ph)
@@ -392,5 +396,32 @@ def solve_trajopt(design: MonopedDesign, seed: int, mesh: MeshConfig = MeshConfi
         apex_com_height_m=float(com0[1]), apex_leg_length_m=float(np.linalg.norm(com0 - foot0)),
         max_constraint_violation=violation, worst_constraint=worst,
         trajectory={"t_s": np.array(t_all).tolist(), "q": np.array(q_all).T.tolist(),
+                    "dq": np.array(dq_all).T.tolist(),
                     "tau_nm": np.array(tau_all).T.tolist(),
                     "theta_dot_rad_s": np.array(rates_all).T.tolist(), "phase": phase_all})
+
+
+def replay_flight_phase(design: MonopedDesign, trajectory: dict,
+                        phase: int) -> tuple[np.ndarray, int]:
+    """Replay a solution's flight phase (0 or 2) open loop: eq 6.4 integrated (RK45, rtol
+    1e-10) from the phase's first state with the torques interpolated linearly between the
+    collocation points. Returns (the state (10,) at the phase's end, its node index)."""
+    dyn = monoped_dynamics()
+    p = design.as_vector()
+    t = np.asarray(trajectory["t_s"])
+    q = np.asarray(trajectory["q"])
+    dq = np.asarray(trajectory["dq"])
+    tau = np.asarray([[np.nan if v is None else v for v in row] for row in trajectory["tau_nm"]])
+    idx = np.flatnonzero(np.asarray(trajectory["phase"]) == phase)
+    times, torques = t[idx], tau[:, idx].copy()
+    torques[:, 0] = torques[:, 1]  # no torque at the phase start: hold the first point's
+
+    def rhs(time, y):
+        u = np.array([np.interp(time, times, torques[0]), np.interp(time, times, torques[1])])
+        a = np.linalg.solve(np.array(dyn.H(y[:5], p)),
+                            np.concatenate([[0, 0, 0], u]) - np.array(dyn.h(y[:5], y[5:], p)).ravel())
+        return np.concatenate([y[5:], a])
+
+    sol = solve_ivp(rhs, (times[0], times[-1]), np.concatenate([q[:, idx[0]], dq[:, idx[0]]]),
+                    rtol=1e-10, atol=1e-12, max_step=1e-3)
+    return sol.y[:, -1], int(idx[-1])
