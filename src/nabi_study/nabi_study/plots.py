@@ -24,7 +24,7 @@ def plot_cot_per_design(records: list[dict], path: Path, power: str = "per_joint
     best = best_cot_per_design(records)
     designs = sorted(best, key=lambda i: best[i].get("TO", math.inf))
     position = {d: k for k, d in enumerate(designs)}
-    fig, ax = plt.subplots(figsize=(9, 4.5), dpi=120)
+    fig, ax = plt.subplots(figsize=(9, 5.2), dpi=120)
     for approach, marker, colour, label in (("TO", "o", "tab:blue", "trajectory-optimised"),
                                             ("SR", "x", "tab:red", "SLIP-Raibert")):
         pts = [(position[r["design_index"]], r["cot"]) for r in records
@@ -46,7 +46,7 @@ def plot_cot_per_design(records: list[dict], path: Path, power: str = "per_joint
     ax.set_xticks(range(len(designs)))
     ax.set_xticklabels([str(d) for d in designs], fontsize=7)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8, loc="best")
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2)  # off the data
     ax.set_title("CoT per design: SLIP-Raibert (x) against trajectory-optimised (o)")
     fig.tight_layout()
     fig.savefig(path)
