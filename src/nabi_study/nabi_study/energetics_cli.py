@@ -106,7 +106,8 @@ def report(summary: dict) -> str:
         f"SR CoT >= 1.5 x TO CoT (eq 6.2): {_percent(summary['share_at_least_50_percent'])} "
         f"(95 % CI {_interval(summary['share_ci'])})   (dissertation: {DISSERTATION['share >= 50 %']})",
         f"mean increase SR over TO: {_percent(summary['mean_increase'])} "
-        f"(95 % CI {_interval(summary['mean_increase_ci'])})   (dissertation: {DISSERTATION['mean increase']})",
+        f"(95 % CI {_interval(summary['mean_increase_ci'])})"
+        f"   (dissertation: {DISSERTATION['mean increase']})",
     ]
     if summary["mean_difference"] is not None:
         low, high = summary["mean_difference_ci"]

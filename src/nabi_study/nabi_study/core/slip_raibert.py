@@ -419,7 +419,7 @@ class SlipRaibertResult:
     trajectory: dict | None
 
 
-def optimise_slip_raibert(design: MonopedDesign, seed: int, z0_m: float | None = None,
+def optimise_slip_raibert(design: MonopedDesign, seed: int | list[int], z0_m: float | None = None,
                           l0_m: float | None = None,
                           gains: SlipRaibertGains = SlipRaibertGains(),
                           max_iter: int = 40, constraint_tol: float = 1e-5,
@@ -452,7 +452,9 @@ def optimise_slip_raibert(design: MonopedDesign, seed: int, z0_m: float | None =
                                  (sim.x_dot_end_m_s - x_dot_d) / v,
                                  (sim.x_step_m / sim.t_step_s - v) / v])
                 cache[key] = (sim.cot, cons, True)
-            else:  # an unusable controller: a steep penalty the SQP steps away from
+            else:  # an unusable controller: a flat penalty. Inside a failing region SLSQP has
+                # no gradient and stops (the trial fails, as fmincon does at an undefined
+                # point); a step into one raises the merit and the line search backs off.
                 cache[key] = (10.0, np.full(3, 1.0), False)
         return cache[key]
 

@@ -17,12 +17,11 @@ the touchdown impact map, and (section 6.5):
     in flight, the torques |tau_i| <= Gamma).
 |P| with P = tau . theta_dot is written with two non-negative slacks, P = P+ - P-, integrating
 P+ + P- (exact at the optimum); with power="per_joint" (the default, cot.py says why) each
-joint's |tau_i theta_dot_i| is, with a pair of slacks per joint. The initial guess is random from the intervals of Table 6.3: a
-value per variable at each of the four phase boundaries, linear in between (the dissertation
-does not say how GPOPS was seeded between the bounds; independent noise at every node would be
-a guess no solver starts from usefully).
-
-The NLP is built once per mesh (the design is a parameter) and solved with IPOPT.
+joint's |tau_i theta_dot_i| is, with a pair of slacks per joint. The initial guess is random
+from the intervals of Table 6.3: a value per variable at each of the four phase boundaries,
+linear in between (the dissertation does not say how GPOPS was seeded between the bounds;
+independent noise at every node would be a guess no solver starts from usefully). The NLP is
+built once per mesh (the design is a parameter) and solved with IPOPT.
 """
 from __future__ import annotations
 
@@ -327,8 +326,10 @@ class TrajOptResult:
     trajectory: dict
 
 
-def solve_trajopt(design: MonopedDesign, seed: int, mesh: MeshConfig = MeshConfig()) -> TrajOptResult:
-    """One trial: the NLP from a seeded random initial guess (Algorithm 1, line 6)."""
+def solve_trajopt(design: MonopedDesign, seed: int | list[int],
+                  mesh: MeshConfig = MeshConfig()) -> TrajOptResult:
+    """One trial: the NLP from a seeded random initial guess (Algorithm 1, line 6); `seed`
+    is anything numpy's default_rng takes (the study passes [seed, design, approach, trial])."""
     problem = _build(mesh)
     dyn = monoped_dynamics()
     rng = np.random.default_rng(seed)
