@@ -1,7 +1,10 @@
 """A parameter a node does not declare -- a misspelt key in a YAML file or on the command line --
 stops the node at start with one line naming it and exit status 2 (issue 19 item 4: rclpy ignores
-it silently, and with `clock_mdoe` the simulated robot ran on the default clock and fell), as
-does a value the node does not accept (an unknown filter or noise model), naming it; and
+it silently, and with `clock_mdoe` the simulated robot ran on the default clock and fell): every
+node the start scripts run (the simulator, the controller, the estimator, hold_peer, the HIL
+world, both hardware managers, the recorder, teleop on its terminal; the start scripts' own
+nodes take no parameters), as does a value the node does not accept (an unknown filter or noise
+model), naming it; and
 `scripts/nabi sim` refuses a wrong configuration directory, a missing or malformed YAML file and
 such a key, with exit status 2, starting nothing that could move the robot."""
 import subprocess
@@ -13,21 +16,28 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from graph_processes import claim_domain, isolated_env  # noqa: E402
 
-pytest.importorskip("rclpy")
+rclpy = pytest.importorskip("rclpy")
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "src" / "nabi_bringup" / "config"
 
 
-def _start_with(module: str, key: str, value: str, tmp_path) -> subprocess.CompletedProcess:
-    """The node started with one parameter from a YAML file; it is expected to exit at once."""
-    env = isolated_env(claim_domain("unknown_parameters"))
+def _params_file(key: str, value: str, tmp_path) -> Path:
+    """A YAML file that gives one parameter, a nested name as the shipped YAML writes it."""
     params = tmp_path / "params.yaml"
-    *groups, leaf = key.split(".")  # a nested name as the shipped YAML writes it
+    *groups, leaf = key.split(".")
     nested = "".join(f"{'  ' * (2 + depth)}{group}:\n" for depth, group in enumerate(groups))
     params.write_text(f"/**:\n  ros__parameters:\n{nested}{'  ' * (2 + len(groups))}{leaf}: {value}\n")
-    return subprocess.run([sys.executable, "-m", module, "--ros-args", "--params-file", str(params)],
-                          env=env, capture_output=True, text=True, timeout=120)
+    return params
+
+
+def _start_with(module: str, key: str, value: str, tmp_path, *ros_args: str) -> subprocess.CompletedProcess:
+    """The node started with one parameter from a YAML file (and `ros_args` after it); it is
+    expected to exit at once."""
+    env = isolated_env(claim_domain("unknown_parameters"))
+    params = _params_file(key, value, tmp_path)
+    return subprocess.run([sys.executable, "-m", module, "--ros-args", "--params-file", str(params), *ros_args],
+                          env=env, capture_output=True, text=True, timeout=120, cwd=tmp_path)
 
 
 @pytest.mark.parametrize("module, key", [
@@ -43,6 +53,86 @@ def test_a_parameter_the_node_does_not_declare_exits_2_naming_it(module, key, tm
     lines = [line for line in out.stderr.splitlines() if key in line]
     assert len(lines) == 1 and "not a parameter of" in lines[0], out.stderr
     assert "Traceback" not in out.stderr + out.stdout
+
+
+HARDWARE_YAML = ROOT / "src" / "nabi_hw" / "config" / "hardware.yaml"
+
+
+@pytest.mark.parametrize("module, ros_args", [
+    ("nabi_sim.tools.hold_peer", ()),
+    ("nabi_sim.hil_world_node", ("-p", f"hardware_config:={HARDWARE_YAML}")),
+    ("nabi_hw.nodes.bear_manager", ("-p", "chain:=front")),
+    ("nabi_hw.nodes.imu_manager", ()),
+    ("nabi_bringup.recorder", ()),
+], ids=lambda v: v if isinstance(v, str) else "")
+def test_every_other_node_exits_2_naming_a_key_from_its_yaml_and_its_command_line(module, ros_args, tmp_path):
+    """The nodes the start scripts run beside the simulator, the controller and the estimator:
+    a key in the YAML and one on the command line that the node does not declare, both named in
+    one line, before the node acts (the recorder makes no bag: nothing is left in its working
+    directory)."""
+    out = _start_with(module, "yaml_kee", "1.0", tmp_path, *ros_args, "-p", "cli_kee:=true")
+    assert out.returncode == 2, out
+    lines = [line for line in out.stderr.splitlines() if "yaml_kee" in line or "cli_kee" in line]
+    assert len(lines) == 1 and "cli_kee, yaml_kee: not a parameter of" in lines[0], out.stderr
+    assert "Traceback" not in out.stderr + out.stdout
+    assert list(tmp_path.iterdir()) == [tmp_path / "params.yaml"], "the node left something behind"
+
+
+def test_teleop_exits_2_naming_a_key_from_its_yaml_and_its_command_line(tmp_path):
+    """teleop runs on the operator's terminal (it refuses to start without one): started on a
+    pseudo-terminal, with the keys as the other nodes get them."""
+    import os
+    import pty
+    import signal
+    import threading
+    params = _params_file("yaml_kee", "1.0", tmp_path)
+    master, slave = pty.openpty()
+    proc = subprocess.Popen([sys.executable, "-m", "nabi_bringup.teleop", "--ros-args", "--params-file",
+                             str(params), "-p", "cli_kee:=true"],
+                            env=isolated_env(claim_domain("unknown_parameters")), stdin=slave,
+                            stdout=slave, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    os.close(slave)
+    screen = []
+
+    def read_screen() -> None:  # (a full terminal would block its writes)
+        try:
+            while chunk := os.read(master, 4096):
+                screen.append(chunk)
+        except OSError:  # the terminal closed with the process
+            pass
+    reader = threading.Thread(target=read_screen, daemon=True)
+    reader.start()
+    try:
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+        os.close(master)
+        reader.join(timeout=5)
+    assert proc.returncode == 2, (err, b"".join(screen))
+    lines = [line for line in err.splitlines() if "yaml_kee" in line or "cli_kee" in line]
+    assert len(lines) == 1 and "cli_kee, yaml_kee: not a parameter of teleop" in lines[0], err
+    assert "Traceback" not in err
+
+
+def test_the_start_scripts_own_nodes_take_no_parameters(monkeypatch):
+    """The supervisor's node (graph_alarm) and the HIL operator's run in the start script's
+    process: they declare no parameter of their own and take none from its command line."""
+    monkeypatch.setattr(sys, "argv", ["start_sim", "--ros-args", "-p", "bogus_kee:=true"])
+    from nabi_bringup.graph_alarm import GraphAlarm
+    from nabi_bringup.hil_operator import HilOperator
+    from nabi_ros import undeclared_overrides
+    from nabi_ros.parameters import RCLPY_PARAMETERS
+    alarm, operator = GraphAlarm(), HilOperator()
+    try:
+        for node in (alarm._node, operator._node):
+            assert set(node.list_parameters([], 0).names) <= set(RCLPY_PARAMETERS), node.get_name()
+            assert undeclared_overrides(node) == [] and not node._parameter_overrides, node.get_name()
+    finally:
+        alarm.close()
+        operator._node.destroy_node()  # (never started: close() would join its thread)
+        rclpy.try_shutdown(context=operator._context)
 
 
 @pytest.mark.parametrize("module, key, value", [

@@ -43,7 +43,9 @@ class GraphAlarm:
             raise ValueError(f"rate_hz must be in [1, 1000], got {rate_hz}")
         self._period_s = 1.0 / rate_hz
         self._context = rclpy.Context()
-        rclpy.init(context=self._context, signal_handler_options=SignalHandlerOptions.NO)
+        # args=[]: not the start script's command line (rclpy's default): its options are not
+        # ROS arguments, and this node declares no parameter of its own
+        rclpy.init(args=[], context=self._context, signal_handler_options=SignalHandlerOptions.NO)
         self._node = rclpy.create_node("nabi_supervisor", namespace=namespace or None,
                                        context=self._context)
         self._diag = self._node.create_publisher(DiagnosticArray, "diagnostics", 10)

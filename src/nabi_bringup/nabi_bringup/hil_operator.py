@@ -30,7 +30,8 @@ class HilOperator:
         self.timeout_s = timeout_s
         self.events: list[tuple[float, str]] = []
         self._context = rclpy.Context()
-        rclpy.init(context=self._context, signal_handler_options=SignalHandlerOptions.NO)
+        # args=[]: not the start script's command line (as graph_alarm's node)
+        rclpy.init(args=[], context=self._context, signal_handler_options=SignalHandlerOptions.NO)
         self._node = rclpy.create_node("nabi_hil_operator", namespace=namespace or None,
                                        context=self._context)
         self._state: GaitState | None = None

@@ -69,7 +69,7 @@ from rclpy.signals import SignalHandlerOptions
 from nabi_bringup.core.bag import BagError, BagWriter, qos_profile_dict
 from nabi_bringup.core.msgdefs import MessageDefinitionError, MessageDefinitions
 from nabi_model.errors import ConfigError, NabiError
-from nabi_ros.parameters import declare_parameters
+from nabi_ros.parameters import check_parameters, declare_parameters
 
 _STOP = object()  # end-of-stream marker on the writer's queue
 
@@ -241,6 +241,8 @@ class Recorder(Node):
     def __init__(self):
         super().__init__("recorder")
         self.p = declare_parameters(self, self.PARAMS)
+        # a key it does not declare stops it here, before the bag directory is made
+        check_parameters(self, self.PARAMS)
         for topic in self.p["topics"]:
             if not re.fullmatch(r"~?/?[A-Za-z_][\w/]*", topic):
                 raise ConfigError("recorder.topics", f"{topic!r} is not a valid topic name")
@@ -430,14 +432,14 @@ def report_tails(node: Recorder, drained_s: float) -> None:
 
 
 def main(args=None) -> int:
-    from nabi_ros.parameters import print_help_if_asked, reject_undocumented_parameters
+    from nabi_ros.parameters import print_help_if_asked
     if print_help_if_asked("recorder", Recorder, sys.argv if args is None else args):
         return 0
     stop = StopFlag()
     # Our own handlers: rclpy's would shut the context down at once, before the bag is finished.
     signal.signal(signal.SIGINT, stop)
     signal.signal(signal.SIGTERM, stop)
-    from nabi_ros import apply_realtime_from_environment, raise_loop_thread, reject_undeclared_overrides
+    from nabi_ros import apply_realtime_from_environment, raise_loop_thread
     try:
         realtime = apply_realtime_from_environment("recorder")  # NABI_RT, before the middleware's threads
     except NabiError as exc:
@@ -448,8 +450,6 @@ def main(args=None) -> int:
     code = 0
     try:
         node = Recorder()
-        reject_undeclared_overrides(node)
-        reject_undocumented_parameters(node, Recorder.PARAMS)
         raise_loop_thread("recorder", realtime)
         from rclpy.experimental import EventsExecutor
         executor = EventsExecutor()

@@ -31,7 +31,7 @@ from rclpy.signals import SignalHandlerOptions
 from nabi_bringup.core.teleop import KeyDecoder, KeyTeleop, TeleopLimits
 from nabi_model.errors import NabiError
 from nabi_msgs.srv import SetGait
-from nabi_ros.parameters import declare_parameters, parameters_text
+from nabi_ros.parameters import check_parameters, declare_parameters, parameters_text
 
 KEY_POLL_PERIOD_S = 0.01
 
@@ -193,10 +193,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         tty.setraw(fd, termios.TCSANOW)
         node = TeleopNode(fd, Screen(out_fd))
-        from nabi_ros import reject_undeclared_overrides
-        from nabi_ros.parameters import reject_undocumented_parameters
-        reject_undeclared_overrides(node)
-        reject_undocumented_parameters(node, TeleopNode.PARAMS)
+        check_parameters(node, TeleopNode.PARAMS)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         while not node.done and not stop:

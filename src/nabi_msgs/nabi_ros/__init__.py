@@ -382,7 +382,7 @@ def run_node(node_factory, label: str, args=None) -> int:
     runs. SIGINT and SIGTERM end the loop through `running()` (on_stop_signal), never by an
     exception raised inside a callback.
     """
-    from nabi_ros.parameters import print_help_if_asked, reject_undocumented_parameters
+    from nabi_ros.parameters import check_parameters, print_help_if_asked
     if print_help_if_asked(label, node_factory, sys.argv if args is None else args):
         return 0
     try:
@@ -395,8 +395,7 @@ def run_node(node_factory, label: str, args=None) -> int:
     code = 1
     try:
         node = node_factory()
-        reject_undeclared_overrides(node)
-        reject_undocumented_parameters(node, getattr(node_factory, "PARAMS", {}))
+        check_parameters(node, getattr(node_factory, "PARAMS", {}))
         node.realtime_line = raise_loop_thread(label, report).line()
         if report.request.policy != "other":
             # the middleware may start its writer thread later (first re-send): look again

@@ -193,6 +193,16 @@ def reject_undocumented_parameters(node, table: dict) -> None:
                         "(its --help would not show them): declare them in the table")
 
 
+def check_parameters(node, table: dict) -> None:
+    """Once `node` has declared its parameters from `table`: raise naming each parameter it was
+    given but does not declare (nabi_ros.reject_undeclared_overrides: a misspelt key in its YAML
+    or on its command line, ConfigError), then each it declares outside the table
+    (reject_undocumented_parameters); the node's main prints the one line and exits 2."""
+    from nabi_ros import reject_undeclared_overrides
+    reject_undeclared_overrides(node)
+    reject_undocumented_parameters(node, table)
+
+
 def config_parameters(config, prefix: str = "", exclude: tuple = ()) -> dict:
     """The parameter table entries (Spec) of a configuration dataclass tree
     (nabi_model.config_schema.declarations), named `prefix` + the dotted name, but for the

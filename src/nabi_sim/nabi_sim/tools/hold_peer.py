@@ -19,7 +19,7 @@ from nabi_model.names import JOINT_NAMES, KEYFRAME_NAMES
 from nabi_model.robot_interface import MODE_IMPEDANCE
 from nabi_msgs.msg import JointCommand
 from nabi_ros import init_with_stop_signals, running
-from nabi_ros.parameters import declare_parameters, print_help_if_asked
+from nabi_ros.parameters import check_parameters, declare_parameters, print_help_if_asked
 from nabi_sim.sim_node import STATE_QOS
 
 
@@ -61,6 +61,7 @@ def main(args=None) -> int:
     code = 0
     try:
         node = HoldPeer()
+        check_parameters(node, HoldPeer.PARAMS)  # a key it does not declare: one line, exit 2
         # the same executor and loop as the gait controller (rclpy.spin with the events
         # executor does not return on shutdown in this rclpy; spin_once does)
         from rclpy.experimental import EventsExecutor
@@ -70,7 +71,7 @@ def main(args=None) -> int:
             executor.spin_once(timeout_sec=0.05)
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         pass
-    except NabiError as exc:  # a parameter it does not accept, named
+    except NabiError as exc:  # a parameter it does not accept or declare, named
         print(f"hold_peer: {exc}", file=sys.stderr)
         code = 2
     finally:
