@@ -3,7 +3,10 @@
 The same short scenario through both -- the graph up, the robot left unarmed, so it drops from
 the stand keyframe into damping and comes to rest on the ground -- watched by one rclpy probe:
 the same topics with the same types, the same publisher QoS (reliability and durability: a
-publisher's history depth is not visible to other participants, so it is not compared), frames, joint names, units and message shapes; and the same resting pose of the true
+publisher's history depth is not visible to other participants, so it is not compared),
+frames, joint names, units and message shapes, the same truth for a 3D viewer (on /tf
+world -> base_link_truth, the ground truth of the same stamp; on /tf_static world -> odom, the
+identity); and the same resting pose of the true
 base and joints within a stated tolerance (0.03 m base height, 0.1 rad roll and pitch, 0.25 rad
 per joint: in `hil` the actuators are unpowered for the second or so before the managers have
 programmed damping, in `sim` they damp from the first step, so the fall itself differs).
@@ -27,9 +30,11 @@ rclpy = pytest.importorskip("rclpy")
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from sensor_msgs.msg import Imu, JointState  # noqa: E402
+from tf2_msgs.msg import TFMessage  # noqa: E402
 
 from nabi_model.names import JOINT_NAMES, leg_joint_names  # noqa: E402
 from nabi_msgs.msg import ActuatorStatus, GaitState, JointCommand  # noqa: E402
+from nabi_ros import TF_QOS, TF_STATIC_QOS  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from graph_processes import claim_domain, isolated_env  # noqa: E402
@@ -59,23 +64,38 @@ class Probe:
         self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.truth: list[tuple[float, float]] = []
+        # the truth on /tf (global topics, as a viewer reads them) and the ground truth by stamp
+        self.truth_tf: list = []
+        self.static: dict[tuple[str, str], object] = {}
+        self.truth_by_stamp: dict[tuple[int, int], object] = {}
+        self.node.create_subscription(TFMessage, "/tf", self._on_tf, TF_QOS)
+        self.node.create_subscription(TFMessage, "/tf_static", self._on_tf_static, TF_STATIC_QOS)
+
+    def _on_tf(self, msg):
+        self.truth_tf += [t for t in msg.transforms if t.child_frame_id == "base_link_truth"]
+
+    def _on_tf_static(self, msg):
+        self.static.update({(t.header.frame_id, t.child_frame_id): t for t in msg.transforms})
 
     def _on(self, topic, msg):
         self.last[topic] = msg
         self.count[topic] += 1
         if topic == "sim/ground_truth":
             self.truth.append((time.monotonic(), msg.twist.twist.linear.z))
+            self.truth_by_stamp[(msg.header.stamp.sec, msg.header.stamp.nanosec)] = msg.pose.pose
 
     def spin_until(self, condition, timeout_s: float, what: str, proc=None) -> None:
         deadline = time.monotonic() + timeout_s
         while not condition():
             assert proc is None or proc.poll() is None, f"the graph ended while waiting for {what}"
-            assert time.monotonic() < deadline, f"timed out waiting for {what}: {self.count}"
+            assert time.monotonic() < deadline, (f"timed out waiting for {what}: {self.count}, "
+                                                 f"{len(self.truth_tf)} truth frames on /tf, "
+                                                 f"static {sorted(self.static)}")
             self.executor.spin_once(timeout_sec=0.05)
 
     def resting(self) -> bool:
         """Every topic heard, and the true base still (|vz| < 0.01 m/s) for the last 1.5 s."""
-        if any(self.count[t] == 0 for t in TOPICS):
+        if any(self.count[t] == 0 for t in TOPICS) or not self.truth_tf or ("world", "odom") not in self.static:
             return False
         now = time.monotonic()
         recent = [vz for t, vz in self.truth if now - t < 1.5]
@@ -112,7 +132,9 @@ def run_graph(command: list[str], domain: int, tmp_path: Path) -> dict:
         end = time.monotonic() + 1.0
         while time.monotonic() < end:
             probe.executor.spin_once(timeout_sec=0.05)
-        out = {"last": dict(probe.last), "qos": probe.qos(), "types": probe.types()}
+        out = {"last": dict(probe.last), "qos": probe.qos(), "types": probe.types(),
+               "truth_tf": list(probe.truth_tf), "static": dict(probe.static),
+               "truth_by_stamp": dict(probe.truth_by_stamp)}
     finally:
         probe.close()
         if proc.poll() is None:
@@ -167,6 +189,27 @@ def test_the_same_frames_names_units_and_shapes(both):
         # unarmed: every joint damped (JointCommand.MODE_DAMPING) on both
         for leg in ("front", "back"):
             assert set(last[f"hw/{leg}/applied_command"].mode) == {JointCommand.MODE_DAMPING}
+
+
+def test_the_same_truth_on_tf(both):
+    """world -> base_link_truth on /tf is the ground truth of its stamp (sim_node and hil_world
+    publish it through one code path, nabi_sim.truth_tf), beside a static world -> odom."""
+    for run in both:
+        odom = run["static"][("world", "odom")].transform
+        assert (odom.translation.x, odom.translation.y, odom.translation.z) == (0.0, 0.0, 0.0)
+        assert (odom.rotation.x, odom.rotation.y, odom.rotation.z, odom.rotation.w) == (0.0, 0.0, 0.0, 1.0)
+        assert {t.header.frame_id for t in run["truth_tf"]} == {"world"}
+        matched = 0
+        for t in run["truth_tf"]:
+            gt = run["truth_by_stamp"].get((t.header.stamp.sec, t.header.stamp.nanosec))
+            if gt is None:  # (a ground truth not received yet, or one the probe missed)
+                continue
+            p, q = t.transform.translation, t.transform.rotation
+            assert (p.x, p.y, p.z) == (gt.position.x, gt.position.y, gt.position.z)
+            assert (q.x, q.y, q.z, q.w) == (gt.orientation.x, gt.orientation.y, gt.orientation.z,
+                                            gt.orientation.w)
+            matched += 1
+        assert matched >= 10, f"{matched} of {len(run['truth_tf'])} truth frames matched a ground truth"
 
 
 def test_the_robot_comes_to_rest_in_the_same_pose(both):

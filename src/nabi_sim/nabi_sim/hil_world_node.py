@@ -8,16 +8,18 @@ exactly the processes `scripts/nabi robot` starts.
 
 It publishes what only the world knows, on the system clock (the robot's graph does not use
 sim time): ``sim/ground_truth`` (nav_msgs/Odometry, world -> base_link) and ``sim/contacts``
-(nabi_msgs/FootContact), as `sim_node` does, and ``diagnostics`` (physics steps, clock slips,
-requests served per chain, IMU packets, scripted faults and what the actuators' registers said
-about each). It subscribes to nothing: the robot's graph reaches it only through the ports.
+(nabi_msgs/FootContact), and the truth for a 3D viewer (on /tf world -> base_link_truth at
+``tf_rate_hz``, on /tf_static world -> odom: nabi_sim.truth_tf), as `sim_node` does, and
+``diagnostics`` (physics steps, clock slips, requests served per chain, IMU packets, scripted
+faults and what the actuators' registers said about each). It subscribes to nothing: the robot's
+graph reaches it only through the ports.
 
 Parameters: ``hardware_config`` (the YAML the managers read; its ports are where the world
 puts its ptys), ``seed``, ``keyframe``, ``duration_s`` (wall time, then exit 0; 0 = never),
 ``faults`` (nabi_sim.core.hil_world.FaultEvent texts), ``force_gain_unit`` (how the emulated
 BEARs read the direct-force gains: the robot's truth, which the configuration may get wrong),
-``turnaround_us``, ``ground_truth_rate_hz``, ``report_file`` (JSON written at the end: the
-fault records and the world's counters).
+``turnaround_us``, ``ground_truth_rate_hz``, ``tf_rate_hz``, ``report_file`` (JSON written at
+the end: the fault records and the world's counters), ``truth_file``.
 """
 from __future__ import annotations
 
@@ -40,6 +42,7 @@ from nabi_ros.parameters import declare_parameters
 from nabi_ros.cdr import FootContactEncoder, OdometryEncoder, encode_diagnostic_array, split_stamp
 
 from nabi_sim.core.hil_world import HilWorld, TruthLog, statistics, world_from_hardware
+from nabi_sim.truth_tf import TF_RATE_HZ, WORLD_FRAME, TruthTf
 
 
 class HilWorldNode(Node):
@@ -56,6 +59,7 @@ class HilWorldNode(Node):
         "turnaround_us": (20.0, "BEAR reply turnaround [us]", None),
         "ground_truth_rate_hz": (100.0, "sim/ground_truth and sim/contacts rate [Hz]; the "
                                         "full-rate truth goes to truth_file", (0.001, 2000.0)),
+        "tf_rate_hz": TF_RATE_HZ,
         "report_file": ("", "JSON report written at the end ('' = none)", None),
         "truth_file": ("", "ground truth at 500 Hz written at the end as .npz (no middleware in "
                            "the world's loop; '' = none)", None),
@@ -84,11 +88,12 @@ class HilWorldNode(Node):
         unit = self.world.force_gain_unit
         self._truth_every = max(1, round(1.0 / (truth_rate_hz * sim.physics_dt_s)))
         self.truth_log = TruthLog(sim.physics_dt_s) if self.truth_file else None
-        self._truth_cdr = OdometryEncoder("world", "base_link")
-        self._contacts_cdr = FootContactEncoder(LEG_NAMES, "ground_truth", "world")
+        self._truth_cdr = OdometryEncoder(WORLD_FRAME, "base_link")
+        self._contacts_cdr = FootContactEncoder(LEG_NAMES, "ground_truth", WORLD_FRAME)
         self.pub_truth = self.create_publisher(Odometry, "sim/ground_truth", STATE_QOS)
         self.pub_contacts = self.create_publisher(FootContact, "sim/contacts", STATE_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", 10)
+        self.truth_tf = TruthTf(self, p["tf_rate_hz"], sim.physics_dt_s)
         # deadline accounting of the world's loop: a tick per ground-truth sample
         self.loop_stats = LoopStats(self._truth_every * sim.physics_dt_s)
         self.idle_collector = IdleCollector()
@@ -104,13 +109,19 @@ class HilWorldNode(Node):
         steps = world.stats.physics_steps
         if self.truth_log is not None:
             self.truth_log.on_step(world)
-        if steps % self._truth_every:
+        truth_now = steps % self._truth_every == 0
+        tf_now = self.truth_tf.due(steps)
+        if not (truth_now or tf_now):
             return
         now = time.monotonic()
-        self.loop_stats.tick(now)
         sim = world.sim
         stamp = split_stamp(time.time())
         gt = sim.ground_truth()
+        if tf_now:
+            self.truth_tf.publish(stamp, gt)
+        if not truth_now:
+            return
+        self.loop_stats.tick(now)
         self.pub_truth.publish(self._truth_cdr.encode(
             stamp, gt.position_world_m.tolist(), gt.orientation_world_xyzw.tolist(),
             gt.linear_velocity_base_m_s.tolist(), gt.angular_velocity_base_rad_s.tolist()))

@@ -5,9 +5,8 @@ hw/<chain>/applied_command at the actuator status rate, diagnostics), takes the 
 joint_commands, and adds sim/ground_truth, sim/contacts, /clock and
 the experiment services sim/reset, sim/push, sim/ground_tilt, and the truth for a 3D viewer: on
 /tf the true base pose as world -> base_link_truth (at tf_rate_hz; the estimator's
-odom -> base_link beside it), on /tf_static world -> odom, the identity (the estimator starts its
-odom frame at the world's origin: the sim's keyframes stand the robot there, level, heading +x, on
-the floor at z = 0). The physics core is
+odom -> base_link beside it), on /tf_static world -> odom, the identity (nabi_sim.truth_tf, as
+the HIL world publishes them). The physics core is
 nabi_sim.core.simulation; this node only converts messages, paces the clock and keeps safe.
 
 Clocks (parameter clock_mode):
@@ -54,7 +53,6 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
-from tf2_msgs.msg import TFMessage
 
 from nabi_model.errors import NabiError
 from nabi_model.names import JOINT_NAMES, KEYFRAME_NAMES, LEG_NAMES, leg_joint_names
@@ -63,23 +61,20 @@ from nabi_model.robot_interface import CommandError, JointCommandArrays, command
 from nabi_model.safety import SafetyLimits, fault_kind, make_safe
 from nabi_msgs.msg import ActuatorStatus, FootContact, JointCommand
 from nabi_msgs.srv import ApplyPush, ResetSim, SetGroundTilt
-from nabi_ros import (LATEST_QOS, STATE_QOS, TF_QOS, TF_STATIC_QOS, actuator_status_bytes, decode_or_deserialize,
+from nabi_ros import (LATEST_QOS, STATE_QOS, actuator_status_bytes, decode_or_deserialize,
                       joint_command_fields, publish_final, run_node, running)
 from nabi_ros.parameters import declare_parameters
 from nabi_ros.cdr import (ClockEncoder, FootContactEncoder, ImuEncoder, JointCommandDecoder,
                           JointCommandEncoder, JointStateEncoder, OdometryEncoder,
-                          TransformsEncoder, encode_diagnostic_array, split_stamp)
+                          encode_diagnostic_array, split_stamp)
 
 from nabi_sim.core.actuator import ActuatorConfig
 from nabi_sim.core.imu import ImuConfig
 from nabi_sim.core.driver import SimulatedRobot
 from nabi_sim.core.simulation import SimConfig, Simulation, SimulationError
+from nabi_sim.truth_tf import TF_RATE_HZ, WORLD_FRAME, TruthTf
 
 
-
-WORLD_FRAME = "world"
-TRUTH_FRAME = "base_link_truth"
-"""tf frame of the true base pose (world -> base_link_truth), beside the estimate's base_link."""
 
 # realtime clock: at most this many periods behind before the clock slips (simulated time then
 # runs behind the wall clock, counted on diagnostics), and the least idle time after each step
@@ -129,8 +124,7 @@ class SimNode(Node):
                                         "[Hz]; for analysis only (the recorder reads it, reliably): "
                                         "at 1 kHz it cost this loop and the recorder about 0.1 core",
                                  (1.0, 2000.0)),
-        "tf_rate_hz": (50.0, "rate of the true base pose on /tf, world -> base_link_truth [Hz]; 0: "
-                             "none", (0.0, 1000.0)),
+        "tf_rate_hz": TF_RATE_HZ,
         "contacts_rate_hz": (250.0, "sim/contacts (true contacts) publish rate [Hz]; each message "
                                     "to a reliable reader (the recorder) costs this loop tens of "
                                     "microseconds", (1.0, 2000.0)),
@@ -168,10 +162,7 @@ class SimNode(Node):
         self.pub_contacts = self.create_publisher(FootContact, "sim/contacts", STATE_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", 10)
         self.pub_clock = self.create_publisher(Clock, "/clock", STATE_QOS)
-        self.pub_tf = self.create_publisher(TFMessage, "/tf", TF_QOS)
-        self.pub_tf_static = self.create_publisher(TFMessage, "/tf_static", TF_STATIC_QOS)
-        self.pub_tf_static.publish(TransformsEncoder([(WORLD_FRAME, "odom")]).encode(
-            [(0, 0)], [[0.0, 0.0, 0.0]], [[0.0, 0.0, 0.0, 1.0]]))
+        self.truth_tf = TruthTf(self, self.p["tf_rate_hz"], config.control_period_s)
         self.pub_applied = {leg: self.create_publisher(JointCommand, f"hw/{leg}/applied_command",
                                                        STATE_QOS) for leg in LEG_NAMES}
         # raw: the command's bytes are decoded here (nabi_ros.cdr), not by rclpy's conversion.
@@ -209,7 +200,6 @@ class SimNode(Node):
         self._clock_cdr = ClockEncoder()
         self._imu_cdr = ImuEncoder("base_link")
         self._truth_cdr = OdometryEncoder(WORLD_FRAME, "base_link")
-        self._truth_tf_cdr = TransformsEncoder([(WORLD_FRAME, TRUTH_FRAME)])
         self._contacts_cdr = FootContactEncoder(LEG_NAMES, "ground_truth", "world")
         # what the actuators execute, per limb chain, as the hardware managers publish it
         self._applied_cdr = {leg: JointCommandEncoder(leg_joint_names(leg)) for leg in LEG_NAMES}
@@ -229,8 +219,6 @@ class SimNode(Node):
         self.realtime_line = ""
         self._truth_every = max(1, round(1.0 / (self.p["ground_truth_rate_hz"] * config.control_period_s)))
         self._contacts_every = max(1, round(1.0 / (self.p["contacts_rate_hz"] * config.control_period_s)))
-        self._tf_every = (max(1, round(1.0 / (self.p["tf_rate_hz"] * config.control_period_s)))
-                          if self.p["tf_rate_hz"] > 0.0 else 0)
         self._clock_every = max(1, round(1.0 / (self.p["clock_rate_hz"] * config.control_period_s)))
         self.get_logger().info(
             f"simulating NABi-2 from keyframe '{config.keyframe}', seed {config.seed}, "
@@ -375,7 +363,7 @@ class SimNode(Node):
                 sample.angular_velocity_covariance.tolist(), sample.linear_acceleration_m_s2.tolist(),
                 sample.linear_acceleration_covariance.tolist()))
         truth_now = self._steps % self._truth_every == 0
-        tf_now = self._tf_every and self._steps % self._tf_every == 0
+        tf_now = self.truth_tf.due(self._steps)
         if truth_now or tf_now:
             gt = sim.ground_truth()
         if truth_now:
@@ -384,8 +372,7 @@ class SimNode(Node):
                 gt.linear_velocity_base_m_s.tolist(), gt.angular_velocity_base_rad_s.tolist()))
             sent[self.pub_truth] = stamp
         if tf_now:
-            self.pub_tf.publish(self._truth_tf_cdr.encode(
-                [stamp], [gt.position_world_m.tolist()], [gt.orientation_world_xyzw.tolist()]))
+            self.truth_tf.publish(stamp, gt)
         if self._steps % self._contacts_every == 0:
             contacts = sim.foot_contacts()
             in_contact = contacts.in_contact.tolist()
