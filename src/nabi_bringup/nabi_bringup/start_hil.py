@@ -82,6 +82,12 @@ def hil_hardware_config(template: Path, port_dir: Path, rate_hz: float | None = 
     return out
 
 
+def robot_params_file(name: str) -> list[str]:
+    """The ROS arguments that give node `name` its YAML in the robot's directory, beside the
+    managers', the estimator's and the controller's (start_robot.default_config_dir())."""
+    return start_sim.params_file(start_robot.default_config_dir(), name)
+
+
 def world_spec(args: argparse.Namespace, config_file: Path, report: Path | None) -> NodeSpec:
     """The world: `--world plain` (default) is nabi_sim.core.hil_world's own process, with no
     middleware at all (the ground truth goes to --truth; 39 % of a core against the node's 55 %
@@ -100,6 +106,7 @@ def world_spec(args: argparse.Namespace, config_file: Path, report: Path | None)
                         module="nabi_sim.core.hil_world", stage=STAGE_OBSERVER, realtime=realtime,
                         args=tuple(plain), check_exit=True)
     ros_args = ["-r", f"__ns:={args.namespace}"] if args.namespace else []
+    ros_args += robot_params_file("hil_world")
     ros_args += ["-p", f"hardware_config:={config_file}", "-p", f"seed:={args.seed}"]
     if args.force_gain_unit:
         ros_args += ["-p", f"force_gain_unit:={args.force_gain_unit}"]
@@ -115,8 +122,8 @@ def world_spec(args: argparse.Namespace, config_file: Path, report: Path | None)
 
 
 def recorder_spec(args: argparse.Namespace) -> NodeSpec:
-    ros_args = (["-r", f"__ns:={args.namespace}"] if args.namespace else []) + [
-        "-p", f"output_dir:={args.record}"]
+    ros_args = (["-r", f"__ns:={args.namespace}"] if args.namespace else []) + robot_params_file(
+        "recorder") + ["-p", f"output_dir:={args.record}"]
     return NodeSpec("recorder", "nabi_bringup", "recorder", tuple(ros_args), "issue 7 (recording)",
                     module="nabi_bringup.recorder", stage=STAGE_OBSERVER, check_exit=True,
                     realtime=start_sim.REALTIME["recorder"] if args.scheduling == "rt" else "")

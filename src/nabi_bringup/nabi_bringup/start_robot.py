@@ -4,11 +4,12 @@ Before anything starts, the hardware configuration (nabi_hw/config/hardware.yaml
 is validated and every serial port it names -- the two BEAR limb chains and the VN-100 -- is
 checked: a missing or inaccessible port fails fast with one line naming it and exit status 2,
 and nothing is started or commanded. With every port present it starts one bear_manager per
-limb chain, the imu_manager, the estimator and the gait controller under the Supervisor, the
-last two with their robot YAML (nabi_bringup/config/robot/, or --config-dir: every parameter
-they declare, the robot's values; scripts/nabi_parameters.py writes them). The chains start passive (BEAR damping) until `<chain>/enable`; if any node
-dies, the script names it, stops the rest (each manager damps its actuators on the way out) and
-exits non-zero.
+limb chain, the imu_manager, the estimator and the gait controller under the Supervisor, each
+with its robot YAML (nabi_bringup/config/robot/, or --config-dir: every parameter the node
+declares, the robot's values; scripts/nabi_parameters.py writes them), the managers also with
+the hardware configuration's path. The chains start passive (BEAR damping) until
+`<chain>/enable`; if any node dies, the script names it, stops the rest (each manager damps its
+actuators on the way out) and exits non-zero.
 """
 from __future__ import annotations
 
@@ -59,9 +60,12 @@ REALTIME = {"bear_front": "fifo:80 cpus=0 cpu_latency_us=0", "bear_back": "fifo:
             "estimator": "fifo:20 python=other nice=-10"}
 
 
+YAML_FILES = ("bear_manager", "imu_manager", "estimator", "gait_controller")
+"""The per-node YAML files of the robot's graph (both bus managers read bear_manager.yaml)."""
+
+
 def default_config_dir() -> Path:
-    """The robot's per-node YAML (the estimator's and the gait controller's): robot/ in
-    nabi_bringup's config directory."""
+    """The robot's per-node YAML (YAML_FILES): robot/ in nabi_bringup's config directory."""
     return start_sim.default_config_dir() / "robot"
 
 
@@ -71,13 +75,14 @@ def graph(config_file: Path, namespace: str, scheduling: str = "rt", cpu_idle: s
     config_dir = default_config_dir() if config_dir is None else config_dir
 
     def params_file(name: str) -> list[str]:
-        path = config_dir / f"{name}.yaml"
-        return ["--params-file", str(path)] if path.exists() else []
+        return start_sim.params_file(config_dir, name)
     params = ["-p", f"config_file:={config_file}"]
     specs = [_spec(f"bear_{leg}", "bear_manager", "nabi_hw.nodes.bear_manager",
-                   common + ["-r", f"__node:=bear_{leg}", "-p", f"chain:={leg}"] + params)
+                   common + ["-r", f"__node:=bear_{leg}"] + params_file("bear_manager")
+                   + ["-p", f"chain:={leg}"] + params)
              for leg in LEG_NAMES]
-    specs.append(_spec("imu", "imu_manager", "nabi_hw.nodes.imu_manager", common + params))
+    specs.append(_spec("imu", "imu_manager", "nabi_hw.nodes.imu_manager",
+                       common + params_file("imu_manager") + params))
     # the same estimator and gait controller as in simulation, on the wall clock
     specs.append(NodeSpec("estimator", "nabi_estimation", "estimator_node", tuple(common + params_file("estimator")),
                           "issue 4 (state estimation)", module="nabi_estimation.estimator_node",
@@ -102,7 +107,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument("--config", metavar="YAML", default=None,
                         help="hardware configuration (default: nabi_hw/config/hardware.yaml)")
     parser.add_argument("--config-dir", metavar="DIR", type=Path, default=None,
-                        help="the estimator's and the gait controller's YAML (default: "
+                        help="the per-node YAML of the managers, the estimator and the gait controller (default: "
                              "nabi_bringup/config/robot/)")
     parser.add_argument("--namespace", default="", help="ROS namespace of the whole graph")
     parser.add_argument("--scheduling", choices=("rt", "normal"), default="rt",
@@ -131,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:
     install = Path(os.environ.get("NABI_WORKSPACE", ".")) / "install"
     supervisor = Supervisor(install)
     config_dir = args.config_dir or default_config_dir()
-    problems = start_sim.config_problems(config_dir, ["estimator", "gait_controller"], default_config_dir())
+    problems = start_sim.config_problems(config_dir, list(YAML_FILES), default_config_dir())
     if problems:
         print(f"[nabi] robot: {'; '.join(problems)}; nothing started", file=sys.stderr, flush=True)
         return 2

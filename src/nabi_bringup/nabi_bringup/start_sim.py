@@ -156,6 +156,14 @@ def recorder_topics(config_dir: Path, namespace: str = "") -> set[str] | None:
             if not t.startswith("~") and (not t.startswith("/") or t.startswith(prefix))}
 
 
+def params_file(config_dir: Path, name: str) -> list[str]:
+    """The ROS arguments that give node `name` its YAML in config_dir (`<name>.yaml`), none where
+    there is none (a node without a file there has none shipped either: config_problems checks
+    that before anything starts)."""
+    path = config_dir / f"{name}.yaml"
+    return ["--params-file", str(path)] if path.exists() else []
+
+
 def graph(args: argparse.Namespace, config_dir: Path) -> list[NodeSpec]:
     common = []
     if args.namespace:
@@ -164,12 +172,11 @@ def graph(args: argparse.Namespace, config_dir: Path) -> list[NodeSpec]:
     # command and estimate timeouts, hold_peer's). The estimator takes its time from the stamps of
     # its inputs and the recorder its receive times from the system clock: neither subscribes to
     # /clock, which each subscriber receives 250 times a second
-    sim_time = common + ["-p", "use_sim_time:=true"]
+    use_sim_time = ["-p", "use_sim_time:=true"]
+    sim_time = common + use_sim_time
 
     def params(name: str) -> list[str]:
-        # a node without a file here has none shipped either (config_problems checks that)
-        path = config_dir / f"{name}.yaml"
-        return ["--params-file", str(path)] if path.exists() else []
+        return params_file(config_dir, name)
 
     # command-line options come after the file, so they win
     sim_args = common + params("sim") + ["-p", f"seed:={args.seed}", "-p", f"clock_mode:={args.clock}"]
@@ -192,7 +199,8 @@ def graph(args: argparse.Namespace, config_dir: Path) -> list[NodeSpec]:
                  tuple(est_args), "issue 4 (state estimation)"),
     ]
     if args.controller == "hold_peer":
-        specs.append(NodeSpec("hold_peer", "nabi_sim", "hold_peer", tuple(sim_time), "issue 3 (simulation node)",
+        specs.append(NodeSpec("hold_peer", "nabi_sim", "hold_peer",
+                              tuple(common + params("hold_peer") + use_sim_time), "issue 3 (simulation node)",
                               module="nabi_sim.tools.hold_peer", stage=STAGE_COMMAND))
     else:
         specs.append(NodeSpec("gait_controller", "nabi_control", "gait_controller", tuple(ctrl_args),

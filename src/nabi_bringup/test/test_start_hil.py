@@ -78,3 +78,22 @@ def test_a_bad_template_is_refused_before_anything_starts(tmp_path, capsys):
     bad.write_text(yaml.safe_dump(data))
     assert start_hil.main(["--config", str(bad), "--duration", "1"]) == 2
     assert "force_gain_unit" in capsys.readouterr().err
+
+
+def test_every_node_gets_its_robot_yaml_before_its_options(tmp_path):
+    """The managers, the estimator, the controller, the ROS world and the recorder each get their
+    YAML of config/robot/ (scripts/nabi_parameters.py writes them), the options after it."""
+    robot_dir = start_robot.default_config_dir()
+    config = start_hil.hil_hardware_config(default_config_path(), tmp_path)
+    args = start_hil.parse_args(["--world", "ros", "--record", str(tmp_path / "bag")])
+    specs = [start_hil.world_spec(args, config, None), *start_robot.graph(config, ""),
+             start_hil.recorder_spec(args)]
+    files = {"world": "hil_world", "bear_front": "bear_manager", "bear_back": "bear_manager",
+             "imu": "imu_manager", "estimator": "estimator", "gait_controller": "gait_controller",
+             "recorder": "recorder"}
+    assert [s.name for s in specs] == list(files)
+    for spec in specs:
+        line = list(spec.ros_args)
+        at = line.index("--params-file")
+        assert line[at + 1] == str(robot_dir / f"{files[spec.name]}.yaml"), spec.name
+        assert "--params-file" not in line[at + 1:] and all(line.index(a) > at for a in line if a == "-p")

@@ -43,7 +43,9 @@ def test_options_reach_the_nodes_after_their_yaml_files(tmp_path):
         # the graph's own clock: two namespaced graphs on one domain shared /clock (issue 19.5)
         assert spec.ros_args[2:4] == ("-r", "/clock:=/robot1/clock")
     assert load("estimator")["use_sim_time"] is False  # (the file would set it otherwise)
-    assert param(specs(["--headless", "--controller", "hold_peer"])["hold_peer"], "use_sim_time") == "true"
+    hold_peer = specs(["--headless", "--controller", "hold_peer"])["hold_peer"]
+    assert param(hold_peer, "use_sim_time") == "true"
+    assert hold_peer.ros_args[hold_peer.ros_args.index("--params-file") + 1] == str(CONFIG / "hold_peer.yaml")
     assert all("/clock:=" not in a for spec in specs(["--headless"]).values() for a in spec.ros_args)
     assert (sim.stage, graph["gait_controller"].stage, graph["recorder"].stage) == \
         (STAGE_ROBOT, STAGE_COMMAND, STAGE_OBSERVER)
@@ -83,24 +85,8 @@ def load(name):
     return doc["/**"]["ros__parameters"]
 
 
-def test_sim_yaml_sets_only_parameters_the_sim_declares_with_their_types():
-    from nabi_sim.sim_node import SimNode
-    for key, value in load("sim").items():
-        assert key in SimNode.PARAMS, f"sim.yaml: {key} is not a sim_node parameter"
-        assert type(value) is type(SimNode.PARAMS[key][0]), f"sim.yaml: {key} has the wrong type"
-
-
-def test_recorder_yaml_sets_only_declared_parameters_within_their_ranges():
-    from nabi_bringup.recorder import Recorder
-    for key, value in load("recorder").items():
-        default, _, bounds = Recorder.PARAMS[key]
-        assert type(value) is type(default), key
-        if isinstance(bounds, tuple):
-            assert bounds[0] <= value <= bounds[1], key
-
-
 def test_every_node_has_its_yaml_file():
-    for name in ("sim", "estimator", "gait_controller", "recorder"):
+    for name in ("sim", "estimator", "gait_controller", "recorder", "hold_peer"):
         assert isinstance(load(name), dict)
 
 

@@ -41,6 +41,7 @@ from nabi_ros import STATE_QOS, run_node, running
 from nabi_ros.parameters import declare_parameters
 from nabi_ros.cdr import FootContactEncoder, OdometryEncoder, encode_diagnostic_array, split_stamp
 
+from nabi_hw.core.bear_registers import FORCE_GAIN_UNITS
 from nabi_sim.core.hil_world import HilWorld, TruthLog, statistics, world_from_hardware
 from nabi_sim.truth_tf import TF_RATE_HZ, WORLD_FRAME, TruthTf
 
@@ -49,14 +50,14 @@ class HilWorldNode(Node):
     PARAMS = {
         # name: (default, description, range or choices) -- nabi_ros.parameters
         "hardware_config": ("", "hardware YAML whose ports the world serves (required)", None),
-        "seed": (0, "seed of every noise source", None),
+        "seed": (0, "seed of every noise source", (0, 2**31 - 1)),
         "keyframe": ("stand", "initial keyframe of the model (as sim_node: the robot drops into "
                               "damping and the controller stands it up)", KEYFRAME_NAMES),
-        "duration_s": (0.0, "stop after this much wall time, 0 = never [s]", None),
+        "duration_s": (0.0, "stop after this much wall time, 0 = never [s]", (0.0, 1e7)),
         "faults": ([], "scripted faults, KIND[:TARGET]@START[+DURATION]", None),
         "force_gain_unit": ("", "how the emulated BEARs read p/d_gain_force (the robot's truth); "
-                                "'' = as hardware_config says", None),
-        "turnaround_us": (20.0, "BEAR reply turnaround [us]", None),
+                                "'' = as hardware_config says", ("", *FORCE_GAIN_UNITS)),
+        "turnaround_us": (20.0, "BEAR reply turnaround [us]", (0.0, 9999.0)),
         "ground_truth_rate_hz": (100.0, "sim/ground_truth and sim/contacts rate [Hz]; the "
                                         "full-rate truth goes to truth_file", (0.001, 2000.0)),
         "tf_rate_hz": TF_RATE_HZ,

@@ -100,7 +100,10 @@ class SimNode(Node):
         # name: (default, description, range or choices) -- nabi_ros.parameters
         "control_period_s": (0.001, "control period: state published, command latched [s]", (0.0005, 0.02)),
         "imu_rate_hz": (400.0, "IMU output rate (VN-100: 800 Hz / divisor) [Hz]", (400.0, 800.0)),
-        "clock_mode": ("realtime", "realtime (wall-clock paced) or lockstep", ("realtime", "lockstep")),
+        "clock_mode": ("realtime", "realtime: stepped on the wall clock, never waiting for the controller "
+                                   "(as the robot); lockstep: each step waits for the answer to the last "
+                                   "state (deterministic for a seed: tests, benchmarks), at most "
+                                   "max_real_time_factor x real time", ("realtime", "lockstep")),
         "lockstep_timeout_s": (0.1, "lockstep: wall time to wait for an answer [s]", (0.001, 10.0)),
         "start_timeout_s": (10.0, "both clocks: hold the world at its first state until a controller "
                                   "is matched (a joint_commands publisher and a joint_states "
