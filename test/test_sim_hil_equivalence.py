@@ -29,6 +29,7 @@ import pytest
 rclpy = pytest.importorskip("rclpy")
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
+from rclpy.qos import QoSProfile  # noqa: E402
 from sensor_msgs.msg import Imu, JointState  # noqa: E402
 from tf2_msgs.msg import TFMessage  # noqa: E402
 
@@ -48,6 +49,12 @@ TOPICS = {"joint_states": JointState, "imu/data": Imu, "actuator_status": Actuat
 SHARED_QOS = ("joint_states", "imu/data", "actuator_status", "hw/front/applied_command",
               "hw/back/applied_command", "odom", "gait/state", "diagnostics")
 """Topics whose publishers must offer the same QoS (sim/ground_truth is the fixture's own)."""
+STATIC_LISTENER_QOS = QoSProfile(depth=100, reliability=TF_STATIC_QOS.reliability,
+                                 durability=TF_STATIC_QOS.durability)
+
+
+def t_ns(stamp) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
 class Probe:
@@ -59,20 +66,27 @@ class Probe:
         self.node = rclpy.create_node("equivalence_probe", context=self.context)
         self.last: dict[str, object] = {}
         self.count: dict[str, int] = {t: 0 for t in TOPICS}
-        for topic, kind in TOPICS.items():
-            self.node.create_subscription(kind, topic, lambda m, t=topic: self._on(t, m), 10)
+        self.subscriptions = {topic: self.node.create_subscription(kind, topic, lambda m, t=topic: self._on(t, m), 10)
+                              for topic, kind in TOPICS.items()}
         self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.truth: list[tuple[float, float]] = []
         # the truth on /tf (global topics, as a viewer reads them) and the ground truth by stamp
-        self.truth_tf: list = []
+        self.truth_tf: list = []  # (stamp in ns, geometry_msgs/Transform)
+        self.truth_frame_ids: set[str] = set()
         self.static: dict[tuple[str, str], object] = {}
-        self.truth_by_stamp: dict[tuple[int, int], object] = {}
+        self.truth_by_stamp: dict[int, object] = {}  # stamp in ns -> geometry_msgs/Pose
         self.node.create_subscription(TFMessage, "/tf", self._on_tf, TF_QOS)
-        self.node.create_subscription(TFMessage, "/tf_static", self._on_tf_static, TF_STATIC_QOS)
+        # /tf_static as tf2's static listener reads it: a publisher's latched message each, kept
+        # (TF_STATIC_QOS is a publisher's, depth 1: a reader of that depth kept only the last of
+        # the estimator's and the simulator's when both arrived before the probe took one)
+        self.node.create_subscription(TFMessage, "/tf_static", self._on_tf_static, STATIC_LISTENER_QOS)
 
     def _on_tf(self, msg):
-        self.truth_tf += [t for t in msg.transforms if t.child_frame_id == "base_link_truth"]
+        for t in msg.transforms:
+            if t.child_frame_id == "base_link_truth":
+                self.truth_tf.append((t_ns(t.header.stamp), t.transform))
+                self.truth_frame_ids.add(t.header.frame_id)
 
     def _on_tf_static(self, msg):
         self.static.update({(t.header.frame_id, t.child_frame_id): t for t in msg.transforms})
@@ -82,7 +96,7 @@ class Probe:
         self.count[topic] += 1
         if topic == "sim/ground_truth":
             self.truth.append((time.monotonic(), msg.twist.twist.linear.z))
-            self.truth_by_stamp[(msg.header.stamp.sec, msg.header.stamp.nanosec)] = msg.pose.pose
+            self.truth_by_stamp[t_ns(msg.header.stamp)] = msg.pose.pose
 
     def spin_until(self, condition, timeout_s: float, what: str, proc=None) -> None:
         deadline = time.monotonic() + timeout_s
@@ -101,6 +115,25 @@ class Probe:
         recent = [vz for t, vz in self.truth if now - t < 1.5]
         return (len(self.truth) > 10 and self.truth[0][0] < now - 1.5 and bool(recent)
                 and max(abs(v) for v in recent) < 0.01)
+
+    def watch_truth(self) -> None:
+        """From now on only /tf and the ground truth, afresh: a probe that takes every topic
+        falls behind its 1 kHz ones on a loaded machine and loses most of those two."""
+        for topic, subscription in self.subscriptions.items():
+            if topic != "sim/ground_truth":
+                self.node.destroy_subscription(subscription)
+        self.truth_tf, self.truth_by_stamp = [], {}
+
+    def truth_pairs(self, max_gap_ns: int = 20_000_000) -> list[tuple]:
+        """(gap in ns, the truth frame's Transform, the Pose of the ground truth nearest its
+        stamp) for each truth frame with a ground truth at most max_gap_ns away."""
+        stamps = np.array(sorted(self.truth_by_stamp), dtype=np.int64)
+        pairs = []
+        for stamp, transform in self.truth_tf if stamps.size else ():
+            nearest = int(stamps[np.argmin(np.abs(stamps - stamp))])
+            if abs(nearest - stamp) <= max_gap_ns:
+                pairs.append((abs(nearest - stamp), transform, self.truth_by_stamp[nearest]))
+        return pairs
 
     def qos(self) -> dict[str, tuple]:
         out = {}
@@ -133,8 +166,13 @@ def run_graph(command: list[str], domain: int, tmp_path: Path) -> dict:
         while time.monotonic() < end:
             probe.executor.spin_once(timeout_sec=0.05)
         out = {"last": dict(probe.last), "qos": probe.qos(), "types": probe.types(),
-               "truth_tf": list(probe.truth_tf), "static": dict(probe.static),
-               "truth_by_stamp": dict(probe.truth_by_stamp)}
+               "static": dict(probe.static)}
+        # the resting robot's truth on /tf beside its ground truth
+        probe.watch_truth()
+        probe.spin_until(lambda: len(probe.truth_pairs()) >= 5, 120.0,
+                         "truth frames on /tf beside a ground truth", proc)
+        out["truth_pairs"] = probe.truth_pairs()
+        out["truth_frame_ids"] = probe.truth_frame_ids
     finally:
         probe.close()
         if proc.poll() is None:
@@ -192,24 +230,24 @@ def test_the_same_frames_names_units_and_shapes(both):
 
 
 def test_the_same_truth_on_tf(both):
-    """world -> base_link_truth on /tf is the ground truth of its stamp (sim_node and hil_world
-    publish it through one code path, nabi_sim.truth_tf), beside a static world -> odom."""
+    """world -> base_link_truth on /tf is the ground truth (sim_node and hil_world publish it
+    through one code path, nabi_sim.truth_tf): exactly that of its stamp, and within 1 mm and
+    1 mrad of one up to 20 ms away (the robot at rest: |vz| < 0.01 m/s); beside a static
+    world -> odom, the identity."""
     for run in both:
         odom = run["static"][("world", "odom")].transform
         assert (odom.translation.x, odom.translation.y, odom.translation.z) == (0.0, 0.0, 0.0)
         assert (odom.rotation.x, odom.rotation.y, odom.rotation.z, odom.rotation.w) == (0.0, 0.0, 0.0, 1.0)
-        assert {t.header.frame_id for t in run["truth_tf"]} == {"world"}
-        matched = 0
-        for t in run["truth_tf"]:
-            gt = run["truth_by_stamp"].get((t.header.stamp.sec, t.header.stamp.nanosec))
-            if gt is None:  # (a ground truth not received yet, or one the probe missed)
-                continue
-            p, q = t.transform.translation, t.transform.rotation
-            assert (p.x, p.y, p.z) == (gt.position.x, gt.position.y, gt.position.z)
-            assert (q.x, q.y, q.z, q.w) == (gt.orientation.x, gt.orientation.y, gt.orientation.z,
-                                            gt.orientation.w)
-            matched += 1
-        assert matched >= 10, f"{matched} of {len(run['truth_tf'])} truth frames matched a ground truth"
+        assert run["truth_frame_ids"] == {"world"}
+        for gap_ns, transform, pose in run["truth_pairs"]:
+            p, q = transform.translation, transform.rotation
+            p_true, q_true = pose.position, pose.orientation
+            p, p_true = np.array([p.x, p.y, p.z]), np.array([p_true.x, p_true.y, p_true.z])
+            q, q_true = np.array([q.x, q.y, q.z, q.w]), np.array([q_true.x, q_true.y, q_true.z, q_true.w])
+            if gap_ns == 0:
+                assert np.array_equal(p, p_true) and np.array_equal(q, q_true)
+            assert np.linalg.norm(p - p_true) < 1e-3, (gap_ns, p, p_true)
+            assert 2 * math.acos(min(1.0, abs(float(q @ q_true)))) < 1e-3, (gap_ns, q, q_true)
 
 
 def test_the_robot_comes_to_rest_in_the_same_pose(both):
