@@ -56,6 +56,12 @@ VARIANTS = {
         "estimator": {"use_sim_time": False, "noise_model": "robot"},
     }),
 }
+OTHER_VALUES = {
+    # variant: how a run of its graph takes other values than its files'
+    "sim": "a copy of this directory (scripts/nabi sim --config-dir), --param NODE:NAME:=VALUE",
+    "robot": "a copy of this directory (scripts/nabi robot --config-dir; scripts/nabi hil reads "
+             "this one)",
+}
 SIM, ROBOT_AND_HIL = "`scripts/nabi sim`", "`scripts/nabi robot` and `scripts/nabi hil`"
 NODES = {
     # node (its YAML file's name): (what runs it, {variant: the start scripts that pass that YAML},
@@ -174,8 +180,7 @@ def node_yaml(node: str, variant: str, table: dict) -> str:
         "and ranges are its PARAMS table's); do not edit: change a default in the code or VARIANTS "
         "there and run it again (test/test_parameter_files.py checks). "
         + (f"Other variant: {', '.join(others)}. " if others else "")
-        + "Table: docs/PARAMETERS.md. A run on other values: a copy of this directory "
-        "(--config-dir), --param NODE:NAME:=VALUE"
+        + f"Table: docs/PARAMETERS.md. A run on other values: {OTHER_VALUES[variant]}"
         + (", or, for those marked tunable, ros2 param set while the node runs." if tunable else ".")
         + (f" Set over this file by the start scripts: {set_over}." if set_over else ""))
     lines = [f"# {line}" for line in textwrap.wrap(header, 94)]

@@ -4,9 +4,9 @@
 # (descriptions, units and ranges are its PARAMS table's); do not edit: change a default in the
 # code or VARIANTS there and run it again (test/test_parameter_files.py checks). Other variant:
 # robot/recorder.yaml (robot). Table: docs/PARAMETERS.md. A run on other values: a copy of this
-# directory (--config-dir), --param NODE:NAME:=VALUE. Set over this file by the start scripts:
-# output_dir (DIR), await_simulator_end (the start scripts), topics and duration_s (scripts/nabi
-# record --topics, --duration).
+# directory (scripts/nabi sim --config-dir), --param NODE:NAME:=VALUE. Set over this file by the
+# start scripts: output_dir (DIR), await_simulator_end (the start scripts), topics and
+# duration_s (scripts/nabi record --topics, --duration).
 /**:
   ros__parameters:
     # rclpy's own: the node's clock follows /clock

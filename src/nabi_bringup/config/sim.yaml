@@ -3,9 +3,10 @@
 # scripts/nabi_parameters.py from the node's declarations (descriptions, units and ranges are
 # its PARAMS table's); do not edit: change a default in the code or VARIANTS there and run it
 # again (test/test_parameter_files.py checks). Table: docs/PARAMETERS.md. A run on other values:
-# a copy of this directory (--config-dir), --param NODE:NAME:=VALUE. Set over this file by the
-# start scripts: --seed, --clock, --headless/--viewer, --duration, --video and --record set
-# seed, clock_mode, headless and viewer, duration_s, render_path and start_recorded_topics.
+# a copy of this directory (scripts/nabi sim --config-dir), --param NODE:NAME:=VALUE. Set over
+# this file by the start scripts: --seed, --clock, --headless/--viewer, --duration, --video and
+# --record set seed, clock_mode, headless and viewer, duration_s, render_path and
+# start_recorded_topics.
 /**:
   ros__parameters:
     # rclpy's own: the node's clock follows /clock

@@ -4,9 +4,9 @@
 # declarations (descriptions, units and ranges are its PARAMS table's); do not edit: change a
 # default in the code or VARIANTS there and run it again (test/test_parameter_files.py checks).
 # Other variant: ../estimator.yaml (sim). Table: docs/PARAMETERS.md. A run on other values: a
-# copy of this directory (--config-dir), --param NODE:NAME:=VALUE, or, for those marked tunable,
-# ros2 param set while the node runs. Set over this file by the start scripts: --estimator
-# (scripts/nabi sim) sets estimator.
+# copy of this directory (scripts/nabi robot --config-dir; scripts/nabi hil reads this one), or,
+# for those marked tunable, ros2 param set while the node runs. Set over this file by the start
+# scripts: --estimator (scripts/nabi sim) sets estimator.
 # noise_model names the ekf.* defaults of a node started without such a file: the ekf.*
 # values below are what the filter uses (they are noise_model's here).
 /**:

@@ -4,9 +4,10 @@
 # (descriptions, units and ranges are its PARAMS table's); do not edit: change a default in the
 # code or VARIANTS there and run it again (test/test_parameter_files.py checks). Other variant:
 # ../gait_controller.yaml (sim). Table: docs/PARAMETERS.md. A run on other values: a copy of
-# this directory (--config-dir), --param NODE:NAME:=VALUE, or, for those marked tunable, ros2
-# param set while the node runs. Set over this file by the start scripts: --gait (scripts/nabi
-# sim) sets initial_gait, and the robot's graph joint_state_rate_hz to the bus rate.
+# this directory (scripts/nabi robot --config-dir; scripts/nabi hil reads this one), or, for
+# those marked tunable, ros2 param set while the node runs. Set over this file by the start
+# scripts: --gait (scripts/nabi sim) sets initial_gait, and the robot's graph
+# joint_state_rate_hz to the bus rate.
 /**:
   ros__parameters:
     # rclpy's own: the node's clock follows /clock (robot variant)

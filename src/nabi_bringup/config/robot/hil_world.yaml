@@ -3,9 +3,9 @@
 # scripts/nabi_parameters.py from the node's declarations (descriptions, units and ranges are
 # its PARAMS table's); do not edit: change a default in the code or VARIANTS there and run it
 # again (test/test_parameter_files.py checks). Table: docs/PARAMETERS.md. A run on other values:
-# a copy of this directory (--config-dir), --param NODE:NAME:=VALUE. Set over this file by the
-# start scripts: hardware_config (the hardware YAML with the world's ports), seed, faults,
-# force_gain_unit, report_file and truth_file from its options.
+# a copy of this directory (scripts/nabi robot --config-dir; scripts/nabi hil reads this one).
+# Set over this file by the start scripts: hardware_config (the hardware YAML with the world's
+# ports), seed, faults, force_gain_unit, report_file and truth_file from its options.
 /**:
   ros__parameters:
     # rclpy's own: the node's clock follows /clock
