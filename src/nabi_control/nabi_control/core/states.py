@@ -35,6 +35,7 @@ FALLS_NONE, FALLS_TILT, FALLS_ALL = 0, 1, 2
 TURN_HIP_YAW_LIMIT_RAD = 0.45
 HOP_PERIOD_GUESS_S = 0.5   # a hop's period before the first one is measured
 HOP_FLIGHT_GUESS_S = 0.25  # ... and its flight's
+HOP_STOP_RETURN_S = 0.05   # a stop asked for late in a turning flight: the feet's shortest return
 TURN_ROOM_RATE_M_S = 0.5   # how fast the turning's feet give way to the roll levelling
 MIN_ADAPT_YAW_RATE_RAD_S = 0.05   # the turning gain adapts only on hops planned for more
 
@@ -82,6 +83,39 @@ def min_jerk(s: float) -> tuple[float, float]:
 
 def _clamp(x: float, bound: float) -> float:
     return bound if x > bound else (-bound if x < -bound else x)
+
+
+def ground_sweep(t_s: float, d0_m: float, r0_m_s: float, r1_m_s: float,
+                 ramp_s: float) -> tuple[float, float]:
+    """A turning ground phase's offset delta and rate t_s after touchdown (HopState;
+    nabi_control's README, "Turning while pronking"): from the landing's offset d0 and rate r0
+    to the planned rate r1 over ramp_s (constant acceleration), then on at r1. A ground phase
+    longer than the one its stroke was planned for (the thrust waiting for the rocking to
+    settle) sweeps on past the planned stroke, within the hip yaw's room (HopState._set_turn:
+    its joint limit). An end at max_turn_dy_m was tried (session 26), the feet held there or
+    braked to it over ramp_s: with the commands 3 periods late the core loop then fell in 2 of
+    the 2 runs (seeds 1 and 4 at -0.5 rad/s) that the sweep going on keeps up, the body's yaw
+    stopped in the stance that waits for the rocking."""
+    if t_s < ramp_s:
+        return (d0_m + r0_m_s * t_s + 0.5 * (r1_m_s - r0_m_s) * t_s * t_s / ramp_s,
+                r0_m_s + (r1_m_s - r0_m_s) * t_s / ramp_s)
+    return d0_m + 0.5 * (r0_m_s + r1_m_s) * ramp_s + r1_m_s * (t_s - ramp_s), r1_m_s
+
+
+def limit_turn(current_m: float, delta_m: float, rate_m_s: float, room_m: float,
+               dt_s: float) -> tuple[float, float, bool]:
+    """This tick's turning offset and rate from the plan's (delta, rate) and the offset set last
+    tick (current), within the room the hip yaw joints leave the turning (|offset| <= room),
+    and whether the plan was cut. The room moves with the flight's roll levelling, which reads
+    the roll rate: where it cuts the plan, a step in it is not passed on as a step of the feet,
+    which approach the room's edge at TURN_ROOM_RATE_M_S. Where the plan is within the room it
+    is taken as it is, also just after a cut: returning to the plan at that rate instead (tried,
+    session 26) left the feet behind the sweep they turn the body with, and with the commands 3
+    periods late the core loop fell in 3 of 3 runs that the step back keeps up (seeds 3-5)."""
+    if abs(delta_m) > room_m:
+        target = _clamp(delta_m, room_m)
+        return current_m + _clamp(target - current_m, TURN_ROOM_RATE_M_S * dt_s), 0.0, True
+    return delta_m, rate_m_s, False
 
 
 class State:
@@ -210,7 +244,7 @@ class BalanceState(State):
     phase = "balance"
 
     def __init__(self, robot: VirtualRobot, ctx: Context, y0_m=(0.0, 0.0),
-                 roll_ref_rad: float | None = None):
+                 roll_ref_rad: float | None = None, recovery_cooldown: bool = True):
         self.ds = DoubleSupport(-robot.base_height_above_feet_m())
         # the IMU's roll while the capsules stand flat, low-passed: the level the recovery step
         # aims for (the VN-100's filter roll is off by up to a degree, a good share of the tip)
@@ -219,7 +253,7 @@ class BalanceState(State):
         # leg planes; no new step before t_step_ok_s
         self.y0_m = tuple(y0_m)
         self.t0_s = ctx.now_s
-        recovered = any(y != 0.0 for y in self.y0_m)
+        recovered = recovery_cooldown and any(y != 0.0 for y in self.y0_m)
         self.t_step_ok_s = ctx.now_s + (ctx.config.balance.recovery_cooldown_s if recovered
                                         else 0.0)
 
@@ -556,7 +590,9 @@ class HopState(State):
         self.turn_delta_rate = 0.0
         self.turn_rate_ground = 0.0
         self.turn_flight = (0.0, 0.0, 0.0, 0.0, HOP_FLIGHT_GUESS_S)
+        self.turn_flight_t0 = 0.0   # the flight plan's start after liftoff (a stop re-plans it)
         self.turn_td = (0.0, 0.0)
+        self.turn_td_t = 0.0        # the ground plan's start after touchdown (a stop re-plans it)
         self.t_ground = HOP_PERIOD_GUESS_S - HOP_FLIGHT_GUESS_S
         self.t_flight = HOP_FLIGHT_GUESS_S
         self.t_lo = ctx.now_s
@@ -602,7 +638,8 @@ class HopState(State):
             delta = self.turn_delta
             if ctx.config.turns(self.gait) and (d_land != 0.0 or r_land != 0.0):
                 delta = 0.5 * (robot.p_B_list[0][1] - robot.p_B_list[1][1])
-            self.turn_td = (delta, self.turn_delta_rate)
+            self.turn_td, self.turn_td_t = (delta, self.turn_delta_rate), 0.0
+            self.turn_delta = delta
             # the turning's ground terms act while a turn is under way (planned, or the feet
             # still off the leg planes or sweeping): a pronk that is not turning is the plain one
             self.turn_engaged = ctx.config.turns(self.gait) and (
@@ -626,6 +663,9 @@ class HopState(State):
             self.hop_yaw_rate = self.yaw_hop / self.t_hop
             if ctx.config.turns(self.gait) and not self.stopping and abs(self.wz_td) >= MIN_ADAPT_YAW_RATE_RAD_S:
                 gain = self.turn_gain + hop.k_turn_gain * (self.wz_td - self.hop_yaw_rate) / self.wz_td
+                # (it grows on a hop whose stroke was cut to max_turn_dy_m too, up to
+                # max_turn_gain: holding it there was tried, session 26, and the core loop's
+                # turning sequence, seed 3, fell in the right turn that this one holds)
                 self.turn_gain = min(hop.max_turn_gain, max(1.0, gain))
         self.wz_td = self.wz_plan
         self.yaw_hop = 0.0
@@ -664,11 +704,25 @@ class HopState(State):
             rate, land, r_land = 0.0, 0.0, 0.0
         self.turn_rate_ground = rate
         self.turn_flight = (self.turn_delta, self.turn_delta_rate, land, r_land, self.t_flight)
+        self.turn_flight_t0 = 0.0
+
+    def _land_for_stop(self, t: float) -> None:
+        """A stop (stand, sit) asked for in flight: the rest of the flight goes from where the
+        feet are now to square and still (the standing stance's feet are in the leg planes), over
+        what is left of the planned flight time (at least HOP_STOP_RETURN_S)."""
+        d0, r0, d1, r1, duration = self.turn_flight
+        if d1 == 0.0 and r1 == 0.0:
+            return
+        left = max(HOP_STOP_RETURN_S, self.turn_flight_t0 + duration - t)
+        self.turn_flight = (self.turn_delta, self.turn_delta_rate, 0.0, 0.0, left)
+        self.turn_flight_t0 = t
+        self.turn_rate_ground = 0.0
 
     def _flight_turn(self, t: float) -> tuple[float, float]:
         """The flight's offset and rate t s after liftoff (the plan of _plan_turn; past the
         planned time, on at the landing rate)."""
         d0, r0, d1, r1, duration = self.turn_flight
+        t -= self.turn_flight_t0
         if t >= duration:
             return d1 + r1 * (t - duration), r1
         s = t / duration
@@ -680,23 +734,13 @@ class HopState(State):
         return delta, rate
 
     def _ground_turn(self, t: float) -> tuple[float, float]:
-        """The ground phase's offset and rate t s after touchdown: from the landing's rate to
-        the planned one over turn_ramp_s (constant acceleration), then on at the planned rate."""
+        """The ground phase's offset and rate t s after touchdown (ground_sweep)."""
         d0, r0 = self.turn_td
-        r1, ramp = self.turn_rate_ground, self.params.turn_ramp_s
-        if t < ramp:
-            return d0 + r0 * t + 0.5 * (r1 - r0) * t * t / ramp, r0 + (r1 - r0) * t / ramp
-        return d0 + 0.5 * (r0 + r1) * ramp + r1 * (t - ramp), r1
+        return ground_sweep(t - self.turn_td_t, d0, r0, self.turn_rate_ground, self.params.turn_ramp_s)
 
     def _set_turn(self, delta: float, rate: float, room: float, dt_s: float) -> None:
-        """This tick's offset and rate, within the room the hip yaw joints leave (held there).
-        The room moves with the roll levelling's share, which reads the roll rate: a step in
-        it is not passed on as a step of the feet, which approach it at TURN_ROOM_RATE_M_S."""
-        if abs(delta) > room:
-            target = _clamp(delta, room)
-            step = TURN_ROOM_RATE_M_S * dt_s
-            delta, rate = self.turn_delta + _clamp(target - self.turn_delta, step), 0.0
-        self.turn_delta, self.turn_delta_rate = delta, rate
+        """This tick's offset and rate: the plan's within the hip yaw's room (limit_turn)."""
+        self.turn_delta, self.turn_delta_rate, _ = limit_turn(self.turn_delta, delta, rate, room, dt_s)
 
     def _turn_room(self, robot, dy_common: float) -> float:
         """How far each foot may move sideways to turn, given the common sideways offset (the
@@ -720,6 +764,15 @@ class HopState(State):
             self.params = self._blend(ctx)
             hop = self.params
         self.stopping = ctx.target in ("stand", "sit") and self.alpha == 0.0
+        if self.stopping and ctx.config.turns(self.gait):
+            # a stop mid-turn: the flight lands square and still, the stance's sweep stops where
+            # the feet are (the balance that follows takes them back to the leg planes slowly)
+            if self.phase == "flight":
+                self._land_for_stop(t)
+            elif self.turn_rate_ground != 0.0:  # (ramped down over turn_ramp_s from now)
+                self.turn_td = (self.turn_delta, self.turn_delta_rate)
+                self.turn_td_t = ctx.now_s - self.t_td
+                self.turn_rate_ground = 0.0
         # directional command, slewed; only once fully in the spread stance
         vd_cmd = ctx.cmd_vx_m_s if (self.alpha >= 1.0 and self.alpha_target >= 1.0) else 0.0
         step = cfg.raibert.accel_limit_m_s2 * ctx.dt_s
@@ -825,7 +878,9 @@ class HopState(State):
             if (self.bottomed and settled) or t > hop.stance_timeout_s:
                 ctx.event("nadir")
                 if self.stopping:
-                    return BalanceState(robot, ctx)
+                    # from where the feet stand (a turn's sweep leaves them apart sideways)
+                    return BalanceState(robot, ctx, y0_m=tuple(y_d) if self.turn_engaged else (0.0, 0.0),
+                                        recovery_cooldown=False)
                 self._enter("thrust", robot, ctx)
             return self
 
