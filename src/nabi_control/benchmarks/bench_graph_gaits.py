@@ -301,6 +301,9 @@ def deadlines(report: dict) -> dict:
             "ctrl_overrun_pct": ctrl.get("loop_overrun_pct"), "ctrl_longest_gap_ms": ctrl.get("loop_longest_gap_ms"),
             "ctrl_ticks_per_wall_s": ctrl.get("loop_ticks_per_wall_s"),
             "est_latency_p99_ms": est.get("loop_latency_ms_p99"),
+            # the age of the IMU sample the controller's ticks acted on (against their state)
+            "imu_age_p50_ms": ctrl.get("imu_age_ms_p50"), "imu_age_p99_ms": ctrl.get("imu_age_ms_p99"),
+            "imu_age_max_ms": ctrl.get("imu_age_ms_max"),
             # the same work's compute time per tick: how fast the machine ran this run
             "ctrl_busy_p50_ms": ctrl.get("loop_busy_ms_p50"), "sim_busy_p50_ms": sim.get("loop_busy_ms_p50"),
             "est_busy_p50_ms": est.get("loop_busy_ms_p50"), **MACHINE, **steal_figures(sim, ctrl),

@@ -29,7 +29,7 @@ from sensor_msgs.msg import Imu, JointState
 
 from nabi_model.errors import NabiError
 from nabi_model.names import GAIT_NAMES, JOINT_NAMES
-from nabi_model.realtime import IdleCollector, LoopStats
+from nabi_model.realtime import IdleCollector, LogHistogram, LoopStats
 from nabi_model.robot_interface import ImuSample, JointMeasurements, StateEstimate
 from nabi_msgs.msg import ActuatorStatus, EstimatorStatus, GaitState, JointCommand
 from nabi_msgs.srv import SetGait
@@ -147,6 +147,9 @@ class GaitControllerNode(Node):
         # deadline accounting (wall clock): ticks, overruns, receive-to-publish latency
         self.tick_period_s = 1.0 / min(self.rate_hz, state_rate_hz or self.rate_hz)
         self.loop_stats = LoopStats(self.tick_period_s)
+        # how old the IMU sample each tick acts on is, against the joint state it answers (the
+        # attitude loops' own latency: the core's turning fell with 2.5 ms more of it)
+        self.imu_ages = LogHistogram()
         self.idle_collector = IdleCollector()
         self.realtime_line = ""
         self._last_diag_wall = time.monotonic()
@@ -340,6 +343,8 @@ class GaitControllerNode(Node):
         cmd_vel = self._cmd_vel if now - self._cmd_rx_s <= self.cmd_timeout_s else None
         sec, nanosec = msg.stamp
         state_s = sec + nanosec * 1e-9
+        if self._imu is not None:
+            self.imu_ages.add(max(0.0, state_s - self._imu.stamp_s))
         try:
             command = self.controller.tick(self._measurements(msg), self._imu, self._estimate(now, state_s),
                                            cmd_vel, now_s=state_s)
@@ -390,6 +395,9 @@ class GaitControllerNode(Node):
                   ("rejected_joint_states", self._rejected_joint_states),
                   ("stale_estimates", self._stale_estimates),
                   ("oldest_estimate_ms", f"{self._oldest_estimate_s * 1e3:.1f}"),
+                  ("imu_age_ms_p50", f"{self.imu_ages.percentile_s(50) * 1e3:.3f}"),
+                  ("imu_age_ms_p99", f"{self.imu_ages.percentile_s(99) * 1e3:.3f}"),
+                  ("imu_age_ms_max", f"{self.imu_ages.max_s * 1e3:.3f}"),
                   ("estimate_healthy", str(self._estimate_healthy)),
                   ("estimate_health_reason", self._estimate_health_reason),
                   ("unhealthy_estimate_ticks", self.controller.unhealthy_estimate_ticks),

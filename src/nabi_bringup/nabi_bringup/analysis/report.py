@@ -154,7 +154,7 @@ LOOP_KEYS = ("loop_period_ms", "loop_ticks", "loop_overruns", "loop_overrun_pct"
              "loop_latency_count", "loop_latency_ms_p50", "loop_latency_ms_p99",
              "loop_latency_ms_max")
 EXTRA_KEYS = ("unanswered_steps", "clock_slips", "slipped_s", "clock_mode", "realtime", "gc_collections",
-              "gc_longest_ms")
+              "gc_longest_ms", "imu_age_ms_p50", "imu_age_ms_p99", "imu_age_ms_max")
 
 
 def deadline_figures(diagnostics) -> dict:
