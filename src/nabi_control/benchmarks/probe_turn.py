@@ -92,12 +92,16 @@ def main() -> int:
     ap.add_argument("--sequence", action="store_true", help="left, stop, right, stop")
     ap.add_argument("--latency", type=int, default=0, metavar="N",
                     help="each command reaches the simulator N periods late (ClosedLoop.latency_periods)")
+    ap.add_argument("--imu-delay-ms", type=float, default=0.0, metavar="MS",
+                    help="each IMU sample reaches the controller MS after its stamp "
+                         "(ClosedLoop.imu_delay_s; the graph's is about 1 ms, imu_age_ms_*)")
     a = ap.parse_args()
     over = json.loads(a.hop)
     cfg = GaitControllerConfig(max_yaw_rate_rad_s=0.6, turning_gaits=("walk", "pronk", "jump"))
     cfg = dataclasses.replace(cfg, pronk=dataclasses.replace(cfg.pronk, **over),
                               jump=dataclasses.replace(cfg.jump, **over))
-    cl = ClosedLoop("stand", seed=a.seed, config=cfg, latency_periods=a.latency)
+    cl = ClosedLoop("stand", seed=a.seed, config=cfg, latency_periods=a.latency,
+                    imu_delay_s=a.imu_delay_ms * 1e-3)
     cl.stand_up()
     assert cl.ctrl.request_gait("pronk")[0]
     cl.run(3.0)

@@ -59,14 +59,20 @@ class Trace:
 class ClosedLoop:
     def __init__(self, keyframe: str = "stand", seed: int = 0,
                  config: GaitControllerConfig | None = None, controller=None,
-                 latency_periods: int = 0, control_every: int = 1):
-        if latency_periods < 0 or control_every < 1:
-            raise ValueError(f"latency_periods >= 0 and control_every >= 1, got "
-                             f"{latency_periods}, {control_every}")
+                 latency_periods: int = 0, control_every: int = 1, imu_delay_s: float = 0.0):
+        """latency_periods: each command reaches the simulator that many periods late;
+        imu_delay_s: each IMU sample reaches the controller that long after its stamp (the
+        graph's controller acts on a sample about 1 ms older than this loop's: the IMU's age
+        on its diagnostics, imu_age_ms_*)."""
+        if latency_periods < 0 or control_every < 1 or not imu_delay_s >= 0.0:
+            raise ValueError(f"latency_periods >= 0, control_every >= 1 and imu_delay_s >= 0, got "
+                             f"{latency_periods}, {control_every}, {imu_delay_s}")
         self.sim = Simulation(SimConfig(keyframe=keyframe, seed=seed))
         self.latency_periods = latency_periods
         self.control_every = control_every
         self._in_flight = deque()
+        self.imu_delay_s = imu_delay_s
+        self._imu_queue = deque()   # samples taken, not yet delivered (imu_delay_s)
         self._period = 0
         self._imu_new = False
         self.ctrl = controller if controller is not None else GaitController(config)
@@ -78,6 +84,11 @@ class ClosedLoop:
     def step(self, record: bool = True) -> None:
         sim, ctrl = self.sim, self.ctrl
         samples = sim.take_imu_samples()
+        if self.imu_delay_s > 0.0:
+            self._imu_queue.extend(samples)
+            samples = []
+            while self._imu_queue and self._imu_queue[0].stamp_s <= sim.time_s - self.imu_delay_s + 1e-9:
+                samples.append(self._imu_queue.popleft())
         if samples:
             self.imu = samples[-1]
             self._imu_new = True

@@ -112,3 +112,16 @@ def test_a_stop_asked_for_in_a_turning_flight_lands_square():
     cl.run(2.0, until=lambda c: c.ctrl.gait == "passive")
     assert cl.ctrl.gait == "stand", cl.ctrl.state().fault_reason
     assert np.max(np.abs(cl.trace.roll[n0:])) < 0.1
+
+
+def test_the_closed_loop_can_deliver_the_imu_late():
+    # (probe_turn.py --imu-delay-ms: the graph's controller acts on samples ~1 ms older)
+    cl = ClosedLoop("stand", seed=0, imu_delay_s=0.001)
+    ages = []
+    for _ in range(40):
+        cl.step()
+        if cl.imu is not None:
+            ages.append(cl.sim.time_s - cl.imu.stamp_s)
+    assert ages and min(ages) >= 0.001 - 1e-9
+    # a 400 Hz sample is then 1-3.5 ms old, not 0-2.5 ms
+    assert max(ages) <= 0.001 + 0.0025 + 0.001 + 1e-9
