@@ -618,9 +618,10 @@ class GaitControllerConfig(Validated):
     clamped to these. turning_gaits: the gaits that follow the yaw rate (of "walk", "pronk",
     "jump"; the others hold it at zero; max_yaw_rate_rad_s 0 turns every one off). By default
     only the walk turns (at up to walk.max_yaw_rate_rad_s: in place and along arcs, every run
-    so far without a fall); the pronking gaits follow +-0.5 rad/s through the graph (real time:
-    5 of 5 turning sequences without a fall), but in lockstep 3 of 5 sequences fell, so they
-    are an experiment to switch on (issue 15, open; docs/BENCHMARKS.md, "Turning").
+    so far without a fall); the pronking gaits follow +-0.5 rad/s through the graph but fell in
+    0 to 4 of 5 turning sequences a batch (five batches, both clocks), and on the simulation core with
+    the graph's IMU age in 5 of 6 runs (+-0.3 rad/s: none of 6), so they are an experiment to
+    switch on (issue 15, open; docs/BENCHMARKS.md, "Turning").
     jump_transition_hops: hops over which the stance blends between the
     in-place and the directional pronking stance (the feet can only move apart in flight).
     """
