@@ -25,7 +25,8 @@ from nabi_ros.parameters import spec, type_name  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPTS = [(package_dir.name, *script) for package_dir in sorted((ROOT / "src").glob("*/"))
            if (package_dir / "setup.py").exists() for script in console_scripts(package_dir)]
-NOT_NODES = {"nabi_bear_emulator", "nabi_vn100_emulator", "hil_world_plain"}  # argparse programs
+NOT_NODES = {"nabi_bear_emulator", "nabi_vn100_emulator", "hil_world_plain",  # argparse programs
+             "energetics"}  # (nabi_study: the chapter 6 study, `scripts/nabi study energetics`)
 
 
 def node_class(module_name: str):
