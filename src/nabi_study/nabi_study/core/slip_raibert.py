@@ -247,79 +247,138 @@ def _pd_gains(design: MonopedDesign, gains: SlipRaibertGains) -> tuple[np.ndarra
     return leg, design.I0_kg_m2 * wp ** 2, 2 * zp * design.I0_kg_m2 * wp
 
 
+class _StepFailed(Exception):
+    """The simulated step cannot go on; the message is StepSimulation.failure."""
+
+
+@dataclasses.dataclass
+class _Step:
+    """What the three phases of one simulated step share: the closed loop, the design's
+    parameters and gains, the integrator's tolerances and the trace recorded when asked."""
+
+    dyn: object
+    loop: _ClosedLoop
+    gains: SlipRaibertGains
+    p: np.ndarray
+    gamma: float
+    mass: float
+    g: float
+    L: float
+    leg_pd: np.ndarray
+    kp_pitch: float
+    kd_pitch: float
+    stiffness: float
+    tol: dict
+    record: bool
+    power: str
+    trace: dict
+
+    @classmethod
+    def of(cls, design: MonopedDesign, gains: SlipRaibertGains, l0_m: float, record: bool,
+           rtol: float, power: str) -> _Step:
+        leg_pd, kp_pitch, kd_pitch = _pd_gains(design, gains)
+        mass, g = design.mass_kg, design.g_m_s2
+        return cls(dyn=monoped_dynamics(), loop=_closed_loop(), gains=gains,
+                   p=design.as_vector(), gamma=design.torque_limit_nm, mass=mass, g=g,
+                   L=design.leg_length_m, leg_pd=leg_pd, kp_pitch=kp_pitch, kd_pitch=kd_pitch,
+                   stiffness=gains.stiffness_dimensionless * mass * g / l0_m,
+                   tol={"rtol": rtol, "atol": 1e-10}, record=record, power=power,
+                   trace={"t_s": [], "q": [], "tau_nm": [], "theta_dot_rad_s": [], "phase": []})
+
+    # packed outputs: flight [dx 0:10, tau 10:12, foot 12:14, com 14:16, dcom 16:18];
+    # stance [dx 0:6, tau 6:8, grf 8:10, CoM - foot 10:12]
+    def flight_memo(self, th_ref) -> _Memo:
+        return _Memo(self.loop.flight_packed,
+                     np.concatenate([th_ref, self.leg_pd, self.p, [self.gamma]]))
+
+    def rhs_of(self, memo, n, joint_rates, tau_at):
+        """The closed loop's vector field with the energy integral |tau . theta_dot| last."""
+        def rhs(t, y):
+            out = memo(y[:n])
+            absolute = float(absolute_power(out[tau_at:tau_at + 2], y[joint_rates], self.power))
+            return np.concatenate([out[:n], [absolute]])
+        return rhs
+
+    def keep(self, sol, phase, memo, n, tau_at, to_q) -> None:
+        if self.record:
+            for t, y in zip(sol.t, sol.y.T):
+                self.trace["t_s"].append(float(t))
+                self.trace["q"].append(to_q(y))
+                self.trace["tau_nm"].append(memo(y[:n])[tau_at:tau_at + 2].tolist())
+                self.trace["theta_dot_rad_s"].append(y[n - 2:n].tolist())
+                self.trace["phase"].append(phase)
+
+
 def simulate_step(design: MonopedDesign, delta_l_m: float, x_dot_d_m_s: float,
                   theta_star_rad: float, z0_m: float, l0_m: float,
                   gains: SlipRaibertGains = SlipRaibertGains(), record: bool = False,
                   rtol: float = 1e-8, power: str = "per_joint") -> StepSimulation:
     """Simulate one step of the closed loop from apex to apex and its CoT (eq 6.1).
 
-    The integrated state carries the energy integral of |tau . theta_dot| as its last entry."""
-    dyn = monoped_dynamics()
-    loop = _closed_loop()
-    p = design.as_vector()
-    gamma = design.torque_limit_nm
-    mass, g, L = design.mass_kg, design.g_m_s2, design.leg_length_m
-    leg_pd, kp_pitch, kd_pitch = _pd_gains(design, gains)
-    stiffness = gains.stiffness_dimensionless * mass * g / l0_m
-    tol = {"rtol": rtol, "atol": 1e-10}
+    The integrated state carries the energy integral of |tau . theta_dot| as its last entry.
+    The phases: `_flight_to_touchdown` (eq 6.6), `_stance_to_liftoff` (eqs 6.7, 6.13-6.15),
+    `_flight_to_apex` (eq 6.16)."""
+    step = _Step.of(design, gains, l0_m, record, rtol, power)
+    try:
+        th_td = leg_angles_for(design, l0_m, theta_star_rad)
+        if th_td is None:
+            raise _StepFailed("touchdown pose unreachable")
+        q0 = _apex_pose(step, th_td, z0_m)
+        t_td, y_td = _flight_to_touchdown(step, th_td, q0, x_dot_d_m_s)
+        t_lo, q_lo, dq_lo, energy, l0_minus, v_com_lo = _stance_to_liftoff(step, t_td, y_td,
+                                                                           delta_l_m)
+        theta_td = theta_star_rad + gains.k_theta_rad_per_m_s * (v_com_lo[0] - x_dot_d_m_s)
+        return _flight_to_apex(step, design, t_td, t_lo, q_lo, dq_lo, energy, l0_minus,
+                               theta_td)
+    except _StepFailed as failure:
+        return StepSimulation(False, str(failure))
 
-    th_td = leg_angles_for(design, l0_m, theta_star_rad)
-    if th_td is None:
-        return StepSimulation(False, "touchdown pose unreachable")
+
+def _apex_pose(step: _Step, th_td: np.ndarray, z0_m: float) -> np.ndarray:
+    """The flight coordinates q (5,) at the starting apex: CoM at height z0_m, body level, the
+    leg in its touchdown pose th_td."""
+    dyn, p = step.dyn, step.p
     q_level = np.array([0.0, 0.0, 0.0, th_td[0], th_td[1] - th_td[0]])
     com_offset = np.array(dyn.com(q_level, p)).ravel()  # CoM - hip
     q0 = q_level + np.array([-com_offset[0], z0_m - com_offset[1], 0, 0, 0])
     if float(dyn.foot(q0, p)[1]) <= 0.0:
-        return StepSimulation(False, "foot below ground at apex")
-    trace = {"t_s": [], "q": [], "tau_nm": [], "theta_dot_rad_s": [], "phase": []}
+        raise _StepFailed("foot below ground at apex")
+    return q0
 
-    # packed outputs: flight [dx 0:10, tau 10:12, foot 12:14, com 14:16, dcom 16:18];
-    # stance [dx 0:6, tau 6:8, grf 8:10, CoM - foot 10:12]
-    def flight_memo(th_ref):
-        return _Memo(loop.flight_packed, np.concatenate([th_ref, leg_pd, p, [gamma]]))
 
-    def rhs_of(memo, n, joint_rates, tau_at):
-        def rhs(t, y):
-            out = memo(y[:n])
-            absolute = float(absolute_power(out[tau_at:tau_at + 2], y[joint_rates], power))
-            return np.concatenate([out[:n], [absolute]])
-        return rhs
-
-    def keep(sol, phase, memo, n, tau_at, to_q):
-        if record:
-            for t, y in zip(sol.t, sol.y.T):
-                trace["t_s"].append(float(t))
-                trace["q"].append(to_q(y))
-                trace["tau_nm"].append(memo(y[:n])[tau_at:tau_at + 2].tolist())
-                trace["theta_dot_rad_s"].append(y[n - 2:n].tolist())
-                trace["phase"].append(phase)
-
-    # 1. flight, apex -> touchdown (eq 6.6: the foot reaches the ground)
-    memo = flight_memo(th_td)
+def _flight_to_touchdown(step: _Step, th_td: np.ndarray, q0: np.ndarray,
+                         x_dot_d_m_s: float) -> tuple[float, np.ndarray]:
+    """1. flight, apex -> touchdown (eq 6.6: the foot reaches the ground): (t_td, y_td)."""
+    memo = step.flight_memo(th_td)
 
     def touchdown(t, y):
         return memo(y[:10])[13]
     touchdown.terminal, touchdown.direction = True, -1
     y0 = np.concatenate([q0, [x_dot_d_m_s, 0, 0, 0, 0], [0.0]])
-    sol = solve_ivp(rhs_of(memo, 10, slice(8, 10), 10), (0.0, gains.max_phase_s), y0,
-                    events=touchdown, **tol)
+    sol = solve_ivp(step.rhs_of(memo, 10, slice(8, 10), 10), (0.0, step.gains.max_phase_s), y0,
+                    events=touchdown, **step.tol)
     if sol.status != 1:
-        return StepSimulation(False, "no touchdown")
-    keep(sol, 0, memo, 10, 10, lambda y: y[:5].tolist())
-    t_td = float(sol.t_events[0][0])
-    y_td = sol.y_events[0][0]
+        raise _StepFailed("no touchdown")
+    step.keep(sol, 0, memo, 10, 10, lambda y: y[:5].tolist())
+    return float(sol.t_events[0][0]), sol.y_events[0][0]
+
+
+def _stance_to_liftoff(step: _Step, t_td: float, y_td: np.ndarray, delta_l_m: float):
+    """The touchdown impact, then 2. stance -> liftoff (eq 6.7: vertical GRF zero), the thrust
+    of eq 6.14 in the rest length: (t_lo, q_lo, dq_lo, energy, l0_minus, v_com_lo)."""
+    dyn, p, gains, L = step.dyn, step.p, step.gains, step.L
     energy = float(y_td[10])
     q_td = y_td[:5]
     dq_plus, impulse = impact_velocity(dyn, q_td, y_td[5:10], p)
     if impulse[1] < 0.0:
-        return StepSimulation(False, "negative touchdown impulse")
+        raise _StepFailed("negative touchdown impulse")
     foot_x = float(dyn.foot(q_td, p)[0])
     l0_minus = float(np.linalg.norm(np.array(dyn.com(q_td, p)).ravel()
                                     - np.array(dyn.foot(q_td, p)).ravel()))
-    sref = np.array([l0_minus + delta_l_m, stiffness, kp_pitch, kd_pitch])  # eq 6.14
+    sref = np.array([l0_minus + delta_l_m, step.stiffness, step.kp_pitch,
+                     step.kd_pitch])  # eq 6.14
 
-    # 2. stance -> liftoff (eq 6.7: vertical GRF zero)
-    smemo = _Memo(loop.stance_packed, np.concatenate([sref, p, [gamma]]))
+    smemo = _Memo(step.loop.stance_packed, np.concatenate([sref, p, [step.gamma]]))
 
     def liftoff(t, y):
         return smemo(y[:6])[9]
@@ -335,16 +394,17 @@ def simulate_step(design: MonopedDesign, delta_l_m: float, x_dot_d_m_s: float,
 
     y_st = np.concatenate([q_td[2:], dq_plus[2:], [energy]])
     if smemo(y_st[:6])[9] <= 0.0:
-        return StepSimulation(False, "no vertical GRF at touchdown")
-    sol = solve_ivp(rhs_of(smemo, 6, slice(4, 6), 6), (t_td, t_td + gains.max_phase_s), y_st,
-                    events=(liftoff, knee_straight, com_low), **tol)
+        raise _StepFailed("no vertical GRF at touchdown")
+    sol = solve_ivp(step.rhs_of(smemo, 6, slice(4, 6), 6), (t_td, t_td + gains.max_phase_s),
+                    y_st, events=(liftoff, knee_straight, com_low), **step.tol)
     if sol.status != 1:
-        return StepSimulation(False, "stance did not end")
+        raise _StepFailed("stance did not end")
     if len(sol.t_events[1]):
-        return StepSimulation(False, "leg singular (knee straight) in stance")
+        raise _StepFailed("leg singular (knee straight) in stance")
     if len(sol.t_events[2]):
-        return StepSimulation(False, "CoM fell to the ground in stance")
-    keep(sol, 1, smemo, 6, 6, lambda y: np.array(dyn.q_full(y[:3], foot_x, p)).ravel().tolist())
+        raise _StepFailed("CoM fell to the ground in stance")
+    step.keep(sol, 1, smemo, 6, 6,
+              lambda y: np.array(dyn.q_full(y[:3], foot_x, p)).ravel().tolist())
     t_lo = float(sol.t_events[0][0])
     y_lo = sol.y_events[0][0]
     energy = float(y_lo[6])
@@ -352,14 +412,19 @@ def simulate_step(design: MonopedDesign, delta_l_m: float, x_dot_d_m_s: float,
     dq_lo = np.array(dyn.dq_full(y_lo[:3], y_lo[3:6], p)).ravel()
     v_com_lo = np.array(dyn.dcom(q_lo, dq_lo, p)).ravel()
     if v_com_lo[1] < 0.0:
-        return StepSimulation(False, "liftoff with the CoM falling")
+        raise _StepFailed("liftoff with the CoM falling")
+    return t_lo, q_lo, dq_lo, energy, l0_minus, v_com_lo
 
-    # 3. flight, liftoff -> apex; the leg to the next touchdown pose (eq 6.16)
-    theta_td = theta_star_rad + gains.k_theta_rad_per_m_s * (v_com_lo[0] - x_dot_d_m_s)
+
+def _flight_to_apex(step: _Step, design: MonopedDesign, t_td: float, t_lo: float,
+                    q_lo: np.ndarray, dq_lo: np.ndarray, energy: float, l0_minus: float,
+                    theta_td: float) -> StepSimulation:
+    """3. flight, liftoff -> apex; the leg to the next touchdown pose theta_td (eq 6.16)."""
+    L = step.L
     th_next = leg_angles_for(design, l0_minus, theta_td)
     if th_next is None:
-        return StepSimulation(False, "next touchdown pose unreachable")
-    memo = flight_memo(th_next)
+        raise _StepFailed("next touchdown pose unreachable")
+    memo = step.flight_memo(th_next)
 
     def apex(t, y):
         return memo(y[:10])[17]
@@ -368,13 +433,14 @@ def simulate_step(design: MonopedDesign, delta_l_m: float, x_dot_d_m_s: float,
     def scuff(t, y):
         return memo(y[:10])[13] + 0.01 * L if t > t_lo + 1e-3 else 1.0
     scuff.terminal, scuff.direction = True, -1
-    sol = solve_ivp(rhs_of(memo, 10, slice(8, 10), 10), (t_lo, t_lo + gains.max_phase_s),
-                    np.concatenate([q_lo, dq_lo, [energy]]), events=(apex, scuff), **tol)
+    sol = solve_ivp(step.rhs_of(memo, 10, slice(8, 10), 10),
+                    (t_lo, t_lo + step.gains.max_phase_s),
+                    np.concatenate([q_lo, dq_lo, [energy]]), events=(apex, scuff), **step.tol)
     if sol.status != 1:
-        return StepSimulation(False, "no apex after liftoff")
+        raise _StepFailed("no apex after liftoff")
     if len(sol.t_events[1]):
-        return StepSimulation(False, "foot struck the ground in flight")
-    keep(sol, 2, memo, 10, 10, lambda y: y[:5].tolist())
+        raise _StepFailed("foot struck the ground in flight")
+    step.keep(sol, 2, memo, 10, 10, lambda y: y[:5].tolist())
     t_end = float(sol.t_events[0][0])
     y_end = sol.y_events[0][0]
     energy = float(y_end[10])
@@ -382,12 +448,12 @@ def simulate_step(design: MonopedDesign, delta_l_m: float, x_dot_d_m_s: float,
     com_end, vcom_end = out[14:16], out[16:18]
     x_step = float(com_end[0])  # the CoM started at x = 0
     if x_step <= 0.0:
-        return StepSimulation(False, "no forward progress")
+        raise _StepFailed("no forward progress")
     return StepSimulation(
-        ok=True, failure="", cot=energy / (mass * g * x_step), x_step_m=x_step, t_step_s=t_end,
-        apex_height_end_m=float(com_end[1]), x_dot_end_m_s=float(vcom_end[0]),
+        ok=True, failure="", cot=energy / (step.mass * step.g * x_step), x_step_m=x_step,
+        t_step_s=t_end, apex_height_end_m=float(com_end[1]), x_dot_end_m_s=float(vcom_end[0]),
         phase_durations_s=(t_td, t_lo - t_td, t_end - t_lo),
-        trajectory=_columns(trace) if record else None)
+        trajectory=_columns(step.trace) if step.record else None)
 
 
 def _columns(trace: dict) -> dict:

@@ -95,77 +95,141 @@ class _Problem:
     nodes: int  # collocation points per phase
 
 
-@functools.lru_cache(maxsize=4)
-def _build(mesh: MeshConfig) -> _Problem:
+class _Constraints:
+    """The NLP's constraints g in the order they are added, with their bounds and the kind of
+    each row (the names TrajOptResult.worst_constraint reports)."""
+
+    def __init__(self) -> None:
+        self.g_list: list = []
+        self.lbg: list[float] = []
+        self.ubg: list[float] = []
+        self.names: list[str] = []
+
+    def __call__(self, expr, low, high, name) -> None:
+        expr = ca.vec(expr)
+        self.g_list.append(expr)
+        self.lbg.extend([low] * expr.numel())
+        self.ubg.extend([high] * expr.numel())
+        self.names.extend([name] * expr.numel())
+
+
+@dataclasses.dataclass
+class _Symbols:
+    """The symbols every part of the NLP uses: the parameters (design p, v_avg, Gamma), the
+    collocation matrix and the mesh."""
+
+    dyn: object
+    mesh: MeshConfig
+    A: np.ndarray
+    weights: np.ndarray
+    n_coll: int
+    p: ca.SX
+    v_avg: ca.SX
+    gamma: ca.SX
+    params: ca.SX
+    mass: ca.SX
+    g: ca.SX
+
+
+def _symbols(mesh: MeshConfig) -> _Symbols:
     dyn = monoped_dynamics()
     taus = radau_points(mesh.degree)
     A = integration_matrix(taus)
-    weights = A[-1]
-    K, d = mesh.intervals, mesh.degree
-    n_coll = K * d
     p = ca.SX.sym("p", len(DESIGN_FIELDS))
     v_avg = ca.SX.sym("v_avg")
     gamma = ca.SX.sym("gamma")  # torque limit, Nm
-    params = ca.vertcat(p, v_avg, gamma)
-    mass = p[0] + p[1] + p[2]
-    g = p[DESIGN_FIELDS.index("g_m_s2")]
+    return _Symbols(dyn=dyn, mesh=mesh, A=A, weights=A[-1], n_coll=mesh.intervals * mesh.degree,
+                    p=p, v_avg=v_avg, gamma=gamma, params=ca.vertcat(p, v_avg, gamma),
+                    mass=p[0] + p[1] + p[2], g=p[DESIGN_FIELDS.index("g_m_s2")])
 
+
+@functools.lru_cache(maxsize=4)
+def _build(mesh: MeshConfig) -> _Problem:
+    """The NLP of eq 6.25 on this mesh, the design a parameter, and its IPOPT solver."""
+    S = _symbols(mesh)
     V = _Vars()
-    g_list, lbg, ubg, names = [], [], [], []
-
-    def constrain(expr, low, high, name):
-        expr = ca.vec(expr)
-        g_list.append(expr)
-        lbg.extend([low] * expr.numel())
-        ubg.extend([high] * expr.numel())
-        names.extend([name] * expr.numel())
-
+    constrain = _Constraints()
     energy = 0
     dts = []
     phase_data = []
     for ph, phase in enumerate(PHASES):
-        stance = phase == "stance"
-        nq = 3 if stance else 5
-        X = V.add(f"X{ph}", 2 * nq, n_coll + 1)  # node 0: phase start; node k*d+j: coll points
-        U = V.add(f"U{ph}", 2, n_coll)  # tau / Gamma
-        Acc = V.add(f"A{ph}", nq, n_coll)
-        n_power = 1 if mesh.power == "total" else 2
-        Ppos = V.add(f"Ppos{ph}", n_power, n_coll)
-        Pneg = V.add(f"Pneg{ph}", n_power, n_coll)
-        dt = V.add(f"dt{ph}", 1)
-        dts.append(dt)
-        h = dt / K
-        foot_x = V.add("foot_x", 1) if stance else None
-        for k in range(K):
-            x_start = X[:, k * d]
-            F = []
-            for j in range(d):
-                col = k * d + j
-                x = X[:, col + 1]
-                q, dq = x[:nq], x[nq:]
-                tau = gamma * U[:, col]
-                a = Acc[:, col]
-                if stance:
-                    residual = ca.mtimes(dyn.Hr(q, p), a) + dyn.hr(q, dq, p) \
-                        - ca.vertcat(0, tau)
-                    grf = stance_grf(dyn, q, dq, a, p)
-                    constrain(grf[1] / (mass * g), 0.0, ca.inf, "grf_z >= 0")
-                else:
-                    residual = ca.mtimes(dyn.H(q, p), a) + dyn.h(q, dq, p) \
-                        - ca.vertcat(0, 0, 0, tau)
-                constrain(residual / (mass * g), 0.0, 0.0, f"dynamics {phase}")  # eq 6.4
-                joint_power = tau * dq[nq - 2:]  # tau_i theta_dot_i
-                power = ca.sum1(joint_power) if mesh.power == "total" else joint_power
-                constrain((power - Ppos[:, col] + Pneg[:, col]) / (mass * g), 0.0, 0.0,
-                          "power split")
-                energy += h * weights[j] * ca.sum1(Ppos[:, col] + Pneg[:, col])
-                F.append(ca.vertcat(dq, a))
-            for j in range(d):  # eq 6.23: X_j = X_0 + h sum_i A_ji f_i
-                integral = sum(A[j, i] * F[i] for i in range(d))
-                constrain(X[:, k * d + j + 1] - x_start - h * integral, 0.0, 0.0,
-                          f"collocation {phase}")
-        phase_data.append((phase, X, U, Acc, foot_x))
+        energy = _collocate_phase(S, V, constrain, ph, phase, energy, dts, phase_data)
+    x_step = _transitions(S, V, constrain, dts, phase_data)
+    _table_6_3(constrain, phase_data)
 
+    cost = energy / (S.mass * S.g * x_step)  # eq 6.25 = eq 6.1 over the three phases
+    x_all = V.vector()
+    nlp = {"x": x_all, "p": S.params, "f": cost, "g": ca.vertcat(*constrain.g_list)}
+    # the adaptive barrier update: from Table 6.3's wide random guesses it needed 1.0-12 times
+    # (median 3.3) fewer iterations than the monotone default on 11 solves of the first designs
+    options = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+               "ipopt.max_iter": mesh.max_iter, "ipopt.tol": mesh.tol,
+               "ipopt.mu_strategy": "adaptive"}
+    solver = ca.nlpsol("trajopt", "ipopt", nlp, options)
+    return _Problem(solver=solver, layout=V.layout(), n_x=x_all.numel(),
+                    lbg=np.array(constrain.lbg), ubg=np.array(constrain.ubg),
+                    g_names=constrain.names, mesh=mesh, nodes=S.n_coll)
+
+
+def _collocate_phase(S: _Symbols, V: _Vars, constrain: _Constraints, ph: int, phase: str,
+                     energy, dts: list, phase_data: list):
+    """One phase's variables and its collocation (eqs 6.17-6.24): the dynamics of eq 6.4 and
+    the power split at every collocation point, the GRF >= 0 in stance. Appends the phase's
+    duration to `dts` and (phase, X, U, Acc, foot_x) to `phase_data`; returns `energy` plus the
+    phase's integral of |P|."""
+    dyn, mesh, A, weights, p, gamma = S.dyn, S.mesh, S.A, S.weights, S.p, S.gamma
+    mass, g = S.mass, S.g
+    K, d = mesh.intervals, mesh.degree
+    n_coll = S.n_coll
+    stance = phase == "stance"
+    nq = 3 if stance else 5
+    X = V.add(f"X{ph}", 2 * nq, n_coll + 1)  # node 0: phase start; node k*d+j: coll points
+    U = V.add(f"U{ph}", 2, n_coll)  # tau / Gamma
+    Acc = V.add(f"A{ph}", nq, n_coll)
+    n_power = 1 if mesh.power == "total" else 2
+    Ppos = V.add(f"Ppos{ph}", n_power, n_coll)
+    Pneg = V.add(f"Pneg{ph}", n_power, n_coll)
+    dt = V.add(f"dt{ph}", 1)
+    dts.append(dt)
+    h = dt / K
+    foot_x = V.add("foot_x", 1) if stance else None
+    for k in range(K):
+        x_start = X[:, k * d]
+        F = []
+        for j in range(d):
+            col = k * d + j
+            x = X[:, col + 1]
+            q, dq = x[:nq], x[nq:]
+            tau = gamma * U[:, col]
+            a = Acc[:, col]
+            if stance:
+                residual = ca.mtimes(dyn.Hr(q, p), a) + dyn.hr(q, dq, p) \
+                    - ca.vertcat(0, tau)
+                grf = stance_grf(dyn, q, dq, a, p)
+                constrain(grf[1] / (mass * g), 0.0, ca.inf, "grf_z >= 0")
+            else:
+                residual = ca.mtimes(dyn.H(q, p), a) + dyn.h(q, dq, p) \
+                    - ca.vertcat(0, 0, 0, tau)
+            constrain(residual / (mass * g), 0.0, 0.0, f"dynamics {phase}")  # eq 6.4
+            joint_power = tau * dq[nq - 2:]  # tau_i theta_dot_i
+            power = ca.sum1(joint_power) if mesh.power == "total" else joint_power
+            constrain((power - Ppos[:, col] + Pneg[:, col]) / (mass * g), 0.0, 0.0,
+                      "power split")
+            energy += h * weights[j] * ca.sum1(Ppos[:, col] + Pneg[:, col])
+            F.append(ca.vertcat(dq, a))
+        for j in range(d):  # eq 6.23: X_j = X_0 + h sum_i A_ji f_i
+            integral = sum(A[j, i] * F[i] for i in range(d))
+            constrain(X[:, k * d + j + 1] - x_start - h * integral, 0.0, 0.0,
+                      f"collocation {phase}")
+    phase_data.append((phase, X, U, Acc, foot_x))
+    return energy
+
+
+def _transitions(S: _Symbols, V: _Vars, constrain: _Constraints, dts: list,
+                 phase_data: list):
+    """The apex start, touchdown and its impact map, liftoff, periodicity and the average
+    velocity (section 6.5); returns x_step."""
+    dyn, p, mass, g = S.dyn, S.p, S.mass, S.g
     (_, X0, _, _, _), (_, X1, _, A1, foot_x), (_, X2, _, _, _) = phase_data
     t_step = dts[0] + dts[1] + dts[2]
     x_step = X2[0, -1]
@@ -198,8 +262,12 @@ def _build(mesh: MeshConfig) -> _Problem:
     # Periodicity, x advancing by x_step; the average velocity.
     shift = ca.vertcat(x_step, ca.DM.zeros(9))
     constrain(X2[:, -1] - X0[:, 0] - shift, 0.0, 0.0, "periodicity")
-    constrain(x_step - v_avg * t_step, 0.0, 0.0, "average velocity")
-    # Table 6.3 on the absolute angles and rates at every node.
+    constrain(x_step - S.v_avg * t_step, 0.0, 0.0, "average velocity")
+    return x_step
+
+
+def _table_6_3(constrain: _Constraints, phase_data: list) -> None:
+    """Table 6.3 on the absolute angles and rates at every node."""
     for phase, X, _, _, _ in phase_data:
         off = 0 if phase == "stance" else 2
         nq = 3 if phase == "stance" else 5
@@ -215,18 +283,6 @@ def _build(mesh: MeshConfig) -> _Problem:
                       "Table 6.3 angles")
             constrain(ca.vertcat(w0 / (math.pi / 6 / DT_MIN_S), w1 / (math.pi / 2 / DT_MIN_S),
                                  w2 / (math.pi / 2 / DT_MIN_S)), -1.0, 1.0, "Table 6.3 rates")
-
-    cost = energy / (mass * g * x_step)  # eq 6.25 = eq 6.1 over the three phases
-    x_all = V.vector()
-    nlp = {"x": x_all, "p": params, "f": cost, "g": ca.vertcat(*g_list)}
-    # the adaptive barrier update: from Table 6.3's wide random guesses it needed 1.0-12 times
-    # (median 3.3) fewer iterations than the monotone default on 11 solves of the first designs
-    options = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-               "ipopt.max_iter": mesh.max_iter, "ipopt.tol": mesh.tol,
-               "ipopt.mu_strategy": "adaptive"}
-    solver = ca.nlpsol("trajopt", "ipopt", nlp, options)
-    return _Problem(solver=solver, layout=V.layout(), n_x=x_all.numel(), lbg=np.array(lbg),
-                    ubg=np.array(ubg), g_names=names, mesh=mesh, nodes=n_coll)
 
 
 def _block(layout, vector, name):
