@@ -1,8 +1,9 @@
 cmake_minimum_required(VERSION 3.16)
 project(nabi_msgs)
 
-# Interfaces of the NABi-2 graph, plus the robot model (the single MJCF file that MuJoCo and
-# pinocchio both load) and the small ROS-free Python package `nabi_model` that finds and loads it.
+# Interfaces of the NABi-2 graph, plus the robot model (model/nabi2.xml, the single robot MJCF that
+# pinocchio loads, and model/scene.xml, which includes it on a floor for MuJoCo) and the small
+# ROS-free Python package `nabi_model` that finds and loads it.
 find_package(ament_cmake REQUIRED)
 find_package(ament_cmake_python REQUIRED)
 find_package(rosidl_default_generators REQUIRED)

@@ -3,6 +3,13 @@ NABi-2 (Non-Anthropomorphic Biped, version 2): the one robot model that MuJoCo a
 load (STYLE.md 7). Everything else in the stack (link lengths, masses, stances) is derived from
 this file by name; nothing is copied out of it by hand.
 
+The robot only, as mujoco_menagerie lays a robot out: its bodies, joints, actuators, sensors,
+keyframes, default classes and the physics options its contacts are tuned to (the 2 kHz step:
+the foot solref below is counted in physics steps). pinocchio (nabi_model.model.load_pinocchio)
+and the URDF generator load this file; MuJoCo (nabi_model.model.load_mujoco, the simulator)
+loads scene.xml beside it, which includes this file and adds the world: the floor (a mocap body
+the simulator tilts), the light and the floor's texture.
+
 Facts from the dissertation (Table 3.1, 3.2, section 3.3.1): 11 kg, 0.85 m tall, two legs in the
 sagittal plane (front leg at +x, back leg at -x of base_link), each leg hip yaw (z), hip pitch (y),
 knee (y), point foot, no ankle; all six 670 g BEAR actuators at the hip; knee driven by a 1:1 belt
@@ -70,7 +77,7 @@ Joint limits
   to nearly vertical on either side, used by "rest"); knee continuous (double shin), no limit.
 Contacts
   Only robot-vs-floor contacts (robot geoms contype 1 conaffinity 0, floor contype 0
-  conaffinity 1): no self-collision, the legs being in one plane by design. Friction 1 with
+  conaffinity 1 in scene.xml): no self-collision, the legs being in one plane by design. Friction 1 with
   elliptic cones; foot contacts stiffer than MuJoCo's default (solref time constant 4 ms = 8
   physics steps) so the feet sink well under a millimetre when standing.
 
@@ -142,15 +149,7 @@ exactly one foot radius above the floor
     <numeric name="max_joint_velocity_rad_s" data="31.4"/>
   </custom>
 
-  <asset>
-    <texture name="grid" type="2d" builtin="checker" width="512" height="512"
-             rgb1="0.25 0.3 0.35" rgb2="0.35 0.4 0.45"/>
-    <material name="grid" texture="grid" texrepeat="1 1" texuniform="true" reflectance="0.1"/>
-  </asset>
-
   <worldbody>
-    <light name="sun" pos="0 0 3" dir="0 0 -1" directional="true"/>
-
     <body name="base_link" pos="0 0 0.75" childclass="nabi2">
       <freejoint name="root"/>
       <inertial pos="0 0 0" mass="8.8" diaginertia="0.06157 0.1639 0.1365"/>
@@ -199,12 +198,6 @@ exactly one foot radius above the floor
           </body>
         </body>
       </body>
-    </body>
-    <!-- The ground is a mocap body (after the robot: pinocchio takes the first body as the root) so the simulator can tilt it during a run (Fig 3.7a): MuJoCo
-         moves mocap bodies kinematically, and static world geoms are never re-posed. -->
-    <body name="ground" mocap="true">
-      <geom name="floor" type="plane" size="0 0 0.05" material="grid" contype="0" conaffinity="1"
-            condim="3" friction="1 0.005 0.0001"/>
     </body>
   </worldbody>
 

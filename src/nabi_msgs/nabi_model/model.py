@@ -1,8 +1,11 @@
-"""Find and load the NABi-2 MJCF (``model/nabi2.xml``) into MuJoCo and pinocchio. No ROS.
+"""Find and load the NABi-2 MJCF into MuJoCo and pinocchio. No ROS.
 
-The MJCF is the single source of truth (STYLE.md 7): both libraries load the same file, and
-everything is looked up by name (`nabi_model.names`). This module also converts the generalised
-coordinates between the two libraries, which differ in two ways for the free-flyer root:
+The MJCF is the single source of truth (STYLE.md 7), laid out as mujoco_menagerie lays out a
+robot: ``model/nabi2.xml`` holds the robot alone (`model_path`, what pinocchio and the URDF
+generator load) and ``model/scene.xml`` includes it and adds the world, the floor and the light
+(`scene_path`, what MuJoCo loads by default). Everything is looked up by name
+(`nabi_model.names`). This module also converts the generalised coordinates between the two
+libraries, which differ in two ways for the free-flyer root:
 
 =================  =================================  ==========================================
                    MuJoCo ``qpos`` (13) / ``qvel`` (12)  pinocchio ``q`` (13) / ``v`` (12)
@@ -38,11 +41,17 @@ if TYPE_CHECKING:  # pragma: no cover - typing only
     import pinocchio
 
 MODEL_PATH_ENV = "NABI_MODEL_PATH"
-"""Environment variable that, when set, overrides where the MJCF is looked for."""
+"""Environment variable that, when set, overrides where the robot MJCF is looked for."""
+
+SCENE_PATH_ENV = "NABI_SCENE_PATH"
+"""Environment variable that, when set, overrides where the scene MJCF is looked for."""
 
 PACKAGE_NAME = "nabi_msgs"
 MODEL_RELPATH = Path("model") / "nabi2.xml"
-"""Path of the MJCF inside the package share directory and inside the source package."""
+"""Path of the robot MJCF inside the package share directory and inside the source package."""
+
+SCENE_RELPATH = Path("model") / "scene.xml"
+"""Path of the scene MJCF (the robot file included, plus the floor) beside the robot's."""
 
 IMU_SENSOR_NAMES = ("imu_quat", "imu_gyro", "imu_accel")
 """MuJoCo sensors at the imu site: framequat (w, x, y, z; imu to world), gyro (rad/s, imu frame),
@@ -57,7 +66,7 @@ NV_FREE = 6
 
 
 def model_path() -> Path:
-    """Path of ``nabi2.xml``.
+    """Path of ``nabi2.xml``, the robot alone (what pinocchio loads).
 
     Looked up in this order: the ``NABI_MODEL_PATH`` environment variable (used as is, must
     exist); the installed package (``share/nabi_msgs/model/nabi2.xml`` from the ament index);
@@ -67,11 +76,28 @@ def model_path() -> Path:
         ModelError: the file named by ``NABI_MODEL_PATH`` does not exist, or neither the
             installed nor the source-tree file exists.
     """
-    override = os.environ.get(MODEL_PATH_ENV)
+    return _find(MODEL_RELPATH, MODEL_PATH_ENV)
+
+
+def scene_path() -> Path:
+    """Path of ``scene.xml``, the robot on its floor (what MuJoCo loads).
+
+    Looked up as `model_path` looks up the robot, with ``NABI_SCENE_PATH`` as the override
+    and ``model/scene.xml`` in place of ``model/nabi2.xml``.
+
+    Raises:
+        ModelError: the file named by ``NABI_SCENE_PATH`` does not exist, or neither the
+            installed nor the source-tree file exists.
+    """
+    return _find(SCENE_RELPATH, SCENE_PATH_ENV)
+
+
+def _find(relpath: Path, env: str) -> Path:
+    override = os.environ.get(env)
     if override:
         path = Path(override).expanduser()
         if not path.is_file():
-            raise ModelError(f"{MODEL_PATH_ENV}={override!r} is not a file")
+            raise ModelError(f"{env}={override!r} is not a file")
         return path
 
     tried = []
@@ -82,7 +108,7 @@ def model_path() -> Path:
         pass
     else:
         try:
-            installed = Path(get_package_share_directory(PACKAGE_NAME)) / MODEL_RELPATH
+            installed = Path(get_package_share_directory(PACKAGE_NAME)) / relpath
         except (PackageNotFoundError, LookupError, ValueError, OSError):
             # not in the index, or no AMENT_PREFIX_PATH at all (OSError)
             pass
@@ -91,16 +117,16 @@ def model_path() -> Path:
                 return installed
             tried.append(installed)
 
-    source = Path(__file__).resolve().parents[1] / MODEL_RELPATH
+    source = Path(__file__).resolve().parents[1] / relpath
     if source.is_file():
         return source
     tried.append(source)
     raise ModelError("robot model not found; tried " + ", ".join(str(p) for p in tried)
-                     + f" (set {MODEL_PATH_ENV} to override)")
+                     + f" (set {env} to override)")
 
 
-def _resolve(path: str | os.PathLike | None) -> Path:
-    resolved = model_path() if path is None else Path(path)
+def _resolve(path: str | os.PathLike | None, default=model_path) -> Path:
+    resolved = default() if path is None else Path(path)
     if not resolved.is_file():
         raise ModelError(f"robot model {str(resolved)!r} does not exist")
     return resolved
@@ -110,7 +136,8 @@ def load_mujoco(path: str | os.PathLike | None = None, *, check: bool = True) ->
     """Compile the MJCF into a MuJoCo model.
 
     Args:
-        path: MJCF file; default `model_path()`.
+        path: MJCF file; default `scene_path()` (the robot on its floor); `model_path()` gives
+            the robot alone.
         check: run `check_mujoco_model` (every name the stack relies on is present).
 
     Raises:
@@ -118,7 +145,7 @@ def load_mujoco(path: str | os.PathLike | None = None, *, check: bool = True) ->
     """
     import mujoco
 
-    resolved = _resolve(path)
+    resolved = _resolve(path, scene_path)
     try:
         mj_model = mujoco.MjModel.from_xml_path(str(resolved))
     except ValueError as err:  # mujoco raises ValueError on XML / compile errors
@@ -129,10 +156,11 @@ def load_mujoco(path: str | os.PathLike | None = None, *, check: bool = True) ->
 
 
 def load_pinocchio(path: str | os.PathLike | None = None) -> pinocchio.Model:
-    """Build the pinocchio model from the same MJCF, with a free-flyer root.
+    """Build the pinocchio model from the robot MJCF, with a free-flyer root.
 
-    The MJCF ``<freejoint>`` becomes pinocchio's JointModelFreeFlyer (joint 1); the sites become
-    OP_FRAMEs of the same names (``imu``, ``front_foot``, ``back_foot``) and the keyframes
+    The default file is `model_path()`, the robot alone: the floor, in the scene, stays out of
+    pinocchio's model. The MJCF ``<freejoint>`` becomes pinocchio's JointModelFreeFlyer
+    (joint 1); the sites become OP_FRAMEs of the same names (``imu``, ``front_foot``, ``back_foot``) and the keyframes
     become ``model.referenceConfigurations`` (in pinocchio's x, y, z, w quaternion order).
 
     Raises:

@@ -248,6 +248,32 @@ def test_model_path_env_override(monkeypatch, tmp_path):
         nm.load_mujoco(tmp_path / "missing.xml")
 
 
+def test_scene_path_env_override(monkeypatch, tmp_path):
+    monkeypatch.delenv(nm.SCENE_PATH_ENV, raising=False)
+    source = nm.scene_path()
+    assert source.parent == nm.model_path().parent  # it includes the robot file beside it
+    monkeypatch.setenv(nm.SCENE_PATH_ENV, str(tmp_path / "missing_scene.xml"))
+    with pytest.raises(ModelError, match="missing_scene.xml"):
+        nm.scene_path()
+    with pytest.raises(ModelError, match="missing_scene.xml"):
+        nm.load_mujoco()
+
+
+def test_the_scene_is_the_robot_plus_the_floor(mj_model, pin_model):
+    """The mujoco_menagerie layout: MuJoCo's scene holds the robot and then the ground; the robot
+    file alone (what pinocchio loads) has no world in it."""
+    robot = nm.load_mujoco(nm.model_path())
+    assert mj_model.nbody == robot.nbody + 1 and mj_model.body(mj_model.nbody - 1).name == "ground"
+    assert mj_model.ngeom == robot.ngeom + 1 and mj_model.geom(mj_model.ngeom - 1).name == "floor"
+    for name in ("body_mass", "body_pos", "body_inertia", "geom_size", "dof_armature",
+                 "dof_damping", "actuator_ctrlrange", "key_qpos"):
+        n = len(getattr(robot, name))
+        np.testing.assert_array_equal(getattr(mj_model, name)[:n], getattr(robot, name), name)
+    assert (mj_model.opt.timestep, mj_model.opt.integrator) == (robot.opt.timestep,
+                                                                robot.opt.integrator)
+    assert robot.nlight == 0 and not any(f.name in ("ground", "floor") for f in pin_model.frames)
+
+
 def test_check_names_what_is_missing(mj_model):
     xml = nm.model_path().read_text()
     broken = mujoco.MjModel.from_xml_string(

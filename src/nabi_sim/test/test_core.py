@@ -21,13 +21,16 @@ LIFTED_Q = np.array([0.0, 0.3, -1.4, 0.0, -0.3, 1.4])
 
 @pytest.fixture(scope="module")
 def welded_model_path(tmp_path_factory):
-    """The robot model with its base welded where the keyframe 'stand' puts it: a fixed-base rig."""
+    """The scene with the robot's base welded where the keyframe 'stand' puts it: a fixed-base
+    rig. The welded robot is written as nabi2.xml beside a copy of scene.xml, which includes it."""
     xml = nabi_model.model_path().read_text()
     weld = ('<equality><weld body1="base_link" '
             'solref="0.002 1"/></equality>\n</mujoco>')
     assert xml.rstrip().endswith("</mujoco>")
-    path = tmp_path_factory.mktemp("model") / "nabi2_welded.xml"
-    path.write_text(xml.rstrip()[: -len("</mujoco>")] + weld)
+    folder = tmp_path_factory.mktemp("model")
+    (folder / nabi_model.model_path().name).write_text(xml.rstrip()[: -len("</mujoco>")] + weld)
+    path = folder / "scene_welded.xml"
+    path.write_text(nabi_model.scene_path().read_text())
     return path
 
 
