@@ -20,7 +20,6 @@ import argparse
 import math
 import os
 import shutil
-import signal
 import sys
 import tempfile
 import threading
@@ -31,6 +30,8 @@ from nabi_model.names import GAIT_NAMES
 from nabi_model.realtime import with_cpu_idle
 
 from nabi_bringup import start_robot, start_sim
+from nabi_bringup.start_common import (graph_stopped, install_dir, refuse_missing, start_all,
+                                       stop_on_signals)
 from nabi_bringup.start_sim import namespace_arg
 from nabi_bringup.supervisor import STAGE_OBSERVER, NodeSpec, Supervisor
 
@@ -219,20 +220,15 @@ def main(argv: list[str] | None = None) -> int:
 
 def _run(args: argparse.Namespace, config_file: Path, port_dir: Path) -> int:
     from nabi_hw.config import load_hardware_config
-    install = Path(os.environ.get("NABI_WORKSPACE", ".")) / "install"
-    supervisor = Supervisor(install)
+    supervisor = Supervisor(install_dir())
     report = Path(args.report).absolute() if args.report else None
     world = world_spec(args, config_file, report)
     robot = start_robot.graph(config_file, args.namespace, args.scheduling, args.cpu_idle)
     specs = [world, *robot] + ([recorder_spec(args)] if args.record else [])
     present, missing = supervisor.available(specs)
-    if missing:
-        names = ", ".join(f"{s.name} ({s.package}/{s.executable})" for s in missing)
-        print(f"[nabi] hil: not built: {names}; run scripts/nabi build. Nothing started.",
-              file=sys.stderr, flush=True)
+    if refuse_missing("hil", missing):
         return 1
-    signal.signal(signal.SIGINT, supervisor.request_stop)
-    signal.signal(signal.SIGTERM, supervisor.request_stop)
+    stop_on_signals(supervisor)
     supervisor.start(world)
     # --duration ends the run from here, not in the world: the graph then stops in stages --
     # controller and estimator, the managers (damping their chains), and the world last, so
@@ -254,8 +250,7 @@ def _run(args: argparse.Namespace, config_file: Path, port_dir: Path) -> int:
                   file=sys.stderr, flush=True)
             return outcome.exit_code or 1
         time.sleep(0.05)
-    for spec in specs[1:]:
-        supervisor.start(spec)
+    start_all(supervisor, specs[1:])
     operator = None
     if not args.no_arm:
         from nabi_bringup.hil_operator import HilOperator
@@ -267,9 +262,7 @@ def _run(args: argparse.Namespace, config_file: Path, port_dir: Path) -> int:
             timer.cancel()
         if operator is not None:
             operator.close()
-    stream = sys.stderr if outcome.exit_code else sys.stdout
-    print(f"[nabi] graph stopped: {outcome.reason}", file=stream, flush=True)
-    return outcome.exit_code
+    return graph_stopped(outcome)
 
 
 if __name__ == "__main__":

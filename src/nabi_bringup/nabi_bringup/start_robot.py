@@ -16,7 +16,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import os
-import signal
 import sys
 from pathlib import Path
 
@@ -25,6 +24,8 @@ from nabi_model.names import LEG_NAMES
 from nabi_model.realtime import with_cpu_idle
 
 from nabi_bringup import start_sim
+from nabi_bringup.start_common import (graph_stopped, install_dir, refuse_missing, start_all,
+                                       stop_on_signals)
 from nabi_bringup.supervisor import STAGE_COMMAND, STAGE_ROBOT, NodeSpec, Supervisor
 
 def _spec(name: str, executable: str, module: str, ros_args: list[str]) -> NodeSpec:
@@ -133,8 +134,7 @@ def main(argv: list[str] | None = None) -> int:
               f"connected and powered? Nothing started, nothing commanded.",
               file=sys.stderr, flush=True)
         return 2
-    install = Path(os.environ.get("NABI_WORKSPACE", ".")) / "install"
-    supervisor = Supervisor(install)
+    supervisor = Supervisor(install_dir())
     config_dir = args.config_dir or default_config_dir()
     problems = start_sim.config_problems(config_dir, list(YAML_FILES), default_config_dir())
     if problems:
@@ -142,19 +142,11 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     present, missing = supervisor.available(graph(config_file, args.namespace, args.scheduling, args.cpu_idle,
                                                   config_dir))
-    if missing:
-        names = ", ".join(f"{s.name} ({s.package}/{s.executable})" for s in missing)
-        print(f"[nabi] robot: not built: {names}; run scripts/nabi build. Nothing started.",
-              file=sys.stderr, flush=True)
+    if refuse_missing("robot", missing):
         return 1
-    signal.signal(signal.SIGINT, supervisor.request_stop)
-    signal.signal(signal.SIGTERM, supervisor.request_stop)
-    for spec in present:
-        supervisor.start(spec)
-    outcome = supervisor.wait()
-    stream = sys.stderr if outcome.exit_code else sys.stdout
-    print(f"[nabi] graph stopped: {outcome.reason}", file=stream, flush=True)
-    return outcome.exit_code
+    stop_on_signals(supervisor)
+    start_all(supervisor, present)
+    return graph_stopped(supervisor.wait())
 
 
 if __name__ == "__main__":

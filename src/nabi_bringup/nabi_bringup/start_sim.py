@@ -16,14 +16,13 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
-import os
-import signal
 import sys
 from pathlib import Path
 
 from nabi_model.names import GAIT_NAMES
 from nabi_model.realtime import CPU_IDLE_CHOICES, with_cpu_idle
 
+from nabi_bringup.start_common import graph_stopped, install_dir, start_all, stop_on_signals
 from nabi_bringup.supervisor import (EXIT_CONFIGURATION, STAGE_COMMAND, STAGE_OBSERVER, STAGE_ROBOT,
                                      NodeSpec, Supervisor)
 
@@ -68,7 +67,7 @@ def default_config_dir() -> Path:
         from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
         return Path(get_package_share_directory("nabi_bringup")) / "config"
     except (ImportError, PackageNotFoundError, LookupError):
-        return Path(os.environ.get("NABI_WORKSPACE", ".")) / "install" / "share" / "nabi_bringup" / "config"
+        return install_dir() / "share" / "nabi_bringup" / "config"
 
 
 def config_problems(config_dir: Path, nodes: list[str], shipped_dir: Path | None = None) -> list[str]:
@@ -345,7 +344,6 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(sys.argv[1:] if argv is None else argv)
-    install = Path(os.environ.get("NABI_WORKSPACE", ".")) / "install"
     config_dir = args.config_dir or default_config_dir()
     alarm = None
 
@@ -359,7 +357,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"[nabi] sim: {problem}", file=sys.stderr, flush=True)
         print("[nabi] sim: configuration refused; nothing started", file=sys.stderr, flush=True)
         return EXIT_CONFIGURATION
-    supervisor = Supervisor(install, damping_grace_s=args.damping_grace, on_failure=on_failure)
+    supervisor = Supervisor(install_dir(), damping_grace_s=args.damping_grace, on_failure=on_failure)
     present, missing = supervisor.available(graph(args, config_dir))
     for spec in missing:
         print(f"[nabi] not there yet: {spec.name} ({spec.package}/{spec.executable}), "
@@ -369,10 +367,8 @@ def main(argv: list[str] | None = None) -> int:
               f"nodes present: {', '.join(s.name for s in present) or 'none'}. Nothing started.",
               file=sys.stderr, flush=True)
         return 1
-    signal.signal(signal.SIGINT, supervisor.request_stop)
-    signal.signal(signal.SIGTERM, supervisor.request_stop)
-    for spec in present:
-        supervisor.start(spec)
+    stop_on_signals(supervisor)
+    start_all(supervisor, present)
     try:
         from nabi_bringup.graph_alarm import GraphAlarm
         alarm = GraphAlarm(args.namespace, sim_time=True)
@@ -384,9 +380,7 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         if alarm is not None:
             alarm.close()
-    stream = sys.stderr if outcome.exit_code else sys.stdout
-    print(f"[nabi] graph stopped: {outcome.reason}", file=stream, flush=True)
-    return outcome.exit_code
+    return graph_stopped(outcome)
 
 
 if __name__ == "__main__":
