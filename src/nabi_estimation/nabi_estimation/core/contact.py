@@ -188,7 +188,6 @@ class ContactDetector:
                 enables the deviation test.
             external_contact: (N_LEGS,) bool from the gait state; overrides the evidence.
         """
-        cfg = self.config
         q = np.asarray(q_joints_rad, dtype=float)
         s, J = self._feet.compute(q)
         f_list = self._forces_list(J.tolist(), np.asarray(tau_joints_nm, dtype=float).tolist())
@@ -198,6 +197,32 @@ class ContactDetector:
         else:
             fn = [f[2] for f in f_list]
         f_B, normal = np.array(f_list), np.array(fn)
+        sp = self._foot_speeds(s, J, dq_joints_rad_s, R_WB, v_base_world_m_s, omega_base_rad_s)
+        speed = np.array(sp)
+        deviation = np.full(N_LEGS, np.nan)
+        if p_foot_ref_B is not None:
+            deviation = np.linalg.norm(s - np.asarray(p_foot_ref_B, dtype=float), axis=1)
+        previous = list(self._state)
+        if external_contact is not None:
+            ext = [bool(v) for v in np.asarray(external_contact).ravel()]
+            if len(ext) != N_LEGS:
+                raise ValueError(f"external_contact needs {N_LEGS} flags, got {external_contact!r}")
+            for i in range(N_LEGS):
+                if ext[i] != self._state[i]:
+                    self._state[i] = ext[i]
+                    self._since_state[i] = stamp_s
+                self._since_evidence[i] = None
+        else:
+            self._decide(stamp_s, fn, sp, deviation.tolist())
+        state = np.array(self._state, dtype=bool)
+        prev = np.array(previous, dtype=bool)
+        return ContactEstimate(stamp_s, state, normal, f_B, speed, deviation, state & ~prev,
+                               prev & ~state, external_contact is not None)
+
+    @staticmethod
+    def _foot_speeds(s, J, dq_joints_rad_s, R_WB, v_base_world_m_s, omega_base_rad_s) -> list:
+        """Each foot's speed in W, |v_B + R_WB (J dq + w x s)| (the foot speed test of `update`);
+        NaN for every foot without a base velocity."""
         sp = [math.nan] * N_LEGS
         if v_base_world_m_s is not None:   # |v_B + R_WB (J dq + w x s)| per foot, in floats
             (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = (
@@ -216,44 +241,30 @@ class ContactDetector:
                 ey = vy + r10 * ux + r11 * uy + r12 * uz
                 ez = vz + r20 * ux + r21 * uy + r22 * uz
                 sp[i] = math.sqrt(ex * ex + ey * ey + ez * ez)
-        speed = np.array(sp)
-        deviation = np.full(N_LEGS, np.nan)
-        if p_foot_ref_B is not None:
-            deviation = np.linalg.norm(s - np.asarray(p_foot_ref_B, dtype=float), axis=1)
-        previous = list(self._state)
-        if external_contact is not None:
-            ext = [bool(v) for v in np.asarray(external_contact).ravel()]
-            if len(ext) != N_LEGS:
-                raise ValueError(f"external_contact needs {N_LEGS} flags, got {external_contact!r}")
-            for i in range(N_LEGS):
-                if ext[i] != self._state[i]:
-                    self._state[i] = ext[i]
-                    self._since_state[i] = stamp_s
-                self._since_evidence[i] = None
-        else:
-            dev = deviation.tolist()
-            for i in range(N_LEGS):
-                moving = sp[i] > cfg.max_stance_foot_speed_m_s   # False when NaN (unknown)
-                if moving and fn[i] > (cfg.force_off_n if self._state[i] else cfg.force_on_n):
-                    # the speed overrules a force that says "standing": for a moment (a flying
-                    # leg's torques), not for good (a base velocity that ran off)
-                    if self._since_veto[i] is None:
-                        self._since_veto[i] = stamp_s
-                    moving = stamp_s - self._since_veto[i] <= cfg.max_speed_veto_s
-                else:
-                    self._since_veto[i] = None
-                deviated = dev[i] > cfg.deviation_on_m
-                if self._state[i]:
-                    evidence = (fn[i] < cfg.force_off_n and not deviated) or moving
-                    debounce, dwell = cfg.liftoff_debounce_s, cfg.min_stance_s
-                else:
-                    evidence = (fn[i] > cfg.force_on_n and not moving) or deviated
-                    debounce, dwell = cfg.touchdown_debounce_s, cfg.min_swing_s
-                self._advance(i, evidence, stamp_s, debounce, dwell)
-        state = np.array(self._state, dtype=bool)
-        prev = np.array(previous, dtype=bool)
-        return ContactEstimate(stamp_s, state, normal, f_B, speed, deviation, state & ~prev,
-                               prev & ~state, external_contact is not None)
+        return sp
+
+    def _decide(self, stamp_s: float, fn: list, sp: list, dev: list) -> None:
+        """Advance each foot's state machine on the evidence (normal force ``fn``, foot speed
+        ``sp``, deviation ``dev``, per foot; `update`)."""
+        cfg = self.config
+        for i in range(N_LEGS):
+            moving = sp[i] > cfg.max_stance_foot_speed_m_s   # False when NaN (unknown)
+            if moving and fn[i] > (cfg.force_off_n if self._state[i] else cfg.force_on_n):
+                # the speed overrules a force that says "standing": for a moment (a flying
+                # leg's torques), not for good (a base velocity that ran off)
+                if self._since_veto[i] is None:
+                    self._since_veto[i] = stamp_s
+                moving = stamp_s - self._since_veto[i] <= cfg.max_speed_veto_s
+            else:
+                self._since_veto[i] = None
+            deviated = dev[i] > cfg.deviation_on_m
+            if self._state[i]:
+                evidence = (fn[i] < cfg.force_off_n and not deviated) or moving
+                debounce, dwell = cfg.liftoff_debounce_s, cfg.min_stance_s
+            else:
+                evidence = (fn[i] > cfg.force_on_n and not moving) or deviated
+                debounce, dwell = cfg.touchdown_debounce_s, cfg.min_swing_s
+            self._advance(i, evidence, stamp_s, debounce, dwell)
 
     def _advance(self, i: int, evidence: bool, stamp_s: float, debounce_s: float,
                  dwell_s: float) -> None:
