@@ -51,8 +51,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from nabi_estimation.core.ekf import (_POSE_IDX, ERR_BF, ERR_BW, ERR_FOOT, ERR_PHI, ERR_R, ERR_V, N_ERR,
-                                      N_LEGS, LegImuEkf)
+from nabi_estimation.core.ekf import LegImuEkf
+from nabi_estimation.core.ekf_model import (_POSE_IDX, ERR_BF, ERR_BW, ERR_FOOT, ERR_PHI, ERR_R, ERR_V,
+                                            N_ERR, N_LEGS)
 from nabi_estimation.core.so3 import exp_jr_flat, skew
 
 _G_COLS = 3 * (4 + N_LEGS)   # noise inputs: n_w, n_f, n_d (per foot), n_bf, n_bw
