@@ -3,7 +3,8 @@
 Method: Bloesch et al. 2012 ("State estimation for legged robots: consistent fusion of leg
 kinematics and IMU"), as used on NABi-2 in dissertation sections 4.5-4.6 (eqs 4.42-4.62). No ROS.
 This module holds the equations and their plain numpy reference implementations (the state
-layout, `EkfState`, `boxplus` / `boxminus`, `propagate_nominal`, `predicted_foot_measurement`);
+layout, `EkfState`, `boxplus` / `boxminus`, `propagate_nominal` and its Jacobian
+`transition_jacobian`, `predicted_foot_measurement` and its Jacobian `foot_measurement_jacobian`);
 `ekf.LegImuEkf` runs the same model in its optimised per-sample path (`ekf_predict`,
 `ekf_update`), and the tests check the two agree.
 
@@ -76,7 +77,7 @@ import numpy as np
 
 from nabi_model.names import LEG_NAMES
 
-from nabi_estimation.core.so3 import exp_so3, log_so3
+from nabi_estimation.core.so3 import exp_so3, log_so3, right_jacobian, skew
 
 N_LEGS = len(LEG_NAMES)
 N_ERR = 9 + 3 * N_LEGS + 6
@@ -155,3 +156,39 @@ def propagate_nominal(state: EkfState, dt_s: float, gyro_rad_s, accel_m_s2,
 def predicted_foot_measurement(state: EkfState) -> np.ndarray:
     """h(x) of eq 4.62: s_i = R_WB^T (p_i - r), shape (N_LEGS, 3), base frame, m."""
     return (state.foot_position_m - state.position_m) @ state.R_WB
+
+
+def transition_jacobian(state: EkfState, dt_s: float, gyro_rad_s, accel_m_s2) -> np.ndarray:
+    """Reference F (N_ERR, N_ERR) of `propagate_nominal` in the error state (4.45), the module
+    docstring's: identity but for F[r, v] = dt I, F[r, phi] = -dt^2/2 R f^x,
+    F[r, b_f] = -dt^2/2 R, F[v, phi] = -dt R f^x, F[v, b_f] = -dt R, F[phi, phi] = exp(dt w)^T,
+    F[phi, b_w] = -dt J_r(dt w), with f = f~ - b_f, w = w~ - b_w. `LegImuEkf.transition_jacobian`
+    is the hot path's; the tests check they agree."""
+    f = np.asarray(accel_m_s2, dtype=float) - state.accel_bias_m_s2
+    w = np.asarray(gyro_rad_s, dtype=float) - state.gyro_bias_rad_s
+    R = state.R_WB
+    R_fx = R @ skew(f)
+    F = np.eye(N_ERR)
+    F[ERR_R, ERR_V] = dt_s * np.eye(3)
+    F[ERR_R, ERR_PHI] = -0.5 * dt_s ** 2 * R_fx
+    F[ERR_R, ERR_BF] = -0.5 * dt_s ** 2 * R
+    F[ERR_V, ERR_PHI] = -dt_s * R_fx
+    F[ERR_V, ERR_BF] = -dt_s * R
+    F[ERR_PHI, ERR_PHI] = exp_so3(dt_s * w).T
+    F[ERR_PHI, ERR_BW] = -dt_s * right_jacobian(dt_s * w)
+    return F
+
+
+def foot_measurement_jacobian(state: EkfState, legs=tuple(range(N_LEGS))) -> np.ndarray:
+    """Reference H (3 len(legs), N_ERR) of `predicted_foot_measurement` for the feet ``legs``
+    (4.62): H_i = [-R^T, 0, s_i^x, R^T in foot i's columns, 0, 0], s_i = R^T (p_i - r) (a foot
+    that has not rolled since touchdown; `LegImuEkf.measurement_jacobian` is the hot path's)."""
+    R = state.R_WB
+    s = predicted_foot_measurement(state)
+    H = np.zeros((3 * len(legs), N_ERR))
+    for k, i in enumerate(legs):
+        rows = slice(3 * k, 3 * k + 3)
+        H[rows, ERR_R] = -R.T
+        H[rows, ERR_PHI] = skew(s[i])
+        H[rows, ERR_FOOT[i]] = R.T
+    return H
