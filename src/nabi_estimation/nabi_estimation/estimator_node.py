@@ -1,5 +1,8 @@
 """estimator_node: the EKF (or the kinematic baseline) over imu/data and joint_states. Thin.
 
+Every kind is run through one interface (`nabi_estimation.core.estimator.Estimator`, built by
+`kinds.make_estimator`): the node does not ask which kind it runs.
+
 Callbacks store: IMU samples go into a queue, joint states into a history (1 s). The
 loop runs one filter step per IMU sample, in order, with the joint state of that sample's time
 (the newest stamped at or before it: a process that falls behind still fuses each IMU sample
@@ -55,10 +58,9 @@ from nabi_ros.cdr import (FootContactEncoder, JointStateDecoder, OdometryEncoder
                           decode_imu, encode_diagnostic_array, encode_estimator_status, split_stamp)
 
 from nabi_estimation.core.contact import ContactDetector
-from nabi_estimation.core.ekf import NOISE_MODELS, EkfConfig, LegImuEkf, noise_model
-from nabi_estimation.core.invariant_ekf import InvariantEkf
+from nabi_estimation.core.ekf import NOISE_MODELS, EkfConfig, noise_model
 from nabi_estimation.core.foot_kinematics import FootKinematics
-from nabi_estimation.core.kinematic_estimator import KinematicEstimator
+from nabi_estimation.core.kinds import ESTIMATORS, make_estimator
 from nabi_estimation.core.so3 import quat_xyzw_to_matrix
 
 STATE_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
@@ -69,14 +71,13 @@ STATE_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
 # the acknowledgements a reliable reader sends
 IMU_QOS = QoSProfile(depth=800, reliability=ReliabilityPolicy.BEST_EFFORT)
 JOINT_QOS = QoSProfile(depth=2000, reliability=ReliabilityPolicy.BEST_EFFORT)
-FILTERS = {"ekf": LegImuEkf, "invariant_ekf": InvariantEkf}
 
 
 class EstimatorNode(Node):
     NODE_PARAMS = {
         # name: (default, description, range or choices) -- nabi_ros.parameters
         "estimator": ("ekf", "ekf (Bloesch 2012, chapter 4.5), invariant_ekf (Hartley et al. 2020, "
-                             "on the same inputs) or kinematic (4.6)", (*FILTERS, "kinematic")),
+                             "on the same inputs) or kinematic (4.6)", tuple(ESTIMATORS)),
         "contact_source": ("proprioception", "proprioception (ContactDetector) or ground_truth "
                                              "(sim/contacts)", ("proprioception", "ground_truth")),
         "status_rate_hz": (50.0, "estimator/status rate [Hz]", (1.0, 1000.0)),
@@ -118,10 +119,7 @@ class EstimatorNode(Node):
         # one pinocchio pass per sample, shared by the contact detector and the filter (both
         # evaluate the feet at the same joint angles)
         feet = FootKinematics(kinematics)
-        self.flat_ground = config.flat_ground
-        self.is_filter = self.kind in FILTERS   # the EKFs share one interface; the baseline has its own
-        self.filter = (FILTERS[self.kind](kinematics, config, foot_kinematics=feet) if self.is_filter
-                       else KinematicEstimator(kinematics, foot_kinematics=feet))
+        self.filter = make_estimator(self.kind, kinematics, config, foot_kinematics=feet)
         self.detector = ContactDetector(kinematics, foot_kinematics=feet)
         self._frames = LinkFrames(load_pinocchio())
         self.tuning = ConfigTuning(self, config, "ekf.")  # ros2 param set: taken between steps
@@ -176,7 +174,7 @@ class EstimatorNode(Node):
         self._last_tf_s = -math.inf
         self._health_reason = ""
         self.get_logger().info(f"{self.kind} estimator, contacts from {self.contact_source}"
-                               + (", flat ground" if self.is_filter and self.flat_ground else ""))
+                               + (", flat ground" if self.filter.flat_ground else ""))
 
     # --- callbacks store ---------------------------------------------------------------------
     def _on_imu_bytes(self, data: bytes) -> None:
@@ -282,9 +280,11 @@ class EstimatorNode(Node):
         truth by the landing."""
         if self.contact_source == "ground_truth" and self._true_contact is not None:
             return self._true_contact, np.full(len(LEG_NAMES), math.nan)
-        if self.is_filter and self._initialized:
+        motion = self.filter.contact_motion() if self._initialized else None
+        if motion is not None:
+            R_WB, v_W = motion
             est = self.detector.update(imu.stamp_s, self._q, self._qd, self._tau,
-                                       R_WB=self.filter.R_WB, v_base_world_m_s=self.filter.velocity_m_s,
+                                       R_WB=R_WB, v_base_world_m_s=v_W,
                                        omega_base_rad_s=imu.angular_velocity_rad_s)
         else:
             est = self.detector.update(imu.stamp_s, self._q, self._qd, self._tau,
@@ -295,24 +295,15 @@ class EstimatorNode(Node):
         """One filter step; True if an estimate was published."""
         t0 = time.perf_counter()
         contact, force = self._contact(imu)
-        q = self._q if imu.stamp_s - self._joint_stamp_s <= self.joint_timeout_s else np.full(6, math.nan)
+        fresh = imu.stamp_s - self._joint_stamp_s <= self.joint_timeout_s
         if not self._initialized:
-            if self.is_filter:
-                self.filter.initialize_from_imu(imu, self._q, contact, foot_height_m=0.02)
-            else:
-                self.filter.initialize(imu.stamp_s, self._q, contact, imu.orientation_xyzw)
+            self.filter.initialize_from_imu(imu, self._q, contact, foot_height_m=0.02)
             self._initialized = True
             return False
-        if self.is_filter:
-            healthy = self.filter.step(imu.stamp_s, imu.angular_velocity_rad_s, imu.linear_acceleration_m_s2,
-                                       q, contact, orientation_xyzw=imu.orientation_xyzw)
-        else:
-            self.filter.step(imu.stamp_s, imu.orientation_xyzw, imu.angular_velocity_rad_s,
-                             imu.linear_acceleration_m_s2, self._q, self._qd, contact)
-            healthy = True
+        healthy = self.filter.step_imu(imu, self._q, self._qd, contact, joints_fresh=fresh)
         self._last_step_s = time.perf_counter() - t0
         self._step_times.add(self._last_step_s)
-        if self.is_filter and self.filter.reset_count != self._resets_reported:
+        if self.filter.reset_count != self._resets_reported:
             self._resets_reported = self.filter.reset_count
             self.get_logger().warning(f"estimator reset: {self.filter.last_reset_reason}")
             self._publish_diagnostics(imu.stamp_s)
@@ -329,8 +320,9 @@ class EstimatorNode(Node):
         R = quat_xyzw_to_matrix(estimate.orientation_odom_xyzw)
         v_B = R.T @ estimate.linear_velocity_odom_m_s  # nav_msgs/Odometry: twist in the child frame
         pose_cov = twist_cov = None
-        if self.is_filter:
-            pose, P_vv = self.filter.pose_velocity_covariance()
+        covariance = self.filter.pose_velocity_covariance()
+        if covariance is not None:
+            pose, P_vv = covariance
             twist = self._twist_cov
             twist[:3, :3] = R.T @ P_vv @ R  # the twist is in the child frame, as v_B
             pose_cov, twist_cov = pose.ravel().tolist(), twist.ravel().tolist()
@@ -365,35 +357,19 @@ class EstimatorNode(Node):
             [(0, 0)] * len(fixed), *self._frames.fixed_transforms()))
 
     def _publish_status(self, t_s: float, contact) -> None:
-        fields = dict(healthy=True, reset_count=0, last_reset_reason="", innovation_norm_m=[], nis=[],
-                      position_std_m=0.0, velocity_std_m_s=0.0)
-        if self.is_filter:
-            d = self.filter.diagnostics()
-            if bool(d.health_reason) != bool(self._health_reason):  # said when it turns, not 50 times a second
-                if d.health_reason:
-                    self.get_logger().warning(f"estimate unhealthy: {d.health_reason}")
-                else:
-                    self.get_logger().info("estimate healthy again")
-                self._health_reason = d.health_reason
-                self._publish_diagnostics(t_s)
-            self._health_reason = d.health_reason  # (the reason's figures move while it holds)
-            # (per value in Python: numpy's calls on these two- and three-element arrays cost
-            # more than the values; NaN, "no update this step", goes out as -1)
-            fields = dict(
-                healthy=bool(d.healthy), health_reason=d.health_reason, reset_count=int(d.reset_count),
-                last_reset_reason=d.last_reset_reason,
-                mean_nis_per_dof=_nan_as(float(d.mean_nis_per_dof)),
-                ground_innovation_m=d.ground_innovation_m.tolist(),  # (NaN: in the air)
-                ground_rejected_count=int(d.ground_rejected),
-                innovation_norm_m=[_nan_as(math.sqrt(x * x + y * y + z * z))
-                                   for x, y, z in d.innovation_m.tolist()],
-                nis=[_nan_as(v) for v in d.nis.tolist()],
-                # (square roots of the clipped diagonal: finite, or the filter has reset)
-                position_std_m=max(d.position_std_m.tolist()),
-                velocity_std_m_s=max(d.velocity_std_m_s.tolist()))
+        report = self.filter.report()
+        if bool(report.health_reason) != bool(self._health_reason):  # said when it turns, not 50 times a second
+            if report.health_reason:
+                self.get_logger().warning(f"estimate unhealthy: {report.health_reason}")
+            else:
+                self.get_logger().info("estimate healthy again")
+            self._health_reason = report.health_reason
+            self._publish_diagnostics(t_s)
+        self._health_reason = report.health_reason  # (the reason's figures move while it holds)
         self.pub_status.publish(encode_estimator_status(  # (rclpy's message: 0.4 ms at 50 Hz)
             split_stamp(t_s), self.kind, foot_name=list(LEG_NAMES),
-            foot_in_contact=[bool(v) for v in contact], step_time_us=self._last_step_s * 1e6, **fields))
+            foot_in_contact=[bool(v) for v in contact], step_time_us=self._last_step_s * 1e6,
+            **report._asdict()))
         if int(t_s) != int(self._last_status_s - 1.0 / self.status_rate_hz):
             self._publish_diagnostics(t_s)
 
@@ -409,17 +385,11 @@ class EstimatorNode(Node):
                   "last_parameter_change": self.tuning.last_change, **self.loop_stats.values()}
         level = DiagnosticStatus.OK
         message = "running"
-        if self.is_filter:
-            values["resets"] = str(self.filter.reset_count)
-            values["last_reset_reason"] = self.filter.last_reset_reason
-            values["flat_ground"] = str(bool(self.flat_ground))
-            values["ground_rejected"] = str(self.filter.ground_rejected)
-            values["ground_relevels"] = str(self.filter.ground_relevels)
-            values["health_reason"] = self.filter.health_reason
-            if self.filter.reset_count:
-                level, message = DiagnosticStatus.WARN, f"reset: {self.filter.last_reset_reason}"
-            if self.filter.health_reason:
-                level, message = DiagnosticStatus.WARN, f"unhealthy: {self.filter.health_reason}"
+        values.update(self.filter.diagnostic_values())
+        if self.filter.reset_count:
+            level, message = DiagnosticStatus.WARN, f"reset: {self.filter.last_reset_reason}"
+        if self.filter.health_reason:
+            level, message = DiagnosticStatus.WARN, f"unhealthy: {self.filter.health_reason}"
         status = (level, f"{self.get_name()}: estimator", message, "nabi2", values.items())
         self.pub_diag.publish(encode_diagnostic_array(split_stamp(t_s), [status]))
 
@@ -442,8 +412,7 @@ class EstimatorNode(Node):
         """The filter's configuration the parameters set since the last step make, in effect
         from the next step on; said in the log and on diagnostics. (The kinematic baseline has
         no filter: the values are kept for nothing.)"""
-        reconfigure = self.filter.reconfigure if self.is_filter else (lambda config: None)
-        if self.tuning.apply(reconfigure, self.get_logger(), "step"):
+        if self.tuning.apply(self.filter.reconfigure, self.get_logger(), "step"):
             self._publish_diagnostics(self._last_fused_s)
 
     def close(self) -> None:
@@ -460,12 +429,6 @@ class EstimatorNode(Node):
             # the queue is empty: the next sample is most of a period away
             self.idle_collector.maybe_collect(0.5 * self.loop_stats.period_s)
         return 0
-
-
-def _nan_as(value: float, fill: float = -1.0) -> float:
-    """`value`, or `fill` where it is NaN (what np.nan_to_num(value, nan=fill) gives for a
-    finite value or NaN; an infinity goes out as itself, where nan_to_num made it +-1.8e308)."""
-    return fill if value != value else value
 
 
 def merge_imu_samples(samples: list[ImuSample]) -> ImuSample:

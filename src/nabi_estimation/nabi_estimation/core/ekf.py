@@ -75,7 +75,7 @@ class LegImuEkf(EkfPrediction, EkfUpdate, EkfReadout):
 
     The prediction's and the update's hot paths are its bases `EkfPrediction` (ekf_predict) and
     `EkfUpdate` (ekf_update), its readings `EkfReadout` (ekf_readout); the model they implement
-    is in ekf_model.
+    is in ekf_model. It is an `estimator.Estimator` (`initialize_from_imu`, `step_imu`, ...).
     """
 
     def __init__(self, kinematics, config: EkfConfig = EkfConfig(),
@@ -318,6 +318,14 @@ class LegImuEkf(EkfPrediction, EkfUpdate, EkfReadout):
         """`step` with the fields of an ImuSample."""
         return self.step(imu.stamp_s, imu.angular_velocity_rad_s, imu.linear_acceleration_m_s2,
                          q_joints_rad, contact, imu.orientation_xyzw)
+
+    def step_imu(self, imu: ImuSample, q_joints_rad, dq_joints_rad_s, contact,
+                 joints_fresh: bool = True) -> bool:
+        """`step` as an `estimator.Estimator`: the joint rates are not used; a joint state that is
+        not fresh gives no kinematic update (the prediction alone, as for NaN angles)."""
+        q = q_joints_rad if joints_fresh else np.full(3 * N_LEGS, math.nan)
+        return self.step(imu.stamp_s, imu.angular_velocity_rad_s, imu.linear_acceleration_m_s2,
+                         q, contact, orientation_xyzw=imu.orientation_xyzw)
 
     def _check_health(self, full: bool = True) -> str:
         """The divergence checks: every step NaN/inf anywhere and the NIS gating record; with

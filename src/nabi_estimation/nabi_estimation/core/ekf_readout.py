@@ -1,7 +1,9 @@
 """What the EKF reports: its state, covariance, estimate and diagnostics, and its Jacobians. No ROS.
 
 `EkfReadout` is a part of `ekf.LegImuEkf` (a mixin): its methods read the filter's state, set up
-in `LegImuEkf.__init__`; none of them changes the estimate.
+in `LegImuEkf.__init__`; none of them changes the estimate. Besides the filter's own readings
+(`state`, `covariance`, `diagnostics`, ...) it answers the `estimator.Estimator` interface's
+(`report`, `contact_motion`, `diagnostic_values`, `flat_ground`).
 """
 from __future__ import annotations
 
@@ -14,6 +16,7 @@ from nabi_model.robot_interface import StateEstimate
 
 from nabi_estimation.core.ekf_model import (_F0, _POSE_IDX, ERR_BF, ERR_BW, ERR_PHI, ERR_R, ERR_V,
                                             N_ERR, N_LEGS, EkfState)
+from nabi_estimation.core.estimator import EstimatorReport, nan_as
 from nabi_estimation.core.so3 import matrix_to_quat_xyzw
 
 
@@ -204,3 +207,40 @@ class EkfReadout:
                               d[ERR_PHI].copy(), self.health_reason,
                               np.array(self._ground_y), self.ground_rejected,
                               max(self._mean_nis, key=lambda m: -math.inf if m != m else m))
+
+    # --- as an estimator.Estimator ----------------------------------------------------------------
+    @property
+    def flat_ground(self) -> bool:
+        """Whether the stance feet are held on the plane the filter started on (EkfConfig)."""
+        return self._flat
+
+    def contact_motion(self) -> tuple[np.ndarray, np.ndarray]:
+        """(R_WB, v_W): the estimate before the next sample, for the contact detector's
+        foot-speed test (a foot moving through the air is not standing however the leg's
+        torques read)."""
+        return self.R_WB, self.velocity_m_s
+
+    def report(self) -> EstimatorReport:
+        """`diagnostics` as estimator/status's figures."""
+        d = self.diagnostics()
+        # (per value in Python: numpy's calls on these two- and three-element arrays cost
+        # more than the values; NaN, "no update this step", goes out as -1)
+        return EstimatorReport(
+            healthy=bool(d.healthy), health_reason=d.health_reason, reset_count=int(d.reset_count),
+            last_reset_reason=d.last_reset_reason,
+            mean_nis_per_dof=nan_as(float(d.mean_nis_per_dof)),
+            ground_innovation_m=d.ground_innovation_m.tolist(),  # (NaN: in the air)
+            ground_rejected_count=int(d.ground_rejected),
+            innovation_norm_m=[nan_as(math.sqrt(x * x + y * y + z * z))
+                               for x, y, z in d.innovation_m.tolist()],
+            nis=[nan_as(v) for v in d.nis.tolist()],
+            # (square roots of the clipped diagonal: finite, or the filter has reset)
+            position_std_m=max(d.position_std_m.tolist()),
+            velocity_std_m_s=max(d.velocity_std_m_s.tolist()))
+
+    def diagnostic_values(self) -> dict[str, str]:
+        """Resets, flat ground, the ground measurements refused and re-levels, health."""
+        return {"resets": str(self.reset_count), "last_reset_reason": self.last_reset_reason,
+                "flat_ground": str(bool(self.flat_ground)),
+                "ground_rejected": str(self.ground_rejected),
+                "ground_relevels": str(self.ground_relevels), "health_reason": self.health_reason}

@@ -25,6 +25,7 @@ from nabi_model.errors import ConfigError
 from nabi_model.names import LEG_NAMES
 from nabi_model.robot_interface import ImuSample, JointMeasurements, StateEstimate
 
+from nabi_estimation.core.estimator import EstimatorReport
 from nabi_estimation.core.foot_kinematics import FootKinematics
 from nabi_estimation.core.so3 import matrix_to_quat_xyzw, quat_xyzw_to_matrix, rot_z, yaw_of
 
@@ -51,7 +52,14 @@ class KinematicEstimator:
         kinematics: `nabi_model.kinematics.LegKinematics` of the robot.
         config: see KinematicEstimatorConfig.
         foot_kinematics: a `FootKinematics` to share; default one of its own.
+
+    It is an `estimator.Estimator` with nothing of a filter to report: no covariance, no
+    resets, always healthy, no ground model (`report` gives EstimatorReport's defaults).
     """
+    reset_count = 0
+    last_reset_reason = ""
+    health_reason = ""
+    flat_ground = False
 
     def __init__(self, kinematics, config: KinematicEstimatorConfig = KinematicEstimatorConfig(),
                  foot_kinematics: FootKinematics | None = None):
@@ -131,6 +139,41 @@ class KinematicEstimator:
                   imu.linear_acceleration_m_s2, joints.position_rad, joints.velocity_rad_s,
                   contact)
 
+    # --- as an estimator.Estimator ----------------------------------------------------------------
+    def initialize_from_imu(self, imu: ImuSample, q_joints_rad, contact,
+                            foot_height_m: float = 0.0) -> None:
+        """`initialize` at the odom origin, odom the IMU's world frame. ``foot_height_m`` is
+        not used: the baseline's position is relative to where it started."""
+        self.initialize(imu.stamp_s, q_joints_rad, contact, imu.orientation_xyzw)
+
+    def step_imu(self, imu: ImuSample, q_joints_rad, dq_joints_rad_s, contact,
+                 joints_fresh: bool = True) -> bool:
+        """`step` with an ImuSample; the latest joint state however old (``joints_fresh`` is
+        not used: the leg odometry has nothing else to go on). Always True."""
+        self.step(imu.stamp_s, imu.orientation_xyzw, imu.angular_velocity_rad_s,
+                  imu.linear_acceleration_m_s2, q_joints_rad, dq_joints_rad_s, contact)
+        return True
+
+    def contact_motion(self) -> None:
+        """None: the baseline's velocity comes from the contacts (the detector uses the IMU's
+        attitude alone)."""
+        return None
+
+    def pose_velocity_covariance(self) -> None:
+        """None: the baseline keeps no covariance."""
+        return None
+
+    def report(self) -> EstimatorReport:
+        return EstimatorReport()
+
+    def diagnostic_values(self) -> dict[str, str]:
+        return {}
+
+    def reconfigure(self, config) -> None:
+        """The EKF's configuration (the node's ekf.* parameters) is not the baseline's: kept for
+        nothing."""
+
+    # --- state access ---------------------------------------------------------------------------
     @property
     def position_m(self) -> np.ndarray:
         return self._r.copy()
