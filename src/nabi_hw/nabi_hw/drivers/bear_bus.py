@@ -35,7 +35,8 @@ from ..core.bear_protocol import (BROADCAST_ID, ERROR_BYTE_MARKER, BearChecksumE
                                   decode_ping_reply, decode_read_reply, encode_ping,
                                   encode_read, encode_save_config, encode_write)
 from ..core.bear_registers import Mode, RegisterTable, TorqueEnable, default_register_table
-from .transport import ByteTransport, TransportError, TransportFactory, open_serial
+from .reconnect import ReconnectingTransport
+from .transport import ByteTransport, TransportError, TransportFactory
 
 DEFAULT_READ_REGISTERS = ("present_position", "present_velocity", "present_iq")
 DEFAULT_WRITE_REGISTERS = ("goal_position", "goal_iq")
@@ -140,8 +141,7 @@ class BusStatistics:
 
 class _Counters:
     __slots__ = ("cycles", "complete_cycles", "timeouts", "checksum_errors", "length_errors",
-                 "id_errors", "truncated", "garbage_bytes", "status_byte_errors", "retries",
-                 "disconnects", "reconnects", "reconnect_failures")
+                 "id_errors", "truncated", "garbage_bytes", "status_byte_errors", "retries")
 
     def __init__(self) -> None:
         for name in self.__slots__:
@@ -153,8 +153,8 @@ def _percentile(sorted_values: list[float], q: float) -> float:
     return sorted_values[k]
 
 
-class BearBus:
-    """One chain of BEAR actuators on one serial port.
+class BearBus(ReconnectingTransport):
+    """One chain of BEAR actuators on one serial port (reconnecting: :mod:`.reconnect`).
 
     Args:
         port: device path (e.g. ``/dev/ttyUSB0`` or an emulator's link).
@@ -186,8 +186,8 @@ class BearBus:
                  clock: Callable[[], float] = time.monotonic,
                  reconnect_min_s: float = 0.02,
                  reconnect_max_s: float = 1.0):
-        if not isinstance(port, str) or not port:
-            raise ValueError(f"port must be a non-empty path, got {port!r}")
+        super().__init__(port, transport_factory, reconnect_min_s=reconnect_min_s,
+                         reconnect_max_s=reconnect_max_s, clock=clock)
         if not 0 < reply_timeout_s <= 1.0:
             raise ValueError(f"reply_timeout_s {reply_timeout_s} not in (0, 1] s")
         if retries < 0:
@@ -196,9 +196,6 @@ class BearBus:
             raise ValueError(f"lost_after_cycles {lost_after_cycles} < 1")
         if watchdog_timeout_s is not None and not 0 <= watchdog_timeout_s <= 10.0:
             raise ValueError(f"watchdog_timeout_s {watchdog_timeout_s} not in [0, 10] s")
-        if not 0 < reconnect_min_s <= reconnect_max_s:
-            raise ValueError("need 0 < reconnect_min_s <= reconnect_max_s")
-        self.port = port
         self.baudrate = baudrate
         self.registers = register_table if register_table is not None \
             else default_register_table()
@@ -212,18 +209,10 @@ class BearBus:
         self.retries = retries
         self.lost_after_cycles = lost_after_cycles
         self.watchdog_timeout_s = watchdog_timeout_s
-        self._factory: TransportFactory = transport_factory or open_serial
         self._clock = clock
         self._perf = time.perf_counter
-        self._reconnect_min_s = reconnect_min_s
-        self._reconnect_max_s = reconnect_max_s
-        self._backoff_s = reconnect_min_s
-        self._next_reconnect_s = 0.0
 
-        self._transport: ByteTransport | None = None
-        self._ever_opened = False
         self._counters = _Counters()
-        self._late_writes_before = 0  # of the transports closed since
         m = len(self.actuator_ids)
         nr = len(self.read_register_names)
         self._latency: list[float] = [0.0] * LATENCY_WINDOW
@@ -239,7 +228,6 @@ class BearBus:
         self._pending_repeats = 0
         self._gain_layouts: dict[tuple[str, ...], WriteLayout] = {}
         self._poll_layouts: dict[tuple[str, ...], BulkExchange] = {}
-        self._last_fault: Exception | None = None
 
     # ---------------------------------------------------------------- connection
 
@@ -260,47 +248,20 @@ class BearBus:
         if self.watchdog_timeout_s is not None:
             self.set_watchdog(self.watchdog_timeout_s)
 
-    def close(self) -> None:
-        self._drop_transport()
-
-    def __enter__(self) -> "BearBus":
-        self.open()
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
-
-    def _drop_transport(self) -> None:
-        tr, self._transport = self._transport, None
-        if tr is not None:
-            self._late_writes_before += getattr(tr, "late_writes", 0)
-            tr.close()
-
-    def _lost(self, exc: Exception) -> None:
-        self._drop_transport()
-        self._counters.disconnects += 1
-        self._backoff_s = self._reconnect_min_s
-        self._next_reconnect_s = self._clock() + self._reconnect_min_s
-        self._last_fault = exc
-
     def _ensure_connected(self) -> bool:
         if self._transport is not None:
             return True
         if not self._ever_opened:
             return False
         now = self._clock()
-        if now < self._next_reconnect_s:
+        if not self._reconnect_due(now):
             return False
         try:
             self._transport = self._factory(self.port, self.baudrate, self.reply_timeout_s)
         except TransportError as exc:
-            self._counters.reconnect_failures += 1
-            self._backoff_s = min(2 * self._backoff_s, self._reconnect_max_s)
-            self._next_reconnect_s = now + self._backoff_s
-            self._last_fault = exc
+            self._reconnect_failed(now, exc)
             return False
-        self._counters.reconnects += 1
-        self._backoff_s = self._reconnect_min_s
+        self._reconnected()
         try:
             self._after_reconnect()
         except TransportError as exc:
@@ -343,7 +304,7 @@ class BearBus:
         tr = self._transport
         if tr is None:
             if not self._ensure_connected():
-                return self._reading(self._all_false, self._last_fault or TransportError(
+                return self._reading(self._all_false, self.last_fault or TransportError(
                     self.port, "not connected"))
             tr = self._transport
         if not bulk.has_reply:
@@ -598,15 +559,14 @@ class BearBus:
         lat = sorted(self._latency[:min(self._latency_i, LATENCY_WINDOW)])
         p50 = _percentile(lat, 0.5) if lat else None
         p99 = _percentile(lat, 0.99) if lat else None
-        late = self._late_writes_before + getattr(self._transport, "late_writes", 0)
         return BusStatistics(
             cycles=c.cycles, complete_cycles=c.complete_cycles, timeouts=c.timeouts,
             checksum_errors=c.checksum_errors, length_errors=c.length_errors,
             id_errors=c.id_errors, truncated=c.truncated, garbage_bytes=c.garbage_bytes,
             status_byte_errors=c.status_byte_errors, retries=c.retries,
-            disconnects=c.disconnects, reconnects=c.reconnects,
-            reconnect_failures=c.reconnect_failures, late_writes=late, latency_p50_s=p50,
-            latency_p99_s=p99, latency_max_s=lat[-1] if lat else None,
+            disconnects=self.disconnects, reconnects=self.reconnects,
+            reconnect_failures=self.reconnect_failures, late_writes=self.late_writes,
+            latency_p50_s=p50, latency_p99_s=p99, latency_max_s=lat[-1] if lat else None,
             per_actuator_misses=dict(zip(self.actuator_ids, self._total_misses)))
 
     # ---------------------------------------------------------------- requests with a reply
@@ -836,7 +796,7 @@ class BearBus:
         except TransportError as exc:
             if self._transport is not None:
                 self._lost(exc)
-            self._last_fault = exc
+            self.last_fault = exc
 
     def torque_state(self) -> dict[int, TorqueEnable | int | None]:
         """torque_enable of every actuator (None where it does not answer)."""

@@ -29,14 +29,18 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from ..core.clock_sync import ClockOffsetEstimator
-from ..core.vn100_protocol import (AsciiMessage, BinaryOutputConfig, Register, Vn100CrcError,
-                                   Vn100ChecksumError, Vn100DeviceError, Vn100Error,
-                                   Vn100FormatError, Vn100GarbageError, Vn100ProtocolError,
-                                   Vn100Sample, Vn100StreamParser, Vn100TimeoutError,
-                                   Vn100TruncatedError, baud_search_order, check_baud,
-                                   encode_read_register, encode_set_baud, encode_write_register,
-                                   encode_write_settings, register_reply_values)
-from .transport import ByteTransport, TransportError, TransportFactory, open_serial
+from ..core.vn100_ascii import (AsciiMessage, Register, encode_read_register,
+                                encode_write_register, encode_write_settings,
+                                register_reply_values)
+from ..core.vn100_binary import Vn100Sample
+from ..core.vn100_errors import (Vn100ChecksumError, Vn100CrcError, Vn100DeviceError, Vn100Error,
+                                 Vn100FormatError, Vn100GarbageError, Vn100ProtocolError,
+                                 Vn100TimeoutError, Vn100TruncatedError)
+from ..core.vn100_output import (BinaryOutputConfig, baud_search_order, check_baud,
+                                 encode_set_baud)
+from ..core.vn100_stream import Vn100StreamParser
+from .reconnect import ReconnectingTransport
+from .transport import TransportError, TransportFactory
 
 
 @dataclass(frozen=True)
@@ -67,8 +71,8 @@ class Vn100Statistics:
     """Rate the link runs at now (None while disconnected)."""
 
 
-class Vn100:
-    """One VN-100 on one serial port.
+class Vn100(ReconnectingTransport):
+    """One VN-100 on one serial port (reconnecting: :mod:`.reconnect`).
 
     Args:
         port: device path.
@@ -94,8 +98,8 @@ class Vn100:
                  host_clock_ns: Callable[[], int] = time.time_ns,
                  reconnect_min_s: float = 0.05, reconnect_max_s: float = 1.0,
                  stale_after_s: float = 0.5, max_pending_samples: int = 4096):
-        if not isinstance(port, str) or not port:
-            raise ValueError(f"port must be a non-empty path, got {port!r}")
+        super().__init__(port, transport_factory, reconnect_min_s=reconnect_min_s,
+                         reconnect_max_s=reconnect_max_s, clock=time.monotonic)
         self.output = output if output is not None else BinaryOutputConfig()
         check_baud(baudrate, self.output)
         for name, v in (("read_timeout_s", read_timeout_s),
@@ -103,30 +107,19 @@ class Vn100:
                         ("probe_timeout_s", probe_timeout_s)):
             if not 0 < v <= 5.0:
                 raise ValueError(f"{name} {v} not in (0, 5] s")
-        if not 0 < reconnect_min_s <= reconnect_max_s:
-            raise ValueError("need 0 < reconnect_min_s <= reconnect_max_s")
         if not stale_after_s > 0:
             raise ValueError(f"stale_after_s {stale_after_s} must be > 0")
-        self.port = port
         self.stale_after_s = stale_after_s
         self._last_packet_ns = 0
         self.target_baudrate = baudrate
-        self._factory: TransportFactory = transport_factory or open_serial
         self.read_timeout_s = read_timeout_s
         self.command_timeout_s = command_timeout_s
         self.probe_timeout_s = probe_timeout_s
         self.save_settings = save_settings
         self._host_ns = host_clock_ns
-        self._reconnect_min_s = reconnect_min_s
-        self._reconnect_max_s = reconnect_max_s
-        self._backoff_s = reconnect_min_s
-        self._next_reconnect_ns = 0
-        self._transport: ByteTransport | None = None
-        self._late_writes_before = 0  # of the transports closed since
         self._ready = False
         self._baudrate: int | None = None
         self._last_known_baud: int | None = None
-        self._ever_opened = False
         self._probe_index = 0
         self._parser = Vn100StreamParser(self.output.table)
         self._clock = ClockOffsetEstimator()
@@ -135,9 +128,7 @@ class Vn100:
         self._last_sensor_ns: int | None = None
         self._counts = dict(packets=0, missed_packets=0, crc_errors=0, ascii_checksum_errors=0,
                             format_errors=0, truncated=0, garbage_bytes=0, device_errors=0,
-                            async_messages=0, timeouts=0, disconnects=0, reconnects=0,
-                            reconnect_failures=0)
-        self.last_fault: Exception | None = None
+                            async_messages=0, timeouts=0)
         self.model: str | None = None
 
     # ---------------------------------------------------------------- connection
@@ -187,26 +178,12 @@ class Vn100:
         self._ready = False
 
     def _drop_transport(self) -> None:
-        tr, self._transport = self._transport, None
         self._baudrate = None
-        if tr is not None:
-            self._late_writes_before += getattr(tr, "late_writes", 0)
-            tr.close()
-
-    def __enter__(self) -> "Vn100":
-        self.open()
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
+        super()._drop_transport()
 
     def _lost(self, exc: Exception) -> None:
-        self._drop_transport()
+        super()._lost(exc)
         self._ready = False
-        self._counts["disconnects"] += 1
-        self._backoff_s = self._reconnect_min_s
-        self._next_reconnect_ns = self._mono_ns() + int(self._reconnect_min_s * 1e9)
-        self.last_fault = exc
         self._parser.reset()
         self._clock.reset()
         self._last_sensor_ns = None
@@ -216,8 +193,8 @@ class Vn100:
         return time.monotonic_ns()
 
     def _try_reconnect(self) -> None:
-        now = self._mono_ns()
-        if now < self._next_reconnect_ns:
+        now = self._reconnect_clock()
+        if not self._reconnect_due(now):
             return
         order = baud_search_order(self.target_baudrate, self._last_known_baud)
         baud = order[self._probe_index % len(order)]
@@ -228,27 +205,20 @@ class Vn100:
             if self._probe(baud):
                 self._configure()
                 self._ready = True
-                self._counts["reconnects"] += 1
-                self._backoff_s = self._reconnect_min_s
+                self._reconnected()
                 self._probe_index = 0
                 return
             self._probe_index += 1
             # keep the port open; the next call probes the next candidate rate
-            self._next_reconnect_ns = now
+            self._next_reconnect_s = now
             if self._probe_index % len(order) == 0:
-                self._fail_reconnect(now, Vn100TimeoutError(
+                self._reconnect_failed(now, Vn100TimeoutError(
                     f"{self.port}: no VN-100 answered at any baud rate"))
         except TransportError as exc:
             self._drop_transport()
-            self._fail_reconnect(now, exc)
+            self._reconnect_failed(now, exc)
         except Vn100Error as exc:
-            self._fail_reconnect(now, exc)
-
-    def _fail_reconnect(self, now: int, exc: Exception) -> None:
-        self._counts["reconnect_failures"] += 1
-        self._backoff_s = min(2 * self._backoff_s, self._reconnect_max_s)
-        self._next_reconnect_ns = now + int(self._backoff_s * 1e9)
-        self.last_fault = exc
+            self._reconnect_failed(now, exc)
 
     def _probe(self, baud: int) -> bool:
         """Is a VN-100 answering at ``baud``? Leaves the port at ``baud`` if so."""
@@ -425,18 +395,19 @@ class Vn100:
         """:meth:`read` while the link is down: reopen when the back-off allows, sleep in
         between, up to ``read_timeout_s`` in all (a port never opened is never retried). True
         once the sensor is configured again."""
-        deadline_ns = self._mono_ns() + int(self.read_timeout_s * 1e9)
+        clock = self._reconnect_clock
+        deadline_s = clock() + self.read_timeout_s
         while True:
             if self._ever_opened:
                 self._try_reconnect()
                 if self._ready:
                     return True
-            now = self._mono_ns()
-            if now >= deadline_ns:
+            now = clock()
+            if now >= deadline_s:
                 return False
-            wake_ns = min(deadline_ns, self._next_reconnect_ns) if self._ever_opened \
-                else deadline_ns
-            time.sleep(max(0, wake_ns - now) * 1e-9)
+            wake_s = min(deadline_s, self._next_reconnect_s) if self._ever_opened \
+                else deadline_s
+            time.sleep(max(0.0, wake_s - now))
 
     def _drain(self, max_samples: int | None) -> list[Vn100Sample]:
         p = self._pending
@@ -447,6 +418,8 @@ class Vn100:
         return [p.popleft() for _ in range(max_samples)]
 
     def statistics(self) -> Vn100Statistics:
-        late = self._late_writes_before + getattr(self._transport, "late_writes", 0)
-        return Vn100Statistics(**self._counts, late_writes=late,
+        return Vn100Statistics(**self._counts, disconnects=self.disconnects,
+                               reconnects=self.reconnects,
+                               reconnect_failures=self.reconnect_failures,
+                               late_writes=self.late_writes,
                                clock_offset_ns=self._clock.offset_ns, baudrate=self._baudrate)
