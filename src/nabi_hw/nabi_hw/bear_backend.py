@@ -6,30 +6,9 @@ stop) for the three joints of one leg (hip yaw, hip pitch, knee; arrays of shape
 ``leg_joint_names(chain)`` order) over one :class:`~nabi_hw.drivers.bear_bus.BearBus`. No ROS
 here: the node ``nabi_hw.nodes.bear_manager`` converts messages and runs the loop.
 
-Joint <-> actuator (config ``chains.<leg>``: ``polarity`` p = +-1, ``offsets_rad`` o, and
-K_T = ``torque_constant_nm_per_a``)::
-
-    q_act = p q + o        qd_act = p qd        iq = p tau / K_T        tau = p K_T iq
-
-Commands (nabi_msgs/JointCommand modes) to BEAR registers, per joint:
-
-==============  ====  =====================================================================
-MODE_TORQUE      0    goal_iq = p tau / K_T
-MODE_VELOCITY    1    goal_velocity = p qd_d
-MODE_POSITION    2    goal_position = p q_d + o
-MODE_IMPEDANCE   3    direct force: goal_position = p q_d + o,
-                      goal_iq = p (tau_ff + kd qd_d) / K_T, p_gain_force = kp / K_T,
-                      d_gain_force = kd / K_T
-MODE_DAMPING     --   torque_enable = 3 (the BEAR's hardware damping, the e-stop state)
-==============  ====  =====================================================================
-
-Force-gain unit (the BEAR manual gives none), configuration key ``force_gain_unit``:
-``a_per_rad`` (default) -- the direct-force law is evaluated on the actuator in amperes,
-``iq = goal_iq + P (goal_position - q_act) - D qd_act``, P in A/rad and D in A s/rad, so the
-joint-space law ``tau = kp (q_d - q) + kd (qd_d - qd) + tau_ff`` (JointCommand.msg) maps to
-P = kp / K_T, D = kd / K_T; ``nm_per_rad`` -- the spring is in output torque, P = kp, D = kd.
-The goal velocity is folded into the feed-forward since mode 3 has no velocity goal; the
-polarity cancels in the gains (p^2 = 1). The emulators implement both.
+The conversion of joint commands to BEAR registers (the joint <-> actuator map, the mode table,
+the force-gain unit) is in :mod:`nabi_hw.bear_commands`; the make_safe limits and the joint
+limits in actuator coordinates in :mod:`nabi_hw.bear_limits` (both re-exported here).
 
 Limits: torques and gains are clamped by :func:`nabi_model.safety.make_safe` (the node's last
 step); here goal_iq is clamped to ``max_current_a``, which is also programmed as the actuators'
@@ -56,22 +35,26 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable
 
 import numpy as np
 
 from nabi_model.errors import NabiError
-from nabi_model.robot_interface import (MODE_DAMPING, MODE_IMPEDANCE, MODE_POSITION,
-                                        MODE_TORQUE, MODE_VELOCITY, JointCommandArrays,
-                                        JointMeasurements)
-from nabi_model.safety import SafetyLimits
+from nabi_model.robot_interface import MODE_DAMPING, JointCommandArrays, JointMeasurements
 
+from .bear_commands import BEAR_MODE, ActuatorGoals, command_to_goals
+from .bear_limits import actuator_position_limits, robot_safety_limits, safety_limits
 from .config import ChainConfig
-from .core.bear_protocol import FAULT_FLAGS, BearTimeoutError, ErrorFlags
+from .core.bear_errors import BearTimeoutError
+from .core.bear_packets import FAULT_FLAGS, ErrorFlags
 from .core.bear_registers import Mode, TorqueEnable, force_gain_scale
 from .drivers.bear_bus import BearBus, ChainReading
 from .drivers.transport import TransportError, TransportFactory
+
+__all__ = ["BearChainBackend", "ActuatorGoals", "BEAR_MODE", "command_to_goals",
+           "actuator_position_limits", "safety_limits", "robot_safety_limits", "flag_names",
+           "READ_REGISTERS", "WRITE_REGISTERS", "CONFIG_REGISTERS", "CONFIG_REPEATS",
+           "PROGRAMMING_PATIENCE_S"]
 
 READ_REGISTERS = ("present_position", "present_velocity", "present_iq")
 WRITE_REGISTERS = ("goal_position", "goal_velocity", "goal_iq")
@@ -79,15 +62,12 @@ WRITE_REGISTERS = ("goal_position", "goal_velocity", "goal_iq")
 CONFIG_REGISTERS = ("mode", "p_gain_force", "d_gain_force")
 """Config registers a command may change; staged to ride along with the next cycles."""
 CONFIG_REPEATS = 3
+"""Writes get no reply: a changed mode or gain rides along with this many cycles."""
 PROGRAMMING_PATIENCE_S = 2.0
 """How long a read-back while programming the actuators (start-up, after a replug) is retried
 before the chain counts as not answering: when every process of the graph starts at once, the
 replies of a healthy chain came tens of ms late in hardware-in-the-loop runs on 2 cores."""
-"""Writes get no reply: a changed mode or gain rides along with this many cycles."""
 
-BEAR_MODE = {MODE_TORQUE: int(Mode.TORQUE), MODE_VELOCITY: int(Mode.VELOCITY),
-             MODE_POSITION: int(Mode.POSITION), MODE_IMPEDANCE: int(Mode.FORCE)}
-_REGISTER_LIMIT_RAD = 8 * math.pi  # range of limit_position_min/max
 _ARMED_FAULT_FLAGS = int(ErrorFlags.WATCHDOG)
 _ALWAYS_FAULT_FLAGS = int(FAULT_FLAGS & ~ErrorFlags.WATCHDOG)
 _WARNING_FLAGS = int(ErrorFlags.COMMUNICATION | ErrorFlags.OVERHEAT)
@@ -103,140 +83,6 @@ _TE_MEANING = {_OFF: "off (power cycled?)", int(TorqueEnable.CRITICAL_ERROR): "c
 def flag_names(bits: int) -> str:
     """``"watchdog, hardware"`` for the set bits of an error byte."""
     return ", ".join(f.name.lower() for f in ErrorFlags if f and int(f) & bits)
-
-
-@dataclass(frozen=True)
-class ActuatorGoals:
-    """What one command puts on the bus, per actuator (actuator frame, chain order)."""
-
-    torque_enable: tuple[int, ...]
-    """TorqueEnable.ON, or DAMPING for a damped joint."""
-    bear_mode: tuple[int, ...]
-    goal_position_rad: list[float]
-    goal_velocity_rad_s: list[float]
-    goal_iq_a: list[float]
-    p_gain_force_a_per_rad: tuple[float, ...]
-    d_gain_force_a_s_per_rad: tuple[float, ...]
-
-
-def command_to_goals(command: JointCommandArrays, polarity: Sequence[float],
-                     offset_rad: Sequence[float], torque_constant_nm_per_a: float,
-                     max_current_a: float, present_position_act_rad: Sequence[float],
-                     previous_bear_mode: tuple[int, ...], force_gain_per_nm: float | None = None
-                     ) -> tuple[ActuatorGoals, JointCommandArrays]:
-    """Convert a (3,) joint command into BEAR register values (table in the module docstring).
-
-    ``force_gain_per_nm``: direct-force register value per N m/rad of stiffness
-    (``core.bear_registers.force_gain_scale``): 1 / K_T when the actuator reads the gains in
-    A/rad (the default, None), 1 when it reads them in N m/rad.
-
-    A damped joint keeps its previous BEAR mode (no needless config write) and gets harmless
-    goals: zero current and velocity, its present position. Returns the goals and the command
-    actually applied, in joint units: damped joints as MODE_DAMPING with zero values, torques
-    after the current clamp. Runs every bus cycle: plain Python over three joints is several
-    times faster than numpy on arrays this small.
-    """
-    modes = command.mode.tolist()
-    q_d = command.position_rad.tolist()
-    qd_d = command.velocity_rad_s.tolist()
-    tau = command.effort_nm.tolist()
-    kp = command.kp_nm_per_rad.tolist()
-    kd = command.kd_nm_s_per_rad.tolist()
-    k_t = torque_constant_nm_per_a
-    g = 1.0 / k_t if force_gain_per_nm is None else force_gain_per_nm
-    i_max = max_current_a
-    n = len(modes)
-    te, bear_mode = [0] * n, [0] * n
-    goal_q, goal_qd, goal_iq = [0.0] * n, [0.0] * n, [0.0] * n
-    p_gain, d_gain = [0.0] * n, [0.0] * n
-    sent_tau = list(tau)
-    for i in range(n):
-        m = modes[i]
-        p = polarity[i]
-        goal_q[i] = present_position_act_rad[i]
-        if m == MODE_DAMPING:
-            te[i] = _DAMPING
-            bear_mode[i] = previous_bear_mode[i]
-            q_d[i] = qd_d[i] = sent_tau[i] = kp[i] = kd[i] = 0.0
-            continue
-        te[i] = _ON
-        bear_mode[i] = BEAR_MODE[m]
-        if m == MODE_POSITION:
-            goal_q[i] = p * q_d[i] + offset_rad[i]
-        elif m == MODE_VELOCITY:
-            goal_qd[i] = p * qd_d[i]
-        elif m == MODE_TORQUE:
-            iq = min(i_max, max(-i_max, p * tau[i] / k_t))
-            goal_iq[i] = iq
-            sent_tau[i] = p * iq * k_t
-        else:  # MODE_IMPEDANCE: the goal velocity rides in the feed-forward (no velocity goal)
-            goal_q[i] = p * q_d[i] + offset_rad[i]
-            ff = kd[i] * qd_d[i]
-            iq = min(i_max, max(-i_max, p * (tau[i] + ff) / k_t))
-            goal_iq[i] = iq
-            sent_tau[i] = p * iq * k_t - ff
-            p_gain[i] = kp[i] * g
-            d_gain[i] = kd[i] * g
-    applied = JointCommandArrays(np.array([MODE_DAMPING if t == _DAMPING else m
-                                           for t, m in zip(te, modes)], dtype=np.uint8),
-                                 np.array(q_d), np.array(qd_d), np.array(sent_tau),
-                                 np.array(kp), np.array(kd))
-    goals = ActuatorGoals(tuple(te), tuple(bear_mode), goal_q, goal_qd, goal_iq,
-                          tuple(p_gain), tuple(d_gain))
-    return goals, applied
-
-
-def actuator_position_limits(polarity: int, offset_rad: float, lo_rad: float, hi_rad: float
-                             ) -> tuple[float, float]:
-    """Joint-frame limits in actuator coordinates, clipped to the registers' +-8 pi range."""
-    a, b = polarity * lo_rad + offset_rad, polarity * hi_rad + offset_rad
-    lo, hi = min(a, b), max(a, b)
-    clip = _REGISTER_LIMIT_RAD
-    lo = -clip if not math.isfinite(lo) else max(-clip, min(clip, lo))
-    hi = clip if not math.isfinite(hi) else max(-clip, min(clip, hi))
-    return lo, hi
-
-
-def safety_limits(config: ChainConfig) -> SafetyLimits:
-    """The make_safe limits of one chain ((3,) position limits in joint order)."""
-    return SafetyLimits(max_torque_nm=config.max_torque_nm,
-                        max_kp_nm_per_rad=config.max_kp_nm_per_rad,
-                        max_kd_nm_s_per_rad=config.max_kd_nm_s_per_rad,
-                        max_velocity_rad_s=config.max_velocity_rad_s,
-                        position_min_rad=np.array([j.position_min_rad for j in config.joints]),
-                        position_max_rad=np.array([j.position_max_rad for j in config.joints]),
-                        command_timeout_s=config.command_timeout_s)
-
-
-def robot_safety_limits(hardware) -> SafetyLimits:
-    """The make_safe limits of the whole robot (both chains, JOINT_NAMES order), as the hardware
-    managers apply them: what the simulator applies too, so that a command the robot would
-    refuse or clamp is refused or clamped in simulation the same way. hardware: a
-    nabi_hw.config.HardwareConfig. The scalar limits must agree between the chains (they do in
-    the shipped file; a ValueError names the one that does not)."""
-    from nabi_model.names import JOINT_NAMES
-    chains = list(hardware.chains.values())
-    per_chain = [safety_limits(c) for c in chains]
-    for key in ("max_torque_nm", "max_kp_nm_per_rad", "max_kd_nm_s_per_rad",
-                "max_velocity_rad_s", "command_timeout_s"):
-        values = {getattr(limits, key) for limits in per_chain}
-        if len(values) != 1:
-            raise ValueError(f"{key} differs between the chains ({sorted(values)}); the "
-                             "simulator needs one value")
-    lo, hi = {}, {}
-    for chain in chains:
-        for j in chain.joints:
-            lo[j.name], hi[j.name] = j.position_min_rad, j.position_max_rad
-    missing = [n for n in JOINT_NAMES if n not in lo]
-    if missing:
-        raise ValueError(f"joints {missing} are on no chain")
-    first = per_chain[0]
-    return SafetyLimits(max_torque_nm=first.max_torque_nm, max_kp_nm_per_rad=first.max_kp_nm_per_rad,
-                        max_kd_nm_s_per_rad=first.max_kd_nm_s_per_rad,
-                        max_velocity_rad_s=first.max_velocity_rad_s,
-                        position_min_rad=np.array([lo[n] for n in JOINT_NAMES]),
-                        position_max_rad=np.array([hi[n] for n in JOINT_NAMES]),
-                        command_timeout_s=first.command_timeout_s)
 
 
 class BearChainBackend:
