@@ -261,7 +261,7 @@ def _imu(s: "_Section") -> ImuConfig:
     s.only("port", "baudrate", "rate_hz", "frame_id", "read_timeout_s", "stale_after_s",
            "orientation_stddev_rad", "angular_velocity_stddev_rad_s",
            "linear_acceleration_stddev_m_s2", "diagnostics_rate_hz")
-    from .core.vn100_protocol import STANDARD_BAUDS
+    from .core.vn100_output import STANDARD_BAUDS
     baud = s.integer("baudrate", 9600, 921600)
     if baud not in STANDARD_BAUDS:
         raise ConfigError(s.key("baudrate"), f"{baud} is not a VN-100 rate {STANDARD_BAUDS}")

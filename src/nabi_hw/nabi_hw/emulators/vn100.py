@@ -24,11 +24,14 @@ import time
 from dataclasses import dataclass
 from typing import Sequence
 
-from ..core.vn100_protocol import (FACTORY_BAUD, IMU_RATE_BASE_HZ, Q_ENU_NED, Q_FRD_FLU,
-                                   STANDARD_BAUDS, AsciiMessage, BinaryFieldTable, BinaryLayout,
-                                   Vn100ChecksumError, Vn100StreamParser, ascii_checksum,
-                                   quaternion_multiply, required_bps,
-                                   ypr_deg_to_quaternion_ned_frd)
+from ..core.vn100_ascii import AsciiMessage
+from ..core.vn100_binary import BinaryFieldTable, BinaryLayout
+from ..core.vn100_checksums import ascii_checksum
+from ..core.vn100_errors import Vn100ChecksumError
+from ..core.vn100_frames import ypr_deg_to_quaternion_ned_frd
+from ..core.vn100_output import FACTORY_BAUD, IMU_RATE_BASE_HZ, STANDARD_BAUDS, required_bps
+from ..core.vn100_quaternion import Q_ENU_NED, Q_FRD_FLU, quaternion_multiply
+from ..core.vn100_stream import Vn100StreamParser
 from .pty_server import FaultConfig, PtyEmulator, add_fault_arguments, faults_from_args, run_cli
 
 GRAVITY_M_PER_S2 = 9.80665
