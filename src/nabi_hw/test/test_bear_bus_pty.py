@@ -106,19 +106,31 @@ def test_corrupted_dropped_late_traffic_is_counted_and_survived(link_path):
 
 
 def test_missing_actuator_never_hangs(link_path):
-    # a reply timeout generous enough that the three present actuators' replies arrive within
-    # it however loaded the machine (the emulator is a thread of this test process): with 5 ms,
-    # one run beside CPU hogs missed a present actuator's reply
-    timeout_s = 0.05
+    # Actuator 4 is on the bus's list but not on the chain. What this means, without asking
+    # an idle machine (the emulator is a thread of this process; beside CPU hogs one reply of
+    # a present actuator may miss the reply timeout now and then):
+    # - the missing actuator never hangs the bus: every cycle returns, never with it fresh, and
+    #   once it has missed lost_after_cycles cycles it gets no more retries, so each cycle costs
+    #   one try (counted, not timed: retries stop at lost_after_cycles x retries);
+    # - the present actuators are read: cycles in which all three are fresh keep coming.
+    retries, lost_after_cycles = 2, 2
+    wanted_complete, max_cycles = 20, 200
     with BearEmulator(link_path, IDS):
-        with BearBus(link_path, IDS + (4,), reply_timeout_s=timeout_s, retries=2,
-                     lost_after_cycles=2) as bus:
-            t0 = time.monotonic()
-            readings = run_cycles(bus, 30, (0.0,) * 4, (0.0,) * 4)
-            elapsed = time.monotonic() - t0
-    assert all(r.fresh == (True, True, True, False) for r in readings)
-    # 2 cycles with retries (3 tries), then 1 try per cycle: bounded by the timeouts
-    assert elapsed < 30 * timeout_s * 3 + 1.0
+        with BearBus(link_path, IDS + (4,), reply_timeout_s=0.05, retries=retries,
+                     lost_after_cycles=lost_after_cycles) as bus:
+            readings = []
+            complete = 0  # cycles with a fresh reply from every present actuator
+            while complete < wanted_complete:
+                assert len(readings) < max_cycles, (
+                    f"present actuators fresh together in only {complete} of {len(readings)} "
+                    f"cycles: {[r.fresh for r in readings[-5:]]}")
+                r = bus.cycle((0.0,) * 4, (0.0,) * 4)
+                readings.append(r)
+                complete += r.fresh[:3] == (True, True, True)
+            s = bus.statistics()
+    assert all(r.connected and not r.fresh[3] for r in readings)
+    assert s.cycles == len(readings) and s.per_actuator_misses[4] == len(readings)
+    assert s.retries == lost_after_cycles * retries
 
 
 def test_open_missing_port_fails_fast(link_dir):
