@@ -7,9 +7,10 @@ from pathlib import Path
 PKG = Path(__file__).resolve().parents[1]
 MODULES = ["nabi_hw.core.bear_registers", "nabi_hw.core.bear_protocol",
            "nabi_hw.core.vn100_protocol", "nabi_hw.core.clock_sync",
-           "nabi_hw.drivers.transport", "nabi_hw.drivers.bear_bus", "nabi_hw.drivers.vn100",
-           "nabi_hw.emulators.pty_server", "nabi_hw.emulators.bear", "nabi_hw.emulators.vn100",
-           "nabi_hw.config", "nabi_hw.bear_backend", "nabi_hw.merge"]
+           "nabi_hw.drivers.transport", "nabi_hw.drivers.reconnect", "nabi_hw.drivers.bear_bus",
+           "nabi_hw.drivers.vn100", "nabi_hw.emulators.pty_server", "nabi_hw.emulators.bear",
+           "nabi_hw.emulators.vn100", "nabi_hw.config", "nabi_hw.bear_commands",
+           "nabi_hw.bear_limits", "nabi_hw.bear_backend", "nabi_hw.merge"]
 
 PROBE = """
 import importlib, json, os, sys, threading
