@@ -68,14 +68,19 @@ def test_unplug_replug_recovers_same_object(link_path):
             with emu.lock:  # the actuators forget the watchdog while the port is away
                 for a in emu.model.actuators.values():
                     a.config[0x1A] = 0
+            # Through several reconnect back-offs (0.01-0.05 s): a cycle with the port away
+            # returns at once instead of waiting out the reply timeout (0.05 s) or the back-off.
+            # The median, not the worst, is judged: on a loaded machine any one cycle may lose
+            # the CPU for longer than that without the driver having waited at all.
+            durations_s = []
             t_end = time.monotonic() + 0.3
-            worst = 0.0
-            while time.monotonic() < t_end:
+            while time.monotonic() < t_end or len(durations_s) < 30:
                 t0 = time.monotonic()
                 r = bus.cycle((0.0,) * 3, (0.0,) * 3)
-                worst = max(worst, time.monotonic() - t0)
+                durations_s.append(time.monotonic() - t0)
                 assert not any(r.fresh)
-            assert not bus.connected and worst < 0.1  # the loop is never blocked for long
+            assert not bus.connected
+            assert sorted(durations_s)[len(durations_s) // 2] < 0.025  # never waits on the port
             emu.replug()
             deadline = time.monotonic() + 3.0
             while not bus.cycle((0.0,) * 3, (0.0,) * 3).all_fresh:
