@@ -43,6 +43,7 @@ from std_srvs.srv import SetBool
 
 from nabi_bringup.analysis import metrics
 from nabi_control.core.gait_controller import GaitController
+from nabi_model import rotation
 from nabi_msgs.msg import GaitState
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "test"))
@@ -187,7 +188,7 @@ def stand_scenario(workdir, seconds, config):
     falls, fallen = falls_after(run, t_balance)
     return {"balanced_s": float(wall[-1] - t_balance), "falls": falls, "ends_fallen": fallen,
             "z_min_m": float(p[keep, 2].min()), "z_mean_m": float(p[keep, 2].mean()),
-            "max_tilt_rad": float(np.abs(metrics.roll_pitch_yaw(q[keep])[:, :2]).max()),
+            "max_tilt_rad": float(np.abs(rotation.quats_xyzw_to_roll_pitch_yaw(q[keep])[:, :2]).max()),
             "nodes": node_figures(run), "world": run["world"]["statistics"]}
 
 

@@ -79,7 +79,7 @@ from nabi_bringup.analysis.bag import Bag, gait_series, odom_series
 from nabi_bringup.analysis.report import ReportOptions, build_report
 from nabi_bringup.start_sim import default_config_dir
 from nabi_control.core.gait_controller import GaitController
-from nabi_model import realtime
+from nabi_model import realtime, rotation
 from nabi_msgs.msg import GaitState
 from nabi_msgs.srv import ApplyPush, SetGroundTilt
 
@@ -354,7 +354,7 @@ def pronk_run(workdir, seed, seconds, max_rtf):
     # the report's apexes: one per flight phase of the true contacts
     apexes = [a for a in report["jumps"]["apexes"] if a["t_s"] > t_pronk]
     heights = np.array([a["height_m"] - z0 for a in apexes[2:]])
-    rpy = metrics.roll_pitch_yaw(truth.q_xyzw[truth.t_s > t_pronk])
+    rpy = rotation.quats_xyzw_to_roll_pitch_yaw(truth.q_xyzw[truth.t_s > t_pronk])
     pronk_span = float(truth.t_s[-1] - t_pronk)
     passive_after = any(g == "passive" and t > t_pronk for g, t in zip(gait_s.gait, gait_s.t_s))
     return {"seed": seed, "pronk_s": pronk_span, "falls": report["falls"]["count"],
@@ -406,7 +406,7 @@ def jump_run(workdir, seed, segment_s, max_rtf):
 
 def true_yaw_rad(truth) -> np.ndarray:
     """The base's true yaw, unwrapped (continuous over whole turns)."""
-    return np.unwrap(metrics.roll_pitch_yaw(truth.q_xyzw)[:, 2])
+    return np.unwrap(rotation.quats_xyzw_to_roll_pitch_yaw(truth.q_xyzw)[:, 2])
 
 
 def turn_run(workdir, seed, segment_s, max_rtf):
@@ -552,7 +552,7 @@ def tilt_run(workdir, seed, tilt_rad, max_rtf):
     bag, truth, _ = read_run(bag_dir)
     t_tilt = action_time(op, workdir)
     after = truth.t_s >= t_tilt
-    pitch = metrics.roll_pitch_yaw(truth.q_xyzw[after])[:, 1]
+    pitch = rotation.quats_xyzw_to_roll_pitch_yaw(truth.q_xyzw[after])[:, 1]
     outside = np.flatnonzero(np.abs(pitch) > 0.05)
     report = build_report(bag, ReportOptions())
     return {"seed": seed, "tilt_rad": tilt_rad, "falls": report["falls"]["count"], **deadlines(report),
@@ -572,7 +572,7 @@ def push_run(workdir, seed, roll_controller, max_rtf):
     bag, truth, _ = read_run(bag_dir)
     t_push = action_time(op, workdir)
     after = truth.t_s >= t_push
-    roll = metrics.roll_pitch_yaw(truth.q_xyzw[after])[:, 0]
+    roll = rotation.quats_xyzw_to_roll_pitch_yaw(truth.q_xyzw[after])[:, 0]
     report = build_report(bag, ReportOptions())
     falls = report["falls"]["count"]
     return {"seed": seed, "roll_controller": roll_controller, "tipped": falls > 0, **deadlines(report),
@@ -585,7 +585,7 @@ def stand_run(workdir, seed, seconds, max_rtf):
     bag, truth, gait_s = read_run(bag_dir)
     report = build_report(bag, ReportOptions())
     t_bal = first_time(gait_s, "stand")
-    rpy = metrics.roll_pitch_yaw(truth.q_xyzw[truth.t_s > t_bal + 2.0])
+    rpy = rotation.quats_xyzw_to_roll_pitch_yaw(truth.q_xyzw[truth.t_s > t_bal + 2.0])
     return {"seed": seed, "stand_s": float(truth.t_s[-1] - t_bal), "falls": report["falls"]["count"],
             "max_abs_roll_rad": float(np.abs(rpy[:, 0]).max()), "max_abs_pitch_rad": float(np.abs(rpy[:, 1]).max()),
             "wall_s": wall, **deadlines(report)}

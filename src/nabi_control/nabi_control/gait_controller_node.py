@@ -31,6 +31,7 @@ from nabi_model.errors import NabiError
 from nabi_model.names import GAIT_NAMES, JOINT_NAMES
 from nabi_model.realtime import IdleCollector, LogHistogram, LoopStats
 from nabi_model.robot_interface import ImuSample, JointMeasurements, StateEstimate
+from nabi_model.rotation import unit_quat_xyzw_to_matrix
 from nabi_msgs.msg import ActuatorStatus, EstimatorStatus, GaitState, JointCommand
 from nabi_msgs.srv import SetGait
 from nabi_ros import (LATEST_QOS, STATE_QOS, decode_or_deserialize, estimator_health_fields,
@@ -324,10 +325,7 @@ class GaitControllerNode(Node):
             self._oldest_estimate_s = max(self._oldest_estimate_s, age_s)
             return None
         quat = np.array(msg.orientation_xyzw)
-        x, y, z, qw = msg.orientation_xyzw
-        rot = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - qw * z), 2 * (x * z + qw * y)],
-                        [2 * (x * y + qw * z), 1 - 2 * (x * x + z * z), 2 * (y * z - qw * x)],
-                        [2 * (x * z - qw * y), 2 * (y * z + qw * x), 1 - 2 * (x * x + y * y)]])
+        rot = unit_quat_xyzw_to_matrix(msg.orientation_xyzw)
         # nav_msgs/Odometry: twist in the child (base) frame; StateEstimate wants odom-frame velocity
         v_odom = rot @ np.array(msg.linear)
         return StateEstimate(stamp_s, np.array(msg.position), quat, v_odom,

@@ -23,10 +23,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from nabi_model.rotation import quat_xyzw_to_roll_pitch_yaw
+
 from nabi_control.core.config import GaitControllerConfig
 from nabi_control.core.estimate import estimate_from_ground_truth
 from nabi_control.core.gait_controller import GaitController
-from nabi_control.core.virtual_robot import roll_pitch_yaw_from_xyzw
 from nabi_sim.core.simulation import SimConfig, Simulation
 
 
@@ -120,7 +121,7 @@ class ClosedLoop:
             tr.vx.append(float(gt.linear_velocity_world_m_s[0]))
             tr.pitch.append(pitch)
             tr.roll.append(roll)
-            tr.yaw.append(roll_pitch_yaw_from_xyzw(gt.orientation_world_xyzw)[2])
+            tr.yaw.append(quat_xyzw_to_roll_pitch_yaw(gt.orientation_world_xyzw)[2])
             st = ctrl._state
             tr.gait.append(st.gait)
             tr.phase.append(st.phase)

@@ -10,9 +10,10 @@ from nabi_model.model import load_pinocchio
 from nabi_model.names import JOINT_NAMES, LEG_NAMES
 from nabi_model.robot_interface import (MODE_DAMPING, MODE_IMPEDANCE, MODE_TORQUE, ImuSample,
                                         JointMeasurements)
+from nabi_model.rotation import quat_xyzw_to_roll_pitch_yaw
 
 from nabi_control.core.config import RobotConfig
-from nabi_control.core.virtual_robot import VirtualRobot, roll_pitch_yaw_from_xyzw
+from nabi_control.core.virtual_robot import VirtualRobot
 
 N = len(JOINT_NAMES)
 
@@ -56,7 +57,7 @@ def test_euler_angles_round_trip():
     rng = np.random.default_rng(1)
     for _ in range(20):
         r, p, y = rng.uniform(-1.2, 1.2, 3)
-        assert np.allclose(roll_pitch_yaw_from_xyzw(quat_xyzw(r, p, y)), (r, p, y), atol=1e-9)
+        assert np.allclose(quat_xyzw_to_roll_pitch_yaw(quat_xyzw(r, p, y)), (r, p, y), atol=1e-9)
 
 
 def test_cached_kinematics_match_leg_kinematics(kin):

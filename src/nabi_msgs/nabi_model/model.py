@@ -35,6 +35,7 @@ import numpy as np
 from nabi_model.errors import ModelError
 from nabi_model.names import (BASE_BODY_NAME, IMU_SITE_NAME, JOINT_NAMES, KEYFRAME_NAMES,
                               LEG_NAMES, foot_site_name)
+from nabi_model.rotation import quat_wxyz_to_matrix
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
     import mujoco
@@ -285,16 +286,6 @@ def _as_vector(x, size: int, what: str) -> np.ndarray:
     return arr
 
 
-def _rotation_wb(quat_wxyz: np.ndarray) -> np.ndarray:
-    """R_WB (3x3) of a unit quaternion (w, x, y, z), normalised first."""
-    w, x, y, z = quat_wxyz / np.linalg.norm(quat_wxyz)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
-
-
 def mj_qpos_to_pin_q(qpos: np.ndarray) -> np.ndarray:
     """MuJoCo qpos (13,) -> pinocchio q (13,): quaternion (w, x, y, z) -> (x, y, z, w)."""
     qpos = _as_vector(qpos, NQ_FREE + len(JOINT_NAMES), "qpos")
@@ -323,7 +314,7 @@ def mj_qvel_to_pin_v(qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
     qpos = _as_vector(qpos, NQ_FREE + len(JOINT_NAMES), "qpos")
     qvel = _as_vector(qvel, NV_FREE + len(JOINT_NAMES), "qvel")
     v = qvel.copy()
-    v[0:3] = _rotation_wb(qpos[3:7]).T @ qvel[0:3]
+    v[0:3] = quat_wxyz_to_matrix(qpos[3:7]).T @ qvel[0:3]
     return v
 
 
@@ -333,5 +324,5 @@ def pin_v_to_mj_qvel(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     q = _as_vector(q, NQ_FREE + len(JOINT_NAMES), "q")
     v = _as_vector(v, NV_FREE + len(JOINT_NAMES), "v")
     qvel = v.copy()
-    qvel[0:3] = _rotation_wb(np.roll(q[3:7], 1)) @ v[0:3]
+    qvel[0:3] = quat_wxyz_to_matrix(np.roll(q[3:7], 1)) @ v[0:3]
     return qvel

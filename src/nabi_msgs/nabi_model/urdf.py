@@ -24,7 +24,6 @@ link frame is its joint's frame); anything this generator cannot express raises 
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import sys
 from pathlib import Path
@@ -35,6 +34,7 @@ import numpy as np
 
 from nabi_model.errors import ModelError
 from nabi_model.names import BASE_BODY_NAME
+from nabi_model.rotation import quat_wxyz_to_rpy, rotate_by_quat_wxyz
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
     import mujoco
@@ -56,26 +56,8 @@ def _vec(values) -> str:
     return " ".join(_num(v) for v in values)
 
 
-def quat_wxyz_to_rpy(quat_wxyz) -> np.ndarray:
-    """URDF roll, pitch, yaw (rad; R = Rz(yaw) Ry(pitch) Rx(roll), fixed axes) of a unit
-    quaternion (w, x, y, z). Shape (3,)."""
-    w, x, y, z = np.asarray(quat_wxyz, dtype=float) / np.linalg.norm(quat_wxyz)
-    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
-    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-    return np.array([roll, pitch, yaw])
-
-
 def _origin(pos, quat_wxyz) -> str:
     return f'<origin xyz="{_vec(pos)}" rpy="{_vec(quat_wxyz_to_rpy(quat_wxyz))}"/>'
-
-
-def _rotate(quat_wxyz, v) -> np.ndarray:
-    """v (3,) rotated by the unit quaternion (w, x, y, z)."""
-    w, x, y, z = quat_wxyz
-    u = np.array([x, y, z])
-    v = np.asarray(v, dtype=float)
-    return v + 2.0 * np.cross(u, np.cross(u, v) + w * v)
 
 
 def robot_bodies(mj_model: mujoco.MjModel) -> list[int]:
@@ -113,7 +95,7 @@ def _visuals(mj_model, body: int, materials: dict) -> list[str]:
             shapes.append((f'<cylinder radius="{_num(size[0])}" length="{_num(2.0 * size[1])}"/>',
                            pos, quat))
             for end in (1.0, -1.0):
-                centre = pos + _rotate(quat, [0.0, 0.0, end * size[1]])
+                centre = pos + rotate_by_quat_wxyz(quat, [0.0, 0.0, end * size[1]])
                 shapes.append((f'<sphere radius="{_num(size[0])}"/>', centre, quat))
         else:
             name = mujoco.mj_id2name(mj_model, mujoco.mjtObj.mjOBJ_GEOM, g) or f"#{g}"

@@ -17,7 +17,8 @@ from nabi_model import model as nm
 from nabi_model.errors import ModelError
 from nabi_model.frames import LinkFrames
 from nabi_model.names import BASE_BODY_NAME, JOINT_NAMES
-from nabi_model.urdf import quat_wxyz_to_rpy, urdf_from_mjcf, urdf_from_mujoco, urdf_path
+from nabi_model.rotation import quat_wxyz_to_rpy
+from nabi_model.urdf import urdf_from_mjcf, urdf_from_mujoco, urdf_path
 
 from test_model import random_state  # (this directory: pytest puts it on the path)
 

@@ -30,35 +30,16 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from nabi_model.rotation import quats_xyzw_to_matrices, quats_xyzw_to_roll_pitch_yaw
+
 G_M_S2 = 9.80665
 
 
 # --- orientation helpers -------------------------------------------------------------------
 
-def rotation_matrices(q_xyzw: np.ndarray) -> np.ndarray:
-    """(N, 4) unit quaternions x, y, z, w -> (N, 3, 3) rotation matrices (body to world)."""
-    q = np.asarray(q_xyzw, dtype=float)
-    q = q / np.linalg.norm(q, axis=1, keepdims=True)
-    x, y, z, w = q.T
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], axis=-1),
-        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], axis=-1),
-        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], axis=-1),
-    ], axis=1)
-
-
-def roll_pitch_yaw(q_xyzw: np.ndarray) -> np.ndarray:
-    """(N, 4) quaternions -> (N, 3) roll, pitch, yaw [rad] (ZYX convention, REP-103)."""
-    R = rotation_matrices(q_xyzw)
-    roll = np.arctan2(R[:, 2, 1], R[:, 2, 2])
-    pitch = -np.arcsin(np.clip(R[:, 2, 0], -1.0, 1.0))
-    yaw = np.arctan2(R[:, 1, 0], R[:, 0, 0])
-    return np.stack([roll, pitch, yaw], axis=1)
-
-
 def heading_frame_velocity(q_xyzw: np.ndarray, v_B: np.ndarray, w_B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Forward speed [m/s] in the heading frame and yaw rate [rad/s] (world z), each (N,)."""
-    R = rotation_matrices(q_xyzw)
+    R = quats_xyzw_to_matrices(q_xyzw)
     v_W = np.einsum("nij,nj->ni", R, v_B)
     w_W = np.einsum("nij,nj->ni", R, w_B)
     yaw = np.arctan2(R[:, 1, 0], R[:, 0, 0])
@@ -186,7 +167,7 @@ def falls(t_s: np.ndarray, p_m: np.ndarray, q_xyzw: np.ndarray, min_height_m: fl
     """Falls (entries into the fallen state) and whether the run ends fallen.
 
     sitting: (N,) bool, where the height criterion does not apply (a deliberate sit)."""
-    rpy = roll_pitch_yaw(q_xyzw)
+    rpy = quats_xyzw_to_roll_pitch_yaw(q_xyzw)
     low = p_m[:, 2] < min_height_m
     if sitting is not None:
         low &= ~sitting
@@ -265,9 +246,10 @@ def estimate_errors(t_odom: np.ndarray, p_odom_m: np.ndarray, q_odom_xyzw: np.nd
     p = np.stack([np.interp(t, t_odom, p_odom_m[:, i]) for i in range(3)], axis=1)
     v = np.stack([np.interp(t, t_odom, v_odom_B_m_s[:, i]) for i in range(3)], axis=1)
     nearest = np.clip(np.searchsorted(t_odom, t), 0, len(t_odom) - 1)
-    R_err = np.einsum("nji,njk->nik", rotation_matrices(q_odom_xyzw[nearest]),
-                      rotation_matrices(q_true_xyzw[inside]))   # R_odom^T R_true
-    rpy_est, rpy_true = roll_pitch_yaw(q_odom_xyzw[nearest]), roll_pitch_yaw(q_true_xyzw[inside])
+    R_err = np.einsum("nji,njk->nik", quats_xyzw_to_matrices(q_odom_xyzw[nearest]),
+                      quats_xyzw_to_matrices(q_true_xyzw[inside]))   # R_odom^T R_true
+    rpy_est = quats_xyzw_to_roll_pitch_yaw(q_odom_xyzw[nearest])
+    rpy_true = quats_xyzw_to_roll_pitch_yaw(q_true_xyzw[inside])
     d_rpy = np.angle(np.exp(1j * (rpy_est - rpy_true)))
     d_rpy[:, 2] -= d_rpy[0, 2]
     dp = p - p_true_m[inside]

@@ -35,6 +35,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 from nabi_bringup.analysis import metrics  # noqa: E402
 from nabi_bringup.analysis.bag import (Bag, GaitSeries, contact_series, gait_series, joint_series,  # noqa: E402
                                        odom_series, status_series)
+from nabi_model import rotation  # noqa: E402
 from nabi_model.errors import NabiError  # noqa: E402
 from nabi_model.names import LEG_NAMES  # noqa: E402
 
@@ -304,7 +305,7 @@ def overview_figure(bag: Bag, data: dict, window=None) -> plt.Figure:
     if truth is None:
         no_data(ax, "sim/ground_truth not in the bag")
     else:
-        rpy = metrics.roll_pitch_yaw(truth.q_xyzw)
+        rpy = rotation.quats_xyzw_to_roll_pitch_yaw(truth.q_xyzw)
         ax.plot(truth.t_s, rpy[:, 0], lw=0.7, label="roll")
         ax.plot(truth.t_s, rpy[:, 1], lw=0.7, label="pitch")
         ax.set_ylabel("attitude [rad]")

@@ -11,15 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from nabi_model.robot_interface import ImuSample, StateEstimate
-
-
-def _rotation_xyzw(q) -> np.ndarray:
-    x, y, z, w = (float(c) for c in q)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
+from nabi_model.rotation import unit_quat_xyzw_to_matrix
 
 
 def estimate_from_ground_truth(ground_truth, imu: ImuSample | None = None,
@@ -41,7 +33,7 @@ def estimate_from_ground_truth(ground_truth, imu: ImuSample | None = None,
     r = np.asarray(ground_truth.position_world_m, dtype=float)
     feet = np.zeros((2, 3))
     if foot_position_B_m is not None:
-        feet = r + np.asarray(foot_position_B_m, dtype=float) @ _rotation_xyzw(q).T
+        feet = r + np.asarray(foot_position_B_m, dtype=float) @ unit_quat_xyzw_to_matrix(q.tolist()).T
     contact = np.zeros(2, dtype=bool) if foot_contact is None else np.asarray(foot_contact, bool)
     return StateEstimate(stamp_s=float(ground_truth.stamp_s), position_odom_m=r.copy(),
                          orientation_odom_xyzw=q.copy(),

@@ -38,6 +38,7 @@ import numpy as np
 from nabi_model.names import JOINT_NAMES, LEG_NAMES, foot_site_name, leg_joint_names
 from nabi_model.robot_interface import (MODE_IMPEDANCE, MODE_TORQUE, ImuSample,
                                         JointCommandArrays, JointMeasurements, StateEstimate)
+from nabi_model.rotation import quat_xyzw_to_roll_pitch_yaw
 
 from nabi_control.core.config import RobotConfig
 
@@ -46,21 +47,6 @@ if TYPE_CHECKING:  # pragma: no cover - typing only
 
 N_LEGS = len(LEG_NAMES)
 N_JOINTS = len(JOINT_NAMES)
-
-
-def roll_pitch_yaw_from_xyzw(q) -> tuple[float, float, float]:
-    """ZYX Euler angles (roll about x, pitch about y, yaw about z; R = Rz Ry Rx) of a unit
-    quaternion (x, y, z, w). Pitch is positive nose down (right-hand rule about +y)."""
-    x, y, z, w = (float(c) for c in q)
-    n = math.sqrt(x * x + y * y + z * z + w * w)
-    if n == 0.0:
-        raise ValueError("orientation quaternion is zero")
-    x, y, z, w = x / n, y / n, z / n, w / n
-    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-    sinp = max(-1.0, min(1.0, 2.0 * (w * y - z * x)))
-    pitch = math.asin(sinp)
-    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-    return roll, pitch, yaw
 
 
 LATERAL_GAIN_TOLERANCE = 0.25
@@ -184,7 +170,7 @@ class VirtualRobot:
             quat, omega = estimate.orientation_odom_xyzw, estimate.angular_velocity_base_rad_s
         else:
             quat, omega = (0.0, 0.0, 0.0, 1.0), np.zeros(3)
-        roll, pitch, yaw = roll_pitch_yaw_from_xyzw(quat)
+        roll, pitch, yaw = quat_xyzw_to_roll_pitch_yaw(quat)
         self.roll, self.pitch, self.yaw = roll, pitch, yaw
         self.omega_B = omega
         wx, wy, wz = omega.tolist() if isinstance(omega, np.ndarray) else omega

@@ -1,5 +1,7 @@
 """Small SO(3) helpers for the estimators: skew matrices, the exponential and logarithm maps, the
-right Jacobian, and quaternion <-> rotation matrix conversions. numpy only, no ROS.
+right Jacobian, heading helpers. numpy only, no ROS. The quaternion <-> rotation matrix
+conversions are nabi_model.rotation's, imported here for the estimators that take them from
+this module.
 
 Conventions (dissertation 4.2.2, Bloesch et al. 2012): ``R_WB`` maps base-frame vectors into the
 world frame (``v_W = R_WB v_B``; this is C(q_BW)^T of the dissertation). Quaternions are Hamilton,
@@ -14,6 +16,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
+from nabi_model.rotation import matrix_to_quat_xyzw, quat_xyzw_to_matrix  # noqa: F401 (re-exported)
 
 _SMALL_ANGLE_SQ = 1e-10
 """Below this squared angle [rad^2] the Rodrigues coefficients use their Taylor series."""
@@ -94,48 +98,6 @@ def log_so3(R) -> np.ndarray:
         n = B[:, k] / math.sqrt(max(1e-300, (1.0 - cos_t) * B[k, k]))
         return t * (n if float(n @ w) >= 0.0 else -n)
     return (t / (2.0 * math.sin(t))) * w
-
-
-def quat_xyzw_to_matrix(q) -> np.ndarray:
-    """R (3, 3) of a Hamilton quaternion (x, y, z, w); normalised first.
-
-    Raises:
-        ValueError: the quaternion is not 4 finite numbers of non-zero norm.
-    """
-    q = np.asarray(q, dtype=float)
-    if q.shape != (4,):
-        raise ValueError(f"quaternion must be 4 finite numbers of non-zero norm, got {q!r}")
-    x, y, z, w = q.tolist()  # plain floats: at the IMU rate, numpy's per-call cost dominated
-    n = math.sqrt(x * x + y * y + z * z + w * w)
-    if not (math.isfinite(n) and n > 1e-9):
-        raise ValueError(f"quaternion must be 4 finite numbers of non-zero norm, got {q!r}")
-    x, y, z, w = x / n, y / n, z / n, w / n
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
-
-
-def matrix_to_quat_xyzw(R) -> np.ndarray:
-    """Hamilton quaternion (x, y, z, w), w >= 0, of the rotation matrix ``R`` (3, 3)."""
-    m = np.asarray(R, dtype=float)
-    tr = m[0, 0] + m[1, 1] + m[2, 2]
-    if tr > 0.0:
-        s = 2.0 * math.sqrt(tr + 1.0)
-        q = [(m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, 0.25 * s]
-    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
-        q = [0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s, (m[2, 1] - m[1, 2]) / s]
-    elif m[1, 1] > m[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
-        q = [(m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s, (m[0, 2] - m[2, 0]) / s]
-    else:
-        s = 2.0 * math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
-        q = [(m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s, (m[1, 0] - m[0, 1]) / s]
-    out = np.array(q)
-    out /= np.linalg.norm(out)
-    return -out if out[3] < 0.0 else out
 
 
 def yaw_of(R) -> float:

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from nabi_model.errors import ConfigError
+from nabi_model.rotation import quat_mul_xyzw, quat_xyzw_from_rotvec
 
 VALID_RATES_HZ = (400.0, 800.0)
 
@@ -52,25 +53,6 @@ class ImuConfig:
     @property
     def period_s(self) -> float:
         return 1.0 / self.rate_hz
-
-
-def quat_mul_xyzw(a, b) -> tuple[float, float, float, float]:
-    """Hamilton product a (x) b of (x, y, z, w) quaternions."""
-    ax, ay, az, aw = a
-    bx, by, bz, bw = b
-    return (aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-            aw * bw - ax * bx - ay * by - az * bz)
-
-
-def quat_from_rotvec_xyzw(phi) -> tuple[float, float, float, float]:
-    """Quaternion (x, y, z, w) of the rotation vector phi [rad]."""
-    angle = math.sqrt(phi[0] * phi[0] + phi[1] * phi[1] + phi[2] * phi[2])
-    if angle < 1e-12:
-        return (0.5 * phi[0], 0.5 * phi[1], 0.5 * phi[2], 1.0)
-    s = math.sin(0.5 * angle) / angle
-    return (phi[0] * s, phi[1] * s, phi[2] * s, math.cos(0.5 * angle))
 
 
 class ImuModel:
@@ -126,7 +108,7 @@ class ImuModel:
         # attitude error as a small rotation in the world frame: q_meas = dq (x) q_true
         sn = self.config.attitude_noise_std_rad
         qx, qy, qz, qw = quat_mul_xyzw(
-            quat_from_rotvec_xyzw((err[0] + sn * n15, err[1] + sn * n16, err[2] + sn * n17)),
+            quat_xyzw_from_rotvec((err[0] + sn * n15, err[1] + sn * n16, err[2] + sn * n17)),
             _floats(quat_world_imu_xyzw))
         norm = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
         return np.array((qx / norm, qy / norm, qz / norm, qw / norm)), gyro, accel

@@ -17,6 +17,7 @@ from nabi_model import model as nabi_model
 from nabi_model.errors import ConfigError, NabiError
 from nabi_model.names import BASE_BODY_NAME, IMU_SITE_NAME, JOINT_NAMES, LEG_NAMES
 from nabi_model.robot_interface import ImuSample, JointCommandArrays, JointMeasurements
+from nabi_model.rotation import quat_wxyz_from_roll_pitch, quat_wxyz_to_xyzw
 
 from nabi_sim.core.actuator import ActuatorConfig, BearActuatorBank
 from nabi_sim.core.imu import ImuConfig, ImuModel
@@ -69,17 +70,6 @@ balance experiments are 4-30 N."""
 
 class SimulationError(NabiError):
     """The physics became invalid (MuJoCo warning such as a bad qacc or NaN state)."""
-
-
-def quat_wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:
-    return np.array([q[1], q[2], q[3], q[0]])
-
-
-def rotation_from_roll_pitch_wxyz(roll_rad: float, pitch_rad: float) -> np.ndarray:
-    """Quaternion (w, x, y, z) of R = Ry(pitch) Rx(roll)."""
-    cr, sr = np.cos(roll_rad / 2), np.sin(roll_rad / 2)
-    cp, sp = np.cos(pitch_rad / 2), np.sin(pitch_rad / 2)
-    return np.array([cp * cr, cp * sr, sp * cr, -sp * sr])
 
 
 class Simulation:
@@ -229,7 +219,7 @@ class Simulation:
                     self._push_until_s = -1.0
             if self._tilt_active:
                 roll, pitch = self.ground_tilt_rad
-                d.mocap_quat[self._ground_mocap] = rotation_from_roll_pitch_wxyz(roll, pitch)
+                d.mocap_quat[self._ground_mocap] = quat_wxyz_from_roll_pitch(roll, pitch)
                 if d.time - self._tilt_t0 >= self.config.tilt_ramp_s:
                     self._tilt_active = False
             # the sensors (the IMU's only) are evaluated only in the physics steps whose end the
