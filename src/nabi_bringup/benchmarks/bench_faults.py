@@ -95,8 +95,9 @@ class Watcher:
         self.clock_wall = time.monotonic()
 
     def _on_truth(self, data: bytes):
-        from nabi_ros.cdr import decode_odometry
-        (sec, nanosec), position, *_ = decode_odometry(data)
+        from nabi_ros.cdr_decode import decode_odometry
+        odom = decode_odometry(data)
+        (sec, nanosec), position = odom.stamp, odom.position_m
         t = self.truth_s = sec + nanosec * 1e-9
         if not self.height_m or t - self.height_m[-1][1] >= 0.01:
             self.height_m.append((time.monotonic(), t, position[2]))

@@ -18,7 +18,6 @@ from __future__ import annotations
 import math
 import sys
 import time
-from typing import NamedTuple
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -38,8 +37,9 @@ from nabi_ros import (LATEST_QOS, STATE_QOS, decode_or_deserialize, estimator_he
                       imu_fields, joint_state_fields, odometry_fields, publish_final, run_node,
                       running)
 from nabi_ros.parameters import ConfigTuning, config_from_parameters, config_parameters, declare_parameters
-from nabi_ros.cdr import (JointCommandEncoder, JointStateDecoder, decode_estimator_health, decode_imu,
-                          decode_odometry, encode_diagnostic_array, encode_gait_state, split_stamp)
+from nabi_ros.cdr import JointCommandEncoder, encode_diagnostic_array, encode_gait_state, split_stamp
+from nabi_ros.cdr_decode import (JointStateDecoder, JointStateRecord, OdometryRecord, decode_estimator_health,
+                                 decode_imu, decode_odometry)
 
 from nabi_control.core.config import GaitControllerConfig
 from nabi_control.core.gait_controller import GaitController, shown
@@ -47,24 +47,6 @@ from nabi_control.core.gait_controller import GaitController, shown
 N = len(JOINT_NAMES)
 HEALTH_LOG_PERIOD_S = 2.0  # the shortest interval between log lines on the estimator's verdict
 CMD_VEL_WARN_PERIOD_S = 1.0  # the shortest interval between warnings of cmd_vel not used as given
-
-
-class JointSample(NamedTuple):
-    """A received joint_states message: stamp (sec, nanosec), then the message's fields."""
-    stamp: tuple[int, int]
-    name: tuple
-    position: tuple
-    velocity: tuple
-    effort: tuple
-
-
-class OdometrySample(NamedTuple):
-    """A received estimate: stamp (sec, nanosec); twist in the child (base) frame."""
-    stamp: tuple[int, int]
-    position: tuple
-    orientation_xyzw: tuple
-    linear: tuple
-    angular: tuple
 
 
 class GaitControllerNode(Node):
@@ -120,11 +102,11 @@ class GaitControllerNode(Node):
         self.create_subscription(TwistStamped, "cmd_vel_stamped", self._on_twist_stamped, 10)
         self.create_service(SetGait, "gait/set", self._on_set_gait)
 
-        self._joints: JointSample | None = None
+        self._joints: JointStateRecord | None = None
         self._joints_new = False
         self._imu: ImuSample | None = None
         self._current_a = np.zeros(N)
-        self._odom: OdometrySample | None = None
+        self._odom: OdometryRecord | None = None
         self._odom_rx_s = -math.inf
         self._cmd_vel = (0.0, 0.0)
         self._cmd_rx_s = -math.inf
@@ -175,9 +157,9 @@ class GaitControllerNode(Node):
         if sample is None:
             self._rejected_joint_states += 1
             return
-        self._on_joints(JointSample(*sample))
+        self._on_joints(sample)
 
-    def _on_joints(self, msg: JointSample) -> None:
+    def _on_joints(self, msg: JointStateRecord) -> None:
         if self._index is None or msg.name != self._names:
             try:
                 self._index = np.array([list(msg.name).index(j) for j in JOINT_NAMES])
@@ -197,8 +179,10 @@ class GaitControllerNode(Node):
         sample = decode_or_deserialize(data, decode_imu, Imu, imu_fields)
         if sample is None:
             return
-        (sec, nanosec), quat, gyro, accel = sample
-        self._imu = ImuSample(sec + nanosec * 1e-9, np.array(quat), np.array(gyro), np.array(accel))
+        sec, nanosec = sample.stamp
+        self._imu = ImuSample(sec + nanosec * 1e-9, np.array(sample.orientation_xyzw),
+                              np.array(sample.angular_velocity_rad_s),
+                              np.array(sample.linear_acceleration_m_s2))
 
     def _on_status(self, msg: ActuatorStatus) -> None:
         try:
@@ -210,7 +194,7 @@ class GaitControllerNode(Node):
         sample = decode_or_deserialize(data, decode_odometry, Odometry, odometry_fields)
         if sample is None:
             return
-        self._odom = OdometrySample(*sample)
+        self._odom = sample
         self._odom_rx_s = self._now_s()
 
     def _on_estimator_status_bytes(self, data: bytes) -> None:
@@ -218,7 +202,7 @@ class GaitControllerNode(Node):
                                        estimator_health_fields)
         if fields is None:
             return
-        _, _, healthy, reason = fields
+        healthy, reason = fields.healthy, fields.health_reason
         if healthy != self._estimate_healthy:
             self._health_report_due = True  # said by the loop after its next tick (report_health)
             self._health_changes += 1       # (counted here: two between ticks are two)
@@ -299,7 +283,7 @@ class GaitControllerNode(Node):
         return response
 
     # --- conversions ---------------------------------------------------------------------------
-    def _measurements(self, msg: JointSample) -> JointMeasurements:
+    def _measurements(self, msg: JointStateRecord) -> JointMeasurements:
         idx = self._index
         effort = np.array(msg.effort)[idx] if len(msg.effort) == len(msg.name) else np.zeros(N)
         zeros = np.zeros(N)
@@ -327,9 +311,9 @@ class GaitControllerNode(Node):
         quat = np.array(msg.orientation_xyzw)
         rot = unit_quat_xyzw_to_matrix(msg.orientation_xyzw)
         # nav_msgs/Odometry: twist in the child (base) frame; StateEstimate wants odom-frame velocity
-        v_odom = rot @ np.array(msg.linear)
-        return StateEstimate(stamp_s, np.array(msg.position), quat, v_odom,
-                             np.array(msg.angular), np.full((2, 3), np.nan), np.zeros(2, bool),
+        v_odom = rot @ np.array(msg.linear_m_s)
+        return StateEstimate(stamp_s, np.array(msg.position_m), quat, v_odom,
+                             np.array(msg.angular_rad_s), np.full((2, 3), np.nan), np.zeros(2, bool),
                              healthy=self._estimate_healthy)
 
     # --- the loop --------------------------------------------------------------------------------

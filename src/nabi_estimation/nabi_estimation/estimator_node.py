@@ -54,8 +54,9 @@ from nabi_msgs.msg import EstimatorStatus, FootContact
 from nabi_ros import (DESCRIPTION_QOS, TF_QOS, TF_STATIC_QOS, decode_or_deserialize, imu_fields,
                       joint_state_fields, publish_final, run_node, running, take_messages)
 from nabi_ros.parameters import ConfigTuning, config_from_parameters, config_parameters, declare_parameters
-from nabi_ros.cdr import (FootContactEncoder, JointStateDecoder, OdometryEncoder, TransformsEncoder,
-                          decode_imu, encode_diagnostic_array, encode_estimator_status, split_stamp)
+from nabi_ros.cdr import (FootContactEncoder, OdometryEncoder, TransformsEncoder, encode_diagnostic_array,
+                          encode_estimator_status, split_stamp)
+from nabi_ros.cdr_decode import JointStateDecoder, decode_imu
 
 from nabi_estimation.core.contact import ContactDetector
 from nabi_estimation.core.ekf import NOISE_MODELS, EkfConfig, noise_model
@@ -183,16 +184,18 @@ class EstimatorNode(Node):
             return
         if len(self._imu_queue) == self._imu_queue.maxlen:
             self._dropped_imu += 1
-        (sec, nanosec), quat, gyro, accel = sample
-        self._imu_queue.append(ImuSample(sec + nanosec * 1e-9, np.array(quat), np.array(gyro),
-                                         np.array(accel)))
+        sec, nanosec = sample.stamp
+        self._imu_queue.append(ImuSample(sec + nanosec * 1e-9, np.array(sample.orientation_xyzw),
+                                         np.array(sample.angular_velocity_rad_s),
+                                         np.array(sample.linear_acceleration_m_s2)))
         self._imu_rx_wall.append(time.perf_counter())
 
     def _on_joints_bytes(self, data: bytes) -> None:
         sample = decode_or_deserialize(data, self._decode_joints, JointState, joint_state_fields)
         if sample is None:
             return
-        (sec, nanosec), names, position, velocity, effort = sample
+        sec, nanosec = sample.stamp
+        names, position, velocity, effort = sample.name, sample.position, sample.velocity, sample.effort
         if names != self._names:  # (the same names in every message: looked up once)
             try:
                 self._index = [names.index(j) for j in JOINT_NAMES]

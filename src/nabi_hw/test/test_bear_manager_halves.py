@@ -10,7 +10,8 @@ pytest.importorskip("rclpy")
 from nabi_hw.merge import HalfMerger  # noqa: E402
 from nabi_hw.nodes.bear_manager import BearManager  # noqa: E402
 from nabi_model.names import LEG_NAMES, leg_joint_names  # noqa: E402
-from nabi_ros.cdr import JointStateDecoder, JointStateEncoder  # noqa: E402
+from nabi_ros.cdr import JointStateEncoder  # noqa: E402
+from nabi_ros.cdr_decode import JointStateDecoder  # noqa: E402
 
 
 def manager_state():

@@ -23,8 +23,9 @@ from sensor_msgs.msg import Imu, JointState
 
 from nabi_model.names import JOINT_NAMES
 from nabi_msgs.msg import JointCommand
-from nabi_ros.cdr import (JointCommandDecoder, JointCommandEncoder, JointStateDecoder, JointStateEncoder,
-                          decode_imu, decode_joint_command, decode_joint_state, decode_odometry)
+from nabi_ros.cdr import JointCommandEncoder, JointStateEncoder
+from nabi_ros.cdr_decode import (JointCommandDecoder, JointStateDecoder, decode_imu, decode_joint_command,
+                                 decode_joint_state, decode_odometry)
 
 
 def median_us(fn, number: int = 3000) -> float:

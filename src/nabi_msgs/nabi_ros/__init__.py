@@ -21,6 +21,8 @@ from rclpy.signals import SignalHandlerOptions
 
 from nabi_model.errors import ConfigError, NabiError
 from nabi_ros.cdr import encode_actuator_status
+from nabi_ros.cdr_decode import (EstimatorHealthRecord, ImuRecord, JointCommandRecord, JointStateRecord,
+                                OdometryRecord)
 
 
 # The QoS of every state topic a robot-side node publishes (joint states, IMU, actuator status,
@@ -119,9 +121,9 @@ def declare_parameter(node, name: str, default, descriptor):
 
 
 def decode_or_deserialize(data: bytes, decode, msg_type, fields):
-    """A raw subscription's bytes through `decode` (a nabi_ros.cdr decoder), or, for bytes it
-    does not read (another encapsulation), rclpy's deserializer and then fields(msg), which
-    returns what decode would. None when neither can read them."""
+    """A raw subscription's bytes through `decode` (a nabi_ros.cdr_decode decoder), or, for
+    bytes it does not read (another encapsulation), rclpy's deserializer and then fields(msg),
+    which returns what decode would (the same record). None when neither can read them."""
     from nabi_ros.cdr import CdrError
     from rclpy.serialization import deserialize_message
     try:
@@ -153,34 +155,36 @@ def _stamp_pair(msg) -> tuple[int, int]:
     return msg.header.stamp.sec, msg.header.stamp.nanosec
 
 
-def joint_state_fields(m) -> tuple:
-    """sensor_msgs/JointState -> what nabi_ros.cdr.decode_joint_state gives."""
-    return _stamp_pair(m), tuple(m.name), tuple(m.position), tuple(m.velocity), tuple(m.effort)
+def joint_state_fields(m) -> JointStateRecord:
+    """sensor_msgs/JointState -> what nabi_ros.cdr_decode.decode_joint_state gives."""
+    return JointStateRecord(_stamp_pair(m), tuple(m.name), tuple(m.position), tuple(m.velocity),
+                            tuple(m.effort))
 
 
-def imu_fields(m) -> tuple:
-    """sensor_msgs/Imu -> what nabi_ros.cdr.decode_imu gives."""
+def imu_fields(m) -> ImuRecord:
+    """sensor_msgs/Imu -> what nabi_ros.cdr_decode.decode_imu gives."""
     o, w, a = m.orientation, m.angular_velocity, m.linear_acceleration
-    return _stamp_pair(m), (o.x, o.y, o.z, o.w), (w.x, w.y, w.z), (a.x, a.y, a.z)
+    return ImuRecord(_stamp_pair(m), (o.x, o.y, o.z, o.w), (w.x, w.y, w.z), (a.x, a.y, a.z))
 
 
-def estimator_health_fields(m) -> tuple:
-    """nabi_msgs/EstimatorStatus -> what nabi_ros.cdr.decode_estimator_health gives."""
-    return _stamp_pair(m), m.estimator, m.healthy, m.health_reason
+def estimator_health_fields(m) -> EstimatorHealthRecord:
+    """nabi_msgs/EstimatorStatus -> what nabi_ros.cdr_decode.decode_estimator_health gives."""
+    return EstimatorHealthRecord(_stamp_pair(m), m.estimator, m.healthy, m.health_reason)
 
 
-def odometry_fields(m) -> tuple:
-    """nav_msgs/Odometry -> what nabi_ros.cdr.decode_odometry gives."""
+def odometry_fields(m) -> OdometryRecord:
+    """nav_msgs/Odometry -> what nabi_ros.cdr_decode.decode_odometry gives."""
     p, q = m.pose.pose.position, m.pose.pose.orientation
     v, w = m.twist.twist.linear, m.twist.twist.angular
-    return _stamp_pair(m), (p.x, p.y, p.z), (q.x, q.y, q.z, q.w), (v.x, v.y, v.z), (w.x, w.y, w.z)
+    return OdometryRecord(_stamp_pair(m), (p.x, p.y, p.z), (q.x, q.y, q.z, q.w), (v.x, v.y, v.z),
+                          (w.x, w.y, w.z))
 
 
-def joint_command_fields(m) -> tuple:
-    """nabi_msgs/JointCommand -> what nabi_ros.cdr.decode_joint_command gives."""
-    return (_stamp_pair(m), tuple(m.name), list(m.mode), tuple(m.position_rad),
-            tuple(m.velocity_rad_s), tuple(m.effort_nm), tuple(m.kp_nm_per_rad),
-            tuple(m.kd_nm_s_per_rad))
+def joint_command_fields(m) -> JointCommandRecord:
+    """nabi_msgs/JointCommand -> what nabi_ros.cdr_decode.decode_joint_command gives."""
+    return JointCommandRecord(_stamp_pair(m), tuple(m.name), list(m.mode), tuple(m.position_rad),
+                              tuple(m.velocity_rad_s), tuple(m.effort_nm), tuple(m.kp_nm_per_rad),
+                              tuple(m.kd_nm_s_per_rad))
 
 
 def apply_realtime_from_environment(label: str):

@@ -1,6 +1,8 @@
-"""nabi_ros.cdr against rclpy's own serializer: every encoder's bytes deserialize to the message
-built the ordinary way, the joint command decoder reads what rclpy serializes (any frame id,
-names and lengths, so every alignment case), and malformed bytes give CdrError only."""
+"""nabi_ros.cdr and nabi_ros.cdr_decode against rclpy's own serializer: every encoder's bytes
+deserialize to the message built the ordinary way, the decoders read what rclpy serializes (any
+frame id, names and lengths, so every alignment case) into records whose layout is the message
+definition's, and malformed bytes give CdrError only."""
+import importlib
 import math
 import random
 
@@ -16,13 +18,14 @@ from nabi_model.names import JOINT_NAMES, LEG_NAMES
 from nabi_msgs.msg import ActuatorStatus, EstimatorStatus, FootContact, GaitState, JointCommand
 from nabi_ros import (estimator_health_fields, imu_fields, joint_command_fields, joint_state_fields,
                        odometry_fields, stamp_msg)
-from nabi_ros.cdr import (CdrError, ClockEncoder, FootContactEncoder, ImuEncoder, JointCommandDecoder,
-                          JointCommandEncoder, JointStateDecoder, JointStateEncoder, OdometryEncoder,
-                          TransformsEncoder,
-                          decode_estimator_health, decode_imu, decode_joint_command, decode_joint_state, decode_odometry,
-                          encode_actuator_status, encode_diagnostic_array, encode_estimator_status,
-                          encode_gait_state,
-                          split_stamp)
+from nabi_ros.cdr import (CdrError, ClockEncoder, FootContactEncoder, ImuEncoder, JointCommandEncoder,
+                          JointStateEncoder, OdometryEncoder, TransformsEncoder, encode_actuator_status,
+                          encode_diagnostic_array, encode_estimator_status, encode_gait_state, split_stamp)
+from nabi_ros.cdr_decode import (ESTIMATOR_HEALTH_LAYOUT, IMU_LAYOUT, JOINT_COMMAND_LAYOUT, JOINT_STATE_LAYOUT,
+                                 ODOMETRY_LAYOUT, EstimatorHealthRecord, ImuRecord, JointCommandDecoder,
+                                 JointCommandRecord, JointStateDecoder, JointStateRecord, OdometryRecord,
+                                 decode_estimator_health, decode_imu, decode_joint_command, decode_joint_state,
+                                 decode_odometry)
 
 STAMPS_S = [0.0, 0.001, 1.5, 12.000999999, 7.9999999996, 1e6 + 0.25]
 
@@ -148,12 +151,11 @@ def test_joint_command_decoder_reads_what_rclpy_writes():
     rng = random.Random(5)
     for _ in range(500):
         msg = random_command(rng)
-        stamp, name, mode, q, qd, tau, kp, kd = decode_joint_command(serialize_message(msg))
-        assert stamp == (msg.header.stamp.sec, msg.header.stamp.nanosec)
-        assert list(name) == list(msg.name) and mode == list(msg.mode)
-        for got, want in zip((q, qd, tau, kp, kd), (msg.position_rad, msg.velocity_rad_s, msg.effort_nm,
-                                                      msg.kp_nm_per_rad, msg.kd_nm_s_per_rad)):
-            assert list(got) == list(want)
+        got = decode_joint_command(serialize_message(msg))
+        assert got.stamp == (msg.header.stamp.sec, msg.header.stamp.nanosec)
+        assert list(got.name) == list(msg.name) and got.mode == list(msg.mode)
+        for field in ("position_rad", "velocity_rad_s", "effort_nm", "kp_nm_per_rad", "kd_nm_s_per_rad"):
+            assert list(getattr(got, field)) == list(getattr(msg, field))
 
 
 def test_joint_command_encoder():
@@ -179,9 +181,10 @@ def test_joint_state_imu_odometry_decoders_read_what_rclpy_writes():
                         effort=[rng.uniform(-9, 9) for _ in range(rng.choice([0, n, 1]))])
         js.header.frame_id = "x" * rng.randint(0, 7)
         js.header.stamp.sec, js.header.stamp.nanosec = rng.randint(0, 9999), rng.randint(0, 999_999_999)
-        stamp, name, q, qd, tau = decode_joint_state(serialize_message(js))
-        assert stamp == (js.header.stamp.sec, js.header.stamp.nanosec) and list(name) == js.name
-        assert (list(q), list(qd), list(tau)) == (list(js.position), list(js.velocity), list(js.effort))
+        got = decode_joint_state(serialize_message(js))
+        assert got.stamp == (js.header.stamp.sec, js.header.stamp.nanosec) and list(got.name) == js.name
+        assert (list(got.position), list(got.velocity), list(got.effort)) == (
+            list(js.position), list(js.velocity), list(js.effort))
 
         imu = Imu()
         imu.header.frame_id = "y" * rng.randint(0, 7)
@@ -190,8 +193,9 @@ def test_joint_state_imu_odometry_decoders_read_what_rclpy_writes():
         o.x, o.y, o.z, o.w, w.x, w.y, w.z, a.x, a.y, a.z = values
         imu.orientation_covariance = [rng.random() for _ in range(9)]
         imu.linear_acceleration_covariance = [rng.random() for _ in range(9)]
-        stamp, quat, gyro, accel = decode_imu(serialize_message(imu))
-        assert list(quat) + list(gyro) + list(accel) == values
+        got = decode_imu(serialize_message(imu))
+        assert list(got.orientation_xyzw) + list(got.angular_velocity_rad_s) + list(
+            got.linear_acceleration_m_s2) == values
 
         odom = Odometry(child_frame_id="c" * rng.randint(0, 9))
         odom.header.frame_id = "o" * rng.randint(0, 7)
@@ -201,8 +205,9 @@ def test_joint_state_imu_odometry_decoders_read_what_rclpy_writes():
         p.x, p.y, p.z, q.x, q.y, q.z, q.w, v.x, v.y, v.z, w.x, w.y, w.z = values
         odom.pose.covariance = [rng.random() for _ in range(36)]
         odom.twist.covariance = [rng.random() for _ in range(36)]
-        stamp, pos, quat, lin, ang = decode_odometry(serialize_message(odom))
-        assert list(pos) + list(quat) + list(lin) + list(ang) == values
+        got = decode_odometry(serialize_message(odom))
+        assert list(got.position_m) + list(got.orientation_xyzw) + list(got.linear_m_s) + list(
+            got.angular_rad_s) == values
 
 
 def corrupt_versions(data: bytes, rng: random.Random, count: int = 1500):
@@ -266,7 +271,8 @@ def test_estimator_status_gait_state_and_actuator_status(seed):
     expected.header.frame_id = frame_id
     assert got == expected
     health = decode_estimator_health(serialize_message(expected))
-    assert health == (stamp, status["estimator"], status["healthy"], status["health_reason"])
+    assert health == EstimatorHealthRecord(stamp, status["estimator"], status["healthy"],
+                                           status["health_reason"])
     assert estimator_health_fields(expected) == health  # (bytes in another encapsulation)
 
     event_stamp = (rng.randrange(0, 2**31), rng.randrange(0, 10**9))
@@ -387,10 +393,10 @@ def test_a_remembered_layout_takes_the_fast_path():
     enc = JointStateEncoder(JOINT_NAMES, "base_link")
     for k in range(50):
         got = decode(enc.encode((k, 0), [0.1 * k] * 6, [0.2] * 6, [0.3] * 6))
-        assert got[0] == (k, 0) and got[2] == (0.1 * k,) * 6
+        assert got.stamp == (k, 0) and got.position == (0.1 * k,) * 6
     assert decode.slow_decodes == 1
     renamed = JointStateEncoder(("a",) * 6, "base_link")
-    assert decode(renamed.encode((1, 0), [0.0] * 6, [0.0] * 6, [0.0] * 6))[1] == ("a",) * 6
+    assert decode(renamed.encode((1, 0), [0.0] * 6, [0.0] * 6, [0.0] * 6)).name == ("a",) * 6
     assert decode.slow_decodes == 2
 
 
@@ -416,3 +422,97 @@ def test_transforms(frames):
             assert tf.header.stamp == stamp_msg(ti)
             v, q = tf.transform.translation, tf.transform.rotation
             assert [v.x, v.y, v.z] == p and [q.x, q.y, q.z, q.w] == r
+
+
+# --- the decoders' layouts against the message definitions --------------------------------------
+
+DECODED = [  # layout, record, decoder, the fallback's conversion of an rclpy message
+    (JOINT_STATE_LAYOUT, JointStateRecord, decode_joint_state, joint_state_fields),
+    (JOINT_COMMAND_LAYOUT, JointCommandRecord, decode_joint_command, joint_command_fields),
+    (IMU_LAYOUT, ImuRecord, decode_imu, imu_fields),
+    (ODOMETRY_LAYOUT, OdometryRecord, decode_odometry, odometry_fields),
+    (ESTIMATOR_HEALTH_LAYOUT, EstimatorHealthRecord, decode_estimator_health, estimator_health_fields),
+]
+LEAF_TYPES = {"std_msgs/Header", "geometry_msgs/Quaternion", "geometry_msgs/Vector3", "geometry_msgs/Point"}
+
+
+def message_type(name: str):
+    """The rclpy class of package/msg/Name or package/Name."""
+    parts = name.split("/")
+    return getattr(importlib.import_module(f"{parts[0]}.msg"), parts[-1])
+
+
+def field_at(msg, path: str):
+    for part in path.split("."):
+        msg = getattr(msg, part)
+    return msg
+
+
+def flattened_fields(msg_type, prefix: str = ""):
+    """(dotted path, rosidl type) of every field, nested messages opened down to LEAF_TYPES."""
+    for name, type_name in msg_type.get_fields_and_field_types().items():
+        if "/" in type_name and type_name not in LEAF_TYPES and "<" not in type_name:
+            yield from flattened_fields(message_type(type_name), f"{prefix}{name}.")
+        else:
+            yield f"{prefix}{name}", type_name
+
+
+def value_at(msg, path: str, type_name: str):
+    """What a record holds for this field of an rclpy message."""
+    msg = field_at(msg, path)
+    if type_name == "std_msgs/Header":
+        return msg.stamp.sec, msg.stamp.nanosec
+    if type_name == "geometry_msgs/Quaternion":
+        return msg.x, msg.y, msg.z, msg.w
+    if type_name in ("geometry_msgs/Vector3", "geometry_msgs/Point"):
+        return msg.x, msg.y, msg.z
+    if type_name == "sequence<uint8>":
+        return list(msg)
+    if type_name.startswith("sequence<"):
+        return tuple(msg)
+    return msg
+
+
+@pytest.mark.parametrize("layout, record, decode, fields", DECODED, ids=[d[0].message for d in DECODED])
+def test_decoder_layouts_are_the_message_definitions(layout, record, decode, fields):
+    """Fails when a .msg (or a standard message) gains, loses, reorders or retypes a field the
+    decoder walks, until its layout, record and decoder follow."""
+    definition = list(flattened_fields(message_type(layout.message)))
+    declared = [(f.path, f.type) for f in layout.fields]
+    if layout.complete:
+        assert declared == definition
+    else:
+        assert declared == definition[:len(declared)]
+    assert record._fields == tuple(f.record_field for f in layout.fields if f.record_field)
+
+
+def random_message(layout, rng: random.Random):
+    if layout is JOINT_COMMAND_LAYOUT:
+        return random_command(rng)
+    if layout is JOINT_STATE_LAYOUT:
+        return random_joint_state(rng)
+    msg = message_type(layout.message)()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = rng.randint(0, 9999), rng.randint(0, 999_999_999)
+    for f in layout.fields[1:]:
+        if f.type.startswith("geometry_msgs/"):
+            leaf = field_at(msg, f.path)
+            for axis in ("x", "y", "z", "w") if f.type.endswith("Quaternion") else ("x", "y", "z"):
+                setattr(leaf, axis, rng.uniform(-9, 9))
+        elif f.type == "string":
+            setattr(msg, f.path, "s" * rng.randint(0, 5))
+        elif f.type == "boolean":
+            setattr(msg, f.path, rng.random() < 0.5)
+    return msg
+
+
+@pytest.mark.parametrize("layout, record, decode, fields", DECODED, ids=[d[0].message for d in DECODED])
+def test_records_hold_the_fields_their_layout_names(layout, record, decode, fields):
+    """decode (the bytes) and fields (an rclpy message, the fallback) both give the record that
+    the layout's paths pick out of the message."""
+    rng = random.Random(12)
+    for _ in range(30):
+        msg = random_message(layout, rng)
+        expected = record(*(value_at(msg, f.path, f.type) for f in layout.fields if f.record_field))
+        for got in (decode(serialize_message(msg)), fields(msg)):
+            assert type(got) is record
+            assert repr(got) == repr(expected)  # (NaN equals NaN)

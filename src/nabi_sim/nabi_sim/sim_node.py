@@ -64,9 +64,9 @@ from nabi_msgs.srv import ApplyPush, ResetSim, SetGroundTilt
 from nabi_ros import (LATEST_QOS, STATE_QOS, actuator_status_bytes, decode_or_deserialize,
                       joint_command_fields, publish_final, run_node, running)
 from nabi_ros.parameters import declare_parameters
-from nabi_ros.cdr import (ClockEncoder, FootContactEncoder, ImuEncoder, JointCommandDecoder,
-                          JointCommandEncoder, JointStateEncoder, OdometryEncoder,
-                          encode_diagnostic_array, split_stamp)
+from nabi_ros.cdr import (ClockEncoder, FootContactEncoder, ImuEncoder, JointCommandEncoder,
+                          JointStateEncoder, OdometryEncoder, encode_diagnostic_array, split_stamp)
+from nabi_ros.cdr_decode import JointCommandDecoder
 
 from nabi_sim.core.actuator import ActuatorConfig
 from nabi_sim.core.imu import ImuConfig
@@ -242,7 +242,9 @@ class SimNode(Node):
         if fields is None:
             self._reject(f"undecodable joint command ({len(data)} bytes)")
             return
-        self._on_command(*fields)
+        self._on_command(fields.stamp, fields.name, fields.mode, fields.position_rad,
+                         fields.velocity_rad_s, fields.effort_nm, fields.kp_nm_per_rad,
+                         fields.kd_nm_s_per_rad)
 
     def _on_command(self, stamp, name, mode, position_rad, velocity_rad_s, effort_nm,
                     kp_nm_per_rad, kd_nm_s_per_rad) -> None:

@@ -79,8 +79,8 @@ from nabi_msgs.msg import ActuatorStatus, JointCommand
 from nabi_ros import (COMMAND_QOS, actuator_status_msg, decode_or_deserialize, joint_command_fields,
                       joint_state_fields, publish_final)
 from nabi_ros.parameters import declare_parameters
-from nabi_ros.cdr import (JointCommandDecoder, JointCommandEncoder, JointStateDecoder,
-                          JointStateEncoder, split_stamp)
+from nabi_ros.cdr import JointCommandEncoder, JointStateEncoder, split_stamp
+from nabi_ros.cdr_decode import JointCommandDecoder, JointStateDecoder
 
 from nabi_hw.bear_backend import BearChainBackend, safety_limits
 from nabi_hw.config import load_hardware_config
@@ -224,10 +224,11 @@ class BearManager(HardwareNode):
         if fields is None:
             self._reject(CommandError(f"undecodable joint command ({len(data)} bytes)"))
             return
-        sec, nanosec = fields[0]
+        sec, nanosec = fields.stamp
         if sec or nanosec:  # the controller stamps a command with the state it answers
             self.state_to_command.add(max(1e-6, time.time() - (sec + nanosec * 1e-9)))
-        self._on_command(*fields[1:])
+        self._on_command(fields.name, fields.mode, fields.position_rad, fields.velocity_rad_s,
+                         fields.effort_nm, fields.kp_nm_per_rad, fields.kd_nm_s_per_rad)
 
     def _on_command(self, name, mode, position_rad, velocity_rad_s, effort_nm, kp_nm_per_rad,
                     kd_nm_s_per_rad) -> None:
@@ -306,7 +307,8 @@ class BearManager(HardwareNode):
         if sample is None:
             self.foreign_halves += 1
             return
-        (sec, nanosec), name, position, velocity, effort = sample
+        sec, nanosec = sample.stamp
+        name, position, velocity, effort = sample.name, sample.position, sample.velocity, sample.effort
         if name != leg_joint_names(leg) or not (
                 len(position) == len(velocity) == len(effort) == len(name)):
             self.foreign_halves += 1
