@@ -2,16 +2,12 @@
 domain: claim_domain hands out domains under exclusive file locks that die with the process."""
 import subprocess
 import sys
-from pathlib import Path
 
-HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE))
-from graph_processes import DOMAINS, _claim, claim_domain  # noqa: E402
+from nabi_testing.graph_processes import DOMAINS, _claim, claim_domain
 
 CHILD = f"""
 import sys
-sys.path.insert(0, {str(HERE)!r})
-from graph_processes import claim_domain
+from nabi_testing.graph_processes import claim_domain
 print(" ".join(str(claim_domain(k)) for k in range(3)), flush=True)
 sys.stdin.readline()
 """

@@ -7,8 +7,9 @@ import dataclasses
 
 import numpy as np
 import pytest
+from nabi_testing import require
 
-pytest.importorskip("rclpy")  # sim_node imports it
+require("rclpy")  # sim_node imports it
 
 from nabi_control.core.config import GaitControllerConfig
 from nabi_hw.bear_backend import robot_safety_limits, safety_limits

@@ -7,16 +7,15 @@ description; the flag is found before the `--ros-args ...` that `ros2 run` appen
 import importlib
 import inspect
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from graph_processes import claim_domain, isolated_env  # noqa: E402
-from package_check import console_scripts  # noqa: E402
+from nabi_testing.graph_processes import claim_domain, isolated_env
+from nabi_testing.package_check import console_scripts
+from nabi_testing import require
 
-rclpy = pytest.importorskip("rclpy")
+rclpy = require("rclpy")
 from ament_index_python.packages import get_package_prefix  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 

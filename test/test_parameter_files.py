@@ -12,8 +12,9 @@ import sys
 from pathlib import Path
 
 import pytest
+from nabi_testing import require
 
-rclpy = pytest.importorskip("rclpy")
+rclpy = require("rclpy")
 
 ROOT = Path(__file__).resolve().parents[1]
 SPEC = importlib.util.spec_from_file_location("nabi_parameters", ROOT / "scripts" / "nabi_parameters.py")

@@ -4,16 +4,14 @@ on /NODE/set_parameters, what ros2 param set calls) from this test's process. A 
 taken (get_parameters reads it back, the node's diagnostics say what changed); a read-only
 parameter, a wrong type, a number out of range and a value the configuration's own checks refuse
 are refused with the reason, and change nothing."""
-import sys
 import time
-from pathlib import Path
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from graph_processes import claim_domain, isolated_env, start_node, stop_nodes  # noqa: E402
+from nabi_testing.graph_processes import claim_domain, isolated_env, start_node, stop_nodes
+from nabi_testing import require
 
-rclpy = pytest.importorskip("rclpy")
+rclpy = require("rclpy")
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.parameter_client import AsyncParameterClient  # noqa: E402

@@ -14,13 +14,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from nabi_testing import require
 
-pytest.importorskip("rclpy")
+require("rclpy")
 from rosbags.rosbag2 import Reader  # noqa: E402
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore  # noqa: E402
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src" / "nabi_bringup" / "test"))
-from bringup_graph_helpers import (alive, namespace, ros_env, run_recorded_sim, started_pids,  # noqa: E402
+from nabi_testing.bringup_graph import (alive, namespace, ros_env, run_recorded_sim, started_pids,
                                    stop_process)
 
 SALT = 21

@@ -15,18 +15,16 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
+from nabi_testing import require
 
-rclpy = pytest.importorskip("rclpy")
+rclpy = require("rclpy")
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 
 from nabi_msgs.msg import ActuatorStatus  # noqa: E402
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src" / "nabi_bringup" / "test"))
-from bringup_graph_helpers import Output, alive, domain_id, namespace, ros_env, started_pids, stop_process  # noqa: E402
+from nabi_testing.bringup_graph import Output, alive, domain_id, namespace, ros_env, started_pids, stop_process
 
 STATE_QOS = rclpy.qos.QoSProfile(depth=10, reliability=rclpy.qos.ReliabilityPolicy.RELIABLE)
 ON, DAMPING = ActuatorStatus.TORQUE_ON, ActuatorStatus.TORQUE_DAMPING

@@ -14,19 +14,17 @@ pronking run in a namespace, the bag read back with the mcap reader:
   such a bag.
 """
 import json
-import sys
 from pathlib import Path
 
 import mujoco
 import numpy as np
 import pytest
+from nabi_testing import require
 
-pytest.importorskip("rclpy")
+require("rclpy")
 from mcap.reader import make_reader  # noqa: E402
 from mcap_ros2.decoder import DecoderFactory  # noqa: E402
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src" / "nabi_bringup" / "test"))
-from bringup_graph_helpers import namespace, run_recorded_sim  # noqa: E402
+from nabi_testing.bringup_graph import namespace, run_recorded_sim
 
 from nabi_model.model import load_mujoco  # noqa: E402
 from nabi_model.names import JOINT_NAMES  # noqa: E402

@@ -25,8 +25,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from nabi_testing import require
 
-rclpy = pytest.importorskip("rclpy")
+rclpy = require("rclpy")
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.qos import QoSProfile  # noqa: E402
@@ -37,8 +38,7 @@ from nabi_model.names import JOINT_NAMES, leg_joint_names  # noqa: E402
 from nabi_msgs.msg import ActuatorStatus, GaitState, JointCommand  # noqa: E402
 from nabi_ros import TF_QOS, TF_STATIC_QOS  # noqa: E402
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from graph_processes import claim_domain, isolated_env  # noqa: E402
+from nabi_testing.graph_processes import claim_domain, isolated_env
 
 pytestmark = pytest.mark.timeout(600)
 ROOT = Path(__file__).resolve().parents[1]

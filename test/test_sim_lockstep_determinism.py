@@ -11,11 +11,10 @@ simulator holds its first state until the controller is matched (start_timeout_s
 import subprocess
 import sys
 import time
-from pathlib import Path
 
-import pytest
+from nabi_testing import require
 
-rclpy = pytest.importorskip("rclpy")
+rclpy = require("rclpy")
 from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from sensor_msgs.msg import Imu, JointState  # noqa: E402
@@ -24,9 +23,7 @@ from nabi_model import model as nabi_model  # noqa: E402
 from nabi_model.names import JOINT_NAMES  # noqa: E402
 from nabi_msgs.msg import JointCommand  # noqa: E402
 from nabi_ros import STATE_QOS  # noqa: E402
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src" / "nabi_bringup" / "test"))
-from bringup_graph_helpers import domain_id, ros_env, stop_process  # noqa: E402
+from nabi_testing.bringup_graph import domain_id, ros_env, stop_process
 
 SIM_SECONDS = 0.5
 VELOCITY_FEEDBACK_NM_S_PER_RAD = 0.8

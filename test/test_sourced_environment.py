@@ -15,8 +15,9 @@ import sys
 from pathlib import Path
 
 import pytest
+from nabi_testing import require
 
-pytest.importorskip("ament_index_python")
+require("ament_index_python")
 from ament_index_python.packages import get_package_prefix  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]

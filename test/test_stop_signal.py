@@ -10,17 +10,16 @@ controller are fed by a simulator of their own (realtime clock, not waiting for 
 import os
 import signal
 import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from graph_processes import claim_domain, isolated_env, stop_nodes  # noqa: E402
+from nabi_testing.graph_processes import claim_domain, isolated_env, stop_nodes
+from nabi_testing import require
 
-rclpy = pytest.importorskip("rclpy")
+rclpy = require("rclpy")
 from ament_index_python.packages import get_package_prefix  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402

@@ -13,10 +13,10 @@ from pathlib import Path
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from graph_processes import claim_domain, isolated_env  # noqa: E402
+from nabi_testing.graph_processes import claim_domain, isolated_env
+from nabi_testing import require
 
-rclpy = pytest.importorskip("rclpy")
+rclpy = require("rclpy")
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "src" / "nabi_bringup" / "config"

@@ -20,6 +20,9 @@
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-scipy</test_depend>
+  <test_depend>nabi_sim</test_depend>
+  <test_depend>rosgraph_msgs</test_depend>
+  <test_depend>nabi_testing</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -22,6 +22,9 @@
   <test_depend>nabi_sim</test_depend>
   <test_depend>python3-filterpy</test_depend>
   <test_depend>python3-scipy</test_depend>
+  <test_depend>nabi_control</test_depend>
+  <test_depend>geometry_msgs</test_depend>
+  <test_depend>nabi_testing</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -20,6 +20,7 @@
   <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>nabi_testing</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

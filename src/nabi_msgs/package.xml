@@ -28,6 +28,7 @@
   <test_depend>ament_cmake_pytest</test_depend>
   <test_depend>tf2_msgs</test_depend>
   <test_depend>python3-pytest</test_depend>
+  <test_depend>nabi_testing</test_depend>
 
   <member_of_group>rosidl_interface_packages</member_of_group>
 

@@ -22,6 +22,9 @@
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>pinocchio</test_depend>
+  <test_depend>geometry_msgs</test_depend>
+  <test_depend>python3-yaml</test_depend>
+  <test_depend>nabi_testing</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

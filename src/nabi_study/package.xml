@@ -13,6 +13,7 @@
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>pinocchio</test_depend>
+  <test_depend>nabi_testing</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -42,9 +42,8 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[2]
-sys.path.insert(0, str(ROOT / "src" / "nabi_bringup" / "test"))
 
-from bringup_graph_helpers import Output, alive, started_pids, stop_process  # noqa: E402
+from nabi_testing.bringup_graph import Output, alive, started_pids, stop_process
 
 INJECT_AT_S = 6.0  # simulated time
 AFTER_S = 10.0  # wall time watched after the fault
@@ -139,8 +138,7 @@ class Watcher:
 
 
 def start_graph(salt: int, ns: str, extra: list[str]) -> tuple[subprocess.Popen, Output, int]:
-    sys.path.insert(0, str(ROOT / "test"))
-    from graph_processes import claim_domain, isolated_env
+    from nabi_testing.graph_processes import claim_domain, isolated_env
     domain = claim_domain(("bench_faults", salt))
     env = isolated_env(domain)
     proc = subprocess.Popen([sys.executable, "-m", "nabi_bringup.start_sim", "--headless", "--gait", "pronk",

@@ -44,9 +44,7 @@ from std_srvs.srv import SetBool
 from nabi_bringup.analysis import metrics
 from nabi_control.core.gait_controller import GaitController
 from nabi_msgs.msg import GaitState
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "test"))
-from graph_processes import claim_domain  # noqa: E402
+from nabi_testing.graph_processes import claim_domain
 
 FOOT_RADIUS_M = 0.02
 BUS_RATE = {"hz": None}  # --bus-rate-hz, set in main()

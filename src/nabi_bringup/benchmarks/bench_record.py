@@ -41,9 +41,8 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[2]
-sys.path.insert(0, str(ROOT / "test"))
 
-from graph_processes import claim_domain, cpu_hogs, isolated_env, stop_nodes  # noqa: E402
+from nabi_testing.graph_processes import claim_domain, cpu_hogs, isolated_env, stop_nodes
 
 # topic -> period of its stamps in simulated time [s], as the shipped sim.yaml publishes them
 SIM_GRID_S = {"/joint_states": 0.001, "/sim/ground_truth": 0.001, "/sim/contacts": 0.004,

@@ -29,9 +29,7 @@ import tempfile
 import threading
 import time
 from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "test"))
-from graph_processes import context_switches  # noqa: E402
+from nabi_testing.graph_processes import context_switches
 
 TCK = os.sysconf("SC_CLK_TCK")
 SETTLE_S = 10.0

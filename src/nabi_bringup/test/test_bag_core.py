@@ -2,13 +2,9 @@
 
 No ROS here: messages are serialized with rosbags' own CDR serializer, the bag is written with
 core.bag.BagWriter and read back with rosbags (metadata.yaml + MCAP) and the mcap / mcap_ros2
-readers, which must agree with each other and with what was written.
+readers, which must agree with each other and with what was written. (That the cores and the
+analysis import no ROS: test_package_nabi_bringup.py.)
 """
-import ast
-import subprocess
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 import yaml
@@ -19,31 +15,6 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from nabi_bringup.core.bag import BagError, BagWriter, qos_profile_dict
 from nabi_bringup.core.msgdefs import MessageDefinitionError, MessageDefinitions, field_types
-
-PACKAGE = Path(__file__).resolve().parents[1] / "nabi_bringup"
-ROS_FREE = [PACKAGE / "core" / "bag.py", PACKAGE / "core" / "msgdefs.py", PACKAGE / "core" / "teleop.py",
-            *sorted((PACKAGE / "analysis").glob("*.py"))]
-ROS_ROOTS = {"rclpy", "rosidl_runtime_py", "launch", "launch_ros"}
-
-
-@pytest.mark.parametrize("path", ROS_FREE, ids=lambda p: p.name)
-def test_cores_and_analysis_import_no_ros(path):
-    roots = set()
-    for node in ast.walk(ast.parse(path.read_text())):
-        if isinstance(node, ast.Import):
-            roots.update(a.name.split(".")[0] for a in node.names)
-        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-            roots.add(node.module.split(".")[0])
-    assert not roots & ROS_ROOTS
-
-
-def test_importing_cores_and_analysis_pulls_in_no_rclpy():
-    probe = ("import sys, nabi_bringup.core.bag, nabi_bringup.core.msgdefs, nabi_bringup.core.teleop, "
-             "nabi_bringup.analysis.bag, nabi_bringup.analysis.metrics, nabi_bringup.analysis.report\n"
-             "print(sorted(m for m in sys.modules if m.split('.')[0] == 'rclpy'))")
-    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120)
-    assert out.returncode == 0, out.stderr[-2000:]
-    assert out.stdout.strip().splitlines()[-1] == "[]"
 
 
 @pytest.fixture(scope="module")

@@ -8,8 +8,7 @@ from pathlib import Path
 import pytest
 
 BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
-sys.path.insert(0, str(BENCHMARKS))
-import loop_trace  # noqa: E402
+import loop_trace
 
 MS = 1e-3
 

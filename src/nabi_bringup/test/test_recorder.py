@@ -13,12 +13,13 @@ import time
 from pathlib import Path
 
 import pytest
+from nabi_testing import require
 
-pytest.importorskip("rclpy")
+require("rclpy")
 from rosbags.rosbag2 import Reader  # noqa: E402
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore  # noqa: E402
 
-from bringup_graph_helpers import Output, namespace, ros_env, stop_process  # noqa: E402
+from nabi_testing.bringup_graph import Output, namespace, ros_env, stop_process
 
 HERE = Path(__file__).resolve().parent
 FULL_RATE_S = float(os.environ.get("NABI_RECORDER_TEST_S", "60"))

@@ -1,10 +1,7 @@
 """sched_trace's reading of `perf sched timehist`: runs, delays, and who ran while a thread
 waited, on a hand-written trace (the tool itself needs perf and root; this needs neither)."""
-import sys
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-import sched_trace  # noqa: E402
+import sched_trace
 
 # time, cpu, task, wait, sch delay, run (ms): the loop sleeps, is woken at 10.0010 but its
 # middleware thread (same core, same priority) runs 0.6 ms first; later a short, clean wake

@@ -1,6 +1,7 @@
 """The start scripts' supervisor against real child processes (small Python scripts)."""
 import dataclasses
 import os
+import signal
 import sys
 import time
 from pathlib import Path
@@ -12,6 +13,24 @@ from nabi_bringup.supervisor import NodeSpec, Supervisor
 SLEEPER = "import time\nwhile True:\n    time.sleep(0.05)\n"
 STUBBORN = ("import signal, time\nsignal.signal(signal.SIGINT, signal.SIG_IGN)\n"
             "signal.signal(signal.SIGTERM, signal.SIG_IGN)\nwhile True:\n    time.sleep(0.05)\n")
+
+
+def wait_until(condition, what: str, timeout_s: float = 30.0) -> None:
+    """Poll `condition()` until true; the timeout only bounds a failure."""
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        assert time.monotonic() < deadline, f"timed out after {timeout_s:.0f} s waiting for {what}"
+        time.sleep(0.01)
+
+
+def ignores(pid: int, *signals: int) -> bool:
+    """True once the process ignores every one of `signals` (SigIgn in /proc/<pid>/status)."""
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except FileNotFoundError:
+        return False
+    mask = int(next(line.split()[1] for line in status.splitlines() if line.startswith("SigIgn:")), 16)
+    return all(mask >> (sig - 1) & 1 for sig in signals)
 
 
 def make_exe(prefix: Path, package: str, name: str, body: str) -> NodeSpec:
@@ -67,7 +86,7 @@ def test_stop_escalates_to_sigkill_for_a_node_that_ignores_signals(prefix):
     sup = Supervisor(prefix, stop_timeout_s=0.3)
     sup.start(make_exe(prefix, "p", "stubborn", STUBBORN))
     pid = sup._procs["stubborn"].pid
-    time.sleep(0.3)  # let it install its handlers
+    wait_until(lambda: ignores(pid, signal.SIGINT, signal.SIGTERM), "the child to install its handlers")
     sup.request_stop()
     started = time.monotonic()
     outcome = sup.wait()
@@ -177,18 +196,25 @@ def test_the_alarm_keeps_saying_a_node_died_for_the_grace_period(monkeypatch):
     from diagnostic_msgs.msg import DiagnosticArray
 
     from nabi_bringup.graph_alarm import GraphAlarm
-    sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "test"))
-    from graph_processes import claim_domain
+    from nabi_testing.graph_processes import claim_domain
     monkeypatch.setenv("ROS_DOMAIN_ID", str(claim_domain("graph_alarm_repeat")))
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     grace_s = 8.0
     alarm = GraphAlarm("/alarm_repeat")
+    said = threading.Event()
+    publish = alarm._diag.publish
+
+    def publish_and_note(msg):
+        publish(msg)
+        said.set()
+    alarm._diag.publish = publish_and_note
     died = threading.Thread(target=alarm.node_died, args=("estimator", grace_s, -9))
     died.start()
     context = rclpy.Context()
     rclpy.init(context=context)
     try:
-        time.sleep(0.3)  # the first ERROR is out before this subscriber exists
+        assert said.wait(timeout=30), "the alarm never said a node died"
+        # (the first ERROR is out before this subscriber exists)
         node = rclpy.create_node("late_listener", namespace="/alarm_repeat", context=context)
         heard = []
         node.create_subscription(DiagnosticArray, "diagnostics",

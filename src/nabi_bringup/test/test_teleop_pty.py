@@ -11,12 +11,13 @@ import termios
 import time
 
 import pytest
+from nabi_testing import require
 
-rclpy = pytest.importorskip("rclpy")
+rclpy = require("rclpy")
 from geometry_msgs.msg import Twist  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 
-from bringup_graph_helpers import domain_id, namespace, ros_env  # noqa: E402
+from nabi_testing.bringup_graph import domain_id, namespace, ros_env
 from nabi_msgs.srv import SetGait  # noqa: E402
 
 SALT = 3

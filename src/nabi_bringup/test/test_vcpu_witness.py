@@ -12,8 +12,7 @@ import pytest
 from nabi_model.realtime import StealWatch
 
 BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
-sys.path.insert(0, str(BENCHMARKS))
-import vcpu_witness  # noqa: E402
+import vcpu_witness
 
 
 def _watch(tmp_path, readings):

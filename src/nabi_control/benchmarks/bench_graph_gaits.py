@@ -82,9 +82,7 @@ from nabi_control.core.gait_controller import GaitController
 from nabi_model import realtime
 from nabi_msgs.msg import GaitState
 from nabi_msgs.srv import ApplyPush, SetGroundTilt
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "test"))
-from graph_processes import claim_domain, cpu_hogs, stop_nodes  # noqa: E402
+from nabi_testing.graph_processes import claim_domain, cpu_hogs, stop_nodes
 
 DOMAIN_ID = None  # claimed in main()
 _PRCTL = ctypes.CDLL(None, use_errno=True).prctl

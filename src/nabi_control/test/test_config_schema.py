@@ -4,8 +4,6 @@ own checks; values go to the configuration and back unchanged, and a value that 
 refused naming the parameter; the controller takes a new configuration between ticks, the
 tunable fields only."""
 import dataclasses
-import sys
-from pathlib import Path
 
 import pytest
 
@@ -14,7 +12,6 @@ from nabi_model.errors import ConfigError
 
 from nabi_control.core.config import GaitControllerConfig
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 from closed_loop import ClosedLoop  # noqa: E402
 
 # bounds that depend on another field (the dataclass checks the pair)

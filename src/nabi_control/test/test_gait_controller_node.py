@@ -3,17 +3,15 @@
 The test node plays the operator: asks for gaits over gait/set, sends cmd_vel, and measures the
 robot from sim/ground_truth.
 """
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
+from nabi_testing.graph_processes import (claim_domain, isolated_env, start_node, stop_nodes,
+                                          wait_until_spinning)
+from nabi_testing import require
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "test"))
-from graph_processes import claim_domain, isolated_env, start_node, stop_nodes  # noqa: E402
-
-rclpy = pytest.importorskip("rclpy")
+rclpy = require("rclpy")
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import Twist  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
@@ -32,7 +30,7 @@ def graph():
     env = isolated_env(DOMAIN_ID)
     procs = {"estimator": start_node("nabi_estimation.estimator_node", "-p", "use_sim_time:=true", env=env),
              "controller": start_node("nabi_control.gait_controller_node", "-p", "use_sim_time:=true", env=env)}
-    time.sleep(3.0)
+    wait_until_spinning(DOMAIN_ID, ("estimator", "gait_controller"))
     procs["sim"] = start_node("nabi_sim.sim_node", "-p", "clock_mode:=lockstep", "-p", "seed:=2",
                          "-p", "lockstep_timeout_s:=0.05", env=env)
     context = rclpy.Context()

@@ -3,8 +3,9 @@ received long ago: an estimator running seconds behind (starved of CPU) still pu
 regularly, and acting on its estimate of the past is acting blind. The node is built in this
 process and given the bytes its subscription would get; its diagnostics count such ticks."""
 import pytest
+from nabi_testing import require
 
-rclpy = pytest.importorskip("rclpy")
+rclpy = require("rclpy")
 
 from nabi_control.gait_controller_node import GaitControllerNode  # noqa: E402
 from nabi_ros.cdr import OdometryEncoder, split_stamp  # noqa: E402

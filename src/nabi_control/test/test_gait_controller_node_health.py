@@ -4,8 +4,9 @@ two took 1.0-1.5 ms while the next joint state waited. Diagnostics go out at eve
 line at most every HEALTH_LOG_PERIOD_S with the last verdict and how many changes it covers. The
 node is built in this process and given the bytes its subscription would get."""
 import pytest
+from nabi_testing import require
 
-rclpy = pytest.importorskip("rclpy")
+rclpy = require("rclpy")
 
 from nabi_control import gait_controller_node  # noqa: E402
 from nabi_ros.cdr import encode_estimator_status, split_stamp  # noqa: E402

@@ -5,8 +5,9 @@ state arrives, more if it is read a tick late; the pronking turn fell on the sim
 with 2.5 ms more of it, docs/BENCHMARKS.md). The node is built in this process, given the bytes
 its subscriptions would get, and ticked; its diagnostics are read back from what it publishes."""
 import pytest
+from nabi_testing import require
 
-rclpy = pytest.importorskip("rclpy")
+rclpy = require("rclpy")
 
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from rclpy.serialization import deserialize_message  # noqa: E402

@@ -4,14 +4,12 @@ diagnostics message (and logged at start), so a robot running without it cannot 
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
+from nabi_testing.graph_processes import claim_domain, isolated_env, start_node, stop_nodes
+from nabi_testing import require
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "test"))
-from graph_processes import claim_domain, isolated_env, start_node, stop_nodes  # noqa: E402
-
-rclpy = pytest.importorskip("rclpy")
+rclpy = require("rclpy")
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 
 

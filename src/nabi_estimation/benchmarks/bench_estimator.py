@@ -46,7 +46,6 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from scenarios import (CONTROL_PERIOD_S, GaitScenario, StandScenario,  # noqa: E402
                        SwaySquatScenario, record, replay)

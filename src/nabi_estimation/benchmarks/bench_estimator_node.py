@@ -36,11 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE))
-sys.path.insert(0, str(HERE.parents[2] / "test"))
-
-from graph_processes import claim_domain, cpu_hogs, isolated_env  # noqa: E402
+from nabi_testing.graph_processes import claim_domain, cpu_hogs, isolated_env
 
 IMU_RATE_HZ = 400.0
 CLK_TCK = os.sysconf("SC_CLK_TCK")

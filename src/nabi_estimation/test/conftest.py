@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 TEST_DIR = Path(__file__).resolve().parent
-sys.path.insert(0, str(TEST_DIR))                       # synthetic.py
 sys.path.insert(0, str(TEST_DIR.parent / "benchmarks"))  # scenarios.py (simulator runs)
 
 

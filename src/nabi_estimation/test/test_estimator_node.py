@@ -6,17 +6,15 @@ simulator's ground truth through a lateral push, and never publishes non-finite 
 corrupt IMU samples are injected.
 """
 import math
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
+from nabi_testing.graph_processes import (claim_domain, isolated_env, start_node, stop_nodes,
+                                          wait_until_spinning)
+from nabi_testing import require
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "test"))
-from graph_processes import claim_domain, isolated_env, start_node, stop_nodes  # noqa: E402
-
-rclpy = pytest.importorskip("rclpy")
+rclpy = require("rclpy")
 from geometry_msgs.msg import Vector3  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
@@ -61,7 +59,7 @@ def graph():
     env = isolated_env(DOMAIN_ID)
     procs = [start_node("nabi_sim.tools.hold_peer", env=env),
              start_node("nabi_estimation.estimator_node", env=env)]
-    time.sleep(2.0)
+    wait_until_spinning(DOMAIN_ID, ("hold_peer", "estimator"))
     # lockstep paced at a quarter of real time: hold_peer answers so fast that the unpaced
     # simulator outruns this test's subscriber, and at 1x (the graph's default) and 0.5x CI,
     # testing another package's closed loops on the other core, starved this process until it

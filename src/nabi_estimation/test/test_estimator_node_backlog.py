@@ -7,8 +7,9 @@ estimate still follows the truth. The node is built in this process and fed the 
 subscriptions would get."""
 import numpy as np
 import pytest
+from nabi_testing import require
 
-rclpy = pytest.importorskip("rclpy")
+rclpy = require("rclpy")
 
 from synthetic import make_run, sway  # noqa: E402
 

@@ -11,18 +11,14 @@ fell 0.16 m below the truth in every flight after a false touchdown (the legs' f
 read as 20-30 N of normal force); the offline benchmark, whose replay already passed the
 velocity, did not see it.
 """
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
+from nabi_testing.graph_processes import claim_domain, isolated_env, start_node, stop_nodes
+from nabi_testing import require
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "test"))
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-from graph_processes import claim_domain, isolated_env, start_node, stop_nodes  # noqa: E402
-
-rclpy = pytest.importorskip("rclpy")
+rclpy = require("rclpy")
 from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import Imu, JointState  # noqa: E402

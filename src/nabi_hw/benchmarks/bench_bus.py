@@ -28,16 +28,12 @@ import tempfile
 import time
 from pathlib import Path
 
-HERE = Path(__file__).resolve()
-PKG = HERE.parents[1]
-for p in (PKG, PKG.parent / "nabi_msgs"):
-    if str(p) not in sys.path:
-        sys.path.insert(0, str(p))
+from nabi_hw.core import vn100_protocol as vn
+from nabi_hw.drivers.bear_bus import BearBus
+from nabi_hw.drivers.transport import ScriptedTransport
+from nabi_hw.drivers.vn100 import Vn100
 
-from nabi_hw.core import vn100_protocol as vn  # noqa: E402
-from nabi_hw.drivers.bear_bus import BearBus  # noqa: E402
-from nabi_hw.drivers.transport import ScriptedTransport  # noqa: E402
-from nabi_hw.drivers.vn100 import Vn100  # noqa: E402
+PKG = Path(__file__).resolve().parents[1]
 
 IDS = (1, 2, 3)
 GOAL_RAD = [0.1, -0.2, 0.3]

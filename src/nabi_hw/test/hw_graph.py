@@ -22,8 +22,7 @@ import yaml
 PKG_ROOT = Path(__file__).resolve().parents[1]
 SRC = PKG_ROOT.parent
 SHIPPED_CONFIG = PKG_ROOT / "config" / "hardware.yaml"
-sys.path.insert(0, str(SRC.parent / "test"))
-from graph_processes import claim_domain  # noqa: E402
+from nabi_testing.graph_processes import claim_domain
 
 
 def domain_id(index: int) -> int:

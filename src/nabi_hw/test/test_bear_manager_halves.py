@@ -5,8 +5,9 @@ short vector would fail the merged message's encoding in the loop, which damps t
 from types import SimpleNamespace
 
 import pytest
+from nabi_testing import require
 
-pytest.importorskip("rclpy")
+require("rclpy")
 from nabi_hw.merge import HalfMerger  # noqa: E402
 from nabi_hw.nodes.bear_manager import BearManager  # noqa: E402
 from nabi_model.names import LEG_NAMES, leg_joint_names  # noqa: E402

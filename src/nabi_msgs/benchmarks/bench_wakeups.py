@@ -30,10 +30,7 @@ import statistics
 import subprocess
 import sys
 import time
-from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "test"))
-from graph_processes import claim_domain, context_switches, isolated_env  # noqa: E402
+from nabi_testing.graph_processes import claim_domain, context_switches, isolated_env
 
 RATE_HZ = 1000.0
 

@@ -7,8 +7,9 @@ effect."""
 from dataclasses import dataclass, field
 
 import pytest
+from nabi_testing import require
 
-rclpy = pytest.importorskip("rclpy")
+rclpy = require("rclpy")
 from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 

@@ -1,7 +1,7 @@
 """The generated interfaces: fields, constants that mirror the BEAR registers, serialisation."""
-import pytest
+from nabi_testing import require
 
-rclpy_serialization = pytest.importorskip("rclpy.serialization")
+rclpy_serialization = require("rclpy.serialization")
 from nabi_msgs.msg import ActuatorStatus, EstimatorStatus, FootContact, GaitState, JointCommand  # noqa: E402
 from nabi_msgs.srv import ApplyPush, ResetSim, SetGait, SetGroundTilt  # noqa: E402
 

@@ -2,8 +2,9 @@
 choices, string arrays), printed by --help, and held to: a node that declares a parameter outside
 its table is stopped (its --help would not show it)."""
 import pytest
+from nabi_testing import require
 
-rclpy = pytest.importorskip("rclpy")
+rclpy = require("rclpy")
 from rclpy.node import Node  # noqa: E402
 
 from nabi_model.errors import NabiError  # noqa: E402

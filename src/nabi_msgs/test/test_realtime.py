@@ -8,7 +8,6 @@ import subprocess
 import sys
 import threading
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -277,9 +276,9 @@ def test_a_realtime_process_gets_the_fastdds_thread_profile_unless_it_has_its_ow
 def test_the_middleware_sender_thread_starts_at_normal_scheduling_in_a_realtime_process():
     """Under the profile, Fast DDS starts its sender thread at SCHED_OTHER although the process
     (and every other middleware thread) is SCHED_FIFO: checked in a real rclpy process."""
-    pytest.importorskip("rclpy")
-    sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "test"))
-    from graph_processes import claim_domain, isolated_env
+    from nabi_testing import require
+    require("rclpy")
+    from nabi_testing.graph_processes import claim_domain, isolated_env
     code = ("import json, os\n"
             "import nabi_ros\n"
             "nabi_ros.apply_realtime_from_environment('probe')\n"

@@ -8,14 +8,12 @@ import subprocess
 import sys
 import textwrap
 import time
-from pathlib import Path
 
 import pytest
+from nabi_testing.graph_processes import claim_domain, isolated_env
+from nabi_testing import require
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "test"))
-from graph_processes import claim_domain, isolated_env  # noqa: E402
-
-pytest.importorskip("rclpy")
+require("rclpy")
 
 BUSY_NODE = textwrap.dedent("""
     import sys, time

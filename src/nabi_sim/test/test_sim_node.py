@@ -9,14 +9,12 @@ import os
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
+from nabi_testing.graph_processes import claim_domain, stop_nodes
+from nabi_testing import require
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "test"))
-from graph_processes import claim_domain, stop_nodes  # noqa: E402
-
-rclpy = pytest.importorskip("rclpy")
+rclpy = require("rclpy")
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import Vector3  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402

@@ -2,12 +2,9 @@
 (no traceback, nothing simulated): a wrong type, a value out of range, an unknown choice."""
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "test"))
-from graph_processes import isolated_env, claim_domain  # noqa: E402
+from nabi_testing.graph_processes import isolated_env, claim_domain
 
 
 @pytest.mark.parametrize("param, words", [

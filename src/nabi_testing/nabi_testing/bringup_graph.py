@@ -1,12 +1,13 @@
-"""Helpers of the graph tests (these and the cross-package ones in test/): DDS isolation, clean-up."""
+"""Helpers of the bringup graph tests (nabi_bringup's and the cross-package ones in test/): DDS
+isolation, clean-up, a recorded `scripts/nabi sim` run."""
 import os
 import signal
 import subprocess
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "test"))
-from graph_processes import claim_domain  # noqa: E402
+from nabi_testing import workspace_root
+from nabi_testing.graph_processes import claim_domain
 
 
 def domain_id(salt: int) -> int:
@@ -85,7 +86,7 @@ def run_recorded_sim(salt: int, bag: Path, ns: str, duration_s: float, *options:
     `options` added; waits for it (stopping it after `timeout_s`) and returns (exit status,
     its output). The real entry point: setup is a no-op on a built tree, then it execs python -m
     nabi_bringup.start_sim in the workspace environment, keeping this pid."""
-    nabi = Path(__file__).resolve().parents[3] / "scripts" / "nabi"
+    nabi = workspace_root() / "scripts" / "nabi"
     proc = subprocess.Popen([sys.executable, str(nabi), "sim", "--headless", "--duration",
                              str(duration_s), "--clock", "lockstep", "--scheduling", "normal",
                              "--record", str(bag), "--namespace", ns, *options],

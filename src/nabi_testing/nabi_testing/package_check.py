@@ -1,7 +1,10 @@
 """Checks every colcon package runs on itself: its package.xml tells the truth.
 
-Used by each package's own `test/test_package.py` (so `colcon test` checks every package) and by
-the cross-package tests. Plain Python; no ROS needed to parse, the workspace env to import.
+Used by each package's own `test/test_package_<name>.py` (so `colcon test` checks every package)
+and by the cross-package tests. What is checked: every declared dependency imports, everything
+the package imports -- its module, its tests and its benchmarks (test_depend is enough for what
+only those import) -- is declared, and its console scripts resolve. Plain Python; no ROS needed
+to parse, the workspace env to import.
 """
 from __future__ import annotations
 
@@ -13,7 +16,16 @@ import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
+from nabi_testing import workspace_root
+from nabi_testing.isolation import imported_roots as file_imported_roots
+
+# folders of a package besides its module whose imports must be declared too
+SCANNED_FOLDERS = ("test", "benchmarks")
+# Benchmarks importing a package that depends on theirs: not declarable (colcon orders packages
+# by their test dependencies too, and would find a cycle). nabi_control's graph benchmarks
+# (bench_graph_gaits.py, probe_turn.py) run the whole graph through nabi_bringup; their place
+# is nabi_bringup's benchmarks/ (not moved in issue 16: they are the gait figures' commands).
+DOWNSTREAM_BENCHMARK_IMPORTS = {"nabi_control": {"nabi_bringup"}}
 # rosdep keys whose Python module has another name
 ROSDEP_TO_MODULE = {"python3-numpy": "numpy", "python3-serial": "serial", "python3-yaml": "yaml",
                     "python3-matplotlib": "matplotlib", "python3-pytest": "pytest",
@@ -34,19 +46,23 @@ def declared_dependencies(package_dir: Path) -> set[str]:
 
 
 def imported_roots(package_dir: Path) -> set[str]:
+    """The top-level modules the package imports, from its module, test/ and benchmarks/, less
+    its own and the modules of those folders (a test's helper beside it, a benchmark's scenarios)."""
     name = package_dir.name
+    sources = list((package_dir / name).rglob("*.py"))
+    local: set[str] = set()
+    for folder in SCANNED_FOLDERS:
+        files = list((package_dir / folder).rglob("*.py"))
+        sources += files
+        local |= {p.stem for p in files} | {p.parent.name for p in files}
     roots: set[str] = set()
-    for source in (package_dir / name).rglob("*.py"):
-        for node in ast.walk(ast.parse(source.read_text(), filename=str(source))):
-            if isinstance(node, ast.Import):
-                roots.update(a.name.split(".")[0] for a in node.names)
-            elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-                roots.add(node.module.split(".")[0])
-    return roots - {name}
+    for source in sources:
+        roots |= file_imported_roots(source)
+    return roots - {name} - local
 
 
 def workspace_packages() -> set[str]:
-    return {p.parent.name for p in (REPO / "src").glob("*/package.xml")}
+    return {p.parent.name for p in (workspace_root() / "src").glob("*/package.xml")}
 
 
 def check_package(package_dir: Path) -> list[str]:
@@ -59,7 +75,7 @@ def check_package(package_dir: Path) -> list[str]:
             importlib.import_module(module)
         except ImportError as exc:
             problems.append(f"declared dependency {key} does not import as {module}: {exc}")
-    requirements = (REPO / "requirements.in").read_text()
+    requirements = (workspace_root() / "requirements.in").read_text()
     stdlib = set(sys.stdlib_module_names)
     for root in sorted(imported_roots(package_dir)):
         if root in stdlib:
@@ -71,6 +87,8 @@ def check_package(package_dir: Path) -> list[str]:
         if root in ("nabi_model", "nabi_ros"):
             root = "nabi_msgs"  # installed by the nabi_msgs package
         key = MODULE_TO_ROSDEP.get(root, root)
+        if key in DOWNSTREAM_BENCHMARK_IMPORTS.get(package_dir.name, ()):
+            continue
         if key not in declared:
             problems.append(f"imports {root} but package.xml does not declare {key}")
     problems += check_entry_points(package_dir)

@@ -118,3 +118,36 @@ def context_switches(pid: int | str = "self") -> int:
         except OSError:
             pass  # a thread that ended meanwhile
     return n
+
+
+def wait_until_spinning(domain_id: int, names, timeout_s: float = 120.0) -> None:
+    """Return once every node in `names` (node names, with their namespace if any) answers its
+    list_parameters service on domain `domain_id`: its constructor has finished and its loop
+    spins, so its subscriptions exist. The timeout only bounds a failure (AssertionError)."""
+    import time
+
+    import rclpy
+    from rcl_interfaces.srv import ListParameters
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain_id)
+    node = rclpy.create_node("_nabi_wait_until_spinning", context=context)
+    executor = rclpy.executors.SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    deadline = time.monotonic() + timeout_s
+    try:
+        for name in names:
+            service = f"{name if name.startswith('/') else '/' + name}/list_parameters"
+            client = node.create_client(ListParameters, service)
+            answered = False
+            while not answered:
+                assert time.monotonic() < deadline, f"{name} did not answer {service} within {timeout_s:.0f} s"
+                if not client.wait_for_service(timeout_sec=0.5):
+                    continue
+                future = client.call_async(ListParameters.Request())
+                while not future.done() and time.monotonic() < deadline:
+                    executor.spin_once(timeout_sec=0.05)
+                answered = future.done() and future.result() is not None
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.shutdown(context=context)
