@@ -130,7 +130,6 @@ def test_a_stand_request_ends_the_step_and_hands_over_to_balance():
     assert ok, msg
     cl.run(1.5, until=lambda c: c.ctrl.gait != GAIT)
     st = cl.ctrl.state()
-    # handed over at a touchdown (or caught by the fall detection first)
-    assert st.gait in ("stand", "passive"), st
-    if st.gait == "stand":
-        assert st.last_event in ("touchdown", "touchdown_timeout")
+    # handed over to balance at a touchdown: a fall caught by the fall detection is no hand-over
+    assert st.gait == "stand" and not st.fault, st
+    assert st.last_event in ("touchdown", "touchdown_timeout")
