@@ -18,7 +18,7 @@ def link_path(link_dir):
 
 def open_fds() -> int:
     """Open file descriptors of this process, leaving out the ROS domain claims
-    (test/graph_processes.claim_domain holds one lock file per claimed domain on purpose)."""
+    (nabi_testing.graph_processes.claim_domain holds one lock file per claimed domain on purpose)."""
     n = 0
     for fd in os.listdir("/proc/self/fd"):
         try:
