@@ -17,6 +17,7 @@ import sys
 import time
 
 import rclpy
+from rclpy.duration import Duration
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, JointState
 
@@ -67,7 +68,9 @@ def main() -> int:
         rclpy.spin_once(node, timeout_sec=0.05)
     tick()
     print(json.dumps({topic: n for (topic, _, _), n in zip(STREAMS, counts)}), flush=True)
-    time.sleep(0.5)  # reliable delivery of the last messages before the writers go away
+    # the writers stay until the subscribers hold the last messages (reliable delivery)
+    for pub, _, _ in pubs:
+        pub.wait_for_all_acked(Duration(seconds=30))
     node.destroy_node()
     rclpy.try_shutdown()
     return 0

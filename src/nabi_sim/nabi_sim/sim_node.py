@@ -80,6 +80,10 @@ from nabi_sim.truth_tf import TF_RATE_HZ, WORLD_FRAME, TruthTf
 # runs behind the wall clock, counted on diagnostics), and the least idle time after each step
 MAX_CATCH_UP_PERIODS = 5
 MIN_IDLE_FRACTION = 0.1
+# As it stops: how long the node waits for its subscribers' acknowledgments at most [s]; below
+# the supervisor's 5 s between SIGINT and SIGTERM (nabi_bringup.supervisor), far above the
+# milliseconds the middleware takes
+ACK_TIMEOUT_S = 4.0
 
 
 def robot_limits(hardware_config: str) -> SafetyLimits:
@@ -417,11 +421,33 @@ class SimNode(Node):
         self.pub_diag.publish(encode_diagnostic_array(split_stamp(self.sim.time_s), [status]))
 
     def close(self) -> None:
-        """The whole run's diagnostics once more; write the headless rendering, if one was
-        asked for."""
+        """The whole run's diagnostics once more; hold the node until its subscribers have
+        what it published; write the headless rendering, if one was asked for."""
         publish_final(lambda: self.publish_diagnostics(final=True))
+        self.wait_until_delivered()
         if self.renderer is not None and self.renderer.frame_count:
             print(f"sim_node: wrote {self.renderer.close()}", file=sys.stderr)
+
+    def wait_until_delivered(self, timeout_s: float = ACK_TIMEOUT_S) -> None:
+        """Wait until every reliable subscriber has acknowledged every message published (the
+        last states and the final diagnostics with their promise): a publisher destroyed
+        before that takes what it has not delivered with it, and a recorder the machine left
+        without CPU at the end of the run lost the end of it. Bounded: a subscriber that
+        stopped answering does not hold the node (said once, on the log)."""
+        from rclpy._rclpy_pybind11 import RCLError
+        from rclpy.duration import Duration
+        from rclpy.exceptions import InvalidHandle
+        deadline = time.monotonic() + timeout_s
+        late = []
+        for pub in self.publishers:
+            try:
+                if not pub.wait_for_all_acked(Duration(seconds=max(deadline - time.monotonic(), 0.0))):
+                    late.append(pub.topic_name)
+            except (RCLError, InvalidHandle):  # the middleware is gone already (external shutdown)
+                return
+        if late:
+            self.get_logger().warning(f"not acknowledged within {timeout_s:.0f} s of the end: "
+                                      + ", ".join(late))
 
     def _wait_for_controller(self, executor, timeout_s: float) -> None:
         """Hold the first state until a controller is matched both ways: in lockstep so that the
