@@ -1,6 +1,7 @@
-"""Quaternion helpers of the VN-100 frame change (x, y, z, w order, scalar last). No I/O.
+"""The VN-100's frame change as quaternions (x, y, z, w order, scalar last). No I/O.
 
-Kept apart so that they can move to the shared rotation module as they are::
+The quaternion product is the shared one (:func:`nabi_model.rotation.quat_mul_xyzw`); what is
+the VN-100's own is the pair of fixed rotations between its NED/FRD frames and ROS's ENU/FLU::
 
     q_ENU_FLU = q_ENU_NED (x) q_NED_FRD (x) q_FRD_FLU
     q_ENU_NED = 180 deg about (1, 1, 0)/sqrt(2)   (x_E = y_N, y_E = x_N, z_E = -z_N)
@@ -13,15 +14,12 @@ from typing import Sequence
 
 import numpy as np
 
+from nabi_model.rotation import quat_mul_xyzw
+
 
 def quaternion_multiply(a: Sequence[float], b: Sequence[float]) -> np.ndarray:
-    """Hamilton product ``a (x) b`` of quaternions in (x, y, z, w) order."""
-    ax, ay, az, aw = a
-    bx, by, bz, bw = b
-    return np.array((aw * bx + ax * bw + ay * bz - az * by,
-                     aw * by - ax * bz + ay * bw + az * bx,
-                     aw * bz + ax * by - ay * bx + az * bw,
-                     aw * bw - ax * bx - ay * by - az * bz))
+    """Hamilton product ``a (x) b`` of quaternions in (x, y, z, w) order, as an array."""
+    return np.array(quat_mul_xyzw(a, b))
 
 
 _S = math.sqrt(0.5)
