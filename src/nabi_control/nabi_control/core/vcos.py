@@ -82,7 +82,8 @@ from __future__ import annotations
 import math
 
 from nabi_control.core.states import (FALLS_ALL, BalanceState, Context, DoubleSupport, State,
-                                      _clamp, min_jerk)
+                                      min_jerk)
+from nabi_control.core.states.base import _clamp
 from nabi_control.core.virtual_robot import N_LEGS, VirtualRobot
 from nabi_control.core.walking import TWO_PI, cycloid
 
