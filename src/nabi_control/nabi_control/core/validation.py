@@ -1,4 +1,5 @@
-"""Validation helpers shared by the gait controller's configuration dataclasses. No ROS.
+"""Validation helpers and the Stance type shared by the gait controller's configuration
+dataclasses. No ROS.
 
 A wrong value raises `nabi_model.errors.ConfigError` naming the dotted key
 (``"pronk.thrust_extension_m"``), so a YAML file or a ROS parameter that is out of range is
@@ -10,6 +11,8 @@ import math
 from typing import Any
 
 from nabi_model.errors import ConfigError
+
+Stance = tuple  # (x_m, z_m) of the front foot in H; the back foot is (-x_m, z_m)
 
 
 def check_number(prefix: str, key: str, value: Any, lo: float = -math.inf, hi: float = math.inf,
