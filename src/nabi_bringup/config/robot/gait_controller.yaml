@@ -84,6 +84,14 @@
       max_leg_reach_m: 0.665
       # speed of the height setpoint when the stance changes [m/s]; above 0 ([0, 5]; tunable)
       height_rate_m_s: 0.25
+      # leaving for pronking or a walk: the base height over the feet within this of the stance's [m]; above 0 ([0, 0.1]; tunable)
+      settled_height_tolerance_m: 0.015
+      # leaving for pronking: the base's vertical speed within this [m/s]; above 0 ([0, 1]; tunable)
+      settled_max_vertical_speed_m_s: 0.05
+      # leaving for a walk: the pitch within this [rad]; above 0 ([0, 0.5]; tunable)
+      settled_max_pitch_rad: 0.05
+      # leaving for a walk: the pitch rate within this [rad/s]; above 0 ([0, 5]; tunable)
+      settled_max_pitch_rate_rad_s: 0.2
       # viscous damping on every joint [N m s/rad] ([0, inf]; tunable)
       joint_damping_nm_s_per_rad: 0.3
       # the roll recovery step (states.RollRecoveryState); false: the sideways push only
@@ -135,6 +143,18 @@
       kd_pitch_n_s_per_rad: 20.0
       # refuse to stand up lying beyond this roll or pitch [rad] ([0, 1.5]; tunable)
       max_tilt_rad: 0.6
+      # the body counts as up (no fold, the full weight from the rise's start) above this base height over the feet [m] ([0, 0.7]; tunable)
+      body_up_height_m: 0.3
+      # share of the rise over which the carried weight ramps in; above 0 ([0, 1]; tunable)
+      rise_weight_ramp_share: 0.3
+      # balance starts this long after the rise ends [s] ([0, 5]; tunable)
+      rise_settle_s: 0.3
+      # share of the lowering at its end over which the carried weight ramps out; above 0 ([0, 1]; tunable)
+      sit_weight_ramp_share: 0.15
+      # the fold starts this long after the lowering ends [s] ([0, 5]; tunable)
+      sit_settle_s: 0.2
+      # sitting down: seated (damping) this long after the fold ends [s] ([0, 5]; tunable)
+      fold_settle_s: 0.1
     pronk:
       # leg-spring rest stance (x_m, z_m) of the front foot in H (Fig 3.8 'nom'), x in (0, 0.7], z in [-0.8, -0.1]; [0, 0]: the 'pronk' keyframe's [m]
       nominal_stance: [0.34, -0.6]
@@ -162,6 +182,8 @@
       kd_roll_n_s_per_rad: 30.0
       # roll beyond which the stance roll stiffness acts [rad] ([0, 0.5]; tunable)
       roll_threshold_rad: 0.0
+      # largest sideways force of the roll terms in stance and thrust [N] ([0, 1000]; tunable)
+      max_roll_force_n: 150.0
       # flight: sideways foot swing per roll off the ground's reference [m/rad] ([-2, 2]; tunable)
       k_roll_flight_m_per_rad: 0.05
       # flight: sideways foot swing per roll rate [m s/rad] ([-1, 1]; tunable)
@@ -186,6 +208,12 @@
       td_velocity_m_s: 0.6
       # touchdown: the knee torque jumping past this [N m] ([0, inf]; tunable)
       td_torque_nm: 12.0
+      # touchdown: fires this long after the first leg is down even if the other is not [s] ([0, 1]; tunable)
+      td_late_window_s: 0.04
+      # touchdown: detection arms once every foot is within this share of td_compression_m and td_velocity_m_s; above 0 ([0, 1]; tunable)
+      td_arm_share: 0.5
+      # touchdown: detection arms anyway this many min_flight_s into the flight ([1, 100]; tunable)
+      td_arm_timeout_flights: 4.0
       # no nadir before this much stance [s] ([0, 1]; tunable)
       min_stance_s: 0.02
       # nadir: the legs' mean compression rate at or below this [m/s] ([-1, 1]; tunable)
@@ -214,6 +242,10 @@
       turn_ramp_s: 0.08
       # turning: the planned yaw rate follows the command within this [rad/s^2] ([0.01, 20]; tunable)
       max_yaw_accel_rad_s2: 1.0
+      # turning: the gain adapts only on hops planned for at least this yaw rate [rad/s] ([0.001, 3]; tunable)
+      min_adapt_yaw_rate_rad_s: 0.05
+      # turning: a stop late in a flight returns the feet square over at least this [s] ([0.001, 1]; tunable)
+      stop_return_min_s: 0.05
       # turning: cancel the roll moment of the pitch law's forces with the feet apart sideways (tunable)
       turn_roll_compensation: true
       # turning: the feet land this share of the stroke out of the leg planes ([0, 1]; tunable)
@@ -253,6 +285,8 @@
       kd_roll_n_s_per_rad: 0.0
       # roll beyond which the stance roll stiffness acts [rad] ([0, 0.5]; tunable)
       roll_threshold_rad: 0.03490658503988659
+      # largest sideways force of the roll terms in stance and thrust [N] ([0, 1000]; tunable)
+      max_roll_force_n: 150.0
       # flight: sideways foot swing per roll off the ground's reference [m/rad] ([-2, 2]; tunable)
       k_roll_flight_m_per_rad: 0.2
       # flight: sideways foot swing per roll rate [m s/rad] ([-1, 1]; tunable)
@@ -277,6 +311,12 @@
       td_velocity_m_s: 0.6
       # touchdown: the knee torque jumping past this [N m] ([0, inf]; tunable)
       td_torque_nm: 12.0
+      # touchdown: fires this long after the first leg is down even if the other is not [s] ([0, 1]; tunable)
+      td_late_window_s: 0.04
+      # touchdown: detection arms once every foot is within this share of td_compression_m and td_velocity_m_s; above 0 ([0, 1]; tunable)
+      td_arm_share: 0.5
+      # touchdown: detection arms anyway this many min_flight_s into the flight ([1, 100]; tunable)
+      td_arm_timeout_flights: 4.0
       # no nadir before this much stance [s] ([0, 1]; tunable)
       min_stance_s: 0.02
       # nadir: the legs' mean compression rate at or below this [m/s] ([-1, 1]; tunable)
@@ -305,6 +345,10 @@
       turn_ramp_s: 0.08
       # turning: the planned yaw rate follows the command within this [rad/s^2] ([0.01, 20]; tunable)
       max_yaw_accel_rad_s2: 1.0
+      # turning: the gain adapts only on hops planned for at least this yaw rate [rad/s] ([0.001, 3]; tunable)
+      min_adapt_yaw_rate_rad_s: 0.05
+      # turning: a stop late in a flight returns the feet square over at least this [s] ([0.001, 1]; tunable)
+      stop_return_min_s: 0.05
       # turning: cancel the roll moment of the pitch law's forces with the feet apart sideways (tunable)
       turn_roll_compensation: true
       # turning: the feet land this share of the stroke out of the leg planes ([0, 1]; tunable)

@@ -26,6 +26,10 @@ class BalanceConfig(Validated):
     3.4.1. max_leg_reach_m: distance hip to foot centre the height setpoint never asks beyond
     (the leg is 0.70 m long; this keeps it off the straight-knee singularity on a slope).
     height_rate_m_s: how fast the height setpoint moves when the stance changes.
+    settled_*: balance leaves for pronking or a walk only from a settled stance: the height
+    setpoint at the stance, the base within settled_height_tolerance_m of it, and for pronking
+    its vertical speed within settled_max_vertical_speed_m_s, for a walk its pitch and pitch rate
+    within settled_max_pitch_rad and settled_max_pitch_rate_rad_s.
 
     The roll recovery step (part of the roll controller, beyond eq 3.7; states.RollRecoveryState):
     when the capture roll ``roll + roll_rate / omega_0`` (omega_0 = sqrt(g / h), h the base
@@ -73,6 +77,19 @@ class BalanceConfig(Validated):
                                    "m", (0.2, 0.699), tunable=True)
     height_rate_m_s: float = param(0.25, "speed of the height setpoint when the stance changes",
                                    "m/s", (0.0, 5.0), lo_open=True, tunable=True)
+    settled_height_tolerance_m: float = param(0.015,
+                                              "leaving for pronking or a walk: the base height "
+                                              "over the feet within this of the stance's", "m",
+                                              (0.0, 0.1), lo_open=True, tunable=True)
+    settled_max_vertical_speed_m_s: float = param(0.05,
+                                                  "leaving for pronking: the base's vertical "
+                                                  "speed within this", "m/s", (0.0, 1.0),
+                                                  lo_open=True, tunable=True)
+    settled_max_pitch_rad: float = param(0.05, "leaving for a walk: the pitch within this", "rad",
+                                         (0.0, 0.5), lo_open=True, tunable=True)
+    settled_max_pitch_rate_rad_s: float = param(0.2,
+                                                "leaving for a walk: the pitch rate within this",
+                                                "rad/s", (0.0, 5.0), lo_open=True, tunable=True)
     joint_damping_nm_s_per_rad: float = param(0.3, "viscous damping on every joint", "N m s/rad",
                                               (0.0, math.inf), tunable=True)
     roll_recovery: bool = param(True,
@@ -138,6 +155,14 @@ class BalanceConfig(Validated):
         check_number(p, "max_roll_force_n", self.max_roll_force_n, 0.0, 1000.0)
         check_number(p, "max_leg_reach_m", self.max_leg_reach_m, 0.2, 0.699)
         check_number(p, "height_rate_m_s", self.height_rate_m_s, 0.0, 5.0, lo_open=True)
+        check_number(p, "settled_height_tolerance_m", self.settled_height_tolerance_m, 0.0, 0.1,
+                     lo_open=True)
+        check_number(p, "settled_max_vertical_speed_m_s", self.settled_max_vertical_speed_m_s,
+                     0.0, 1.0, lo_open=True)
+        check_number(p, "settled_max_pitch_rad", self.settled_max_pitch_rad, 0.0, 0.5,
+                     lo_open=True)
+        check_number(p, "settled_max_pitch_rate_rad_s", self.settled_max_pitch_rate_rad_s, 0.0,
+                     5.0, lo_open=True)
 
 
 @dataclass(frozen=True)
@@ -149,6 +174,12 @@ class StandUpConfig(Validated):
     where they are to the balance stance, minimum-jerk, under task-space PD with the weight
     ramped in (eq 3.4 with a moving setpoint). kp/kd_joint: the fold's joint impedance.
     max_tilt_rad: refuse to stand up when lying beyond this roll or pitch.
+    body_up_height_m: above this base height over the feet the body counts as up: no fold, and
+    the rise carries the full weight from its start. The rise's carried weight (eq 3.2's m g
+    share) ramps in over the first rise_weight_ramp_share of it and balance starts rise_settle_s
+    after it ends; sitting down, the weight ramps out over the last sit_weight_ramp_share of the
+    lowering, the fold starts sit_settle_s after it ends and the robot is "seated" (damping)
+    fold_settle_s after the fold's end.
     """
     _prefix = "stand_up"
     fold_duration_s: float = param(1.0, "joint-space fold to the 'rest' keyframe", "s",
@@ -175,6 +206,23 @@ class StandUpConfig(Validated):
                                         (0.0, math.inf), tunable=True)
     max_tilt_rad: float = param(0.6, "refuse to stand up lying beyond this roll or pitch", "rad",
                                 (0.0, 1.5), tunable=True)
+    body_up_height_m: float = param(0.3,
+                                    "the body counts as up (no fold, the full weight from the "
+                                    "rise's start) above this base height over the feet", "m",
+                                    (0.0, 0.7), tunable=True)
+    rise_weight_ramp_share: float = param(0.3,
+                                          "share of the rise over which the carried weight ramps "
+                                          "in", "", (0.0, 1.0), lo_open=True, tunable=True)
+    rise_settle_s: float = param(0.3, "balance starts this long after the rise ends", "s",
+                                 (0.0, 5.0), tunable=True)
+    sit_weight_ramp_share: float = param(0.15,
+                                         "share of the lowering at its end over which the carried "
+                                         "weight ramps out", "", (0.0, 1.0), lo_open=True,
+                                         tunable=True)
+    sit_settle_s: float = param(0.2, "the fold starts this long after the lowering ends", "s",
+                                (0.0, 5.0), tunable=True)
+    fold_settle_s: float = param(0.1, "sitting down: seated (damping) this long after the fold "
+                                 "ends", "s", (0.0, 5.0), tunable=True)
 
     def _validate(self, p):
         for key in ("fold_duration_s", "rise_duration_s", "sit_duration_s"):
@@ -186,4 +234,9 @@ class StandUpConfig(Validated):
         check_gain3(p, "kp_ee_n_per_m", self.kp_ee_n_per_m)
         check_gain3(p, "kd_ee_n_s_per_m", self.kd_ee_n_s_per_m)
         check_number(p, "max_tilt_rad", self.max_tilt_rad, 0.0, 1.5)
+        check_number(p, "body_up_height_m", self.body_up_height_m, 0.0, 0.7)
+        for key in ("rise_weight_ramp_share", "sit_weight_ramp_share"):
+            check_number(p, key, getattr(self, key), 0.0, 1.0, lo_open=True)
+        for key in ("rise_settle_s", "sit_settle_s", "fold_settle_s"):
+            check_number(p, key, getattr(self, key), 0.0, 5.0)
 

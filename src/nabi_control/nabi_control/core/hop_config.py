@@ -29,7 +29,7 @@ class HopConfig(Validated):
     kp/kd_pitch: eq 3.6 in stance and thrust; kp/kd_roll: eq 3.7 in stance and thrust, beyond
     roll_threshold_rad (the roll term is off by default: on the ground a sideways push tips the
     hopping robot, it does not right it; in-place pronking damps the roll rate, see
-    _default_pronk).
+    _default_pronk), the sideways force capped at max_roll_force_n.
     Flight attitude, through the legs' reaction (the legs are 20 % of the mass):
       k/kd_roll_flight: both feet swing sideways (hip yaw) by k (roll - roll_ref) + kd roll
         rate, at most max_dy_m, which turns the body back toward level about x before the
@@ -46,8 +46,11 @@ class HopConfig(Validated):
       touchdown  in flight after min_flight_s and once the legs have settled at the nominal
                  setpoint, per leg when the foot is pushed up off its setpoint by
                  td_compression_m, or moves up at td_velocity_m_s, or the knee torque jumps past
-                 td_torque_nm; the event fires when both legs are down (or 40 ms after the
-                 first), or after flight_timeout_s.
+                 td_torque_nm; the event fires when both legs are down (or td_late_window_s
+                 after the first), or after flight_timeout_s. The legs count as settled when
+                 each foot is within td_arm_share of td_compression_m of its setpoint and moves
+                 slower than td_arm_share of td_velocity_m_s, or td_arm_timeout_flights times
+                 min_flight_s into the flight.
       nadir      in stance after min_stance_s, when the legs stop shortening (mean compression
                  rate <= nadir_velocity_m_s) and the body is not rocking on the edges of its
                  feet (|roll rate| <= thrust_max_roll_rate_rad_s), or after stance_timeout_s.
@@ -72,6 +75,10 @@ class HopConfig(Validated):
       turn_ramp_s: the ground phase's sweep rate goes from the landing's to the planned one over
         this time.
       max_yaw_accel_rad_s2: the planned yaw rate omega_p follows the command within this.
+      min_adapt_yaw_rate_rad_s: g adapts only on hops planned for at least this yaw rate (the
+        shortfall's ratio is noise below it).
+      stop_return_min_s: a stop asked for late in a turning flight brings the feet back square
+        over what is left of the planned flight, but never faster than over this.
       turn_landing_share: the feet land this share of the stroke out (and lift off the rest of
         it out the other side): landing square keeps the touchdown's impact from rolling the
         body (with the feet apart sideways, the front and back feet's unequal impacts make a
@@ -123,6 +130,9 @@ class HopConfig(Validated):
     roll_threshold_rad: float = param(math.radians(2.0),
                                       "roll beyond which the stance roll stiffness acts", "rad",
                                       (0.0, 0.5), tunable=True)
+    max_roll_force_n: float = param(150.0,
+                                    "largest sideways force of the roll terms in stance and "
+                                    "thrust", "N", (0.0, 1000.0), tunable=True)
     k_roll_flight_m_per_rad: float = param(0.2,
                                            "flight: sideways foot swing per roll off the ground's "
                                            "reference", "m/rad", (-2.0, 2.0), tunable=True)
@@ -152,6 +162,17 @@ class HopConfig(Validated):
                                    (0.0, 10.0), lo_open=True, tunable=True)
     td_torque_nm: float = param(12.0, "touchdown: the knee torque jumping past this", "N m",
                                 (0.0, math.inf), tunable=True)
+    td_late_window_s: float = param(0.04,
+                                    "touchdown: fires this long after the first leg is down even "
+                                    "if the other is not", "s", (0.0, 1.0), tunable=True)
+    td_arm_share: float = param(0.5,
+                                "touchdown: detection arms once every foot is within this share "
+                                "of td_compression_m and td_velocity_m_s", "", (0.0, 1.0),
+                                lo_open=True, tunable=True)
+    td_arm_timeout_flights: float = param(4.0,
+                                          "touchdown: detection arms anyway this many "
+                                          "min_flight_s into the flight", "", (1.0, 100.0),
+                                          tunable=True)
     min_stance_s: float = param(0.02, "no nadir before this much stance", "s", (0.0, 1.0),
                                 tunable=True)
     nadir_velocity_m_s: float = param(0.0,
@@ -186,6 +207,13 @@ class HopConfig(Validated):
                                "one over this", "s", (0.001, 0.5), tunable=True)
     max_yaw_accel_rad_s2: float = param(1.0, "turning: the planned yaw rate follows the command "
                                         "within this", "rad/s^2", (0.01, 20.0), tunable=True)
+    min_adapt_yaw_rate_rad_s: float = param(0.05,
+                                            "turning: the gain adapts only on hops planned for "
+                                            "at least this yaw rate", "rad/s", (0.001, 3.0),
+                                            tunable=True)
+    stop_return_min_s: float = param(0.05,
+                                     "turning: a stop late in a flight returns the feet square "
+                                     "over at least this", "s", (0.001, 1.0), tunable=True)
     turn_roll_compensation: bool = param(True, "turning: cancel the roll moment of the pitch "
                                          "law's forces with the feet apart sideways",
                                          tunable=True)
@@ -211,6 +239,8 @@ class HopConfig(Validated):
         check_number(p, "max_turn_gain", self.max_turn_gain, 1.0, 10.0)
         check_number(p, "turn_ramp_s", self.turn_ramp_s, 0.001, 0.5)
         check_number(p, "max_yaw_accel_rad_s2", self.max_yaw_accel_rad_s2, 0.01, 20.0)
+        check_number(p, "min_adapt_yaw_rate_rad_s", self.min_adapt_yaw_rate_rad_s, 0.001, 3.0)
+        check_number(p, "stop_return_min_s", self.stop_return_min_s, 0.001, 1.0)
         check_number(p, "turn_landing_share", self.turn_landing_share, 0.0, 1.0)
         check_number(p, "max_turn_dy_m", self.max_turn_dy_m, 0.0, 0.15)
         check_number(p, "kd_turn_stance_x_n_s_per_m", self.kd_turn_stance_x_n_s_per_m, 0.0, 5000.0)
@@ -239,6 +269,10 @@ class HopConfig(Validated):
         check_number(p, "kd_roll_flight_m_s_per_rad", self.kd_roll_flight_m_s_per_rad, -1.0, 1.0)
         check_number(p, "max_dy_m", self.max_dy_m, 0.0, 0.05)
         check_number(p, "roll_threshold_rad", self.roll_threshold_rad, 0.0, 0.5)
+        check_number(p, "max_roll_force_n", self.max_roll_force_n, 0.0, 1000.0)
+        check_number(p, "td_late_window_s", self.td_late_window_s, 0.0, 1.0)
+        check_number(p, "td_arm_share", self.td_arm_share, 0.0, 1.0, lo_open=True)
+        check_number(p, "td_arm_timeout_flights", self.td_arm_timeout_flights, 1.0, 100.0)
         check_number(p, "roll_reference_time_constant_s", self.roll_reference_time_constant_s,
                      0.001, 100.0)
         check_number(p, "lateral_recenter_s", self.lateral_recenter_s, 0.01, 100.0)

@@ -39,7 +39,6 @@ from nabi_control.core.states.balance import BalanceState, tipping_over
 from nabi_control.core.states.roll_recovery import RollRecoveryState
 from nabi_control.core.states.sit import SitState
 from nabi_control.core.states.hop_turning import (HOP_FLIGHT_GUESS_S, HOP_PERIOD_GUESS_S,
-                                                  HOP_STOP_RETURN_S, MIN_ADAPT_YAW_RATE_RAD_S,
                                                   TURN_HIP_YAW_LIMIT_RAD, TURN_ROOM_RATE_M_S,
                                                   ground_sweep, limit_turn)
 from nabi_control.core.states.hop import HopState, blend_hop
@@ -48,6 +47,5 @@ __all__ = [
     "FALLS_ALL", "FALLS_NONE", "FALLS_TILT", "Context", "Stances", "State", "min_jerk",
     "DoubleSupport", "PassiveState", "StandUpState", "BalanceState", "tipping_over",
     "RollRecoveryState", "SitState", "HopState", "blend_hop", "ground_sweep", "limit_turn",
-    "HOP_FLIGHT_GUESS_S", "HOP_PERIOD_GUESS_S", "HOP_STOP_RETURN_S", "MIN_ADAPT_YAW_RATE_RAD_S",
-    "TURN_HIP_YAW_LIMIT_RAD", "TURN_ROOM_RATE_M_S",
+    "HOP_FLIGHT_GUESS_S", "HOP_PERIOD_GUESS_S", "TURN_HIP_YAW_LIMIT_RAD", "TURN_ROOM_RATE_M_S",
 ]

@@ -10,6 +10,10 @@ from nabi_control.core.states.double_support import DoubleSupport
 from nabi_control.core.virtual_robot import VirtualRobot
 from nabi_control.core.walking import WALK_GAITS, enter_walk
 
+MIN_PENDULUM_HEIGHT_M = 0.1
+"""`tipping_over` takes the pendulum at least this high (m; a guard for the body on the floor,
+not a tuning value)."""
+
 
 class BalanceState(State):
     """Double-support balance, eqs 3.2-3.9 (section 3.4.1), at the standing stance.
@@ -39,24 +43,29 @@ class BalanceState(State):
         self.t_step_ok_s = ctx.now_s + (ctx.config.balance.recovery_cooldown_s if recovered
                                         else 0.0)
 
+    def _settled_at(self, robot, z_target: float, cfg) -> bool:
+        """Whether the height setpoint has reached z_target (m, the front foot's z in H) and the
+        base stands within cfg.settled_height_tolerance_m of it."""
+        return abs(self.ds.z_cmd_m - z_target) < 1e-6 and \
+            abs(robot.base_height_above_feet_m() + z_target) < cfg.settled_height_tolerance_m
+
     def step(self, robot, ctx):
         cfg = ctx.config.balance
         stand = ctx.stances.stand
         z_target = stand[1]
         if ctx.target in ("pronk", "jump"):
             z_target = ctx.stances.pronk[1]
-            if abs(self.ds.z_cmd_m - z_target) < 1e-6 and \
-                    abs(robot.base_height_above_feet_m() + z_target) < 0.015 and \
-                    abs(robot.base_velocity_H[2]) < 0.05:
+            if self._settled_at(robot, z_target, cfg) and \
+                    abs(robot.base_velocity_H[2]) < cfg.settled_max_vertical_speed_m_s:
                 return hop.HopState(robot, ctx, "pronk", phase="thrust")
         elif ctx.target == "sit":
             return sit.SitState(robot, ctx)
         elif ctx.target in WALK_GAITS:
             # walk from a settled stance: the height setpoint at the standing stance, the body
             # still
-            if abs(self.ds.z_cmd_m - z_target) < 1e-6 and \
-                    abs(robot.base_height_above_feet_m() + z_target) < 0.015 and \
-                    abs(robot.pitch) < 0.05 and abs(robot.pitch_rate) < 0.2:
+            if self._settled_at(robot, z_target, cfg) and \
+                    abs(robot.pitch) < cfg.settled_max_pitch_rad and \
+                    abs(robot.pitch_rate) < cfg.settled_max_pitch_rate_rad_s:
                 return enter_walk(ctx.target, robot, ctx)
         if abs(robot.roll - self.roll_ref_rad) < cfg.roll_threshold_rad:
             self.roll_ref_rad += min(1.0, ctx.dt_s / cfg.recovery_roll_reference_time_constant_s) \
@@ -88,7 +97,7 @@ def tipping_over(robot: VirtualRobot, capture_roll_rad: float, roll_ref_rad: flo
     ``roll + roll_rate / omega_0`` with ``omega_0 = sqrt(g / h)`` (h the base height over the
     feet, roll from roll_ref_rad, the IMU's roll when level), is beyond capture_roll_rad and the
     roll is growing that way."""
-    h = max(robot.base_height_above_feet_m(), 0.1)
+    h = max(robot.base_height_above_feet_m(), MIN_PENDULUM_HEIGHT_M)
     roll = robot.roll - roll_ref_rad
     capture = roll + robot.roll_rate / math.sqrt(robot.g_m_s2 / h)
     return abs(capture) > capture_roll_rad and roll * robot.roll_rate > 0.0 and \

@@ -8,6 +8,10 @@ import math
 from nabi_control.core.states.base import Context, _clamp
 from nabi_control.core.virtual_robot import N_LEGS, VirtualRobot
 
+MIN_SPLIT_SPREAD_M = 0.05
+"""Feet closer than this in x (m, front minus back) carry half the weight each: eqs 3.2-3.3's
+split by their normalised x is ill-conditioned there (a guard, not a tuning value)."""
+
 
 class DoubleSupport:
     """The double-support force controller of section 3.4.1, eqs 3.2-3.9, for both legs.
@@ -23,11 +27,10 @@ class DoubleSupport:
 
     def command(self, robot: VirtualRobot, ctx: Context, *, x_m: float, z_target_m: float,
                 kp_ee, kd_ee, kp_pitch: float, kd_pitch: float, kp_roll: float, kd_roll: float,
-                roll_threshold_rad: float, pivot: bool,
+                roll_threshold_rad: float, max_roll_force_n: float, pivot: bool,
                 weight: float = 1.0, height_rate_m_s: float | None = None,
                 max_reach_m: float | None = None, x_d=None, vx_d=(0.0, 0.0),
-                dz=(0.0, 0.0), y_d=(0.0, 0.0), max_roll_force_n: float = 150.0,
-                vy_d=(0.0, 0.0)) -> None:
+                dz=(0.0, 0.0), y_d=(0.0, 0.0), vy_d=(0.0, 0.0)) -> None:
         """Command both legs.
 
         x_m, z_target_m: stance of the front foot in H (eqs 3.4-3.5's p_d); x_d: per-leg x
@@ -36,13 +39,14 @@ class DoubleSupport:
         its leg plane, see VirtualRobot.ee_pd) and their rates. pivot: the z_avg pivot of section 3.4.1 for unknown terrain.
         weight: fraction of m g to carry (eqs 3.2-3.3). height_rate_m_s: slew of the height
         setpoint toward z_target_m (None: jump to it). max_reach_m: never ask a leg to reach
-        farther than this from its hip (the height setpoint rises instead).
+        farther than this from its hip (the height setpoint rises instead). max_roll_force_n:
+        the cap of eq 3.7's sideways force.
         """
         p, v = robot.p_H_list, robot.v_H_list
         pf, pb = p[0], p[1]
         # eqs 3.2-3.3: the weight split by the normalised x of the feet, so it makes no moment
         spread = pf[0] - pb[0]
-        w_front = min(1.0, max(0.0, -pb[0] / spread)) if spread > 0.05 else 0.5
+        w_front = min(1.0, max(0.0, -pb[0] / spread)) if spread > MIN_SPLIT_SPREAD_M else 0.5
         mg = weight * robot.mass_kg * robot.g_m_s2
         grav = (w_front * mg, (1.0 - w_front) * mg)
 

@@ -15,6 +15,11 @@ from nabi_control.core.states.double_support import DoubleSupport
 from nabi_control.core.states.hop_turning import HOP_FLIGHT_GUESS_S, HOP_PERIOD_GUESS_S, HopTurning
 from nabi_control.core.virtual_robot import N_LEGS, VirtualRobot
 
+MAX_FEET_Z_SUM_M = -0.1
+"""The turning's roll compensation (`HopState._cancel_roll_of_spread`) acts only with the feet
+below the body, their z in H (m) summing to less than this (a guard for the division by that
+sum, not a tuning value)."""
+
 
 def blend_hop(a: HopConfig, b: HopConfig, alpha: float) -> HopConfig:
     """The hop parameters a fraction alpha of the way from a to b (numbers and tuples of
@@ -255,7 +260,7 @@ class HopState(HopTurning, State):
     def _touchdown(self, robot, ctx, t: float, z_set: list) -> bool:
         """Whether the flight ends this tick (Fig 3.9): the feet pushed up off their setpoints
         z_set (m, per leg), moving up fast, or a knee torque spike, on both legs (or
-        40 ms after the first), or the flight timed out."""
+        td_late_window_s after the first), or the flight timed out."""
         hop = self.params
         if t < hop.min_flight_s:
             return False
@@ -263,9 +268,9 @@ class HopState(HopTurning, State):
         if not self.armed:
             # the legs have finished retracting to the nominal setpoint and are still
             vz = robot.v_H_list
-            self.armed = all(abs(p[i][2] - z_set[i]) < 0.5 * hop.td_compression_m
-                             and abs(vz[i][2]) < 0.5 * hop.td_velocity_m_s
-                             for i in range(N_LEGS)) or t > 4.0 * hop.min_flight_s
+            self.armed = all(abs(p[i][2] - z_set[i]) < hop.td_arm_share * hop.td_compression_m
+                             and abs(vz[i][2]) < hop.td_arm_share * hop.td_velocity_m_s
+                             for i in range(N_LEGS)) or t > hop.td_arm_timeout_flights * hop.min_flight_s
         if not self.armed:
             return False
         for i in range(N_LEGS):
@@ -279,7 +284,8 @@ class HopState(HopTurning, State):
                     if self.t_first_down is None:
                         self.t_first_down = ctx.now_s
         both = all(self.down)
-        late = self.t_first_down is not None and ctx.now_s - self.t_first_down > 0.04
+        late = self.t_first_down is not None and \
+            ctx.now_s - self.t_first_down > hop.td_late_window_s
         return both or late or t > hop.flight_timeout_s
 
     def _ground_lateral(self, robot, ctx, t_st: float) -> tuple[list, list]:
@@ -389,7 +395,8 @@ class HopState(HopTurning, State):
             kp_roll=hop.kp_roll_n_per_rad if bal.roll_controller else 0.0,
             kd_roll=hop.kd_roll_n_s_per_rad if bal.roll_controller else 0.0,
             roll_threshold_rad=hop.roll_threshold_rad,
-            pivot=True, x_d=x_d, vx_d=vx_d, dz=dz, y_d=y_d, vy_d=vy_d, max_reach_m=hop.max_leg_reach_m)
+            pivot=True, x_d=x_d, vx_d=vx_d, dz=dz, y_d=y_d, vy_d=vy_d, max_reach_m=hop.max_leg_reach_m,
+            max_roll_force_n=hop.max_roll_force_n)
         if self.turn_engaged and hop.turn_roll_compensation:
             self._cancel_roll_of_spread(robot)
         robot.joint_damping(hop.joint_damping_nm_s_per_rad)
@@ -406,7 +413,7 @@ class HopState(HopTurning, State):
         p = robot.p_H_list
         y_mean = 0.5 * (p[0][1] + p[1][1])
         z_sum = p[0][2] + p[1][2]
-        if z_sum > -0.1:
+        if z_sum > MAX_FEET_Z_SUM_M:
             return
         moment = sum((p[i][1] - y_mean) * robot.foot_force(i)[2] for i in range(N_LEGS))
         dfy = moment / z_sum

@@ -16,9 +16,7 @@ from nabi_control.core.virtual_robot import N_LEGS
 TURN_HIP_YAW_LIMIT_RAD = 0.45
 HOP_PERIOD_GUESS_S = 0.5   # a hop's period before the first one is measured
 HOP_FLIGHT_GUESS_S = 0.25  # ... and its flight's
-HOP_STOP_RETURN_S = 0.05   # a stop asked for late in a turning flight: the feet's shortest return
 TURN_ROOM_RATE_M_S = 0.5   # how fast the turning's feet give way to the roll levelling
-MIN_ADAPT_YAW_RATE_RAD_S = 0.05   # the turning gain adapts only on hops planned for more
 
 
 def ground_sweep(t_s: float, d0_m: float, r0_m_s: float, r1_m_s: float,
@@ -68,7 +66,7 @@ class HopTurning:
         if self.wz_td is not None:
             self.t_hop = min(2.0, max(0.1, ctx.now_s - self.t_td))
             self.hop_yaw_rate = self.yaw_hop / self.t_hop
-            if ctx.config.turns(self.gait) and not self.stopping and abs(self.wz_td) >= MIN_ADAPT_YAW_RATE_RAD_S:
+            if ctx.config.turns(self.gait) and not self.stopping and abs(self.wz_td) >= hop.min_adapt_yaw_rate_rad_s:
                 gain = self.turn_gain + hop.k_turn_gain * (self.wz_td - self.hop_yaw_rate) / self.wz_td
                 # (it grows on a hop whose stroke was cut to max_turn_dy_m too, up to
                 # max_turn_gain: holding it there was tried, session 26, and the core loop's
@@ -116,11 +114,11 @@ class HopTurning:
     def _land_for_stop(self, t: float) -> None:
         """A stop (stand, sit) asked for in flight: the rest of the flight goes from where the
         feet are now to square and still (the standing stance's feet are in the leg planes), over
-        what is left of the planned flight time (at least HOP_STOP_RETURN_S)."""
+        what is left of the planned flight time (at least stop_return_min_s)."""
         d0, r0, d1, r1, duration = self.turn_flight
         if d1 == 0.0 and r1 == 0.0:
             return
-        left = max(HOP_STOP_RETURN_S, self.turn_flight_t0 + duration - t)
+        left = max(self.params.stop_return_min_s, self.turn_flight_t0 + duration - t)
         self.turn_flight = (self.turn_delta, self.turn_delta_rate, 0.0, 0.0, left)
         self.turn_flight_t0 = t
         self.turn_rate_ground = 0.0

@@ -35,7 +35,7 @@ class SitState(State):
             for i in range(N_LEGS):
                 robot.joint_impedance(i, q_goal[3 * i:3 * i + 3], cfg.kp_joint_nm_per_rad,
                                       cfg.kd_joint_nm_s_per_rad)
-            if t >= cfg.fold_duration_s + 0.1:
+            if t >= cfg.fold_duration_s + cfg.fold_settle_s:
                 self.phase = "seated"
                 ctx.event("seated")
             return self
@@ -51,15 +51,16 @@ class SitState(State):
             vx_d = ds / T * (x1 - self.p0[i][0])
             robot.ee_pd(i, (x_d, 0.0, z_d), cfg.kp_ee_n_per_m, cfg.kd_ee_n_s_per_m,
                         (vx_d, 0.0, vz_d))
-        weight = min(1.0, max(0.0, (1.0 - s) / 0.15))
+        weight = min(1.0, max(0.0, (1.0 - s) / cfg.sit_weight_ramp_share))
         balance = ctx.config.balance
         self.ds.command(
             robot, ctx, x_m=rest[0], z_target_m=z_d, kp_ee=(0.0, 0.0, 0.0),
             kd_ee=(0.0, 0.0, 0.0), kp_pitch=cfg.kp_pitch_n_per_rad * weight,
             kd_pitch=cfg.kd_pitch_n_s_per_rad * weight, kp_roll=0.0, kd_roll=0.0,
-            roll_threshold_rad=balance.roll_threshold_rad, pivot=False, weight=weight)
+            roll_threshold_rad=balance.roll_threshold_rad,
+            max_roll_force_n=balance.max_roll_force_n, pivot=False, weight=weight)
         robot.joint_damping(balance.joint_damping_nm_s_per_rad)
-        if t >= T + 0.2:
+        if t >= T + cfg.sit_settle_s:
             self.phase = "fold"
             self.t0 = ctx.now_s
             self.q0 = robot.q.tolist()

@@ -24,7 +24,7 @@ class StandUpState(State):
         self.q0 = robot.q.copy()
         rest_q = ctx.stances.rest_q_rad
         folded = max(abs(a - b) for a, b in zip(self.q0.tolist(), rest_q)) < cfg.fold_tolerance_rad
-        body_up = robot.base_height_above_feet_m() > 0.3
+        body_up = robot.base_height_above_feet_m() > cfg.body_up_height_m
         if max(abs(robot.roll), abs(robot.pitch)) > cfg.max_tilt_rad:
             self.phase = "refused"
             self.fault = (f"cannot stand up: lying at roll {robot.roll:.2f} rad, "
@@ -72,7 +72,7 @@ class StandUpState(State):
         z0 = 0.5 * (self.p0[0][2] + self.p0[1][2])
         z_d = z0 + s * (z_goal - z0)
         vz_d = ds / T * (z_goal - z0)
-        weight = max(self.weight0, min(1.0, s / 0.3))
+        weight = max(self.weight0, min(1.0, s / cfg.rise_weight_ramp_share))
         bal = ctx.config.balance
         for i in range(N_LEGS):
             robot.ee_pd(i, (x_d[i], 0.0, z_d), cfg.kp_ee_n_per_m, cfg.kd_ee_n_s_per_m,
@@ -81,9 +81,10 @@ class StandUpState(State):
             robot, ctx, x_m=stand[0], z_target_m=z_d, kp_ee=(0.0, 0.0, 0.0),
             kd_ee=(0.0, 0.0, 0.0), kp_pitch=cfg.kp_pitch_n_per_rad * weight,
             kd_pitch=cfg.kd_pitch_n_s_per_rad * weight, kp_roll=0.0, kd_roll=0.0,
-            roll_threshold_rad=bal.roll_threshold_rad, pivot=False, weight=weight)
+            roll_threshold_rad=bal.roll_threshold_rad, max_roll_force_n=bal.max_roll_force_n,
+            pivot=False, weight=weight)
         robot.joint_damping(bal.joint_damping_nm_s_per_rad)
-        if t >= T + 0.3:
+        if t >= T + cfg.rise_settle_s:
             ctx.event("stood_up")
             return balance.BalanceState(robot, ctx)
         return self
