@@ -19,6 +19,8 @@ from nabi_testing import require
 require("rclpy")
 from rosbags.rosbag2 import Reader  # noqa: E402
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore  # noqa: E402
+
+from nabi_model.stamps import stamp_s  # noqa: E402
 from nabi_testing.bringup_graph import (alive, namespace, ros_env, run_recorded_sim, started_pids,
                                    stop_process)
 
@@ -58,7 +60,7 @@ def header_stamps(path: Path) -> dict[str, np.ndarray]:
             stamp = msg.header.stamp if hasattr(msg, "header") else getattr(msg, "clock", None)
             if getattr(msg, "transforms", None):  # tf2_msgs/TFMessage: its first transform's
                 stamp = msg.transforms[0].header.stamp
-            t = stamp.sec + stamp.nanosec * 1e-9 if stamp is not None else log_ns * 1e-9
+            t = stamp_s(stamp) if stamp is not None else log_ns * 1e-9
             stamps.setdefault(connection.topic, []).append(t)
     return {topic: np.asarray(t) for topic, t in stamps.items()}
 

@@ -40,6 +40,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from nabi_model.stamps import stamp_pair_s, stamp_s
+
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[2]
 
@@ -78,10 +80,10 @@ class Watcher:
         self.height_m: list[tuple[float, float, float]] = []  # (wall, sim t, z)
         self.gait = None
         self.node.create_subscription(ActuatorStatus, "actuator_status", lambda m: self.status.append(
-            (m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, list(m.torque_enable))), qos)
+            (stamp_s(m.header.stamp), list(m.torque_enable))), qos)
         # (stamp [s]: the supervisor stamps its ERROR with the newest /clock, message)
         self.node.create_subscription(DiagnosticArray, "diagnostics", lambda m: self.errors.extend(
-            (m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, s.message)
+            (stamp_s(m.header.stamp), s.message)
             for s in m.status if s.level == DiagnosticStatus.ERROR), 50)
         self.truth_s = -1.0  # the newest simulated instant heard of
         self.node.create_subscription(Odometry, "sim/ground_truth", self._on_truth, qos, raw=True)
@@ -90,14 +92,14 @@ class Watcher:
         self.pub_cmd = self.node.create_publisher(JointCommand, "joint_commands", qos)
 
     def _on_clock(self, msg):
-        self.sim_time_s = msg.clock.sec + msg.clock.nanosec * 1e-9
+        self.sim_time_s = stamp_s(msg.clock)
         self.clock_wall = time.monotonic()
 
     def _on_truth(self, data: bytes):
         from nabi_ros.cdr_decode import decode_odometry
         odom = decode_odometry(data)
-        (sec, nanosec), position = odom.stamp, odom.position_m
-        t = self.truth_s = sec + nanosec * 1e-9
+        position = odom.position_m
+        t = self.truth_s = stamp_pair_s(odom.stamp)
         if not self.height_m or t - self.height_m[-1][1] >= 0.01:
             self.height_m.append((time.monotonic(), t, position[2]))
 

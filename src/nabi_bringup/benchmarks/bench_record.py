@@ -39,6 +39,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from nabi_model.stamps import stamp_pair_s
+
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[2]
 
@@ -68,8 +70,8 @@ def read_bag(bag: Path):
             if channel.topic == "/diagnostics":
                 for status in decoded.status:
                     diagnostics[status.name] = {kv.key: kv.value for kv in status.values}
-            sec, nanosec = _STAMP.unpack_from(message.data, 4)  # first field after the header
-            stamps.setdefault(channel.topic, []).append(sec + nanosec * 1e-9)
+            stamp = _STAMP.unpack_from(message.data, 4)  # first field after the header
+            stamps.setdefault(channel.topic, []).append(stamp_pair_s(stamp))
     return stamps, diagnostics
 
 

@@ -80,6 +80,7 @@ from nabi_bringup.analysis.report import ReportOptions, build_report
 from nabi_bringup.start_sim import default_config_dir
 from nabi_control.core.gait_controller import GaitController
 from nabi_model import realtime, rotation
+from nabi_model.stamps import stamp_pair_s
 from nabi_msgs.msg import GaitState
 from nabi_msgs.srv import ApplyPush, SetGroundTilt
 from nabi_testing.graph_processes import claim_domain, cpu_hogs, stop_nodes
@@ -121,8 +122,7 @@ class Operator:
 
     def _on_clock(self, data: bytes) -> None:
         if len(data) >= 12:
-            sec, nanosec = struct.unpack_from("<iI" if data[1] == 1 else ">iI", data, 4)
-            self.t_s = sec + nanosec * 1e-9
+            self.t_s = stamp_pair_s(struct.unpack_from("<iI" if data[1] == 1 else ">iI", data, 4))
 
     def _on_gait(self, msg: GaitState) -> None:
         self.gait, self.phase = msg.gait, msg.phase

@@ -18,6 +18,7 @@ from nav_msgs.msg import Odometry  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 
+from nabi_model.stamps import stamp_s  # noqa: E402
 from nabi_msgs.msg import ActuatorStatus, GaitState  # noqa: E402
 from nabi_msgs.srv import SetGait  # noqa: E402
 
@@ -68,7 +69,7 @@ def graph():
 
 def sim_time(got):
     m = got["truth"][-1]
-    return m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+    return stamp_s(m.header.stamp)
 
 
 def test_starts_passive_and_refuses_unsafe_transitions(graph):
@@ -183,8 +184,7 @@ def test_gait_state_goes_on_after_a_sim_reset(graph):
     g = graph
     got = g["got"]
     assert g["spin_until"](lambda: got["gait"] and got["truth"], 60)
-    before = got["gait"][-1].header.stamp
-    before_s = before.sec + before.nanosec * 1e-9
+    before_s = stamp_s(got["gait"][-1].header.stamp)
     assert before_s > 2.0, "the module's earlier runs give a clock well past 2 s"
     client = g["node"].create_client(ResetSim, "sim/reset")
     assert client.wait_for_service(timeout_sec=30)
@@ -193,6 +193,6 @@ def test_gait_state_goes_on_after_a_sim_reset(graph):
     n = len(got["gait"])
 
     def after_reset():
-        return any(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 < 1.0 for m in got["gait"][n:])
+        return any(stamp_s(m.header.stamp) < 1.0 for m in got["gait"][n:])
 
     assert g["spin_until"](after_reset, 30), "no gait/state after the reset"

@@ -21,6 +21,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from rclpy.serialization import deserialize_message  # noqa: E402
 from sensor_msgs.msg import Imu  # noqa: E402
 
+from nabi_model.stamps import stamp_s  # noqa: E402
 from nabi_msgs.msg import EstimatorStatus, FootContact  # noqa: E402
 from nabi_msgs.srv import ApplyPush  # noqa: E402
 
@@ -96,7 +97,7 @@ def graph():
 
 
 def t(msg):
-    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+    return stamp_s(msg.header.stamp)
 
 
 def test_odom_flows_at_the_imu_rate_with_the_contract_frames(graph):

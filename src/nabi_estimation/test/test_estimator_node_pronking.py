@@ -24,6 +24,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import Imu, JointState  # noqa: E402
 
 from nabi_model.names import JOINT_NAMES  # noqa: E402
+from nabi_model.stamps import stamp_s  # noqa: E402
 from nabi_ros.cdr import ImuEncoder, JointStateEncoder, split_stamp  # noqa: E402
 
 DOMAIN_ID = claim_domain("estimator_node_pronking_test")
@@ -60,7 +61,7 @@ def feed(log) -> dict[float, float]:
         heights: dict[float, float] = {}
 
         def on_odom(msg):
-            heights[msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9] = msg.pose.pose.position.z
+            heights[stamp_s(msg.header.stamp)] = msg.pose.pose.position.z
 
         node.create_subscription(Odometry, "odom", on_odom, QOS)
         pub_imu = node.create_publisher(Imu, "imu/data", QOS)

@@ -7,6 +7,8 @@ import threading
 
 import pytest
 
+from nabi_model.stamps import stamp_s
+
 from hw_graph import Processes, RosProbe, domain_id, graph_namespace, wait_for, write_config
 
 pytestmark = pytest.mark.timeout(240)
@@ -56,8 +58,7 @@ def test_imu_manager_publishes_and_recovers(tmp_path):
         assert msg.orientation_covariance[8] == pytest.approx(0.035 ** 2)
         assert msg.angular_velocity_covariance[4] == pytest.approx(0.0035 ** 2)
         assert msg.linear_acceleration_covariance[1] == 0.0
-        stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
-                  for m in probe.messages("imu/data")[-50:]]
+        stamps = [stamp_s(m.header.stamp) for m in probe.messages("imu/data")[-50:]]
         assert all(b > a for a, b in zip(stamps, stamps[1:]))  # sensor-time stamps, in order
         level, message, values, _ = wait_for(diag, T, "IMU diagnostics")
         assert int(values["packets"]) > 0 and values["baudrate"] == "921600"

@@ -25,6 +25,7 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
 from nabi_model.errors import NabiError
+from nabi_model.stamps import stamp_pair_s, stamp_s
 
 
 class BagReadError(NabiError):
@@ -106,8 +107,7 @@ class Bag:
                             stamp = math.nan
                             if len(message.data) >= 12:
                                 fmt = "<iI" if message.data[1] == 1 else ">iI"
-                                sec, nsec = struct.unpack_from(fmt, message.data, 4)
-                                stamp = sec + nsec * 1e-9
+                                stamp = stamp_pair_s(struct.unpack_from(fmt, message.data, 4))
                             stamps.setdefault(topic, []).append(stamp)
                 except Exception as exc:  # the mcap library raises several kinds on a bad file
                     raise BagReadError(f"{file}: unreadable MCAP ({type(exc).__name__}: {exc})") from exc
@@ -153,10 +153,6 @@ class Bag:
 
 
 # --- series: one dataclass of arrays per message kind --------------------------------------
-
-def stamp_s(stamp) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9
-
 
 @dataclass
 class JointSeries:

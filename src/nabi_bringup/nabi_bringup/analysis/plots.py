@@ -38,6 +38,7 @@ from nabi_bringup.analysis.bag import (Bag, GaitSeries, contact_series, gait_ser
 from nabi_model import rotation  # noqa: E402
 from nabi_model.errors import NabiError  # noqa: E402
 from nabi_model.names import LEG_NAMES  # noqa: E402
+from nabi_model.stamps import stamp_s  # noqa: E402
 
 ABBREVIATIONS = {"liftoff": "LO", "touchdown": "TD", "nadir": "NA", "timeout": "TO",
                  "flight": "FL", "stance": "ST", "thrust": "TH",
@@ -121,7 +122,7 @@ def within(series, window):
 def resolve_window(data: dict, window: tuple[float, float]) -> tuple[float, float]:
     """window with an open end (-inf, inf) closed at the data's first or last stamp; NabiError
     when no recorded stamp falls inside it."""
-    stamps = [np.asarray([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for _, m in msgs])
+    stamps = [np.asarray([stamp_s(m.header.stamp) for _, m in msgs])
               for msgs in data.values() if msgs and hasattr(msgs[0][1], "header")]
     if not stamps:
         raise NabiError("the bag holds no stamped messages to window")
