@@ -24,9 +24,10 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 
 from nabi_msgs.msg import ActuatorStatus  # noqa: E402
+from nabi_ros import stamp_s  # noqa: E402
+from nabi_ros.qos import DEFAULT_QOS  # noqa: E402
 from nabi_testing.bringup_graph import Output, alive, domain_id, namespace, ros_env, started_pids, stop_process
 
-STATE_QOS = rclpy.qos.QoSProfile(depth=10, reliability=rclpy.qos.ReliabilityPolicy.RELIABLE)
 ON, DAMPING = ActuatorStatus.TORQUE_ON, ActuatorStatus.TORQUE_DAMPING
 
 
@@ -42,13 +43,13 @@ class Watcher:
         self.error_stamps: list[float] = []
         self.node.create_subscription(ActuatorStatus, "actuator_status",
                                       lambda m: self.status.append((time.monotonic(), list(m.torque_enable))),
-                                      STATE_QOS)
+                                      DEFAULT_QOS)  # (reliable, 10 deep)
         self.node.create_subscription(DiagnosticArray, "diagnostics", self._on_diagnostics, 10)
 
     def _on_diagnostics(self, msg):
         errors = [s for s in msg.status if s.level == DiagnosticStatus.ERROR]
         self.errors += errors
-        self.error_stamps += [msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9] * len(errors)
+        self.error_stamps += [stamp_s(msg.header.stamp)] * len(errors)
 
     def spin_until(self, condition, timeout_s):
         deadline = time.monotonic() + timeout_s

@@ -36,7 +36,7 @@ from tf2_msgs.msg import TFMessage  # noqa: E402
 
 from nabi_model.names import JOINT_NAMES, leg_joint_names  # noqa: E402
 from nabi_msgs.msg import ActuatorStatus, GaitState, JointCommand  # noqa: E402
-from nabi_ros import TF_QOS, TF_STATIC_QOS  # noqa: E402
+from nabi_ros.qos import TF_QOS, TF_STATIC_QOS  # noqa: E402
 
 from nabi_testing.graph_processes import claim_domain, isolated_env
 

@@ -22,7 +22,7 @@ from sensor_msgs.msg import Imu, JointState  # noqa: E402
 from nabi_model import model as nabi_model  # noqa: E402
 from nabi_model.names import JOINT_NAMES  # noqa: E402
 from nabi_msgs.msg import JointCommand  # noqa: E402
-from nabi_ros import STATE_QOS  # noqa: E402
+from nabi_ros.qos import STATE_QOS  # noqa: E402
 from nabi_testing.bringup_graph import domain_id, ros_env, stop_process
 
 SIM_SECONDS = 0.5

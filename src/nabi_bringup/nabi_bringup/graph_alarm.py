@@ -20,15 +20,14 @@ import time
 
 import rclpy
 from builtin_interfaces.msg import Time
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.signals import SignalHandlerOptions
 
 from nabi_model.names import JOINT_NAMES
 from nabi_msgs.msg import JointCommand
+from nabi_ros.diagnostics import array_bytes, status as diagnostic_status
+from nabi_ros.qos import ALARM_COMMAND_QOS, CLOCK_READER_QOS, DEFAULT_QOS
 
-# the state/command QoS of the graph (nabi_sim.sim_node.STATE_QOS; not imported: it loads MuJoCo)
-COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 DIAGNOSTICS_REPEAT_S = 0.1
 
 
@@ -48,7 +47,7 @@ class GraphAlarm:
         rclpy.init(args=[], context=self._context, signal_handler_options=SignalHandlerOptions.NO)
         self._node = rclpy.create_node("nabi_supervisor", namespace=namespace or None,
                                        context=self._context)
-        self._diag = self._node.create_publisher(DiagnosticArray, "diagnostics", 10)
+        self._diag = self._node.create_publisher(DiagnosticArray, "diagnostics", DEFAULT_QOS)
         self._sim_time = sim_time
         self._last_clock = None
         self._executor = None
@@ -58,11 +57,10 @@ class GraphAlarm:
             # the graph's own clock (start_sim.clock_topic; not imported: that pulls in the
             # start script)
             clock = f"{namespace.rstrip('/')}/clock" if namespace and namespace != "/" else "/clock"
-            self._node.create_subscription(Clock, clock, self._on_clock,
-                                           QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
+            self._node.create_subscription(Clock, clock, self._on_clock, CLOCK_READER_QOS)
             self._executor = SingleThreadedExecutor(context=self._context)
             self._executor.add_node(self._node)
-        self._cmd = self._node.create_publisher(JointCommand, "joint_commands", COMMAND_QOS)
+        self._cmd = self._node.create_publisher(JointCommand, "joint_commands", ALARM_COMMAND_QOS)
         n = len(JOINT_NAMES)
         self._damping = JointCommand(name=list(JOINT_NAMES), mode=[JointCommand.MODE_DAMPING] * n,
                                      position_rad=[0.0] * n, velocity_rad_s=[0.0] * n,
@@ -71,13 +69,12 @@ class GraphAlarm:
 
     def node_died(self, name: str, grace_s: float, exit_status: int | None = None) -> None:
         """Say so on diagnostics, then command damping for grace_s (blocks that long)."""
-        status = DiagnosticStatus(
-            level=DiagnosticStatus.ERROR, name="nabi_supervisor: graph", hardware_id="",
-            message=f"node {name} died; commanding damping and stopping the graph",
-            values=[KeyValue(key="dead_node", value=name),
-                    KeyValue(key="exit_status", value=str(exit_status))])
-        array = DiagnosticArray(status=[status])
-        array.header.stamp = self._stamp()
+        status = diagnostic_status(
+            DiagnosticStatus.ERROR, "nabi_supervisor: graph",
+            f"node {name} died; commanding damping and stopping the graph", "",
+            [("dead_node", name), ("exit_status", str(exit_status))])
+        stamp = self._stamp()
+        array = array_bytes((stamp.sec, stamp.nanosec), [status])
         pause = threading.Event()
         say_every = max(1, round(DIAGNOSTICS_REPEAT_S / self._period_s))
         for k in range(max(1, round(grace_s / self._period_s))):

@@ -20,6 +20,7 @@ from nabi_msgs.msg import GaitState
 from sensor_msgs.msg import JointState
 from nav_msgs.msg import Odometry
 from nabi_msgs.srv import SetGait
+from nabi_ros.qos import ARRIVAL_QOS, DEFAULT_QOS
 
 
 class HilOperator:
@@ -35,12 +36,12 @@ class HilOperator:
         self._node = rclpy.create_node("nabi_hil_operator", namespace=namespace or None,
                                        context=self._context)
         self._state: GaitState | None = None
-        self._state_sub = self._node.create_subscription(GaitState, "gait/state", self._on_state, 10)
+        self._state_sub = self._node.create_subscription(GaitState, "gait/state", self._on_state, DEFAULT_QOS)
         self._seen: dict[str, float] = {}
         # raw: only arrival matters (no decoding of 1 kHz joint states); dropped once the graph
         # is up, so that the operator costs the graph nothing afterwards
         self._watch = [self._node.create_subscription(kind, topic, lambda _m, t=topic: self._saw(t),
-                                                      1, raw=True)
+                                                      ARRIVAL_QOS, raw=True)
                        for topic, kind in (("joint_states", JointState), ("odom", Odometry))]
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="hil_operator", daemon=True)

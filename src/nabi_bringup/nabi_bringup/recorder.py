@@ -19,7 +19,7 @@ in the recorder's event thread, which dropped the robot on the wall clock (docs/
 Messages a publisher can no longer resend are lost before they reach any subscriber: with a
 depth-10 publisher history (the graph's, once), a recorder the machine left without CPU for more
 than some tens of milliseconds lost some on an overloaded 2-core machine; the graph's state
-publishers now keep 300 (nabi_ros.STATE_QOS), and 120 s of pronking recorded beside two CPU hogs
+publishers now keep 300 (nabi_ros.qos.STATE_QOS), and 120 s of pronking recorded beside two CPU hogs
 lost none (benchmarks/bench_record.py).
 
 Topics: parameter `topics` (names, relative ones resolve in the node's namespace); unset or
@@ -69,6 +69,7 @@ from rclpy.signals import SignalHandlerOptions
 from nabi_bringup.core.bag import BagError, BagWriter, qos_profile_dict
 from nabi_bringup.core.msgdefs import MessageDefinitionError, MessageDefinitions
 from nabi_model.errors import ConfigError, NabiError
+from nabi_ros import stamp_pair_s
 from nabi_ros.parameters import check_parameters, declare_parameters
 
 _STOP = object()  # end-of-stream marker on the writer's queue
@@ -118,8 +119,7 @@ def cdr_stamp_s(data: bytes) -> float | None:
     s; None for bytes too short or not little-endian CDR."""
     if len(data) < 12 or data[1] not in (0x01, 0x03):   # CDR_LE, PL_CDR_LE
         return None
-    sec, nanosec = struct.unpack_from("<iI", data, 4)
-    return sec + nanosec * 1e-9
+    return stamp_pair_s(struct.unpack_from("<iI", data, 4))
 
 
 class Tails:

@@ -32,6 +32,7 @@ from nabi_bringup.core.teleop import KeyDecoder, KeyTeleop, TeleopLimits
 from nabi_model.errors import NabiError
 from nabi_msgs.srv import SetGait
 from nabi_ros.parameters import check_parameters, declare_parameters, parameters_text
+from nabi_ros.qos import DEFAULT_QOS
 
 KEY_POLL_PERIOD_S = 0.01
 
@@ -70,9 +71,9 @@ class TeleopNode(Node):
                                            p["linear_step_m_s"], p["angular_step_rad_s"]))
         self.stamped = bool(p["stamped"])
         if self.stamped:
-            self.pub = self.create_publisher(TwistStamped, "cmd_vel_stamped", 10)
+            self.pub = self.create_publisher(TwistStamped, "cmd_vel_stamped", DEFAULT_QOS)
         else:
-            self.pub = self.create_publisher(Twist, "cmd_vel", 10)
+            self.pub = self.create_publisher(Twist, "cmd_vel", DEFAULT_QOS)
         self.gait_client = self.create_client(SetGait, "gait/set")
         self.input_fd = input_fd
         self.screen = screen

@@ -33,13 +33,15 @@ from nabi_model.robot_interface import ImuSample, JointMeasurements, StateEstima
 from nabi_model.rotation import unit_quat_xyzw_to_matrix
 from nabi_msgs.msg import ActuatorStatus, EstimatorStatus, GaitState, JointCommand
 from nabi_msgs.srv import SetGait
-from nabi_ros import (LATEST_QOS, STATE_QOS, decode_or_deserialize, estimator_health_fields,
-                      imu_fields, joint_state_fields, odometry_fields, publish_final, run_node,
-                      running)
+from nabi_ros import (decode_or_deserialize, estimator_health_fields, imu_fields,
+                      joint_state_fields, odometry_fields, publish_final, run_node, running,
+                      stamp_pair_s)
+from nabi_ros.qos import DEFAULT_QOS, LATEST_QOS, STATE_QOS
 from nabi_ros.parameters import ConfigTuning, config_from_parameters, config_parameters, declare_parameters
-from nabi_ros.cdr import JointCommandEncoder, encode_diagnostic_array, encode_gait_state, split_stamp
+from nabi_ros.cdr import JointCommandEncoder, encode_gait_state, split_stamp
 from nabi_ros.cdr_decode import (JointStateDecoder, JointStateRecord, OdometryRecord, decode_estimator_health,
                                  decode_imu, decode_odometry)
+from nabi_ros.diagnostics import node_array_bytes, status as diagnostic_status
 
 from nabi_control.core.config import GaitControllerConfig
 from nabi_control.core.gait_controller import GaitController, shown
@@ -88,7 +90,7 @@ class GaitControllerNode(Node):
 
         self.pub_cmd = self.create_publisher(JointCommand, "joint_commands", STATE_QOS)
         self.pub_state = self.create_publisher(GaitState, "gait/state", STATE_QOS)
-        self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", 10)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", DEFAULT_QOS)
         # inputs: the latest value only; a tick acts on the newest state, never on a backlog
         self.create_subscription(JointState, "joint_states", self._on_joints_bytes, LATEST_QOS, raw=True)
         self.create_subscription(Imu, "imu/data", self._on_imu_bytes, LATEST_QOS, raw=True)
@@ -97,9 +99,9 @@ class GaitControllerNode(Node):
         self.create_subscription(Odometry, estimate_topic, self._on_odom_bytes, LATEST_QOS, raw=True)
         if self.estimate_source == "odom":  # the estimator's own verdict on its estimate (50 Hz)
             self.create_subscription(EstimatorStatus, "estimator/status", self._on_estimator_status_bytes,
-                                     10, raw=True)
-        self.create_subscription(Twist, "cmd_vel", self._on_twist, 10)
-        self.create_subscription(TwistStamped, "cmd_vel_stamped", self._on_twist_stamped, 10)
+                                     DEFAULT_QOS, raw=True)
+        self.create_subscription(Twist, "cmd_vel", self._on_twist, DEFAULT_QOS)
+        self.create_subscription(TwistStamped, "cmd_vel_stamped", self._on_twist_stamped, DEFAULT_QOS)
         self.create_service(SetGait, "gait/set", self._on_set_gait)
 
         self._joints: JointStateRecord | None = None
@@ -179,8 +181,7 @@ class GaitControllerNode(Node):
         sample = decode_or_deserialize(data, decode_imu, Imu, imu_fields)
         if sample is None:
             return
-        sec, nanosec = sample.stamp
-        self._imu = ImuSample(sec + nanosec * 1e-9, np.array(sample.orientation_xyzw),
+        self._imu = ImuSample(stamp_pair_s(sample.stamp), np.array(sample.orientation_xyzw),
                               np.array(sample.angular_velocity_rad_s),
                               np.array(sample.linear_acceleration_m_s2))
 
@@ -287,8 +288,7 @@ class GaitControllerNode(Node):
         idx = self._index
         effort = np.array(msg.effort)[idx] if len(msg.effort) == len(msg.name) else np.zeros(N)
         zeros = np.zeros(N)
-        sec, nanosec = msg.stamp
-        return JointMeasurements(sec + nanosec * 1e-9, np.array(msg.position)[idx],
+        return JointMeasurements(stamp_pair_s(msg.stamp), np.array(msg.position)[idx],
                                  np.array(msg.velocity)[idx], effort, self._current_a.copy(),
                                  np.ones(N, dtype=np.uint8), np.zeros(N, dtype=np.uint8),
                                  zeros, zeros, zeros, zeros, np.zeros(N, np.uint32), np.zeros(N, np.uint32))
@@ -301,8 +301,7 @@ class GaitControllerNode(Node):
         msg = self._odom
         if msg is None or now_s - self._odom_rx_s > self.estimate_timeout_s:
             return None
-        sec, nanosec = msg.stamp
-        stamp_s = sec + nanosec * 1e-9
+        stamp_s = stamp_pair_s(msg.stamp)
         age_s = state_s - stamp_s
         if abs(age_s) > self.estimate_timeout_s:  # (far ahead: from before a clock reset)
             self._stale_estimates += 1
@@ -323,8 +322,7 @@ class GaitControllerNode(Node):
         t0 = time.perf_counter()
         now = self._now_s()
         cmd_vel = self._cmd_vel if now - self._cmd_rx_s <= self.cmd_timeout_s else None
-        sec, nanosec = msg.stamp
-        state_s = sec + nanosec * 1e-9
+        state_s = stamp_pair_s(msg.stamp)
         if self._imu is not None:
             self.imu_ages.add(max(0.0, state_s - self._imu.stamp_s))
         try:
@@ -395,10 +393,10 @@ class GaitControllerNode(Node):
         message = f"damping: {s.fault_reason}" if s.fault else f"{s.gait}/{s.phase}"
         if not self._estimate_healthy:
             message += f"; estimate unhealthy ({self._estimate_health_reason}): cmd_vel held at zero"
-        status = (DiagnosticStatus.WARN if s.fault or not self._estimate_healthy else DiagnosticStatus.OK,
-                  f"{self.get_name()}: gait controller", message, "nabi2", values)
-        self.pub_diag.publish(encode_diagnostic_array(
-            split_stamp(self.get_clock().now().nanoseconds * 1e-9), [status]))
+        status = diagnostic_status(
+            DiagnosticStatus.WARN if s.fault or not self._estimate_healthy else DiagnosticStatus.OK,
+            f"{self.get_name()}: gait controller", message, "nabi2", values)
+        self.pub_diag.publish(node_array_bytes(self, [status]))
 
     def apply_tuning(self) -> None:
         """The configuration the parameters set since the last tick make, in effect from the
@@ -425,8 +423,7 @@ class GaitControllerNode(Node):
             if self.tuning.waiting():
                 self.apply_tuning()  # (between two ticks)
             if self._joints_new:
-                sec, nanosec = self._joints.stamp
-                t = sec + nanosec * 1e-9
+                t = stamp_pair_s(self._joints.stamp)
                 if t - last_tick_stamp >= 0.9 * min_period or t < last_tick_stamp:  # reset: time went back
                     last_tick_stamp = t
                     self.tick()

@@ -68,7 +68,7 @@ def run_once(imu, joints, seconds: float, joint_rate_hz: float, hogs: int) -> di
     from sensor_msgs.msg import Imu, JointState
 
     from nabi_model.names import JOINT_NAMES
-    from nabi_ros import STATE_QOS
+    from nabi_ros.qos import STATE_QOS
     from nabi_ros.cdr import ImuEncoder, JointStateEncoder, split_stamp
 
     domain = claim_domain(("bench_estimator_node", time.monotonic()))

@@ -39,7 +39,6 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import String
 from tf2_msgs.msg import TFMessage
@@ -51,12 +50,15 @@ from nabi_model.names import JOINT_NAMES, LEG_NAMES
 from nabi_model.realtime import IdleCollector, LogHistogram, LoopStats
 from nabi_model.robot_interface import ImuSample
 from nabi_msgs.msg import EstimatorStatus, FootContact
-from nabi_ros import (DESCRIPTION_QOS, TF_QOS, TF_STATIC_QOS, decode_or_deserialize, imu_fields,
-                      joint_state_fields, publish_final, run_node, running, take_messages)
+from nabi_ros import (decode_or_deserialize, imu_fields, joint_state_fields, publish_final,
+                      run_node, running, stamp_pair_s, take_messages)
+from nabi_ros.qos import (DEFAULT_QOS, DESCRIPTION_QOS, ESTIMATE_QOS, ESTIMATOR_IMU_QOS,
+                          ESTIMATOR_JOINT_QOS, TF_QOS, TF_STATIC_QOS)
 from nabi_ros.parameters import ConfigTuning, config_from_parameters, config_parameters, declare_parameters
-from nabi_ros.cdr import (FootContactEncoder, OdometryEncoder, TransformsEncoder, encode_diagnostic_array,
-                          encode_estimator_status, split_stamp)
+from nabi_ros.cdr import (FootContactEncoder, OdometryEncoder, TransformsEncoder, encode_estimator_status,
+                          split_stamp)
 from nabi_ros.cdr_decode import JointStateDecoder, decode_imu
+from nabi_ros.diagnostics import array_bytes, status as diagnostic_status
 
 from nabi_estimation.core.contact import ContactDetector
 from nabi_estimation.core.ekf import NOISE_MODELS, EkfConfig, noise_model
@@ -64,14 +66,6 @@ from nabi_estimation.core.foot_kinematics import FootKinematics
 from nabi_estimation.core.kinds import ESTIMATORS, make_estimator
 from nabi_estimation.core.so3 import quat_xyzw_to_matrix
 
-STATE_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
-# inputs: a second of samples, so a node starved for a moment catches up on every one of them
-# (each fused with the joints of its time) instead of losing them in the subscription queue.
-# Best effort, as the controller's inputs (nabi_ros.LATEST_QOS): the deep history is this
-# reader's own, so nothing is lost while the node is behind, and the publishing loop is spared
-# the acknowledgements a reliable reader sends
-IMU_QOS = QoSProfile(depth=800, reliability=ReliabilityPolicy.BEST_EFFORT)
-JOINT_QOS = QoSProfile(depth=2000, reliability=ReliabilityPolicy.BEST_EFFORT)
 
 
 class EstimatorNode(Node):
@@ -125,19 +119,19 @@ class EstimatorNode(Node):
         self._frames = LinkFrames(load_pinocchio())
         self.tuning = ConfigTuning(self, config, "ekf.")  # ros2 param set: taken between steps
 
-        self.pub_odom = self.create_publisher(Odometry, "odom", STATE_QOS)
-        self.pub_contacts = self.create_publisher(FootContact, "contacts", STATE_QOS)
-        self.pub_status = self.create_publisher(EstimatorStatus, "estimator/status", 10)
-        self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", 10)
+        self.pub_odom = self.create_publisher(Odometry, "odom", ESTIMATE_QOS)
+        self.pub_contacts = self.create_publisher(FootContact, "contacts", ESTIMATE_QOS)
+        self.pub_status = self.create_publisher(EstimatorStatus, "estimator/status", DEFAULT_QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", DEFAULT_QOS)
         self.pub_tf = self.create_publisher(TFMessage, "/tf", TF_QOS)
         self._publish_robot_description()
         # raw: the per-sample traffic is decoded and encoded by nabi_ros.cdr, not by rclpy
-        self._imu_sub = self.create_subscription(Imu, "imu/data", self._on_imu_bytes, IMU_QOS,
-                                                 raw=True)
+        self._imu_sub = self.create_subscription(Imu, "imu/data", self._on_imu_bytes,
+                                                 ESTIMATOR_IMU_QOS, raw=True)
         self._joint_sub = self.create_subscription(JointState, "joint_states", self._on_joints_bytes,
-                                                   JOINT_QOS, raw=True)
+                                                   ESTIMATOR_JOINT_QOS, raw=True)
         if self.contact_source == "ground_truth":
-            self.create_subscription(FootContact, "sim/contacts", self._on_true_contacts, STATE_QOS)
+            self.create_subscription(FootContact, "sim/contacts", self._on_true_contacts, ESTIMATE_QOS)
 
         self._imu_queue: deque = deque(maxlen=800)
         # (stamp_s, q, qd, tau) in JOINT_NAMES order, stamps increasing
@@ -184,8 +178,7 @@ class EstimatorNode(Node):
             return
         if len(self._imu_queue) == self._imu_queue.maxlen:
             self._dropped_imu += 1
-        sec, nanosec = sample.stamp
-        self._imu_queue.append(ImuSample(sec + nanosec * 1e-9, np.array(sample.orientation_xyzw),
+        self._imu_queue.append(ImuSample(stamp_pair_s(sample.stamp), np.array(sample.orientation_xyzw),
                                          np.array(sample.angular_velocity_rad_s),
                                          np.array(sample.linear_acceleration_m_s2)))
         self._imu_rx_wall.append(time.perf_counter())
@@ -194,7 +187,6 @@ class EstimatorNode(Node):
         sample = decode_or_deserialize(data, self._decode_joints, JointState, joint_state_fields)
         if sample is None:
             return
-        sec, nanosec = sample.stamp
         names, position, velocity, effort = sample.name, sample.position, sample.velocity, sample.effort
         if names != self._names:  # (the same names in every message: looked up once)
             try:
@@ -204,7 +196,7 @@ class EstimatorNode(Node):
             self._names = names
         if len(position) != len(names) or len(velocity) != len(names):
             return
-        stamp_s = sec + nanosec * 1e-9
+        stamp_s = stamp_pair_s(sample.stamp)
         history = self._joint_history
         if history and stamp_s < history[-1][0]:
             history.clear()  # time went back: a simulator reset
@@ -393,8 +385,8 @@ class EstimatorNode(Node):
             level, message = DiagnosticStatus.WARN, f"reset: {self.filter.last_reset_reason}"
         if self.filter.health_reason:
             level, message = DiagnosticStatus.WARN, f"unhealthy: {self.filter.health_reason}"
-        status = (level, f"{self.get_name()}: estimator", message, "nabi2", values.items())
-        self.pub_diag.publish(encode_diagnostic_array(split_stamp(t_s), [status]))
+        status = diagnostic_status(level, f"{self.get_name()}: estimator", message, "nabi2", values)
+        self.pub_diag.publish(array_bytes(t_s, [status]))
 
     def drain(self, most: int = 2000) -> int:
         """Take every IMU and joint message the middleware holds (at most `most`) straight

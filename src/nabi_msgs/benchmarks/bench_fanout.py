@@ -1,13 +1,13 @@
 #!/usr/bin/env python3
 """What a message costs the node that publishes it, by the readers it has: none, best-effort
-ones (the graph's loop inputs, nabi_ros.LATEST_QOS), reliable ones (the recorder, which reads
+ones (the graph's loop inputs, nabi_ros.qos.LATEST_QOS), reliable ones (the recorder, which reads
 reliable wherever the publisher offers it, as rosbag2 does).
 
     scripts/nabi dev python src/nabi_msgs/benchmarks/bench_fanout.py [--seconds 10] [--repeats 3]
         [--cases none,best,reliable,best+best,reliable+best]
 
 A writer process publishes nav_msgs/Odometry bytes (the estimate's size, covariances included)
-at 400 Hz from a reliable publisher of depth 300 (nabi_ros.STATE_QOS, as every state publisher
+at 400 Hz from a reliable publisher of depth 300 (nabi_ros.qos.STATE_QOS, as every state publisher
 of the graph), paced by sleeping until each period; each reader is a process of its own with
 rclpy's events executor and a raw subscription (the graph's nodes' way). Measured in the
 writer: CPU time of the whole process (every thread: the middleware's included) per message,

@@ -39,7 +39,7 @@ def feed(seconds: float, topics: int) -> int:
     import rclpy
     from sensor_msgs.msg import Imu
 
-    from nabi_ros import LATEST_QOS
+    from nabi_ros.qos import LATEST_QOS
     from nabi_ros.cdr import ImuEncoder, split_stamp
     rclpy.init()
     node = rclpy.create_node("wake_feeder")
@@ -75,7 +75,8 @@ def read(mode: str, seconds: float, topics: int) -> dict:
     from rclpy.node import Node
     from sensor_msgs.msg import Imu
 
-    from nabi_ros import LATEST_QOS, take_messages
+    from nabi_ros import take_messages
+    from nabi_ros.qos import LATEST_QOS
 
     rclpy.init()
     node = Node("wake_reader")

@@ -1,5 +1,8 @@
 """ROS glue shared by every NABi-2 node: time stamps and the node main loop.
 
+The QoS profiles are in nabi_ros.qos, the diagnostics builder in nabi_ros.diagnostics, the
+parameter tables in nabi_ros.parameters.
+
 Not an algorithm core (it imports rclpy); nodes stay thin by calling these instead of repeating
 them. Installed by the nabi_msgs package next to the interfaces.
 """
@@ -16,57 +19,13 @@ import threading
 import rclpy
 import rclpy.executors
 from builtin_interfaces.msg import Time as TimeMsg
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
 from nabi_model.errors import ConfigError, NabiError
+from nabi_model.stamps import stamp_pair_s, stamp_s  # noqa: F401  (the nodes' stamp helpers)
 from nabi_ros.cdr import encode_actuator_status
 from nabi_ros.cdr_decode import (EstimatorHealthRecord, ImuRecord, JointCommandRecord, JointStateRecord,
                                 OdometryRecord)
-
-
-# The QoS of every state topic a robot-side node publishes (joint states, IMU, actuator status,
-# ground truth): reliable with a deep history, so that a subscriber starved of CPU for a moment
-# (a recorder on a loaded computer) gets what it missed re-sent instead of losing it (with depth
-# 10 a starved recorder lost 0.5-2 % of the 1 kHz joint states here). 300 (0.3 s at 1 kHz), not
-# more: with 1000 the publishing loop stalled for about 3 ms once a second while the middleware
-# went through the history (17-25 overruns of the simulator's 1 kHz loop in 10 s against 3-4 with
-# 300, interleaved runs; docs/BENCHMARKS.md, Real time).
-STATE_QOS = QoSProfile(depth=300, reliability=ReliabilityPolicy.RELIABLE)
-
-# The QoS of a state a loop acts on (the controller's joint states, IMU and estimate; the
-# simulator's commands on the wall clock): the latest value only, best effort. A loop
-# that fell behind for a moment acts on the newest sample next instead of working through a
-# backlog of old ones (ros2_control's real-time buffers; the dissertation's shared memory always
-# read the newest value). Best effort because a reliable reader acknowledges what it got: the
-# publisher's middleware thread then searches its history (STATE_QOS: 300 samples) for every
-# acknowledged sample, at the publishing loop's priority on the loop's core, and those searches
-# ran for 0.3-0.7 ms about five times a second in the simulator, holding its 1 kHz loop up
-# (perf sched, docs/BENCHMARKS.md "Best-effort loop inputs"). Between processes on one computer
-# the samples go through shared memory, where best effort loses one only if the reader's port
-# overflows (hundreds of samples unread); a newer one replaces it anyway.
-LATEST_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
-
-# The QoS of the joint commands the bus managers read (and of the other chain's halves the
-# merging manager pairs by stamp): best effort as LATEST_QOS, with a short queue, so that a
-# command superseded before the node took it is still validated, and counted if refused (with
-# depth 1 a malformed command followed 20 ms later by a good one went unseen under load); the
-# newest, taken last, is applied.
-COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
-
-
-# tf's QoS, as tf2_ros gives its broadcasters: /tf reliable with a history of 100, /tf_static and
-# robot_description (robot_state_publisher's) reliable and transient local with one message, so
-# that a viewer or a recorder that joins later still gets the latest.
-TF_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-TF_STATIC_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
-DESCRIPTION_QOS = TF_STATIC_QOS
-
-
-def stamp_s(stamp) -> float:
-    """builtin_interfaces/Time -> seconds."""
-    return stamp.sec + stamp.nanosec * 1e-9
 
 
 def stamp_msg(t_s: float) -> TimeMsg:

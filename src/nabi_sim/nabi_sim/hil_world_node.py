@@ -37,9 +37,11 @@ from nabi_model.errors import ConfigError
 from nabi_model.names import KEYFRAME_NAMES, LEG_NAMES
 from nabi_model.realtime import IdleCollector, LoopStats
 from nabi_msgs.msg import FootContact
-from nabi_ros import STATE_QOS, run_node, running
+from nabi_ros import run_node, running
+from nabi_ros.diagnostics import node_array_bytes, status as diagnostic_status
 from nabi_ros.parameters import declare_parameters
-from nabi_ros.cdr import FootContactEncoder, OdometryEncoder, encode_diagnostic_array, split_stamp
+from nabi_ros.cdr import FootContactEncoder, OdometryEncoder, split_stamp
+from nabi_ros.qos import DEFAULT_QOS, STATE_QOS
 
 from nabi_hw.core.bear_registers import FORCE_GAIN_UNITS
 from nabi_sim.core.hil_world import HilWorld, TruthLog, statistics, world_from_hardware
@@ -93,7 +95,7 @@ class HilWorldNode(Node):
         self._contacts_cdr = FootContactEncoder(LEG_NAMES, "ground_truth", WORLD_FRAME)
         self.pub_truth = self.create_publisher(Odometry, "sim/ground_truth", STATE_QOS)
         self.pub_contacts = self.create_publisher(FootContact, "sim/contacts", STATE_QOS)
-        self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", 10)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", DEFAULT_QOS)
         self.truth_tf = TruthTf(self, p["tf_rate_hz"], sim.physics_dt_s)
         # deadline accounting of the world's loop: a tick per ground-truth sample
         self.loop_stats = LoopStats(self._truth_every * sim.physics_dt_s)
@@ -176,10 +178,9 @@ class HilWorldNode(Node):
         values = list(self.statistics().items())
         for k, rec in enumerate(self.world.fault_report()):
             values.append((f"fault_{k}", json.dumps(rec)))
-        status = (DiagnosticStatus.OK, f"{self.get_name()}: world", "serving the robot's ports",
-                  "mujoco+pty", values)
-        self.pub_diag.publish(encode_diagnostic_array(
-            split_stamp(self.get_clock().now().nanoseconds * 1e-9), [status]))
+        status = diagnostic_status(DiagnosticStatus.OK, f"{self.get_name()}: world",
+                                   "serving the robot's ports", "mujoco+pty", values)
+        self.pub_diag.publish(node_array_bytes(self, [status]))
 
     def _write_truth(self) -> None:
         if self.truth_log is not None:

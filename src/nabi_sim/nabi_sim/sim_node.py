@@ -61,12 +61,14 @@ from nabi_model.robot_interface import CommandError, JointCommandArrays, command
 from nabi_model.safety import SafetyLimits, fault_kind, make_safe
 from nabi_msgs.msg import ActuatorStatus, FootContact, JointCommand
 from nabi_msgs.srv import ApplyPush, ResetSim, SetGroundTilt
-from nabi_ros import (LATEST_QOS, STATE_QOS, actuator_status_bytes, decode_or_deserialize,
-                      joint_command_fields, publish_final, run_node, running)
+from nabi_ros import (actuator_status_bytes, decode_or_deserialize, joint_command_fields,
+                      publish_final, run_node, running, stamp_pair_s)
+from nabi_ros.qos import DEFAULT_QOS, LATEST_QOS, STATE_QOS
 from nabi_ros.parameters import declare_parameters
 from nabi_ros.cdr import (ClockEncoder, FootContactEncoder, ImuEncoder, JointCommandEncoder,
-                          JointStateEncoder, OdometryEncoder, encode_diagnostic_array, split_stamp)
+                          JointStateEncoder, OdometryEncoder, split_stamp)
 from nabi_ros.cdr_decode import JointCommandDecoder
+from nabi_ros.diagnostics import array_bytes, status as diagnostic_status
 
 from nabi_sim.core.actuator import ActuatorConfig
 from nabi_sim.core.imu import ImuConfig
@@ -167,7 +169,7 @@ class SimNode(Node):
         self.pub_status = self.create_publisher(ActuatorStatus, "actuator_status", STATE_QOS)
         self.pub_truth = self.create_publisher(Odometry, "sim/ground_truth", STATE_QOS)
         self.pub_contacts = self.create_publisher(FootContact, "sim/contacts", STATE_QOS)
-        self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", 10)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", DEFAULT_QOS)
         self.pub_clock = self.create_publisher(Clock, "/clock", STATE_QOS)
         self.truth_tf = TruthTf(self, self.p["tf_rate_hz"], config.control_period_s)
         self.pub_applied = {leg: self.create_publisher(JointCommand, f"hw/{leg}/applied_command",
@@ -407,8 +409,8 @@ class SimNode(Node):
         last = ()
         if final:
             last = (("published_last_stamps", json.dumps(
-                {pub.topic_name: sec + nsec * 1e-9 for pub, (sec, nsec) in self._last_sent.items()})),)
-        status = (
+                {pub.topic_name: stamp_pair_s(stamp) for pub, stamp in self._last_sent.items()})),)
+        status = diagnostic_status(
             DiagnosticStatus.WARN if fault else DiagnosticStatus.OK,
             f"{self.get_name()}: simulation", f"damping: {fault}" if fault else "running", "mujoco",
             (("sim_time_s", f"{self.sim.time_s:.3f}"), ("steps", self._steps),
@@ -420,7 +422,7 @@ class SimNode(Node):
                 ("gc_collections", self.idle_collector.collections),
                 ("gc_longest_ms", f"{self.idle_collector.longest_s * 1e3:.3f}"),
                 *self.loop_stats.values().items(), *last))
-        self.pub_diag.publish(encode_diagnostic_array(split_stamp(self.sim.time_s), [status]))
+        self.pub_diag.publish(array_bytes(self.sim.time_s, [status]))
 
     def close(self) -> None:
         """The whole run's diagnostics once more; hold the node until its subscribers have

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from tf2_msgs.msg import TFMessage
 
-from nabi_ros import TF_QOS, TF_STATIC_QOS
+from nabi_ros.qos import TF_QOS, TF_STATIC_QOS
 from nabi_ros.cdr import TransformsEncoder
 
 WORLD_FRAME = "world"

@@ -24,9 +24,10 @@ from sensor_msgs.msg import Imu, JointState  # noqa: E402
 
 from nabi_model import model as nabi_model  # noqa: E402
 from nabi_model.names import JOINT_NAMES  # noqa: E402
+from nabi_model.stamps import stamp_s  # noqa: E402
 from nabi_msgs.msg import ActuatorStatus, FootContact, JointCommand  # noqa: E402
 from nabi_msgs.srv import ApplyPush, ResetSim, SetGroundTilt  # noqa: E402
-from nabi_sim.sim_node import STATE_QOS  # noqa: E402
+from nabi_ros.qos import STATE_QOS  # noqa: E402
 
 DOMAIN_ID = claim_domain("sim_node_test")
 
@@ -115,7 +116,7 @@ def test_state_flows_and_the_robot_stands_on_answered_commands(graph):
         f"too few joint_states; sim output:\n{proc.stdout.read() if proc.poll() is not None else ''}"
     js = peer.received["joint_states"]
     assert list(js[-1].name) == list(JOINT_NAMES)
-    stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in js[-500:]]
+    stamps = [stamp_s(m.header.stamp) for m in js[-500:]]
     steps = [b - a for a, b in zip(stamps, stamps[1:])]
     assert all(abs(s - 0.001) < 1e-6 for s in steps), "lockstep must publish every 1 ms of sim time"
     # IMU at 400 Hz of simulated time: 0.4 samples per state
@@ -128,7 +129,7 @@ def test_state_flows_and_the_robot_stands_on_answered_commands(graph):
     assert all(peer.received["contacts"][-1].in_contact)
     assert peer.received["status"] and list(peer.received["status"][-1].torque_enable) == [1] * 6
     clock = peer.received["clock"][-1].clock
-    assert clock.sec + clock.nanosec * 1e-9 >= stamps[-1] - 0.01
+    assert stamp_s(clock) >= stamps[-1] - 0.01
 
 
 def test_bad_commands_are_rejected_counted_and_the_sim_keeps_running(graph):

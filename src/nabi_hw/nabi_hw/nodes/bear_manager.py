@@ -76,8 +76,10 @@ from nabi_model.robot_interface import (CommandError, JointCommandArrays, JointM
 from nabi_model.realtime import IdleCollector, LogHistogram, LoopStats
 from nabi_model.safety import fault_kind, make_safe
 from nabi_msgs.msg import ActuatorStatus, JointCommand
-from nabi_ros import (COMMAND_QOS, actuator_status_msg, decode_or_deserialize, joint_command_fields,
-                      joint_state_fields, publish_final)
+from nabi_ros import (actuator_status_msg, decode_or_deserialize, joint_command_fields,
+                      joint_state_fields, publish_final, run_node, stamp_msg, stamp_pair_s, stamp_s)
+from nabi_ros.diagnostics import node_array_bytes, status as diagnostic_status
+from nabi_ros.qos import COMMAND_QOS, DEFAULT_QOS, STATE_QOS
 from nabi_ros.parameters import declare_parameters
 from nabi_ros.cdr import JointCommandEncoder, JointStateEncoder, split_stamp
 from nabi_ros.cdr_decode import JointCommandDecoder, JointStateDecoder
@@ -85,9 +87,7 @@ from nabi_ros.cdr_decode import JointCommandDecoder, JointStateDecoder
 from nabi_hw.bear_backend import BearChainBackend, safety_limits
 from nabi_hw.config import load_hardware_config
 from nabi_hw.merge import HalfMerger
-from nabi_hw.nodes.common import (STATE_QOS, HardwareNode, diagnostic_status, diagnostics_bytes,
-                                  require_system_clock, run_node,
-                                  stamp_msg, stamp_s)
+from nabi_hw.nodes.common import HardwareNode, require_system_clock
 
 
 class BearManager(HardwareNode):
@@ -121,10 +121,10 @@ class BearManager(HardwareNode):
                                                      STATE_QOS)
         self.pub_applied = self.create_publisher(JointCommand, f"{prefix}/applied_command",
                                                  STATE_QOS)
-        self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", 10)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", DEFAULT_QOS)
         # the per-cycle traffic goes as bytes through nabi_ros.cdr (rclpy's message conversion
         # was most of a publication's cost in the simulator, which publishes the same messages)
-        # best effort with a short queue (nabi_ros.COMMAND_QOS): every command is validated, the
+        # best effort with a short queue (nabi_ros.qos.COMMAND_QOS): every command is validated, the
         # bus latches the newest
         self.create_subscription(JointCommand, "joint_commands", self._on_command_bytes, COMMAND_QOS,
                                  raw=True)
@@ -226,7 +226,7 @@ class BearManager(HardwareNode):
             return
         sec, nanosec = fields.stamp
         if sec or nanosec:  # the controller stamps a command with the state it answers
-            self.state_to_command.add(max(1e-6, time.time() - (sec + nanosec * 1e-9)))
+            self.state_to_command.add(max(1e-6, time.time() - stamp_pair_s(fields.stamp)))
         self._on_command(fields.name, fields.mode, fields.position_rad, fields.velocity_rad_s,
                          fields.effort_nm, fields.kp_nm_per_rad, fields.kd_nm_s_per_rad)
 
@@ -307,13 +307,12 @@ class BearManager(HardwareNode):
         if sample is None:
             self.foreign_halves += 1
             return
-        sec, nanosec = sample.stamp
         name, position, velocity, effort = sample.name, sample.position, sample.velocity, sample.effort
         if name != leg_joint_names(leg) or not (
                 len(position) == len(velocity) == len(effort) == len(name)):
             self.foreign_halves += 1
             return
-        self.joint_merger.offer(leg, sec + nanosec * 1e-9, (position, velocity, effort))
+        self.joint_merger.offer(leg, stamp_pair_s(sample.stamp), (position, velocity, effort))
         self._publish_merged()
 
     def _on_half_status(self, leg: str, msg: ActuatorStatus) -> None:
@@ -530,19 +529,19 @@ class BearManager(HardwareNode):
                   ("state_to_command_ms_max", f"{self.state_to_command.max_s * 1e3:.3f}")]
         values += list(b.statistics().items())
         statuses = [diagnostic_status(level, f"{self.get_name()}: BEAR {self.chain} chain",
-                                      self.cfg.port, message, values)]
+                                      message, self.cfg.port, values)]
         if self.merging:
             jm, sm = self.joint_merger, self.status_merger
             skew = None if jm.last_skew_s is None else f"{jm.last_skew_s * 1e3:.2f}"
             statuses.append(diagnostic_status(
                 DiagnosticStatus.OK if jm.combined else DiagnosticStatus.WARN,
-                f"{self.get_name()}: joint_states merger", "joint_states",
-                "combining " + " + ".join(LEG_NAMES),
+                f"{self.get_name()}: joint_states merger", "combining " + " + ".join(LEG_NAMES),
+                "joint_states",
                 [("combined", jm.combined), ("skipped_missing_half", jm.skipped_missing),
                  ("skipped_skew", jm.skipped_skew), ("last_skew_ms", skew),
                  ("max_skew_ms", f"{jm.max_skew_s * 1e3:.2f}"),
                  ("status_combined", sm.combined), ("foreign_halves", self.foreign_halves)]))
-        self.pub_diag.publish(diagnostics_bytes(self, statuses))
+        self.pub_diag.publish(node_array_bytes(self, statuses))
 
 
 _DIGITS = re.compile(r"\d+(\.\d+)?")
@@ -566,7 +565,7 @@ def combine_status(stamp: float, halves: tuple[ActuatorStatus, ...]) -> Actuator
 
 
 def main(args=None) -> int:
-    return run_node("bear_manager", BearManager)
+    return run_node(BearManager, "bear_manager", args)
 
 
 if __name__ == "__main__":

@@ -30,17 +30,18 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from sensor_msgs.msg import Imu
 
 from nabi_model.realtime import IdleCollector, LoopStats
-from nabi_ros import publish_final
+from nabi_ros import publish_final, run_node
+from nabi_ros.diagnostics import node_array_bytes, status as diagnostic_status
 from nabi_ros.parameters import declare_parameters
 from nabi_ros.cdr import ImuEncoder
+from nabi_ros.qos import DEFAULT_QOS, STATE_QOS
 
 from nabi_hw.config import load_hardware_config
 from nabi_hw.core.vn100_protocol import BinaryOutputConfig, Vn100TimeoutError, to_enu_flu
 from nabi_hw.drivers.vn100 import Vn100
 
 OPEN_PATIENCE_S = 2.0
-from nabi_hw.nodes.common import (STATE_QOS, HardwareNode, diagnostic_status, diagnostics_bytes,
-                                  require_system_clock, run_node)
+from nabi_hw.nodes.common import HardwareNode, require_system_clock
 
 
 def diagonal(variances) -> list[float]:
@@ -63,7 +64,7 @@ class ImuManager(HardwareNode):
                          output=BinaryOutputConfig(rate_hz=cfg.rate_hz),
                          read_timeout_s=cfg.read_timeout_s, stale_after_s=cfg.stale_after_s)
         self.pub_imu = self.create_publisher(Imu, "imu/data", STATE_QOS)
-        self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", 10)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", DEFAULT_QOS)
         self._orientation_cov = diagonal(np.square(cfg.orientation_stddev_rad))
         self._absent_cov = [-1.0] + [0.0] * 8
         self._gyro_cov = diagonal([cfg.angular_velocity_stddev_rad_s ** 2] * 3)
@@ -199,12 +200,12 @@ class ImuManager(HardwareNode):
                   ("clock_offset_ns", s.clock_offset_ns), ("realtime", self.realtime_line),
                   ("gc_collections", self.idle_collector.collections),
                   *self.loop_stats.values().items()]
-        self.pub_diag.publish(diagnostics_bytes(self, [diagnostic_status(
-            level, f"{self.get_name()}: VN-100", self.cfg.port, message, values)]))
+        self.pub_diag.publish(node_array_bytes(self, [diagnostic_status(
+            level, f"{self.get_name()}: VN-100", message, self.cfg.port, values)]))
 
 
 def main(args=None) -> int:
-    return run_node("imu_manager", ImuManager)
+    return run_node(ImuManager, "imu_manager", args)
 
 
 if __name__ == "__main__":

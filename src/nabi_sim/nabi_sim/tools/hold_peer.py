@@ -20,7 +20,7 @@ from nabi_model.robot_interface import MODE_IMPEDANCE
 from nabi_msgs.msg import JointCommand
 from nabi_ros import init_with_stop_signals, running
 from nabi_ros.parameters import check_parameters, declare_parameters, print_help_if_asked
-from nabi_sim.sim_node import STATE_QOS
+from nabi_ros.qos import STATE_QOS
 
 
 class HoldPeer(Node):
