@@ -51,7 +51,7 @@ def built(cls, params_file: Path):
     rclpy.init(args=["--ros-args", "--params-file", str(params_file)], context=context)
     node = cls(context=context)
     try:
-        from nabi_ros import undeclared_overrides
+        from nabi_ros.parameters import undeclared_overrides
         return node, undeclared_overrides(node), {n: node.get_parameter(n).value
                                                   for n in node.list_parameters([], 0).names}
     finally:
@@ -95,7 +95,7 @@ def test_every_yaml_file_shipped_is_a_generated_one():
 def declared_from(path: Path, table: dict) -> tuple[list, dict]:
     """(the keys of `path` a node declaring `table` does not declare, {name: value} it gets): the
     node's own declaration code (nabi_ros.parameters.declare_parameters) on a bare node."""
-    from nabi_ros import undeclared_overrides
+    from nabi_ros.parameters import undeclared_overrides
     from nabi_ros.parameters import declare_parameters
     context = rclpy.Context()
     rclpy.init(args=["--ros-args", "--params-file", str(path)], context=context)

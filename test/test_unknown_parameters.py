@@ -122,7 +122,7 @@ def test_the_start_scripts_own_nodes_take_no_parameters(monkeypatch):
     monkeypatch.setattr(sys, "argv", ["start_sim", "--ros-args", "-p", "bogus_kee:=true"])
     from nabi_bringup.graph_alarm import GraphAlarm
     from nabi_bringup.hil_operator import HilOperator
-    from nabi_ros import undeclared_overrides
+    from nabi_ros.parameters import undeclared_overrides
     from nabi_ros.parameters import RCLPY_PARAMETERS
     alarm, operator = GraphAlarm(), HilOperator()
     try:

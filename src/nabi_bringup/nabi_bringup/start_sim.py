@@ -76,7 +76,7 @@ def config_problems(config_dir: Path, nodes: list[str], shipped_dir: Path | None
     has one (the node would run on its built-in defaults, which differ from the shipped ones:
     no silent fallback); a file that is not YAML or not laid out as ``<node or /**>:
     ros__parameters: {...}``. Unknown keys are refused by each node itself when it starts
-    (nabi_ros.reject_undeclared_overrides, exit 2 before it acts)."""
+    (nabi_ros.parameters.reject_undeclared_overrides, exit 2 before it acts)."""
     import yaml
     if not config_dir.is_dir():
         return [f"--config-dir {config_dir}: not a directory"]

@@ -65,20 +65,6 @@ def actuator_status_bytes(names, m, stamp: tuple[int, int]) -> bytes:
         m.error_bits.astype("uint32").tolist(), m.warning_bits.astype("uint32").tolist())
 
 
-def declare_parameter(node, name: str, default, descriptor):
-    """node.declare_parameter(...).value, with rclpy's wrong-type and out-of-range refusals
-    turned into a NabiError that names the parameter (run_node prints it in one line, exit 2)
-    instead of a traceback."""
-    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
-    try:
-        return node.declare_parameter(name, default, descriptor).value
-    except InvalidParameterTypeException as exc:
-        hint = " (a float needs a decimal point: 0.0, not 0)" if isinstance(default, float) else ""
-        raise NabiError(f"parameter {name}: {exc}{hint}") from None
-    except InvalidParameterValueException as exc:
-        raise NabiError(f"parameter {name}: {exc}") from None
-
-
 def decode_or_deserialize(data: bytes, decode, msg_type, fields):
     """A raw subscription's bytes through `decode` (a nabi_ros.cdr_decode decoder), or, for
     bytes it does not read (another encapsulation), rclpy's deserializer and then fields(msg),
@@ -251,38 +237,6 @@ def _keep_threads_normal(node, report) -> None:
         node.realtime_line = report.line()
 
 
-IGNORED_OVERRIDE_PREFIXES = ("qos_overrides.",)
-"""Parameter names rclpy itself may be given without the node declaring them."""
-
-
-def undeclared_overrides(node) -> list[str]:
-    """The parameters given to ``node`` (a params file, ``-p name:=value``) that it never
-    declared, sorted. rclpy ignores them silently, so a misspelt key (``clock_mdoe``) would run
-    the node on the default of the key it meant. rclpy keeps the overrides in
-    ``Node._parameter_overrides`` (Foxy to Jazzy); without it nothing can be checked: []."""
-    overrides = getattr(node, "_parameter_overrides", None) or {}
-    return sorted(name for name in overrides
-                  if not name.startswith(IGNORED_OVERRIDE_PREFIXES) and not node.has_parameter(name))
-
-
-def reject_undeclared_overrides(node) -> None:
-    """Raise ConfigError naming every parameter given to the node that it does not have, with
-    the names it does have (call once the node has declared all of its parameters)."""
-    import difflib
-    unknown = undeclared_overrides(node)
-    if unknown:
-        known = sorted(node.list_parameters([], 0).names)
-        if len(known) <= 20:
-            said = f"its parameters are {', '.join(known)}"
-        else:  # (the gait controller has over 200: the nearest names, and where the rest are)
-            near = sorted({m for name in unknown for m in difflib.get_close_matches(name, known, 3, 0.6)})
-            said = (f"{'did you mean ' + ' or '.join(near) + '? ' if near else ''}its {len(known)} "
-                    f"parameters: --help")
-        raise ConfigError(", ".join(unknown),
-                          f"not a parameter of {node.get_name()} (a misspelt key would leave the "
-                          f"node on its default); {said}")
-
-
 _STOP = threading.Event()
 
 
@@ -341,7 +295,7 @@ def run_node(node_factory, label: str, args=None) -> int:
     that table and exits 0 before anything starts. Ctrl-C or an external shutdown exit 0; a
     NabiError or ValueError from the node (bad parameters, bad configuration) is printed in one
     line and exits 2, and so is a parameter the node was given but does not declare
-    (reject_undeclared_overrides) or one it declares outside its table, before the node's loop
+    (nabi_ros.parameters.check_parameters) or one it declares outside its table, before the node's loop
     runs. SIGINT and SIGTERM end the loop through `running()` (on_stop_signal), never by an
     exception raised inside a callback.
     """

@@ -10,7 +10,9 @@ list default is a string array (declared by type: an empty list names no type). 
 declares the whole table with `declare_parameters` (read-only, described); `--help` prints the
 same table before rclpy.init, without building the node or starting anything, so what it shows
 is what the node declares; `reject_undocumented_parameters` stops a node (run_node, at start)
-that declares a parameter its table lacks, so the two cannot drift apart.
+that declares a parameter its table lacks, so the two cannot drift apart, and
+`reject_undeclared_overrides` one that was given a parameter it does not declare (a misspelt
+key); `check_parameters` does both.
 
 A configuration dataclass tree (nabi_model.config_schema: every field with its description,
 unit, range or choices, and whether it is tunable) joins the table through `config_parameters`:
@@ -26,6 +28,8 @@ from __future__ import annotations
 import sys
 import textwrap
 from typing import Any, NamedTuple
+
+from nabi_model.errors import ConfigError, NabiError
 
 HELP_OPTIONS = ("-h", "--help")
 
@@ -51,6 +55,21 @@ def spec(entry) -> Spec:
     return entry if isinstance(entry, Spec) else Spec(*entry)
 
 
+def declare_parameter(node, name: str, default, descriptor):
+    """node.declare_parameter(...).value, with rclpy's wrong-type and out-of-range refusals
+    turned into a NabiError that names the parameter (run_node prints it in one line, exit 2)
+    instead of a traceback."""
+    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+    try:
+        return node.declare_parameter(name, default, descriptor).value
+    except InvalidParameterTypeException as exc:
+        hint = " (a float needs a decimal point: 0.0, not 0)" if isinstance(default, float) else ""
+        raise NabiError(f"parameter {name}: {exc}{hint}") from None
+    except InvalidParameterValueException as exc:
+        raise NabiError(f"parameter {name}: {exc}") from None
+
+
+
 def declare_parameters(node, table: dict) -> dict:
     """Declare every parameter of `table` on `node` (described, with its range; read-only unless
     its Spec is tunable) and return {name: value} (an array as a list). A string outside its
@@ -60,8 +79,6 @@ def declare_parameters(node, table: dict) -> dict:
                                     ParameterType)
     from rclpy.parameter import Parameter
 
-    from nabi_model.errors import NabiError
-    from nabi_ros import declare_parameter
     arrays = {"string array": (ParameterType.PARAMETER_STRING_ARRAY, Parameter.Type.STRING_ARRAY),
               "double array": (ParameterType.PARAMETER_DOUBLE_ARRAY, Parameter.Type.DOUBLE_ARRAY)}
     values = {}
@@ -181,11 +198,41 @@ def print_help_if_asked(prog: str, node_class, argv=None) -> bool:
     return True
 
 
+IGNORED_OVERRIDE_PREFIXES = ("qos_overrides.",)
+"""Parameter names rclpy itself may be given without the node declaring them."""
+
+
+def undeclared_overrides(node) -> list[str]:
+    """The parameters given to ``node`` (a params file, ``-p name:=value``) that it never
+    declared, sorted. rclpy ignores them silently, so a misspelt key (``clock_mdoe``) would run
+    the node on the default of the key it meant. rclpy keeps the overrides in
+    ``Node._parameter_overrides`` (Foxy to Jazzy); without it nothing can be checked: []."""
+    overrides = getattr(node, "_parameter_overrides", None) or {}
+    return sorted(name for name in overrides
+                  if not name.startswith(IGNORED_OVERRIDE_PREFIXES) and not node.has_parameter(name))
+
+
+def reject_undeclared_overrides(node) -> None:
+    """Raise ConfigError naming every parameter given to the node that it does not have, with
+    the names it does have (call once the node has declared all of its parameters)."""
+    import difflib
+    unknown = undeclared_overrides(node)
+    if unknown:
+        known = sorted(node.list_parameters([], 0).names)
+        if len(known) <= 20:
+            said = f"its parameters are {', '.join(known)}"
+        else:  # (the gait controller has over 200: the nearest names, and where the rest are)
+            near = sorted({m for name in unknown for m in difflib.get_close_matches(name, known, 3, 0.6)})
+            said = (f"{'did you mean ' + ' or '.join(near) + '? ' if near else ''}its {len(known)} "
+                    f"parameters: --help")
+        raise ConfigError(", ".join(unknown),
+                          f"not a parameter of {node.get_name()} (a misspelt key would leave the "
+                          f"node on its default); {said}")
+
+
 def reject_undocumented_parameters(node, table: dict) -> None:
     """Raise NabiError naming each parameter `node` declared that is neither in its declaration
     table nor rclpy's own: --help would not show it (a declaration outside the table)."""
-    from nabi_model.errors import NabiError
-    from nabi_ros import IGNORED_OVERRIDE_PREFIXES
     extra = sorted(name for name in set(node.list_parameters([], 0).names) - set(table)
                    if name not in RCLPY_PARAMETERS and not name.startswith(IGNORED_OVERRIDE_PREFIXES))
     if extra:
@@ -195,10 +242,9 @@ def reject_undocumented_parameters(node, table: dict) -> None:
 
 def check_parameters(node, table: dict) -> None:
     """Once `node` has declared its parameters from `table`: raise naming each parameter it was
-    given but does not declare (nabi_ros.reject_undeclared_overrides: a misspelt key in its YAML
+    given but does not declare (reject_undeclared_overrides: a misspelt key in its YAML
     or on its command line, ConfigError), then each it declares outside the table
     (reject_undocumented_parameters); the node's main prints the one line and exits 2."""
-    from nabi_ros import reject_undeclared_overrides
     reject_undeclared_overrides(node)
     reject_undocumented_parameters(node, table)
 
@@ -242,7 +288,6 @@ def config_from_parameters(config, values: dict, prefix: str = ""):
     type, range, choices, then the dataclasses' own checks); a value that does not fit raises
     NabiError naming the parameter (run_node: one line, exit 2)."""
     from nabi_model.config_schema import apply_values, declarations
-    from nabi_model.errors import ConfigError, NabiError
     names = {prefix + d.name for d in declarations(config)}
     try:
         return apply_values(config, {name[len(prefix):]: value for name, value in values.items()
@@ -281,7 +326,6 @@ class ConfigTuning:
         from rcl_interfaces.msg import SetParametersResult
 
         from nabi_model.config_schema import apply_values
-        from nabi_model.errors import ConfigError
         n = len(self._prefix)
         mine = {p.name[n:]: p.value for p in parameters if p.name in self._names}
         if not mine:
@@ -315,7 +359,6 @@ class ConfigTuning:
         """take(), and the new configuration handed to `reconfigure` (the core's, which may
         refuse it with a NabiError: then the one in effect stays, and the log says why); the
         change is logged as in effect from the next `step`. Returns whether anything changed."""
-        from nabi_model.errors import NabiError
         taken = self.take()
         if taken is None or not taken[1]:
             return False
