@@ -205,10 +205,6 @@ class BearManager(HardwareNode):
                                         daemon=True)
         self._thread.start()
 
-    @property
-    def running(self) -> bool:
-        return self._thread is not None and self._thread.is_alive()
-
     def shutdown(self) -> None:
         self._stop.set()
         self._new_command.set()

@@ -24,10 +24,17 @@ def require_system_clock(node: Node) -> None:
 class HardwareNode(Node):
     """Base of the hardware manager nodes, run by `nabi_ros.run_node`.
 
-    Subclasses provide ``start()`` (open the device; raises NabiError when it cannot),
-    ``shutdown()`` (stop their loop, leave the device safe) and the ``running`` property; their
-    device loop runs in its own thread while the main thread spins for callbacks.
+    Subclasses provide ``start()`` (open the device, raising NabiError when it cannot, and start
+    their device loop in ``self._thread``) and ``shutdown()`` (stop their loop, leave the device
+    safe); the loop runs in its own thread while the main thread spins for callbacks.
     """
+
+    _thread = None  # the device loop's thread, once start() made it
+
+    @property
+    def running(self) -> bool:
+        """Whether the device loop's thread runs."""
+        return self._thread is not None and self._thread.is_alive()
 
     def run(self, executor) -> int:
         self.start()

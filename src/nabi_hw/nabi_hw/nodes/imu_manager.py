@@ -103,10 +103,6 @@ class ImuManager(HardwareNode):
         self._thread = threading.Thread(target=self._loop, name="imu_loop", daemon=True)
         self._thread.start()
 
-    @property
-    def running(self) -> bool:
-        return self._thread is not None and self._thread.is_alive()
-
     def shutdown(self) -> None:
         self._stop.set()
         if self._thread is not None:
