@@ -1,5 +1,8 @@
 """ROS glue shared by every NABi-2 node: time stamps and the node main loop.
 
+The QoS profiles are in nabi_ros.qos, the diagnostics builder in nabi_ros.diagnostics, the
+parameter tables in nabi_ros.parameters.
+
 Not an algorithm core (it imports rclpy); nodes stay thin by calling these instead of repeating
 them. Installed by the nabi_msgs package next to the interfaces.
 """
@@ -16,57 +19,13 @@ import threading
 import rclpy
 import rclpy.executors
 from builtin_interfaces.msg import Time as TimeMsg
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
 from nabi_model.errors import ConfigError, NabiError
+from nabi_model.stamps import stamp_pair_s, stamp_s  # noqa: F401  (the nodes' stamp helpers)
 from nabi_ros.cdr import encode_actuator_status
 from nabi_ros.cdr_decode import (EstimatorHealthRecord, ImuRecord, JointCommandRecord, JointStateRecord,
                                 OdometryRecord)
-
-
-# The QoS of every state topic a robot-side node publishes (joint states, IMU, actuator status,
-# ground truth): reliable with a deep history, so that a subscriber starved of CPU for a moment
-# (a recorder on a loaded computer) gets what it missed re-sent instead of losing it (with depth
-# 10 a starved recorder lost 0.5-2 % of the 1 kHz joint states here). 300 (0.3 s at 1 kHz), not
-# more: with 1000 the publishing loop stalled for about 3 ms once a second while the middleware
-# went through the history (17-25 overruns of the simulator's 1 kHz loop in 10 s against 3-4 with
-# 300, interleaved runs; docs/BENCHMARKS.md, Real time).
-STATE_QOS = QoSProfile(depth=300, reliability=ReliabilityPolicy.RELIABLE)
-
-# The QoS of a state a loop acts on (the controller's joint states, IMU and estimate; the
-# simulator's commands on the wall clock): the latest value only, best effort. A loop
-# that fell behind for a moment acts on the newest sample next instead of working through a
-# backlog of old ones (ros2_control's real-time buffers; the dissertation's shared memory always
-# read the newest value). Best effort because a reliable reader acknowledges what it got: the
-# publisher's middleware thread then searches its history (STATE_QOS: 300 samples) for every
-# acknowledged sample, at the publishing loop's priority on the loop's core, and those searches
-# ran for 0.3-0.7 ms about five times a second in the simulator, holding its 1 kHz loop up
-# (perf sched, docs/BENCHMARKS.md "Best-effort loop inputs"). Between processes on one computer
-# the samples go through shared memory, where best effort loses one only if the reader's port
-# overflows (hundreds of samples unread); a newer one replaces it anyway.
-LATEST_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
-
-# The QoS of the joint commands the bus managers read (and of the other chain's halves the
-# merging manager pairs by stamp): best effort as LATEST_QOS, with a short queue, so that a
-# command superseded before the node took it is still validated, and counted if refused (with
-# depth 1 a malformed command followed 20 ms later by a good one went unseen under load); the
-# newest, taken last, is applied.
-COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
-
-
-# tf's QoS, as tf2_ros gives its broadcasters: /tf reliable with a history of 100, /tf_static and
-# robot_description (robot_state_publisher's) reliable and transient local with one message, so
-# that a viewer or a recorder that joins later still gets the latest.
-TF_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-TF_STATIC_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
-DESCRIPTION_QOS = TF_STATIC_QOS
-
-
-def stamp_s(stamp) -> float:
-    """builtin_interfaces/Time -> seconds."""
-    return stamp.sec + stamp.nanosec * 1e-9
 
 
 def stamp_msg(t_s: float) -> TimeMsg:
@@ -104,20 +63,6 @@ def actuator_status_bytes(names, m, stamp: tuple[int, int]) -> bytes:
         m.current_a.tolist(), m.torque_nm.tolist(), m.bus_voltage_v.tolist(),
         m.winding_temperature_c.tolist(), m.powerstage_temperature_c.tolist(), m.ic_temperature_c.tolist(),
         m.error_bits.astype("uint32").tolist(), m.warning_bits.astype("uint32").tolist())
-
-
-def declare_parameter(node, name: str, default, descriptor):
-    """node.declare_parameter(...).value, with rclpy's wrong-type and out-of-range refusals
-    turned into a NabiError that names the parameter (run_node prints it in one line, exit 2)
-    instead of a traceback."""
-    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
-    try:
-        return node.declare_parameter(name, default, descriptor).value
-    except InvalidParameterTypeException as exc:
-        hint = " (a float needs a decimal point: 0.0, not 0)" if isinstance(default, float) else ""
-        raise NabiError(f"parameter {name}: {exc}{hint}") from None
-    except InvalidParameterValueException as exc:
-        raise NabiError(f"parameter {name}: {exc}") from None
 
 
 def decode_or_deserialize(data: bytes, decode, msg_type, fields):
@@ -292,38 +237,6 @@ def _keep_threads_normal(node, report) -> None:
         node.realtime_line = report.line()
 
 
-IGNORED_OVERRIDE_PREFIXES = ("qos_overrides.",)
-"""Parameter names rclpy itself may be given without the node declaring them."""
-
-
-def undeclared_overrides(node) -> list[str]:
-    """The parameters given to ``node`` (a params file, ``-p name:=value``) that it never
-    declared, sorted. rclpy ignores them silently, so a misspelt key (``clock_mdoe``) would run
-    the node on the default of the key it meant. rclpy keeps the overrides in
-    ``Node._parameter_overrides`` (Foxy to Jazzy); without it nothing can be checked: []."""
-    overrides = getattr(node, "_parameter_overrides", None) or {}
-    return sorted(name for name in overrides
-                  if not name.startswith(IGNORED_OVERRIDE_PREFIXES) and not node.has_parameter(name))
-
-
-def reject_undeclared_overrides(node) -> None:
-    """Raise ConfigError naming every parameter given to the node that it does not have, with
-    the names it does have (call once the node has declared all of its parameters)."""
-    import difflib
-    unknown = undeclared_overrides(node)
-    if unknown:
-        known = sorted(node.list_parameters([], 0).names)
-        if len(known) <= 20:
-            said = f"its parameters are {', '.join(known)}"
-        else:  # (the gait controller has over 200: the nearest names, and where the rest are)
-            near = sorted({m for name in unknown for m in difflib.get_close_matches(name, known, 3, 0.6)})
-            said = (f"{'did you mean ' + ' or '.join(near) + '? ' if near else ''}its {len(known)} "
-                    f"parameters: --help")
-        raise ConfigError(", ".join(unknown),
-                          f"not a parameter of {node.get_name()} (a misspelt key would leave the "
-                          f"node on its default); {said}")
-
-
 _STOP = threading.Event()
 
 
@@ -382,7 +295,7 @@ def run_node(node_factory, label: str, args=None) -> int:
     that table and exits 0 before anything starts. Ctrl-C or an external shutdown exit 0; a
     NabiError or ValueError from the node (bad parameters, bad configuration) is printed in one
     line and exits 2, and so is a parameter the node was given but does not declare
-    (reject_undeclared_overrides) or one it declares outside its table, before the node's loop
+    (nabi_ros.parameters.check_parameters) or one it declares outside its table, before the node's loop
     runs. SIGINT and SIGTERM end the loop through `running()` (on_stop_signal), never by an
     exception raised inside a callback.
     """
