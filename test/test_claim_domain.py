@@ -5,7 +5,7 @@ import sys
 
 from nabi_testing.graph_processes import DOMAINS, _claim, claim_domain
 
-CHILD = f"""
+CHILD = """
 import sys
 from nabi_testing.graph_processes import claim_domain
 print(" ".join(str(claim_domain(k)) for k in range(3)), flush=True)

@@ -35,7 +35,8 @@ def windows_inside(log, kinematics, config) -> dict:
         P = e["covariance"]
         for k, (block, est, true) in enumerate((("position", e["position_m"], rec.truth_position_m),
                                                 ("velocity", e["velocity_m_s"], rec.truth_velocity_m_s))):
-            out[name, block] = nees_windows(rec.t_s, est - true, P[:, 3 * k:3 * k + 3, 3 * k:3 * k + 3])["windows_inside"]
+            out[name, block] = nees_windows(rec.t_s, est - true,
+                                            P[:, 3 * k:3 * k + 3, 3 * k:3 * k + 3])["windows_inside"]
     return out
 
 

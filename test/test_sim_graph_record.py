@@ -41,7 +41,8 @@ rclpy.spin(node)
 # topic (relative) -> stamp rate [Hz] of simulated time (None: present, rate not fixed here)
 SIM_TOPICS = {"joint_states": 1000.0, "sim/ground_truth": 250.0, "sim/contacts": 250.0,
               "imu/data": 400.0, "actuator_status": 100.0, "hw/front/applied_command": 100.0,
-              "hw/back/applied_command": 100.0, "diagnostics": None, "clock": 250.0}  # the graph's own clock, <ns>/clock
+              "hw/back/applied_command": 100.0, "diagnostics": None,
+              "clock": 250.0}  # the graph's own clock, <ns>/clock
 NODE_TOPICS = {"gait_controller": {"joint_commands": None, "gait/state": None},
                "hold_peer": {"joint_commands": None},
                "estimator": {"odom": None, "contacts": None},

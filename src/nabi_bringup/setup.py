@@ -19,7 +19,8 @@ setup(
     zip_safe=True,
     maintainer="NABi-2 stack maintainers",
     maintainer_email="maintainers@nabi-stack.org",
-    description="NABi-2 bringup: Python start scripts for the simulated and the real robot graph, YAML configuration, teleop, MCAP recording and analysis tools.",
+    description=("NABi-2 bringup: Python start scripts for the simulated and the real robot graph, "
+                 "YAML configuration, teleop, MCAP recording and analysis tools."),
     license="BSD-3-Clause",
     tests_require=["pytest"],
     entry_points={"console_scripts": [

@@ -18,7 +18,8 @@ setup(
     zip_safe=True,
     maintainer="NABi-2 stack maintainers",
     maintainer_email="maintainers@nabi-stack.org",
-    description="NABi-2 gait control: the trampoline state machine over a virtual robot, balance, pronking, directional pronking and walking controllers, and the gait controller node.",
+    description=("NABi-2 gait control: the trampoline state machine over a virtual robot, balance, pronking, "
+                 "directional pronking and walking controllers, and the gait controller node."),
     license="BSD-3-Clause",
     tests_require=["pytest"],
     entry_points={"console_scripts": [

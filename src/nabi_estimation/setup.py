@@ -18,7 +18,8 @@ setup(
     zip_safe=True,
     maintainer="NABi-2 stack maintainers",
     maintainer_email="maintainers@nabi-stack.org",
-    description="NABi-2 state estimation: error-state EKF fusing IMU and leg kinematics (Bloesch et al. 2012), proprioceptive contact detection, the kinematic baseline estimator, and the estimator node.",
+    description=("NABi-2 state estimation: error-state EKF fusing IMU and leg kinematics (Bloesch et al. 2012), "
+                 "proprioceptive contact detection, the kinematic baseline estimator, and the estimator node."),
     license="BSD-3-Clause",
     tests_require=["pytest"],
     entry_points={"console_scripts": [

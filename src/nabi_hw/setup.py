@@ -18,7 +18,8 @@ setup(
     zip_safe=True,
     maintainer="NABi-2 stack maintainers",
     maintainer_email="maintainers@nabi-stack.org",
-    description="NABi-2 hardware managers: BEAR actuator bus and VN-100 IMU protocol cores, serial drivers, byte-level device emulators, and the nodes that own them.",
+    description=("NABi-2 hardware managers: BEAR actuator bus and VN-100 IMU protocol cores, serial drivers, "
+                 "byte-level device emulators, and the nodes that own them."),
     license="BSD-3-Clause",
     tests_require=["pytest"],
     entry_points={"console_scripts": [

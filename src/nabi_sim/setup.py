@@ -18,7 +18,8 @@ setup(
     zip_safe=True,
     maintainer="NABi-2 stack maintainers",
     maintainer_email="maintainers@nabi-stack.org",
-    description="NABi-2 MuJoCo simulation: the physics and actuator core and the node that stands in for the hardware managers.",
+    description=("NABi-2 MuJoCo simulation: the physics and actuator core and the node that stands in "
+                 "for the hardware managers."),
     license="BSD-3-Clause",
     tests_require=["pytest"],
     entry_points={"console_scripts": [

@@ -276,7 +276,8 @@ def main() -> int:
             did = (f"actuators all damping {f(r.get('damped_s'))} s after the kill, the dead node named "
                    f"on diagnostics {f(r.get('named_s'))} s after it (simulated time)")
         elif k == "reset":
-            did = (f"answered {f(r.get('answered_s'))} s (success {r.get('success')}), sim time {f(r.get('clock_ran_s'), 1)} s "
+            did = (f"answered {f(r.get('answered_s'))} s (success {r.get('success')}), "
+                   f"sim time {f(r.get('clock_ran_s'), 1)} s "
                    f"10 s later, stood again: {r.get('stood_again')} (base {f(r.get('height_end_m'))} m), "
                    f"gait {r.get('gait_after')} {r.get('fault_after')}")
         elif k == "future_stamp":

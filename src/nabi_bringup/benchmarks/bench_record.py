@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Does `--record` keep every message? Issue 19 item 6's acceptance, through the real graph.
+r"""Does `--record` keep every message? Issue 19 item 6's acceptance, through the real graph.
 
 Runs `scripts/nabi sim --headless --gait pronk --clock CLOCK --duration SECONDS --seed SEED
 --record DIR` (the full recorder: every topic of the graph), optionally beside N CPU-bound
@@ -20,7 +20,7 @@ what is missing against what was published:
 The other topics (diagnostics, gait/state, estimator/status, /rosout) are counted, not checked:
 nothing here says how many were sent.
 
-    scripts/nabi dev python src/nabi_bringup/benchmarks/bench_record.py [--seconds 120] \\
+    scripts/nabi dev python src/nabi_bringup/benchmarks/bench_record.py [--seconds 120] \
         [--load 2] [--seed 1] [--clock realtime] [--json out.json] [--keep DIR]
 
 Prints a table (markdown) and exits 1 if anything was lost.

@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
-"""What held the 1 kHz loops up, tick by tick: the simulator and the gait controller traced from
+r"""What held the 1 kHz loops up, tick by tick: the simulator and the gait controller traced from
 inside (loop_trace_hook/sitecustomize.py) while `scripts/nabi sim` runs on the wall clock.
 
-    scripts/nabi dev python src/nabi_bringup/benchmarks/loop_trace.py run --out DIR \\
+    scripts/nabi dev python src/nabi_bringup/benchmarks/loop_trace.py run --out DIR \
         [--gait pronk] [--seconds 30] [--seed 1] [--record none|bench|all] [--sched]
     scripts/nabi dev python src/nabi_bringup/benchmarks/loop_trace.py report DIR [--examples 10]
 
@@ -253,7 +253,8 @@ def sched_report(directory: str, found: dict, pids: dict) -> list[str]:
                    if k not in ("outside the scheduler trace", "nothing outside the graph"))
         lines.append(f"{who} (CPU {', '.join(sorted(watched))}): {inside} overruns in the {last - first} "
                      f"ticks the scheduler trace covers ({100.0 * inside / max(last - first, 1):.3f} %), "
-                     f"{held} with a thread outside the graph on the CPU ({100.0 * (inside - held) / max(last - first, 1):.3f} % "
+                     f"{held} with a thread outside the graph on the CPU "
+                     f"({100.0 * (inside - held) / max(last - first, 1):.3f} % "
                      f"of the ticks without): {dict(causes.most_common())}")
     return lines
 

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Stall witness: does a loop that does nothing, at the highest real-time priority, see the
+r"""Stall witness: does a loop that does nothing, at the highest real-time priority, see the
 hold-ups the graph's loops see?
 
 A 1 kHz loop at SCHED_FIFO 99 (the top; the graph's loops run at 80-85) that only sleeps to its
@@ -12,7 +12,7 @@ change of the CPU counters of /proc/stat (steal, irq, softirq) around it, so tha
 beside it can be laid against it: a stall in the graph at the time the witness also stalled is
 the machine's.
 
-    scripts/nabi dev python src/nabi_bringup/benchmarks/stall_witness.py --seconds 60 \\
+    scripts/nabi dev python src/nabi_bringup/benchmarks/stall_witness.py --seconds 60 \
         [--threshold-ms 2] [--cpus 0,1] [--json out.json]
 
 One witness process per CPU listed (each pinned to its CPU, one thread each), so that a stall of one core is told

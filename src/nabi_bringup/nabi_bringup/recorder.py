@@ -26,7 +26,8 @@ Topics: parameter `topics` (names, relative ones resolve in the node's namespace
 empty means every topic of the graph (in a namespace: every topic under it, and /rosout, /tf and
 /tf_static, which are global by ROS convention, so that two graphs on one domain are not recorded
 into each other's bags), discovered every
-`discovery_period_s` at first, so topics that appear late are recorded from when they are found. Each search that finds nothing new
+`discovery_period_s` at first, so topics that appear late are recorded from when they are found.
+Each search that finds nothing new
 doubles the period up to `discovery_max_period_s` (a graph that stopped changing is not searched
 twice a second for the whole run); named topics are no longer searched for once all are recorded.
 Hidden topics (a name part starting with `_`) are skipped unless named.
@@ -311,7 +312,8 @@ class Recorder(Node):
             schema = self.definitions.schema_text(type_name)
             offered = [qos_profile_dict(
                 reliability="reliable" if p.qos_profile.reliability == ReliabilityPolicy.RELIABLE else "best_effort",
-                durability="transient_local" if p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL else "volatile",
+                durability=("transient_local" if p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                            else "volatile"),
                 depth=max(int(p.qos_profile.depth), 0)) for p in publishers]
             channel = self.bag.add_topic(topic, type_name, schema, offered, self.definitions.type_hash(type_name))
         except (MessageDefinitionError, BagError, ValueError) as exc:

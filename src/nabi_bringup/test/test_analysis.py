@@ -100,7 +100,8 @@ def write_run(path: Path, gait=True, truth=True):
                 put("/gait/state", "nabi_msgs/msg/GaitState",
                     {"header": header(t), "gait": "jump", "phase": phase, "last_event": event,
                      "last_event_stamp": stamp(event_t), "event_count": 0,
-                     "cmd_vel": {"linear": {"x": COMMAND, "y": 0.0, "z": 0.0}, "angular": {"x": 0.0, "y": 0.0, "z": 0.0}},
+                     "cmd_vel": {"linear": {"x": COMMAND, "y": 0.0, "z": 0.0},
+                                 "angular": {"x": 0.0, "y": 0.0, "z": 0.0}},
                      "fault": False, "fault_reason": ""}, t)
             if k % 5 == 0:
                 put("/actuator_status", "nabi_msgs/msg/ActuatorStatus",

@@ -141,7 +141,6 @@ def test_nodes_do_not_outlive_a_killed_supervisor(tmp_path):
     """PR_SET_PDEATHSIG: even a SIGKILLed start script leaves no orphan behind."""
     import signal
     import subprocess
-    import sys
     script = tmp_path / "start.py"
     script.write_text(
         "import sys, time\nfrom pathlib import Path\n"

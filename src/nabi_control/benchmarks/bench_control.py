@@ -1,4 +1,4 @@
-"""Benchmark of the gait controller core in closed loop on the simulation core (no ROS).
+r"""Benchmark of the gait controller core in closed loop on the simulation core (no ROS).
 
   * time per control tick (GaitController.tick: virtual robot update, state, command) in every
     gait and phase: median and p99, microseconds, on this machine;
@@ -15,7 +15,7 @@
 
 Run from the repository root:
 
-    PYTHONPATH=src/nabi_msgs:src/nabi_sim:src/nabi_control \\
+    PYTHONPATH=src/nabi_msgs:src/nabi_sim:src/nabi_control \
         .venv/bin/python src/nabi_control/benchmarks/bench_control.py [--quick] [--json out.json]
 
 Prints a Markdown report; --json writes every number. --quick: 2 seeds x 20 s of pronking,

@@ -48,6 +48,12 @@ and the hypervisor's steal of the vCPUs (nabi_model.realtime.StealWatch, read ev
 stalls of a vCPU of at least 50 ms, and how much of the controller's longest gap was stolen --
 on the 2-vCPU dev machines the host takes a vCPU for 100 ms at a time, and no loop inside the
 machine can answer meanwhile. Prints a Markdown report; --json writes every number.
+
+Why one file of ~800 lines (issue 16's 600-line rule): it is the acceptance definition of the
+gaits through the graph, read as one thing -- each scenario (a function of 20-30 lines: what
+the operator sends, what is measured from the bag), the graph runner they share, and the tables
+whose columns are those measurements. The runner's settings (clock, scheduling, domain) are
+chosen once in main() for every run. nabi_bringup's graph_cpu.py reads RECORDED from this file.
 """
 from __future__ import annotations
 
@@ -663,7 +669,8 @@ def markdown(results: dict) -> str:
         lines += [f"| seed | steps at {WALK_SPEED_M_S} m/s | falls | mean speed [m/s] | " + DEADLINE_HEAD + " |",
                   "|" + "---|" * 4 + DEADLINE_SEP]
         for r in results["walk"]:
-            lines.append(f"| {r['seed']} | {r['steps']} | {r['falls']} | {r['mean_v_m_s']:+.3f} | {deadline_cells(r)} |")
+            lines.append(f"| {r['seed']} | {r['steps']} | {r['falls']} | {r['mean_v_m_s']:+.3f} | "
+                         f"{deadline_cells(r)} |")
         lines.append("")
     if "jump" in results:
         lines += ["| seed | " + " | ".join(s["segment"] for s in results["jump"][0]["segments"])

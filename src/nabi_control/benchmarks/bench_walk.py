@@ -47,7 +47,8 @@ def main(argv=None) -> int:
             results.append(r)
             print(json.dumps(r), file=sys.stderr, flush=True)
     wall = time.perf_counter() - t0
-    print(f"| direction | seed | steps | fell | mean speed (m/s) | max pitch (rad) | max roll (rad) | stood after zero | stop time (s) |")
+    print("| direction | seed | steps | fell | mean speed (m/s) | max pitch (rad) | max roll (rad) | "
+          "stood after zero | stop time (s) |")
     print("|---|---|---|---|---|---|---|---|---|")
     for r in results:
         print(f"| {'forward' if r['speed_cmd_m_s'] > 0 else 'backward'} | {r['seed']} | {r['steps']} | "

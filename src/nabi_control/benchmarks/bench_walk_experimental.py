@@ -1,4 +1,4 @@
-"""Benchmark of the two experimental walking gaits in closed loop on the simulation core (no ROS).
+r"""Benchmark of the two experimental walking gaits in closed loop on the simulation core (no ROS).
 
   * ``walk_dual_impedance`` (section 5.3.1, eqs 5.1-5.5): the dissertation reports it never
     walked on NABi-2 (swing foot dragging, stance knee saturating);
@@ -23,7 +23,7 @@ truth (the controller never sees it):
 
 Run from the repository root (no build needed):
 
-    scripts/nabi dev python src/nabi_control/benchmarks/bench_walk_experimental.py \\
+    scripts/nabi dev python src/nabi_control/benchmarks/bench_walk_experimental.py \
         [--seeds 5] [--duration 20] [--vx 0.2] [--out results/bench_walk_experimental.md]
 
 Prints the Markdown report and writes it (default benchmarks/results/bench_walk_experimental.md).

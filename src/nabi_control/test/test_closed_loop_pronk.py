@@ -270,7 +270,8 @@ def test_an_unhealthy_estimate_holds_the_speed_at_zero():
     held = mean_velocity(cl, (n0, len(cl.trace.t)), 2.0)
     assert cl.ctrl.gait == "jump", cl.ctrl.state().fault_reason
     assert abs(moving - 0.4) < 0.08 and abs(held) < 0.08, (moving, held)
-    assert cl.ctrl.unhealthy_estimate_ticks == round(4.0 / cl.sim.config.control_period_s) and cl.ctrl.state().cmd_vel == (0.0, 0.0)
+    assert (cl.ctrl.unhealthy_estimate_ticks == round(4.0 / cl.sim.config.control_period_s)
+            and cl.ctrl.state().cmd_vel == (0.0, 0.0))
     cl.estimate_healthy = True
     cl.run(0.01)
     assert cl.ctrl.state().cmd_vel[0] == 0.4

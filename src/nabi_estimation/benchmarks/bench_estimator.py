@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Accuracy and step time of the EKF and the section 4.6 kinematic baseline on simulator runs.
+r"""Accuracy and step time of the EKF and the section 4.6 kinematic baseline on simulator runs.
 
 For each scenario and seed the simulator core (no ROS) is run once and its sensor streams are
 replayed through both estimators, initialised from the true pose: horizontal velocity RMSE
@@ -29,7 +29,7 @@ the simulator's own by default (``--noise-model simulator``: `ekf.SIMULATOR_NOIS
 priors of a start from the true pose), as the covariance can only be honest against data its
 model describes; ``--noise-model robot`` runs the robot's defaults.
 
-    PYTHONPATH=src/nabi_msgs:src/nabi_sim:src/nabi_estimation:src/nabi_control \\
+    PYTHONPATH=src/nabi_msgs:src/nabi_sim:src/nabi_estimation:src/nabi_control \
         .venv/bin/python src/nabi_estimation/benchmarks/bench_estimator.py [--quick]
 
 Prints a markdown table, then the same numbers as JSON (also written with --json PATH).

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""CPU cost and completeness of the estimator *node* (not just the filter): what one fused IMU
+r"""CPU cost and completeness of the estimator *node* (not just the filter): what one fused IMU
 sample costs the process -- decoding its inputs, contact detection, the EKF step, publishing
 odom and contacts, the executor and the middleware threads -- and whether it fuses every sample
 it is sent.
@@ -14,7 +14,7 @@ the first sample, which initialises the filter, and one per reset) against those
 resets. With --hogs N, N CPU-bound processes at normal priority run beside
 it (a starved estimator loses samples; how many is the figure).
 
-    scripts/nabi dev python src/nabi_estimation/benchmarks/bench_estimator_node.py \\
+    scripts/nabi dev python src/nabi_estimation/benchmarks/bench_estimator_node.py \
         [--seconds 20] [--repeats 3] [--joint-rate-hz 500] [--hogs 0] [--json out.json]
 
 Prints one line per repeat and the medians; --json writes every number.
@@ -34,7 +34,6 @@ import threading
 import time
 from pathlib import Path
 
-import numpy as np
 
 from nabi_testing.graph_processes import claim_domain, cpu_hogs, isolated_env
 

@@ -35,7 +35,6 @@ import time
 from collections import deque
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
@@ -305,7 +304,8 @@ class EstimatorNode(Node):
         if not healthy:
             return False
         estimate = self.filter.estimate()
-        if not (np.all(np.isfinite(estimate.position_odom_m)) and np.all(np.isfinite(estimate.linear_velocity_odom_m_s))):
+        if not (np.all(np.isfinite(estimate.position_odom_m))
+                and np.all(np.isfinite(estimate.linear_velocity_odom_m_s))):
             return False
         self._publish(imu, estimate, contact, force)
         return True

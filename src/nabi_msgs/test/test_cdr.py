@@ -232,7 +232,8 @@ def test_diagnostic_array(frame_id):
     for stamp in [(0, 0), (12, 999_999_999)]:
         got = deserialize_message(encode_diagnostic_array(stamp, statuses, frame_id), DiagnosticArray)
         expected = DiagnosticArray(status=[DiagnosticStatus(
-            level=level if isinstance(level, bytes) else bytes([level]), name=name, message=message, hardware_id=hardware_id,
+            level=level if isinstance(level, bytes) else bytes([level]), name=name, message=message,
+            hardware_id=hardware_id,
             values=[KeyValue(key=key, value="" if value is None else str(value)) for key, value in values])
             for level, name, message, hardware_id, values in statuses])
         expected.header.stamp.sec, expected.header.stamp.nanosec = stamp

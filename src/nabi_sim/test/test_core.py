@@ -182,8 +182,10 @@ def test_imu_and_ground_truth_agree_with_mujoco_within_the_configured_noise():
     # standing still: specific force = R^T (0, 0, g); gyro = 0, up to bias + white noise
     accel = np.mean([s.linear_acceleration_m_s2 for s in samples], axis=0)
     gyro = np.mean([s.angular_velocity_rad_s for s in samples], axis=0)
-    accel_tol = 5 * cfg.accel_bias_initial_std_m_s2 + 5 * cfg.accel_noise_density_m_s2_rthz * math.sqrt(cfg.rate_hz / len(samples))
-    gyro_tol = 5 * cfg.gyro_bias_initial_std_rad_s + 5 * cfg.gyro_noise_density_rad_s_rthz * math.sqrt(cfg.rate_hz / len(samples))
+    accel_tol = (5 * cfg.accel_bias_initial_std_m_s2
+                 + 5 * cfg.accel_noise_density_m_s2_rthz * math.sqrt(cfg.rate_hz / len(samples)))
+    gyro_tol = (5 * cfg.gyro_bias_initial_std_rad_s
+                + 5 * cfg.gyro_noise_density_rad_s_rthz * math.sqrt(cfg.rate_hz / len(samples)))
     np.testing.assert_allclose(accel, rot.T @ np.array([0.0, 0.0, 9.81]), atol=accel_tol + 0.02)
     np.testing.assert_allclose(gyro, 0.0, atol=gyro_tol + 1e-3)
     # white noise: the sample spread matches the configured density

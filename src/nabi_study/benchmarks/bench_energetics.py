@@ -1,4 +1,4 @@
-"""Benchmark of the chapter 6 energetics study: the cost of a trial and trials per minute.
+r"""Benchmark of the chapter 6 energetics study: the cost of a trial and trials per minute.
 
 For each worker count given, runs the same batch (--designs x --trials x 2 approaches, the
 study's seeds, a fresh output folder) on a LocalCluster of that many workers and reports:
@@ -10,7 +10,7 @@ So that a reader can size a cluster: trials per minute per worker, and 10,000 tr
 
 Run from the repository root (one worker, then two, on an otherwise quiet machine):
 
-    scripts/nabi dev python src/nabi_study/benchmarks/bench_energetics.py --designs 4 \\
+    scripts/nabi dev python src/nabi_study/benchmarks/bench_energetics.py --designs 4 \
         --trials 4 --workers 1,2 [--json out.json]
 """
 from __future__ import annotations
@@ -63,8 +63,8 @@ def main(argv=None) -> int:
     config = StudyConfig(seed=args.seed)
     results = [run_batch(args.designs, args.trials, int(w), config)
                for w in args.workers.split(",")]
-    print(f"| workers | trials | wall (s) | trials/min | TO conv. | TO median / p90 (s) | "
-          f"SR conv. | SR median / p90 (s) | load before / after |")
+    print("| workers | trials | wall (s) | trials/min | TO conv. | TO median / p90 (s) | "
+          "SR conv. | SR median / p90 (s) | load before / after |")
     print("|---|---|---|---|---|---|---|---|---|")
     for r in results:
         to, sr = r["approaches"]["TO"], r["approaches"]["SR"]

@@ -24,13 +24,13 @@ def test_stance_torques_embed_the_slip_in_the_com():
             xr, [l0_plus, stiffness, 0.0, 0.0], p, 1e9))
         np.testing.assert_allclose(tau, tau_slip)
         l_vec = np.array(dyn.com_r(xr[:3], p)).ravel()
-        l = np.linalg.norm(l_vec)
-        acc_slip = stiffness * (l0_plus - l) * l_vec / l / design.mass_kg + [0, -design.g_m_s2]
+        l_m = np.linalg.norm(l_vec)
+        acc_slip = stiffness * (l0_plus - l_m) * l_vec / l_m / design.mass_kg + [0, -design.g_m_s2]
         acc = np.array(dyn.J_com_r(xr[:3], p)) @ dx[3:] \
             + np.array(dyn.dJdq_com_r(xr[:3], xr[3:], p)).ravel()
         np.testing.assert_allclose(acc, acc_slip, atol=1e-8)  # eq 6.5 in the CoM
         # GRF = the spring force along the leg
-        np.testing.assert_allclose(grf, stiffness * (l0_plus - l) * l_vec / l, atol=1e-7)
+        np.testing.assert_allclose(grf, stiffness * (l0_plus - l_m) * l_vec / l_m, atol=1e-7)
 
 
 def test_touchdown_pose_inverse_kinematics():

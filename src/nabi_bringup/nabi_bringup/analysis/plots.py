@@ -185,7 +185,8 @@ def estimate_figure(bag: Bag, data: dict, window=None) -> plt.Figure:
                 no_data(ax, "neither odom nor sim/ground_truth in the bag")
                 continue
             if truth is not None:
-                ax.plot(truth.t_s, getattr(truth, attr)[:, row], label="ground truth (world)" if col == 0 else "ground truth")
+                ax.plot(truth.t_s, getattr(truth, attr)[:, row],
+                        label="ground truth (world)" if col == 0 else "ground truth")
             if odom is not None:
                 ax.plot(odom.t_s, getattr(odom, attr)[:, row], label="estimate (odom)" if col == 0 else "estimate")
             else:

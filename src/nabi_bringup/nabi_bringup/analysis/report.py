@@ -1,7 +1,8 @@
 """`scripts/nabi report BAG`: summary metrics of a recorded run, as a dict (JSON) and as text.
 
 Sections: the bag; loop rates of every topic; deadline accounting of every node loop that owns a
-period (the last `loop_*` figures each node put on `diagnostics`: nabi_model.realtime.LoopStats); jump apex heights (ground truth, flight phases
+period (the last `loop_*` figures each node put on `diagnostics`: nabi_model.realtime.LoopStats);
+jump apex heights (ground truth, flight phases
 from the true contacts); velocity tracking against the command in use (GaitState.cmd_vel, else
 cmd_vel / cmd_vel_stamped); falls; the mechanical cost of transport (eq 6.1); the estimator's
 velocity error against ground truth. A section whose data is not in the bag says why instead.
@@ -207,14 +208,21 @@ def format_text(report: dict) -> str:
     if report.get("deadlines"):
         lines.append("loop deadlines (wall clock, whole run; overrun: a tick 1.5 periods after the last):")
         for name, d in report["deadlines"].items():
-            lines.append(f"  {name}: period {_fmt(d.get('loop_period_ms'), 'ms')}, {_fmt(d.get('loop_ticks'), '', 0)} ticks, "
-                         f"{_fmt(d.get('loop_ticks_per_wall_s'), '/s', 1)}, overruns {_fmt(d.get('loop_overruns'), '', 0)} "
-                         f"({_fmt(d.get('loop_overrun_pct'), '%')}), longest gap {_fmt(d.get('loop_longest_gap_ms'), 'ms')}; "
-                         f"busy p50 {_fmt(d.get('loop_busy_ms_p50'), 'ms')}, p99 {_fmt(d.get('loop_busy_ms_p99'), 'ms')}, "
+            lines.append(f"  {name}: period {_fmt(d.get('loop_period_ms'), 'ms')}, "
+                         f"{_fmt(d.get('loop_ticks'), '', 0)} ticks, "
+                         f"{_fmt(d.get('loop_ticks_per_wall_s'), '/s', 1)}, "
+                         f"overruns {_fmt(d.get('loop_overruns'), '', 0)} "
+                         f"({_fmt(d.get('loop_overrun_pct'), '%')}), "
+                         f"longest gap {_fmt(d.get('loop_longest_gap_ms'), 'ms')}; "
+                         f"busy p50 {_fmt(d.get('loop_busy_ms_p50'), 'ms')}, "
+                         f"p99 {_fmt(d.get('loop_busy_ms_p99'), 'ms')}, "
                          f"max {_fmt(d.get('loop_busy_ms_max'), 'ms')}")
-            lines.append(f"    latency p50 {_fmt(d.get('loop_latency_ms_p50'), 'ms')}, p99 {_fmt(d.get('loop_latency_ms_p99'), 'ms')}, "
-                         f"max {_fmt(d.get('loop_latency_ms_max'), 'ms')} over {_fmt(d.get('loop_latency_count'), '', 0)}"
-                         + (f"; unanswered steps {_fmt(d['unanswered_steps'], '', 0)}" if "unanswered_steps" in d else "")
+            lines.append(f"    latency p50 {_fmt(d.get('loop_latency_ms_p50'), 'ms')}, "
+                         f"p99 {_fmt(d.get('loop_latency_ms_p99'), 'ms')}, "
+                         f"max {_fmt(d.get('loop_latency_ms_max'), 'ms')} "
+                         f"over {_fmt(d.get('loop_latency_count'), '', 0)}"
+                         + (f"; unanswered steps {_fmt(d['unanswered_steps'], '', 0)}"
+                            if "unanswered_steps" in d else "")
                          + (f"; clock slipped {_fmt(d['clock_slips'], '', 0)} times, {_fmt(d.get('slipped_s'), 's')}"
                             if d.get("clock_slips") else "")
                          + (f"; {d['realtime']}" if d.get("realtime") else ""))
@@ -246,7 +254,8 @@ def format_text(report: dict) -> str:
             lines.append(f"  per command segment (settled: from {t['settle_s']:g} s after each change):")
             for g in t["segments"]:
                 ev, ew = g["linear_x_m_s"], g["angular_z_rad_s"]
-                lines.append(f"    {g['t_start_s']:8.2f}-{g['t_end_s']:8.2f} s  command {g['command_linear_x_m_s']:+.3f} m/s "
+                lines.append(f"    {g['t_start_s']:8.2f}-{g['t_end_s']:8.2f} s  "
+                             f"command {g['command_linear_x_m_s']:+.3f} m/s "
                              f"{g['command_angular_z_rad_s']:+.3f} rad/s: mean {_fmt(g['mean_linear_x_m_s'], 'm/s')} "
                              f"{_fmt(g['mean_angular_z_rad_s'], 'rad/s')}; error rms {_fmt(ev and ev['rms'], 'm/s')} "
                              f"{_fmt(ew and ew['rms'], 'rad/s')}")

@@ -350,7 +350,7 @@ class WalkZmpConfig(Validated):
                                        lo_open=True)
     kd_joint_nm_s_per_rad: float = param(3.0, "joint servo damping", "N m s/rad", (0.0, 20.0))
     weight_feedforward: float = param(1.0, "share of m g added as a foot force", "", (0.0, 1.5))
-    hold_s: float = param(0.3, "the plan's hold at its start and end", "s", (0.0, 5.0)) 
+    hold_s: float = param(0.3, "the plan's hold at its start and end", "s", (0.0, 5.0))
     def _validate(self, p):
         check_number(p, "stance_z_m", self.stance_z_m, -0.72, -0.3)
         check_number(p, "width_m", self.width_m, 0.1, 0.6)

@@ -263,7 +263,6 @@ class ZmpWalkState(State):
     falls = FALLS_ALL
 
     def __init__(self, robot: VirtualRobot, ctx: Context):
-        cfg = ctx.config.walk_zmp
         self.phase = "lower"
         self.t0 = ctx.now_s
         self.steps = 0

@@ -253,13 +253,13 @@ class EkfUpdate:
         n = b.Rm.shape[0]
         flat = [0.0] * (n * n)
         for k, i in enumerate(b.legs):
-            (a, b_, c), (d, e, f), (g, h, l) = Js[i]
+            (a, b_, c), (d, e, f), (g, h, k_) = Js[i]
             xx = var_a * (a * a + b_ * b_ + c * c) + var_s
             xy = var_a * (a * d + b_ * e + c * f)
-            xz = var_a * (a * g + b_ * h + c * l)
+            xz = var_a * (a * g + b_ * h + c * k_)
             yy = var_a * (d * d + e * e + f * f) + var_s
-            yz = var_a * (d * g + e * h + f * l)
-            zz = var_a * (g * g + h * h + l * l) + var_s
+            yz = var_a * (d * g + e * h + f * k_)
+            zz = var_a * (g * g + h * h + k_ * k_) + var_s
             o = 3 * k * n + 3 * k
             flat[o:o + 3] = (xx, xy, xz)
             flat[o + n:o + n + 3] = (xy, yy, yz)

@@ -1,8 +1,8 @@
 """The kinds of estimator by name, each an `estimator.Estimator`, and `make_estimator`. No ROS.
 
-    ekf            `ekf.LegImuEkf`, the Bloesch 2012 error-state EKF (dissertation section 4.5)
-    invariant_ekf  `invariant_ekf.InvariantEkf` (Hartley et al. 2020), on the same inputs
-    kinematic      `kinematic_estimator.KinematicEstimator`, the section 4.6 baseline
+ekf            `ekf.LegImuEkf`, the Bloesch 2012 error-state EKF (dissertation section 4.5)
+invariant_ekf  `invariant_ekf.InvariantEkf` (Hartley et al. 2020), on the same inputs
+kinematic      `kinematic_estimator.KinematicEstimator`, the section 4.6 baseline
 """
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""VN-100 ASCII messages: ``$VN<CMD>,fields*CS\\r\\n``, register read and write commands, and
+r"""VN-100 ASCII messages: ``$VN<CMD>,fields*CS\r\n``, register read and write commands, and
 the checks of their replies (protocols.md, "ASCII protocol"). No I/O.
 
 CS is the XOR of the bytes strictly between ``$`` and ``*`` as two hex digits (``*XX`` skips
@@ -48,7 +48,7 @@ class AsciiMessage:
 
 
 def encode_command(command: str, *fields: object) -> bytes:
-    """``$VN<command>,<fields>*CS\\r\\n`` with the XOR checksum."""
+    r"""``$VN<command>,<fields>*CS\r\n`` with the XOR checksum."""
     if not re.fullmatch(r"[A-Z]{3}", command):
         raise ValueError(f"VN-100 command {command!r} is not three capital letters")
     parts = [f"VN{command}"] + [str(f) for f in fields]

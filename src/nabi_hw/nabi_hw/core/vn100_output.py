@@ -77,7 +77,7 @@ class BinaryOutputConfig:
                 *(f"{m:04X}" for m in masks))
 
     def command(self) -> bytes:
-        """``$VNWRG,75,<port>,<divisor>,<groups>,<masks...>*CS\\r\\n``."""
+        r"""``$VNWRG,75,<port>,<divisor>,<groups>,<masks...>*CS\r\n``."""
         return encode_command("WRG", str(self.register), *self.register_fields())
 
 

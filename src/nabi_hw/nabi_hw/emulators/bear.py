@@ -1,11 +1,11 @@
-"""BEAR bus emulator: several actuators with register tables and simple motor dynamics,
+r"""BEAR bus emulator: several actuators with register tables and simple motor dynamics,
 answering the real byte protocol (PING, READ/WRITE status and config, SAVE_CFG, BULK_COMM)
 on a pseudo-terminal.
 
 Run it in a thread (:class:`BearEmulator`, a context manager) or as a process::
 
-    python -m nabi_hw.emulators.bear --link /tmp/nabi_front --ids 1 2 3 \\
-        [--corrupt-probability 0.01] [--drop-probability 0.01] [--late-probability 0.01] \\
+    python -m nabi_hw.emulators.bear --link /tmp/nabi_front --ids 1 2 3 \
+        [--corrupt-probability 0.01] [--drop-probability 0.01] [--late-probability 0.01] \
         [--vanish-rate-hz 0.1] [--seed 0] [--state-file /tmp/front.json]
 
 (SIGUSR1 unplugs the port, SIGUSR2 replugs it, SIGTERM ends.)

@@ -206,7 +206,6 @@ class EmulatedActuator:
 
     def advance(self, now_s: float) -> None:
         """Integrate the motor up to ``now_s`` and apply the watchdog."""
-        p = self.params
         cfg, st = self.config, self.status
         te = st[self._a_te]
         wd_us = cfg[self._a_wd]

@@ -1,9 +1,9 @@
-"""VN-100 emulator: binary output at the rate set through register 75, ASCII register commands
+r"""VN-100 emulator: binary output at the rate set through register 75, ASCII register commands
 (RRG, WRG, WNV, RFS, RST), baud-rate changes, and asynchronous ASCII output, on a pty.
 
 Run it in a thread (:class:`Vn100Emulator`) or as a process::
 
-    python -m nabi_hw.emulators.vn100 --link /tmp/nabi_imu [--baud 115200] \\
+    python -m nabi_hw.emulators.vn100 --link /tmp/nabi_imu [--baud 115200] \
         [--ypr-deg 90 0 0] [--yaw-rate-rad-per-s 0.1] [--corrupt-probability 0.01] ...
 
 It starts like a factory-fresh sensor: 115200 baud, async ASCII YMR at 40 Hz, binary outputs

@@ -39,9 +39,9 @@ from nabi_ros.qos import DEFAULT_QOS, STATE_QOS
 from nabi_hw.config import load_hardware_config
 from nabi_hw.core.vn100_protocol import BinaryOutputConfig, Vn100TimeoutError, to_enu_flu
 from nabi_hw.drivers.vn100 import Vn100
+from nabi_hw.nodes.common import HardwareNode, require_system_clock
 
 OPEN_PATIENCE_S = 2.0
-from nabi_hw.nodes.common import HardwareNode, require_system_clock
 
 
 def diagonal(variances) -> list[float]:

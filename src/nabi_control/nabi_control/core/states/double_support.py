@@ -36,7 +36,8 @@ class DoubleSupport:
         x_m, z_target_m: stance of the front foot in H (eqs 3.4-3.5's p_d); x_d: per-leg x
         setpoints instead of ``mirror * x_m``; vx_d: per-leg x velocity setpoints; dz: per-leg
         offsets of the z setpoint; y_d, vy_d: per-leg sideways setpoints (the foot's offset from
-        its leg plane, see VirtualRobot.ee_pd) and their rates. pivot: the z_avg pivot of section 3.4.1 for unknown terrain.
+        its leg plane, see VirtualRobot.ee_pd) and their rates.
+        pivot: the z_avg pivot of section 3.4.1 for unknown terrain.
         weight: fraction of m g to carry (eqs 3.2-3.3). height_rate_m_s: slew of the height
         setpoint toward z_target_m (None: jump to it). max_reach_m: never ask a leg to reach
         farther than this from its hip (the height setpoint rises instead). max_roll_force_n:
