@@ -86,10 +86,20 @@ def scene_path() -> Path:
     Looked up as `model_path` looks up the robot, with ``NABI_SCENE_PATH`` as the override
     and ``model/scene.xml`` in place of ``model/nabi2.xml``.
 
+    A robot named by ``NABI_MODEL_PATH`` needs a scene of its own: the shipped scene includes
+    the shipped robot, and MuJoCo would then simulate another robot than the one pinocchio
+    (the estimator, the controller, the URDF) loads.
+
     Raises:
-        ModelError: the file named by ``NABI_SCENE_PATH`` does not exist, or neither the
-            installed nor the source-tree file exists.
+        ModelError: the file named by ``NABI_SCENE_PATH`` does not exist; ``NABI_MODEL_PATH``
+            is set and ``NABI_SCENE_PATH`` is not; or neither the installed nor the
+            source-tree file exists.
     """
+    if os.environ.get(MODEL_PATH_ENV) and not os.environ.get(SCENE_PATH_ENV):
+        raise ModelError(f"{MODEL_PATH_ENV} names a robot file but {SCENE_PATH_ENV} is not set: "
+                         f"MuJoCo loads a scene that includes the robot; set {SCENE_PATH_ENV} to "
+                         "one that includes it (a copy of model/scene.xml beside it includes "
+                         f"{MODEL_RELPATH.name}), so that MuJoCo and pinocchio load the same robot")
     return _find(SCENE_RELPATH, SCENE_PATH_ENV)
 
 

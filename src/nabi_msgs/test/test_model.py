@@ -259,6 +259,29 @@ def test_scene_path_env_override(monkeypatch, tmp_path):
         nm.load_mujoco()
 
 
+def test_a_robot_override_needs_its_own_scene(monkeypatch, tmp_path):
+    """MuJoCo never simulates the shipped robot while pinocchio loads another: NABI_MODEL_PATH
+    alone is refused for the scene; with a scene beside the override, both load the override."""
+    monkeypatch.delenv(nm.MODEL_PATH_ENV, raising=False)
+    monkeypatch.delenv(nm.SCENE_PATH_ENV, raising=False)
+    shipped_robot, shipped_scene = nm.model_path().read_text(), nm.scene_path().read_text()
+    base_mass = '<inertial pos="0 0 0" mass="8.8"'
+    assert shipped_robot.count(base_mass) == 1
+    robot = tmp_path / "nabi2.xml"
+    robot.write_text(shipped_robot.replace(base_mass, '<inertial pos="0 0 0" mass="9.8"'))
+    monkeypatch.setenv(nm.MODEL_PATH_ENV, str(robot))
+    with pytest.raises(ModelError, match="NABI_SCENE_PATH is not set"):
+        nm.scene_path()
+    with pytest.raises(ModelError, match="NABI_SCENE_PATH is not set"):
+        nm.load_mujoco()
+    scene = tmp_path / "scene.xml"
+    scene.write_text(shipped_scene)
+    monkeypatch.setenv(nm.SCENE_PATH_ENV, str(scene))
+    mj = nm.load_mujoco()
+    assert mj.body_mass[mj.body("base_link").id] == pytest.approx(9.8)
+    assert nm.load_pinocchio().inertias[1].mass == pytest.approx(9.8)
+
+
 def test_the_scene_is_the_robot_plus_the_floor(mj_model, pin_model):
     """The mujoco_menagerie layout: MuJoCo's scene holds the robot and then the ground; the robot
     file alone (what pinocchio loads) has no world in it."""
