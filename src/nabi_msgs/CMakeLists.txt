@@ -36,6 +36,7 @@ add_custom_command(
           "${Python3_EXECUTABLE}" -m nabi_model.urdf "${CMAKE_CURRENT_SOURCE_DIR}/model/nabi2.xml"
           "${NABI_URDF}"
   DEPENDS model/nabi2.xml nabi_model/urdf.py nabi_model/model.py nabi_model/names.py
+          nabi_model/rotation.py nabi_model/errors.py nabi_model/__init__.py
   COMMENT "URDF from model/nabi2.xml (nabi_model.urdf)"
   VERBATIM)
 add_custom_target(nabi2_urdf ALL DEPENDS "${NABI_URDF}")

@@ -17,7 +17,6 @@ from nabi_ros.cdr import encode_diagnostic_array, split_stamp
 
 OK, WARN, ERROR, STALE = (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR,
                           DiagnosticStatus.STALE)
-LEVEL_NAMES = {OK: "OK", WARN: "WARN", ERROR: "ERROR", STALE: "STALE"}
 
 
 def status(level, name: str, message: str, hardware_id: str,

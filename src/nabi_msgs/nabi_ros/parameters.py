@@ -69,7 +69,6 @@ def declare_parameter(node, name: str, default, descriptor):
         raise NabiError(f"parameter {name}: {exc}") from None
 
 
-
 def declare_parameters(node, table: dict) -> dict:
     """Declare every parameter of `table` on `node` (described, with its range; read-only unless
     its Spec is tunable) and return {name: value} (an array as a list). A string outside its

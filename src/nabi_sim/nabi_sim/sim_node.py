@@ -425,12 +425,13 @@ class SimNode(Node):
         self.pub_diag.publish(array_bytes(self.sim.time_s, [status]))
 
     def close(self) -> None:
-        """The whole run's diagnostics once more; hold the node until its subscribers have
-        what it published; write the headless rendering, if one was asked for."""
+        """The whole run's diagnostics once more; write the headless rendering, if one was asked
+        for (the middleware delivers meanwhile); then hold the node until its subscribers have
+        what it published."""
         publish_final(lambda: self.publish_diagnostics(final=True))
-        self.wait_until_delivered()
         if self.renderer is not None and self.renderer.frame_count:
             print(f"sim_node: wrote {self.renderer.close()}", file=sys.stderr)
+        self.wait_until_delivered()
 
     def wait_until_delivered(self, timeout_s: float = ACK_TIMEOUT_S) -> None:
         """Wait until every reliable subscriber has acknowledged every message published (the
